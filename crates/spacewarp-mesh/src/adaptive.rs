@@ -789,8 +789,8 @@ mod tests {
     use proptest::prelude::*;
     use spacewarp::blend::sweeper::Sweeper;
     use spacewarp::blend::swirling_sweeper::{SwirlMethod, SwirlingSweeper};
-    use spacewarp::blend::tool::{Field, Tool};
     use spacewarp::math::screw::AffineLog;
+    use spacewarp::tool::{Field, Tool};
 
     fn invariants(am: &AdaptiveMesh, support: Option<&Aabb>) -> Result<(), String> {
         let m = am.to_mesh();
@@ -1023,8 +1023,8 @@ mod grid_tests {
     #[test]
     fn grid_holds_each_vertex_once() {
         use spacewarp::blend::sweeper::Sweeper;
-        use spacewarp::blend::tool::{Field, Tool};
         use spacewarp::math::screw::AffineLog;
+        use spacewarp::tool::{Field, Tool};
         let sphere = crate::primitives::icosphere(1.0, 3);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.15)).unwrap();
         let h = DVec3::new(0.0035, -0.636, 0.912).normalize();

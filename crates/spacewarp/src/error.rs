@@ -76,7 +76,7 @@ impl ParamError {
 }
 
 /// Checks that `value` is finite.
-pub fn finite(field: &str, value: f64) -> Result<f64, ParamError> {
+pub(crate) fn finite(field: &str, value: f64) -> Result<f64, ParamError> {
     if value.is_finite() {
         Ok(value)
     } else {
@@ -85,7 +85,7 @@ pub fn finite(field: &str, value: f64) -> Result<f64, ParamError> {
 }
 
 /// Checks that every component of `value` is finite.
-pub fn finite3(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError> {
+pub(crate) fn finite3(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError> {
     for (i, v) in value.iter().enumerate() {
         finite(&format!("{field}[{i}]"), *v)?;
     }
@@ -93,7 +93,7 @@ pub fn finite3(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError> 
 }
 
 /// Checks that `value` is finite and strictly positive.
-pub fn positive(field: &str, value: f64) -> Result<f64, ParamError> {
+pub(crate) fn positive(field: &str, value: f64) -> Result<f64, ParamError> {
     finite(field, value)?;
     if value > 0.0 {
         Ok(value)
@@ -103,7 +103,7 @@ pub fn positive(field: &str, value: f64) -> Result<f64, ParamError> {
 }
 
 /// Checks that `value` is finite and not zero, and returns it normalised.
-pub fn direction(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError> {
+pub(crate) fn direction(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError> {
     let v = finite3(field, value)?;
     v.try_normalize()
         .filter(|_| v.length() > 1e-12)
@@ -111,7 +111,7 @@ pub fn direction(field: &str, value: [f64; 3]) -> Result<glam::DVec3, ParamError
 }
 
 /// Checks that `range = [a, b]` is finite with `a < b`.
-pub fn interval(field: &str, range: [f64; 2]) -> Result<(f64, f64), ParamError> {
+pub(crate) fn interval(field: &str, range: [f64; 2]) -> Result<(f64, f64), ParamError> {
     finite(&format!("{field}[0]"), range[0])?;
     finite(&format!("{field}[1]"), range[1])?;
     if range[0] < range[1] {
@@ -121,5 +121,19 @@ pub fn interval(field: &str, range: [f64; 2]) -> Result<(f64, f64), ParamError> 
             field,
             format!("must be [start, end] with start < end, got [{}, {}]", range[0], range[1]),
         ))
+    }
+}
+
+/// Finite points from a recipe list, named `field[i]` when not.
+pub(crate) fn points(field: &str, list: &[[f64; 3]]) -> Result<Vec<glam::DVec3>, ParamError> {
+    list.iter().enumerate().map(|(i, p)| finite3(&format!("{field}[{i}]"), *p)).collect()
+}
+
+/// An index given as a number in a recipe row: an integer in 0..below.
+pub(crate) fn index(field: &str, value: f64, below: usize) -> Result<usize, ParamError> {
+    if value.fract() == 0.0 && value >= 0.0 && (value as usize) < below {
+        Ok(value as usize)
+    } else {
+        Err(ParamError::out_of_range(field, value, format!("an integer index in 0..{below}")))
     }
 }

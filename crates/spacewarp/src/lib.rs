@@ -99,17 +99,21 @@ pub mod combine;
 pub mod curve;
 mod deformation;
 mod error;
+pub mod handle;
+mod kind;
 pub mod lattice;
 pub mod math;
+pub mod motion;
 pub mod placement;
 pub mod point;
 pub mod recipe;
 pub mod surface;
 pub mod testing;
+pub mod tool;
 
 pub use aabb::Aabb;
 pub use deformation::{
     central_difference, comatrix, deform_normal, in_support, Deformation, Identity, LengthMismatch, Stepped,
     SurfaceDeformation, SurfaceView, CHUNK,
 };
-pub use error::{direction, finite, finite3, interval, positive, ParamError};
+pub use error::ParamError;

@@ -255,3 +255,41 @@ mod tests {
         }
     }
 }
+
+/// The frame of a recipe's `axis` and optional `placement`: world from canonical.
+///
+/// # Errors
+/// An invalid placement, named `placement.…`.
+pub(crate) fn frame_of(axis: Axis, placement: Option<&PlacementParams>) -> Result<Frame, ParamError> {
+    let world = match placement {
+        Some(p) => Frame::try_from(p).map_err(|e| e.at("placement"))?,
+        None => Frame::IDENTITY,
+    };
+    Ok(world.then(&Frame::axis(axis)))
+}
+
+/// `inner`, written in its canonical frame, placed by a recipe's `axis` and `placement`.
+///
+/// # Errors
+/// An invalid placement, named `placement.…`.
+pub(crate) fn placed(
+    axis: Axis,
+    placement: Option<&PlacementParams>,
+    inner: Box<dyn Deformation>,
+) -> Result<Box<dyn Deformation>, ParamError> {
+    Ok(place(frame_of(axis, placement)?, inner))
+}
+
+/// Handles written in the canonical frame, carried to the world by the
+/// recipe's `axis` and `placement` (an invalid placement draws them unplaced).
+pub(crate) fn placed_handles(
+    axis: Axis,
+    placement: Option<&PlacementParams>,
+    handles: Vec<crate::handle::Handle>,
+) -> Vec<crate::handle::Handle> {
+    let f = frame_of(axis, placement).unwrap_or(Frame::IDENTITY);
+    if f.is_identity() {
+        return handles;
+    }
+    handles.iter().map(|h| h.map(|p| f.to_world(p))).collect()
+}

@@ -1,11 +1,21 @@
-//! Recipes: serde descriptions of deformations, built into `Box<dyn Deformation>`.
+//! Recipes: serde descriptions of deformations, built into `Box<dyn Deformation>`,
+//! and the registry of every kind.
 //!
 //! A recipe is a list of `[[deform]]` tables applied in order (composition,
 //! eq. 1). Each table names its technique by `kind`; vectors are arrays, angles
-//! are in degrees (`_deg`), lengths in the shape's units. Every kind accepts an
-//! optional `placement` that puts its canonical frame anywhere in space, and the
-//! axial kinds an `axis` ("x", "y" or "z") that maps the canonical e_z onto a
-//! world axis by a cyclic permutation (for "x": x→y, y→z, z→x).
+//! are in degrees (`_deg`), lengths in the shape's units. The kinds written in
+//! a canonical frame (Barr's, Blanc's, Decaudin's and Kurzion–Yagel's, Twister,
+//! Chang–Rockwood's and blendeforming) accept an optional `placement` that puts
+//! that frame anywhere in space, and the axial ones an `axis` ("x", "y" or "z")
+//! that maps the canonical e_z onto a world axis by a cyclic permutation (for
+//! "x": x→y, y→z, z→x). The others are written in world coordinates already
+//! (their points, curves, lattices and tools are placed where they are given),
+//! and refuse `placement` as an unknown field.
+//!
+//! Every kind is one line of the registry below ([`Spec`], [`KINDS`],
+//! [`CATALOGUE`]); its parameters, their conversion into the technique
+//! ([`KindSpec::build`]) and its handles ([`KindSpec::handles`]) live beside
+//! the technique, in its family's `spec.rs`.
 //!
 //! ```
 //! use spacewarp::{Deformation, recipe::Recipe};
@@ -21,40 +31,22 @@
 //! # Ok::<(), spacewarp::recipe::RecipeError>(())
 //! ```
 
-use crate::blend::sweeper::Sweeper;
-use crate::blend::sweepers::{Blending, Mirror, Sweepers};
-use crate::blend::swirl::Swirl;
-use crate::blend::swirling_sweeper::{SwirlMethod, SwirlingSweeper};
-use crate::blend::tool::{Field, Tool as SweepTool, ToolSpec};
+pub use crate::blend::spec::*;
 use crate::combine::{Blend, Compose, ConstantWeight, RadialWeight, WeightField};
-use crate::error::{direction, finite, finite3, interval, positive};
+pub use crate::curve::spec::*;
+use crate::error::{finite, finite3, positive};
+use crate::handle::Handle;
+pub use crate::lattice::spec::*;
 use crate::math::falloff::Falloff;
-use crate::math::profile::Shape;
-use crate::math::screw::AffineLog;
-use crate::placement::{place, Axis, Frame, PlacementParams};
-use crate::point::deflector::{
-    discontinuous::DiscontinuousDeflector, rotate::RotateDeflector, scale::ScaleDeflector,
-    translate::TranslateDeflector,
-};
-use crate::point::inflate::{Inflate, Tool};
-use crate::point::twister::{Twist as TwisterTwist, Twister};
-use crate::point::{bend::Bend, mold::Mold, pinch::Pinch, shear::Shear, taper::Taper, twist::Twist};
+pub use crate::point::spec::*;
+pub use crate::surface::spec::*;
 use crate::{Deformation, ParamError};
-use glam::DVec3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-mod curve;
-mod lattice;
-pub use curve::{
-    AxialSpec, BlendCurveSpec, BlendProfileName, BlendeformSpec, BoneSpec, ChangRockwoodSpec, FrameMethodName,
-    KeyPoseSpec, KnotFrameSpec, RecursionName, SkeletonDrivenSpec, SoffdSpec, StreamlinesName, SurfaceAxialSpec,
-};
-pub use lattice::{
-    BasisName, ContinuityName, CurveName, DffdSpec, DmffdBasisName, DmffdSpaceTimeSpec, DmffdSpec, EffdSpec, FfdSpec,
-    GradientsName, IffdBlendingName, IffdFieldSpec, IffdSpec, LocatorSpec, RepairName, ScodefSpec, SfdFieldSpec,
-    SfdSpec, SffdSpec, SkeletonSpec, WireBlendingName, WireSpec, WiresSpec,
-};
+pub use crate::kind::{Files, KindSpec};
+pub use crate::motion::{Factor, MotionSpec, RotateMotion, ScaleMotion};
+pub use crate::tool::ToolSpec;
 
 /// A recipe file: the deformations, applied in order.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -132,11 +124,11 @@ impl Recipe {
         let mut run: Vec<Box<dyn Deformation>> = Vec::new();
         for (i, s) in self.deform.iter().enumerate() {
             let at = |e: ParamError| e.at(&format!("deform[{i}]"));
-            if let Spec::Sfd(sfd) = s {
+            if let Some(surface) = s.surface() {
                 if !run.is_empty() {
                     out.push(Stage::Space(Compose::new(std::mem::take(&mut run))));
                 }
-                out.push(Stage::Surface(Box::new(sfd.build().map_err(at)?)));
+                out.push(Stage::Surface(surface.map_err(at)?));
             } else {
                 run.push(s.build().map_err(at)?);
             }
@@ -150,7 +142,7 @@ impl Recipe {
     /// Whether some deformation needs the surface (an SFD).
     #[must_use]
     pub fn needs_surface(&self) -> bool {
-        self.deform.iter().any(|s| matches!(s, Spec::Sfd(_)))
+        self.deform.iter().any(Spec::is_surface)
     }
 
     /// The composition of the recipe's deformations.
@@ -165,6 +157,33 @@ impl Recipe {
             .map(|(i, s)| s.build().map_err(|e| e.at(&format!("deform[{i}]"))))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Compose::new(parts))
+    }
+
+    /// The inverse of the recipe's composition: its entries' inverses, last
+    /// first (f = f_n ∘ … ∘ f_1, so f⁻¹ = f_1⁻¹ ∘ … ∘ f_n⁻¹).
+    ///
+    /// # Errors
+    /// The first invalid parameter, or `deform[i]` for the first entry that
+    /// has no inverse.
+    pub fn build_inverse(&self) -> Result<Compose, ParamError> {
+        let mut parts = Vec::with_capacity(self.deform.len());
+        for (i, s) in self.deform.iter().enumerate().rev() {
+            let f = s.build().map_err(|e| e.at(&format!("deform[{i}]")))?;
+            let inv = f.inverse().ok_or_else(|| {
+                ParamError::invalid(
+                    &format!("deform[{i}]"),
+                    format!("`{}` has no inverse here, so the recipe cannot be inverted", s.kind()),
+                )
+            })?;
+            parts.push(inv);
+        }
+        Ok(Compose::new(parts))
+    }
+
+    /// Every entry's handles, in world coordinates (see [`crate::handle`]).
+    #[must_use]
+    pub fn handles(&self) -> Vec<Handle> {
+        self.deform.iter().flat_map(Spec::handles).collect()
     }
 
     /// Replaces every mesh tool given by `file` with its `vertices` and `faces`,
@@ -186,41 +205,26 @@ impl Recipe {
     ///
     /// # Errors
     /// The first file that cannot be read or parsed, naming it.
-    pub fn load_files<M, T>(&mut self, mut mesh: M, mut text: T) -> Result<(), RecipeError>
+    pub fn load_files<M, T>(&mut self, mesh: M, text: T) -> Result<(), RecipeError>
     where
         M: FnMut(&str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String>,
         T: FnMut(&str) -> Result<String, String>,
     {
-        fn visit<M, T>(spec: &mut Spec, mesh: &mut M, text: &mut T) -> Result<(), RecipeError>
+        struct Loader<M, T>(M, T);
+        impl<M, T> Files for Loader<M, T>
         where
             M: FnMut(&str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String>,
             T: FnMut(&str) -> Result<String, String>,
         {
-            let mut fill = |tool: &mut ToolSpec| -> Result<(), RecipeError> {
-                if let ToolSpec::Mesh { file: Some(f), vertices, faces } = tool {
-                    if vertices.is_empty() {
-                        let (v, t) = mesh(f).map_err(RecipeError::Parse)?;
-                        *vertices = v;
-                        *faces = t;
-                    }
-                }
-                Ok(())
-            };
-            match spec {
-                Spec::Sweeper(s) => fill(&mut s.tool),
-                Spec::Sweepers(s) => s.tools.iter_mut().try_for_each(|t| fill(&mut t.tool)),
-                Spec::Blend(b) => b.children.iter_mut().try_for_each(|c| visit(c, mesh, text)),
-                Spec::Ffd(s) => match s.prm.clone() {
-                    Some(file) => {
-                        let contents = text(&file).map_err(RecipeError::Parse)?;
-                        s.fill_from_prm(&contents).map_err(|e| RecipeError::Parse(format!("{file}: {e}")))
-                    }
-                    None => Ok(()),
-                },
-                _ => Ok(()),
+            fn mesh(&mut self, path: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String> {
+                (self.0)(path)
+            }
+            fn text(&mut self, path: &str) -> Result<String, String> {
+                (self.1)(path)
             }
         }
-        self.deform.iter_mut().try_for_each(|s| visit(s, &mut mesh, &mut text))
+        let mut files = Loader(mesh, text);
+        self.deform.iter_mut().try_for_each(|s| s.load_files(&mut files)).map_err(RecipeError::Parse)
     }
 
     /// The JSON Schema of recipes.
@@ -239,342 +243,193 @@ pub enum Stage {
     Surface(Box<dyn crate::SurfaceDeformation>),
 }
 
-/// Every recipe kind, in the survey's order (the names [`Spec::kind`] returns).
-pub const KINDS: &[&str] = &[
-    "twist",
-    "taper",
-    "bend",
-    "pinch",
-    "mold",
-    "shear",
-    "inflate",
-    "translate_deflector",
-    "rotate_deflector",
-    "scale_deflector",
-    "discontinuous_deflector",
-    "twister",
-    "blend",
-    "chang_rockwood",
-    "axial",
-    "surface_axial",
-    "blendeform",
-    "skeleton",
-    "soffd",
-    "sweeper",
-    "sweepers",
-    "swirl",
-    "swirling_sweeper",
-    "ffd",
-    "effd",
-    "sffd",
-    "sfd",
-    "dmffd",
-    "dmffd_space_time",
-    "scodef",
-    "dffd",
-    "iffd",
-    "wires",
-];
-
-/// One deformation of a recipe, named by `kind`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Spec {
-    /// Barr twist (survey §2.1.1): rotation about the axis by an angle growing along it.
-    Twist(TwistSpec),
-    /// Barr taper (survey §2.1.1): scaling across the axis by a function along it.
-    Taper(TaperSpec),
-    /// Barr bend (survey §2.1.1): the part `range` of the axis bent onto a circular arc.
-    Bend(BendSpec),
-    /// Blanc pinch (survey §2.1.2): a taper of the first transverse axis only.
-    Pinch(TaperSpec),
-    /// Blanc mold (survey §2.1.2): radial scale by 1 + amplitude·cos(lobes·(φ − phase)).
-    Mold(MoldSpec),
-    /// Blanc shear (survey §2.1.2): translation of the first transverse axis by a function along the axis.
-    Shear(ShearSpec),
-    /// Decaudin inflation (survey §2.1.3, eq. 4): a star-convex tool blown up at `center`.
-    Inflate(InflateSpec),
-    /// Kurzion–Yagel translate deflector (survey §2.1.4, eq. 7).
-    TranslateDeflector(TranslateDeflectorSpec),
-    /// Kurzion–Yagel rotate deflector (survey §2.1.4, eq. 8).
-    RotateDeflector(RotateDeflectorSpec),
-    /// Kurzion–Yagel scale deflector (survey §2.1.4, eq. 9).
-    ScaleDeflector(ScaleDeflectorSpec),
-    /// Kurzion–Yagel discontinuous deflector (survey §2.1.4, eq. 10): space cut along a disk.
-    DiscontinuousDeflector(TranslateDeflectorSpec),
-    /// Llamas et al.'s Twister (survey §2.1.5, eq. 11–12): weighted screw motions between frames.
-    Twister(TwisterSpec),
-    /// Generic blending (survey §1.1, eq. 3): p + Σ w_i(p)(f_i(p) − p).
-    Blend(BlendSpec),
-    /// Chang–Rockwood generalized de Casteljau (survey §2.2.1, eq. 13–14): frames at knots along the axis.
-    ChangRockwood(ChangRockwoodSpec),
-    /// Axial deformation (survey §2.2.2, eq. 15–17): space follows a curved reference axis onto its deformed copy.
-    Axial(AxialSpec),
-    /// Axial deformation extended to a reference surface (survey §2.2.2, Crespin): space follows a mesh onto its deformed copy.
-    SurfaceAxial(SurfaceAxialSpec),
-    /// Blendeforming (survey §2.2.3, eq. 18–19): streamlines that never cross, amplitudes below d_max.
-    Blendeform(BlendeformSpec),
-    /// Skeleton-driven dynamic deformation (survey §2.2.4): an elastic lattice over posed bones, simulated frame by frame.
-    Skeleton(SkeletonDrivenSpec),
-    /// Surface-oriented FFD (survey §2.3.1, eq. 20–21): a coarse reference surface and its posed driver.
-    Soffd(SoffdSpec),
-    /// Sweeper (survey §2.5.6, eq. 46–58): a tool swept by a motion, in foldover-free steps.
-    Sweeper(SweeperSpec),
-    /// Simultaneous sweepers (survey §2.5.6, eq. 59–62), with an optional mirror plane.
-    Sweepers(SweepersSpec),
-    /// Swirl (survey §2.5.7, eq. 64): a volume-preserving local rotation.
-    Swirl(SwirlSpec),
-    /// Swirling-sweeper (survey §2.5.7, eq. 65–71): pulls `from` by `translate`, preserving volume.
-    SwirlingSweeper(SwirlingSweeperSpec),
-    /// Free-form deformation (survey §2.4.1, eq. 22–23): a lattice of control vectors on a box; reads PyGeM `.prm` files.
-    Ffd(FfdSpec),
-    /// Extended FFD (survey §2.4.2, eq. 24): hexahedral cells placed anywhere, each a tricubic Bézier FFD.
-    Effd(EffdSpec),
-    /// FFD with lattices of arbitrary topology (survey §2.4.4): cells of any shape refined by volumetric subdivision.
-    Sffd(SffdSpec),
-    /// Scalar-field guided deformation (survey §2.4.5, eq. 25–32): vertices ride an animated field's level sets; meshes only.
-    Sfd(SfdSpec),
-    /// Direct manipulation of FFD (survey §2.5.1, eq. 33–36): point constraints, split into foldover-free steps (§2.4.3).
-    Dmffd(DmffdSpec),
-    /// Space-time DMFFD (survey §2.5.1, eq. 38): timed constraints, the shapes at t0 and tf untouched; the frame at `time`.
-    DmffdSpaceTime(DmffdSpaceTimeSpec),
-    /// Simple constrained deformations (survey §2.5.2, eq. 39–42): point constraints with radii of influence.
-    Scodef(ScodefSpec),
-    /// Dirichlet FFD (survey §2.5.3, eq. 43): control points anywhere, Sibson coordinates in their Voronoi diagram.
-    Dffd(DffdSpec),
-    /// Implicit free-form deformations (survey §2.5.4, eq. 44–45): skeleton fields modulating transformations.
-    Iffd(IffdSpec),
-    /// Wires (survey §2.5.5): reference and wire curves with radii, blended by influence, displacement or product weights.
-    Wires(WiresSpec),
+/// One kind of the catalogue: its name, where the survey describes it, what it
+/// does, and its parameters (from the spec's own documentation).
+#[derive(Clone, Copy, Debug)]
+pub struct KindInfo {
+    /// The name written as `kind = "…"`.
+    pub name: &'static str,
+    /// The survey's section, equations and figures.
+    pub section: &'static str,
+    /// What it does, in one line.
+    pub summary: &'static str,
+    schema: fn() -> schemars::schema::RootSchema,
 }
 
-/// Which direction of a ray deflector to apply.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum DeflectorMap {
-    /// What the artist sees: the inverse of the survey's equation.
-    #[default]
-    Shape,
-    /// The survey's equation as printed: the map applied to rays.
-    Ray,
+/// One parameter of a kind.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamInfo {
+    /// The field's name in a recipe.
+    pub name: String,
+    /// Whether a recipe must give it.
+    pub required: bool,
+    /// Its default, as JSON, when it has one.
+    pub default: Option<String>,
+    /// What it is, with its unit and allowed values.
+    pub doc: String,
 }
 
-fn default_range() -> [f64; 2] {
-    [0.0, 1.0]
+impl KindInfo {
+    /// The kind's parameters, in the order the spec declares them.
+    #[must_use]
+    pub fn params(&self) -> Vec<ParamInfo> {
+        let root = (self.schema)();
+        let Some(object) = root.schema.object.as_deref() else {
+            return Vec::new();
+        };
+        object
+            .properties
+            .iter()
+            .map(|(name, s)| {
+                let meta = match s {
+                    schemars::schema::Schema::Object(o) => o.metadata.as_deref(),
+                    schemars::schema::Schema::Bool(_) => None,
+                };
+                ParamInfo {
+                    name: name.clone(),
+                    required: object.required.contains(name),
+                    default: meta.and_then(|m| m.default.as_ref()).map(ToString::to_string),
+                    doc: meta.and_then(|m| m.description.clone()).unwrap_or_default(),
+                }
+            })
+            .collect()
+    }
+
+    /// The JSON Schema of the kind's table.
+    #[must_use]
+    pub fn schema(&self) -> schemars::schema::RootSchema {
+        (self.schema)()
+    }
 }
 
-/// Parameters of `kind = "twist"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TwistSpec {
-    /// The axis of the twist (default "z").
-    #[serde(default)]
-    pub axis: Axis,
-    /// [z0, z1] along the axis: θ grows from 0 at z0 to `angle_deg` at z1, constant outside (default [0, 1]).
-    #[serde(default = "default_range")]
-    pub range: [f64; 2],
-    /// θ(z1) − θ(z0) in degrees.
-    pub angle_deg: f64,
-    /// "linear" (default) or "smooth" (C¹ smoothstep) growth of θ.
-    #[serde(default)]
-    pub profile: Shape,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
+fn schema_of<T: JsonSchema>() -> schemars::schema::RootSchema {
+    schemars::schema_for!(T)
 }
 
-/// Parameters of `kind = "taper"` and `kind = "pinch"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TaperSpec {
-    /// The axis (default "z").
-    #[serde(default)]
-    pub axis: Axis,
-    /// [z0, z1] along the axis (default [0, 1]).
-    #[serde(default = "default_range")]
-    pub range: [f64; 2],
-    /// [r0, r1]: the scale below z0 and above z1, monotonic between (≥ 0, unitless).
-    pub scale: [f64; 2],
-    /// "linear" (default) or "smooth".
-    #[serde(default)]
-    pub profile: Shape,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
+/// The kind named `name`, if there is one.
+#[must_use]
+pub fn kind_info(name: &str) -> Option<&'static KindInfo> {
+    CATALOGUE.iter().find(|k| k.name == name)
 }
 
-/// Parameters of `kind = "bend"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct BendSpec {
-    /// The axis (default "z"); the bend turns it towards the first transverse axis.
-    #[serde(default)]
-    pub axis: Axis,
-    /// [z0, z1]: the bent part; identity before z0, rigid beyond z1 (default [0, 1]).
-    #[serde(default = "default_range")]
-    pub range: [f64; 2],
-    /// Total bend angle in degrees; the radius is ρ = (z1 − z0)/θ.
-    pub angle_deg: f64,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
+/// The registry: one line per kind makes its [`Spec`] variant, its name in
+/// [`KINDS`], its [`CATALOGUE`] entry and every dispatch on it, exhaustively.
+macro_rules! registry {
+    ($($variant:ident($spec:ty) = $name:literal, $section:literal, $summary:literal;)*) => {
+        /// One deformation of a recipe, named by `kind`.
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+        #[serde(tag = "kind")]
+        pub enum Spec {
+            $(
+                #[doc = concat!($summary, " (survey ", $section, ").")]
+                #[serde(rename = $name)]
+                $variant($spec),
+            )*
+        }
+
+        /// Every recipe kind, in the survey's order (the names [`Spec::kind`] returns).
+        pub const KINDS: &[&str] = &[$($name),*];
+
+        /// Every recipe kind, with its section, summary and parameters.
+        pub const CATALOGUE: &[KindInfo] = &[
+            $(KindInfo { name: $name, section: $section, summary: $summary, schema: schema_of::<$spec> },)*
+        ];
+
+        impl Spec {
+            /// The kind's name, as written in recipes.
+            #[must_use]
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => $name,)*
+                }
+            }
+
+            fn as_kind(&self) -> &dyn KindSpec {
+                match self {
+                    $(Self::$variant(s) => s,)*
+                }
+            }
+
+            fn as_kind_mut(&mut self) -> &mut dyn KindSpec {
+                match self {
+                    $(Self::$variant(s) => s,)*
+                }
+            }
+        }
+    };
 }
 
-/// Parameters of `kind = "mold"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MoldSpec {
-    /// The axis (default "z").
-    #[serde(default)]
-    pub axis: Axis,
-    /// Number of lobes k ≥ 1 of the shape function.
-    pub lobes: u32,
-    /// Amplitude a, with |a| < 1 (unitless).
-    pub amplitude: f64,
-    /// Phase φ0 of the first lobe, in degrees (default 0).
-    #[serde(default)]
-    pub phase_deg: f64,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
+registry! {
+    Twist(TwistSpec) = "twist", "§2.1.1, figure 2", "Barr twist: rotation about the axis by an angle growing along it";
+    Taper(TaperSpec) = "taper", "§2.1.1, figure 1", "Barr taper: scaling across the axis by a function along it";
+    Bend(BendSpec) = "bend", "§2.1.1, figure 3", "Barr bend: the part `range` of the axis bent onto a circular arc";
+    Pinch(PinchSpec) = "pinch", "§2.1.2, figure 4", "Blanc pinch: a taper of the first transverse axis only";
+    Mold(MoldSpec) = "mold", "§2.1.2, figure 5", "Blanc mold: radial scale by 1 + amplitude·cos(lobes·(φ − phase))";
+    Shear(ShearSpec) = "shear", "§2.1.2, figure 6", "Blanc shear: translation of the first transverse axis by a function along the axis";
+    Inflate(InflateSpec) = "inflate", "§2.1.3, eq. 4–5", "Decaudin inflation: a star-convex tool blown up at `center`";
+    TranslateDeflector(TranslateDeflectorSpec) = "translate_deflector", "§2.1.4, eq. 7", "Kurzion–Yagel translate deflector";
+    RotateDeflector(RotateDeflectorSpec) = "rotate_deflector", "§2.1.4, eq. 8", "Kurzion–Yagel rotate deflector";
+    ScaleDeflector(ScaleDeflectorSpec) = "scale_deflector", "§2.1.4, eq. 9", "Kurzion–Yagel scale deflector";
+    DiscontinuousDeflector(DiscontinuousDeflectorSpec) = "discontinuous_deflector", "§2.1.4, eq. 10", "Kurzion–Yagel discontinuous deflector: space cut along a disk";
+    Twister(TwisterSpec) = "twister", "§2.1.5, eq. 11–12", "Llamas et al.'s Twister: weighted screw motions between frames";
+    Blend(BlendSpec) = "blend", "§1.1, eq. 3", "Generic blending: p + Σ w_i(p)(f_i(p) − p)";
+    ChangRockwood(ChangRockwoodSpec) = "chang_rockwood", "§2.2.1, eq. 13–14", "Chang–Rockwood generalized de Casteljau: frames at knots along the axis";
+    Axial(AxialSpec) = "axial", "§2.2.2, eq. 15–17", "Axial deformation: space follows a curved reference axis onto its deformed copy";
+    SurfaceAxial(SurfaceAxialSpec) = "surface_axial", "§2.2.2 (Crespin)", "Axial deformation along a reference surface: space follows a mesh onto its deformed copy";
+    Blendeform(BlendeformSpec) = "blendeform", "§2.2.3, eq. 18–19", "Blendeforming: streamlines that never cross, amplitudes below d_max";
+    Skeleton(SkeletonDrivenSpec) = "skeleton", "§2.2.4", "Skeleton-driven dynamic deformation: an elastic lattice over posed bones, simulated frame by frame";
+    Soffd(SoffdSpec) = "soffd", "§2.3.1, eq. 20–21", "Surface-oriented FFD: a coarse reference surface and its posed driver";
+    Sweeper(SweeperSpec) = "sweeper", "§2.5.6, eq. 46–58", "Sweeper: a tool swept by a motion, in foldover-free steps";
+    Sweepers(SweepersSpec) = "sweepers", "§2.5.6, eq. 59–62", "Simultaneous sweepers, with an optional mirror plane";
+    Swirl(SwirlSpec) = "swirl", "§2.5.7, eq. 64", "Swirl: a volume-preserving local rotation";
+    SwirlingSweeper(SwirlingSweeperSpec) = "swirling_sweeper", "§2.5.7, eq. 65–71", "Swirling-sweeper: pulls `from` by `translate`, preserving volume";
+    Ffd(FfdSpec) = "ffd", "§2.4.1, eq. 22–23", "Free-form deformation: a lattice of control vectors on a box; reads PyGeM `.prm` files";
+    Effd(EffdSpec) = "effd", "§2.4.2, eq. 24", "Extended FFD: hexahedral cells placed anywhere, each a tricubic Bézier FFD";
+    Sffd(SffdSpec) = "sffd", "§2.4.4", "FFD with lattices of arbitrary topology: cells of any shape refined by volumetric subdivision";
+    Sfd(SfdSpec) = "sfd", "§2.4.5, eq. 25–32", "Scalar-field guided deformation: vertices ride an animated field's level sets; meshes only";
+    Dmffd(DmffdSpec) = "dmffd", "§2.5.1, eq. 33–36; §2.4.3", "Direct manipulation of FFD: point constraints, split into foldover-free steps";
+    DmffdSpaceTime(DmffdSpaceTimeSpec) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
+    Scodef(ScodefSpec) = "scodef", "§2.5.2, eq. 39–42", "Simple constrained deformations: point constraints with radii of influence";
+    Dffd(DffdSpec) = "dffd", "§2.5.3, eq. 43", "Dirichlet FFD: control points anywhere, Sibson coordinates in their Voronoi diagram";
+    Iffd(IffdSpec) = "iffd", "§2.5.4, eq. 44–45", "Implicit free-form deformations: skeleton fields modulating transformations";
+    Wires(WiresSpec) = "wires", "§2.5.5", "Wires: reference and wire curves with radii, blended by influence, displacement or product weights";
 }
 
-/// Parameters of `kind = "shear"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ShearSpec {
-    /// The axis (default "z").
-    #[serde(default)]
-    pub axis: Axis,
-    /// [z0, z1] along the axis (default [0, 1]).
-    #[serde(default = "default_range")]
-    pub range: [f64; 2],
-    /// The translation of the first transverse axis above z1 (length).
-    pub offset: f64,
-    /// "linear" (default) or "smooth".
-    #[serde(default)]
-    pub profile: Shape,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
-}
+impl Spec {
+    /// The validated deformation.
+    ///
+    /// # Errors
+    /// The first invalid parameter, with its field path; a surface kind (SFD),
+    /// which moves a mesh's vertices and is no space deformation.
+    pub fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        self.as_kind().build()
+    }
 
-/// Parameters of `kind = "inflate"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct InflateSpec {
-    /// The centre c of the tool (a point of the canonical frame).
-    pub center: [f64; 3],
-    /// The tool: `{ shape = "sphere", radius }`, `{ shape = "ellipsoid", radii }`,
-    /// `{ shape = "box", half_extents }` or `{ shape = "superellipsoid", radii, exponents }`.
-    pub tool: Tool,
-    /// Apply eq. 5 (the inverse, deflating) instead of eq. 4 (default false).
-    #[serde(default)]
-    pub inverse: bool,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
-}
+    /// The control structure in world coordinates (see [`crate::handle`]).
+    #[must_use]
+    pub fn handles(&self) -> Vec<Handle> {
+        self.as_kind().handles()
+    }
 
-/// Parameters of `kind = "translate_deflector"` and `kind = "discontinuous_deflector"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TranslateDeflectorSpec {
-    /// Centre c of the ball.
-    pub center: [f64; 3],
-    /// Radius r of the ball (> 0).
-    pub radius: f64,
-    /// The translation t of eq. 7, |t| ≤ 3√3 r/8.
-    pub translation: [f64; 3],
-    /// "shape" (default: what the artist sees) or "ray" (the equation as printed).
-    #[serde(default)]
-    pub map: DeflectorMap,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
-}
+    /// Whether this kind moves a surface's vertices rather than space.
+    #[must_use]
+    pub fn is_surface(&self) -> bool {
+        matches!(self, Self::Sfd(_))
+    }
 
-/// Parameters of `kind = "rotate_deflector"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RotateDeflectorSpec {
-    /// Centre c of the ball.
-    pub center: [f64; 3],
-    /// Radius r of the ball (> 0).
-    pub radius: f64,
-    /// The rotation axis n through c (non-zero).
-    #[serde(default = "default_z")]
-    pub axis: [f64; 3],
-    /// The rotation of the centre, θ, in degrees (any value).
-    pub angle_deg: f64,
-    /// "shape" (default) or "ray".
-    #[serde(default)]
-    pub map: DeflectorMap,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
-}
+    /// The surface deformation of a surface kind, `None` for space kinds.
+    #[must_use]
+    pub fn surface(&self) -> Option<Result<Box<dyn crate::SurfaceDeformation>, ParamError>> {
+        self.as_kind().surface()
+    }
 
-fn default_z() -> [f64; 3] {
-    [0.0, 0.0, 1.0]
-}
-
-/// Parameters of `kind = "scale_deflector"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ScaleDeflectorSpec {
-    /// Centre c of the ball.
-    pub center: [f64; 3],
-    /// Radius r of the ball (> 0).
-    pub radius: f64,
-    /// The factor s of eq. 9, −27/16 < s ≤ 1; s > 0 magnifies the middle by up to 1/(1 − s).
-    pub scale: f64,
-    /// "shape" (default) or "ray".
-    #[serde(default)]
-    pub map: DeflectorMap,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
-}
-
-/// One twist of `kind = "twister"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TwistSpecOfTwister {
-    /// The frame's origin o: the centre of the ball of influence.
-    pub origin: [f64; 3],
-    /// Radius r of the ball of influence (eq. 12).
-    pub radius: f64,
-    /// Where o goes (default: o).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub target_origin: Option<[f64; 3]>,
-    /// The frame's [u, v] (orthonormal; w = u × v). Default `[[1, 0, 0], [0, 1, 0]]`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub frame: Option<[[f64; 3]; 2]>,
-    /// The target frame's [u′, v′]; or give `rotation_axis` and `rotation_deg` instead.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub target_frame: Option<[[f64; 3]; 2]>,
-    /// Axis of the rotation that takes the frame to the target frame.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rotation_axis: Option<[f64; 3]>,
-    /// Angle of that rotation in degrees (default 0).
-    #[serde(default)]
-    pub rotation_deg: f64,
-}
-
-/// Parameters of `kind = "twister"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TwisterSpec {
-    /// The twists; their weighted displacements add.
-    pub twists: Vec<TwistSpecOfTwister>,
-    /// Mix the weights so that every origin reaches its target exactly (the
-    /// two-point constraint; default false).
-    #[serde(default)]
-    pub constrained: bool,
-    /// Where the canonical frame goes (default: the world frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<PlacementParams>,
+    /// Reads what the spec names by file.
+    ///
+    /// # Errors
+    /// The first file that cannot be read or parsed, naming it.
+    pub fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        self.as_kind_mut().load_files(files)
+    }
 }
 
 /// A falloff's name in a recipe.
@@ -631,447 +486,31 @@ pub struct BlendSpec {
     pub normalize: bool,
 }
 
-/// A motion of a sweeper's tool: `{ translate = [x, y, z] }`,
-/// `{ rotate = { center, axis, angle_deg } }` or `{ scale = { center, factor } }`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum MotionSpec {
-    /// A translation by the vector.
-    Translate([f64; 3]),
-    /// A rotation about an axis.
-    Rotate(RotateMotion),
-    /// A scaling about a centre.
-    Scale(ScaleMotion),
-}
-
-/// A rotation of a sweeper's tool.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RotateMotion {
-    /// A point of the axis.
-    pub center: [f64; 3],
-    /// The axis direction (non-zero).
-    pub axis: [f64; 3],
-    /// The angle in degrees (right-handed about `axis`).
-    pub angle_deg: f64,
-}
-
-/// A scaling of a sweeper's tool.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ScaleMotion {
-    /// The fixed point.
-    pub center: [f64; 3],
-    /// The factor (> 0): a number, or [x, y, z] along the world axes.
-    pub factor: Factor,
-}
-
-/// A scale factor: uniform or per axis.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(untagged)]
-pub enum Factor {
-    /// The same factor along every axis.
-    Uniform(f64),
-    /// One factor per world axis.
-    PerAxis([f64; 3]),
-}
-
-fn default_lambda() -> f64 {
-    0.5
-}
-
-/// Parameters of `kind = "sweeper"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SweeperSpec {
-    /// `{ shape = "ball", center, radius }` or `{ shape = "ellipsoid", center, radii }`.
-    pub tool: ToolSpec,
-    /// λ of eq. 46: the thickness over which the tool's effect falls to 0 (length, > 0; default 0.5).
-    #[serde(default = "default_lambda")]
-    pub lambda: f64,
-    /// The motion M.
-    pub motion: MotionSpec,
-    /// Force the number of steps s (default: eq. 49's bound with a 10% margin).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub steps: Option<usize>,
-    /// Accept `steps` at or below the foldover bound (default false).
-    #[serde(default)]
-    pub allow_foldover: bool,
-}
-
-/// One tool of `kind = "sweepers"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ToolMotionSpec {
-    /// The tool.
-    pub tool: ToolSpec,
-    /// λ of eq. 46 (default 0.5).
-    #[serde(default = "default_lambda")]
-    pub lambda: f64,
-    /// Its motion.
-    pub motion: MotionSpec,
-}
-
-/// A mirror plane.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MirrorSpec {
-    /// A point of the plane (default the origin).
-    #[serde(default)]
-    pub point: [f64; 3],
-    /// The plane's normal (non-zero).
-    pub normal: [f64; 3],
-}
-
-/// Parameters of `kind = "sweepers"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SweepersSpec {
-    /// The tools and their motions.
-    pub tools: Vec<ToolMotionSpec>,
-    /// Mirror every tool and its motion by this plane (symmetric modeling).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mirror: Option<MirrorSpec>,
-    /// "normalized" (eq. 60, default) or "additive" (eq. 59).
-    #[serde(default)]
-    pub blending: Blending,
-    /// Force the number of steps (default: eq. 62's bound with a 10% margin).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub steps: Option<usize>,
-    /// Accept `steps` at or below the foldover bound (default false).
-    #[serde(default)]
-    pub allow_foldover: bool,
-}
-
-/// Parameters of `kind = "swirl"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SwirlSpec {
-    /// The centre c.
-    pub center: [f64; 3],
-    /// The rotation axis v through c (non-zero).
-    pub axis: [f64; 3],
-    /// The rotation at the centre, in degrees.
-    pub angle_deg: f64,
-    /// The radius of influence λ (> 0).
-    pub lambda: f64,
-}
-
-fn default_swirls() -> u32 {
-    8
-}
-
-/// Parameters of `kind = "swirling_sweeper"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SwirlingSweeperSpec {
-    /// The point h that is pulled.
-    pub from: [f64; 3],
-    /// The translation t: h goes to h + t.
-    pub translate: [f64; 3],
-    /// The radius r of the circle of swirls (> 0); their influence reaches 3r from h.
-    pub radius: f64,
-    /// Number of swirls n on the circle (1–64, default 8).
-    #[serde(default = "default_swirls")]
-    pub swirls: u32,
-    /// "split" (default: exactly volume-preserving) or "summed" (eq. 65).
-    #[serde(default)]
-    pub method: SwirlMethod,
-    /// Force the number of steps (default: eq. 67, max(1, ⌈4‖t‖/r⌉)).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub steps: Option<usize>,
-}
-
-impl MotionSpec {
-    /// log M.
-    ///
-    /// # Errors
-    /// Values that are not finite, a zero axis, or a factor that is not positive.
-    pub fn log(&self) -> Result<AffineLog, ParamError> {
-        Ok(match self {
-            Self::Translate(d) => AffineLog::translation(finite3("translate", *d)?),
-            Self::Rotate(r) => AffineLog::rotation(
-                finite3("rotate.center", r.center)?,
-                direction("rotate.axis", r.axis)?,
-                finite("rotate.angle_deg", r.angle_deg)?.to_radians(),
-            ),
-            Self::Scale(s) => {
-                let f = match s.factor {
-                    Factor::Uniform(f) => [f; 3],
-                    Factor::PerAxis(f) => f,
-                };
-                for (i, x) in f.iter().enumerate() {
-                    positive(&format!("scale.factor[{i}]"), *x)?;
-                }
-                AffineLog::scaling(finite3("scale.center", s.center)?, DVec3::from_array(f))
-            }
-        })
-    }
-}
-
-fn field(tool: &ToolSpec, lambda: f64) -> Result<Field, ParamError> {
-    Ok(Field { tool: SweepTool::try_from(tool).map_err(|e| e.at("tool"))?, lambda: positive("lambda", lambda)? })
-}
-
-impl Spec {
-    /// The kind's name, as written in recipes.
-    #[must_use]
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Twist(_) => "twist",
-            Self::Taper(_) => "taper",
-            Self::Bend(_) => "bend",
-            Self::Pinch(_) => "pinch",
-            Self::Mold(_) => "mold",
-            Self::Shear(_) => "shear",
-            Self::Inflate(_) => "inflate",
-            Self::TranslateDeflector(_) => "translate_deflector",
-            Self::RotateDeflector(_) => "rotate_deflector",
-            Self::ScaleDeflector(_) => "scale_deflector",
-            Self::DiscontinuousDeflector(_) => "discontinuous_deflector",
-            Self::Twister(_) => "twister",
-            Self::Blend(_) => "blend",
-            Self::Sweeper(_) => "sweeper",
-            Self::Sweepers(_) => "sweepers",
-            Self::Swirl(_) => "swirl",
-            Self::SwirlingSweeper(_) => "swirling_sweeper",
-            Self::Ffd(_) => "ffd",
-            Self::Effd(_) => "effd",
-            Self::Sffd(_) => "sffd",
-            Self::Sfd(_) => "sfd",
-            Self::Dmffd(_) => "dmffd",
-            Self::DmffdSpaceTime(_) => "dmffd_space_time",
-            Self::Scodef(_) => "scodef",
-            Self::Dffd(_) => "dffd",
-            Self::ChangRockwood(_) => "chang_rockwood",
-            Self::Axial(_) => "axial",
-            Self::SurfaceAxial(_) => "surface_axial",
-            Self::Blendeform(_) => "blendeform",
-            Self::Skeleton(_) => "skeleton",
-            Self::Soffd(_) => "soffd",
-            Self::Iffd(_) => "iffd",
-            Self::Wires(_) => "wires",
+impl KindSpec for BlendSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        if self.children.len() != self.weights.len() {
+            return Err(ParamError::invalid(
+                "weights",
+                format!("give one weight per child: {} children, {} weights", self.children.len(), self.weights.len()),
+            ));
         }
-    }
-
-    /// The validated deformation.
-    ///
-    /// # Errors
-    /// The first invalid parameter, with its field path.
-    pub fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
-        Ok(match self {
-            Self::Twist(s) => {
-                let (z0, z1) = interval("range", s.range)?;
-                let angle = finite("angle_deg", s.angle_deg)?.to_radians();
-                placed(s.axis, s.placement.as_ref(), Box::new(Twist::new(z0, z1, angle, s.profile)?))?
-            }
-            Self::Taper(s) => {
-                let (z0, z1) = interval("range", s.range)?;
-                let t = Taper::new(z0, z1, s.scale[0], s.scale[1], s.profile)?;
-                placed(s.axis, s.placement.as_ref(), Box::new(t))?
-            }
-            Self::Pinch(s) => {
-                let (z0, z1) = interval("range", s.range)?;
-                let t = Pinch::new(z0, z1, s.scale[0], s.scale[1], s.profile)?;
-                placed(s.axis, s.placement.as_ref(), Box::new(t))?
-            }
-            Self::Bend(s) => {
-                let (z0, z1) = interval("range", s.range)?;
-                let angle = finite("angle_deg", s.angle_deg)?.to_radians();
-                placed(s.axis, s.placement.as_ref(), Box::new(Bend::new(z0, z1, angle)?))?
-            }
-            Self::Mold(s) => {
-                let phase = finite("phase_deg", s.phase_deg)?.to_radians();
-                placed(s.axis, s.placement.as_ref(), Box::new(Mold::new(s.lobes, s.amplitude, phase)?))?
-            }
-            Self::Shear(s) => {
-                let (z0, z1) = interval("range", s.range)?;
-                placed(s.axis, s.placement.as_ref(), Box::new(Shear::new(z0, z1, s.offset, s.profile)?))?
-            }
-            Self::Inflate(s) => {
-                let f = Inflate::new(finite3("center", s.center)?, s.tool)?;
-                let f: Box<dyn Deformation> = if s.inverse {
-                    f.inverse().ok_or_else(|| ParamError::invalid("inverse", "no inverse"))?
-                } else {
-                    Box::new(f)
-                };
-                placed(Axis::Z, s.placement.as_ref(), f)?
-            }
-            Self::TranslateDeflector(s) => {
-                let f = match s.map {
-                    DeflectorMap::Shape => TranslateDeflector::new(s.center, s.radius, s.translation)?,
-                    DeflectorMap::Ray => TranslateDeflector::ray_map(s.center, s.radius, s.translation)?,
-                };
-                placed(Axis::Z, s.placement.as_ref(), Box::new(f))?
-            }
-            Self::DiscontinuousDeflector(s) => {
-                let f = match s.map {
-                    DeflectorMap::Shape => DiscontinuousDeflector::new(s.center, s.radius, s.translation)?,
-                    DeflectorMap::Ray => DiscontinuousDeflector::ray_map(s.center, s.radius, s.translation)?,
-                };
-                placed(Axis::Z, s.placement.as_ref(), Box::new(f))?
-            }
-            Self::RotateDeflector(s) => {
-                let theta = finite("angle_deg", s.angle_deg)?.to_radians();
-                let f = match s.map {
-                    DeflectorMap::Shape => RotateDeflector::new(s.center, s.radius, s.axis, theta)?,
-                    DeflectorMap::Ray => RotateDeflector::ray_map(s.center, s.radius, s.axis, theta)?,
-                };
-                placed(Axis::Z, s.placement.as_ref(), Box::new(f))?
-            }
-            Self::ScaleDeflector(s) => {
-                let f = match s.map {
-                    DeflectorMap::Shape => ScaleDeflector::new(s.center, s.radius, s.scale)?,
-                    DeflectorMap::Ray => ScaleDeflector::ray_map(s.center, s.radius, s.scale)?,
-                };
-                placed(Axis::Z, s.placement.as_ref(), Box::new(f))?
-            }
-            Self::Twister(s) => {
-                if s.twists.is_empty() {
-                    return Err(ParamError::invalid("twists", "give at least one twist"));
-                }
-                let twists = s
-                    .twists
-                    .iter()
-                    .enumerate()
-                    .map(|(i, t)| twister_twist(t).map_err(|e| e.at(&format!("twists[{i}]"))))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let f = if s.constrained { Twister::constrained(twists)? } else { Twister::new(twists) };
-                placed(Axis::Z, s.placement.as_ref(), Box::new(f))?
-            }
-            Self::Blend(s) => {
-                if s.children.len() != s.weights.len() {
-                    return Err(ParamError::invalid(
-                        "weights",
-                        format!(
-                            "give one weight per child: {} children, {} weights",
-                            s.children.len(),
-                            s.weights.len()
-                        ),
-                    ));
-                }
-                if s.children.is_empty() {
-                    return Err(ParamError::invalid("children", "give at least one child"));
-                }
-                let mut children = Vec::with_capacity(s.children.len());
-                for (i, (c, w)) in s.children.iter().zip(&s.weights).enumerate() {
-                    let f = c.build().map_err(|e| e.at(&format!("children[{i}]")))?;
-                    let w = weight(w).map_err(|e| e.at(&format!("weights[{i}]")))?;
-                    children.push((f, w));
-                }
-                Box::new(Blend::new(children, s.normalize))
-            }
-            Self::Sweeper(s) => {
-                let f = field(&s.tool, s.lambda)?;
-                let log = s.motion.log().map_err(|e| e.at("motion"))?;
-                Box::new(Sweeper::new(f, log, s.steps, s.allow_foldover)?)
-            }
-            Self::Sweepers(s) => {
-                let tools = s
-                    .tools
-                    .iter()
-                    .enumerate()
-                    .map(|(i, t)| -> Result<_, ParamError> {
-                        let at = format!("tools[{i}]");
-                        Ok((
-                            field(&t.tool, t.lambda).map_err(|e| e.at(&at))?,
-                            t.motion.log().map_err(|e| e.at(&format!("{at}.motion")))?,
-                        ))
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                let mirror = match &s.mirror {
-                    Some(m) => Some(Mirror {
-                        point: finite3("mirror.point", m.point)?,
-                        normal: direction("mirror.normal", m.normal)?,
-                    }),
-                    None => None,
-                };
-                Box::new(Sweepers::new(tools, mirror, s.blending, s.steps, s.allow_foldover)?)
-            }
-            Self::Ffd(s) => Box::new(s.build()?),
-            Self::Dmffd(s) => s.build()?,
-            Self::DmffdSpaceTime(s) => Box::new(s.build()?),
-            Self::Scodef(s) => Box::new(s.build()?),
-            Self::Dffd(s) => Box::new(s.build()?),
-            Self::ChangRockwood(s) => s.build()?,
-            Self::Axial(s) => Box::new(s.build()?),
-            Self::SurfaceAxial(s) => Box::new(s.build()?),
-            Self::Blendeform(s) => s.build()?,
-            Self::Skeleton(s) => Box::new(s.build()?),
-            Self::Soffd(s) => Box::new(s.build()?),
-            Self::Iffd(s) => Box::new(s.build()?),
-            Self::Wires(s) => Box::new(s.build()?),
-            Self::Effd(s) => Box::new(s.build()?),
-            Self::Sffd(s) => Box::new(s.build()?),
-            Self::Sfd(_) => {
-                return Err(ParamError::invalid(
-                    "kind",
-                    "`sfd` moves a surface's vertices, not space: it cannot be blended or used as a space deformation (apply the recipe to a mesh)",
-                ))
-            }
-            Self::Swirl(s) => Box::new(Swirl::new(
-                finite3("center", s.center)?,
-                direction("axis", s.axis)?,
-                finite("angle_deg", s.angle_deg)?.to_radians(),
-                positive("lambda", s.lambda)?,
-            )?),
-            Self::SwirlingSweeper(s) => Box::new(SwirlingSweeper::new(
-                finite3("from", s.from)?,
-                finite3("translate", s.translate)?,
-                s.radius,
-                s.swirls,
-                s.method,
-                s.steps,
-            )?),
-        })
-    }
-}
-
-fn placed(
-    axis: Axis,
-    placement: Option<&PlacementParams>,
-    inner: Box<dyn Deformation>,
-) -> Result<Box<dyn Deformation>, ParamError> {
-    let world = match placement {
-        Some(p) => Frame::try_from(p).map_err(|e| e.at("placement"))?,
-        None => Frame::IDENTITY,
-    };
-    Ok(place(world.then(&Frame::axis(axis)), inner))
-}
-
-fn twister_twist(t: &TwistSpecOfTwister) -> Result<TwisterTwist, ParamError> {
-    let o = finite3("origin", t.origin)?;
-    let o2 = match t.target_origin {
-        Some(v) => finite3("target_origin", v)?,
-        None => o,
-    };
-    let vec2 = |field: &str, f: [[f64; 3]; 2]| -> Result<[DVec3; 2], ParamError> {
-        Ok([finite3(&format!("{field}[0]"), f[0])?, finite3(&format!("{field}[1]"), f[1])?])
-    };
-    let from = match t.frame {
-        Some(f) => vec2("frame", f)?,
-        None => [DVec3::X, DVec3::Y],
-    };
-    let to = match (t.target_frame, t.rotation_axis) {
-        (Some(_), Some(_)) => {
-            return Err(ParamError::invalid("target_frame", "give either target_frame or rotation_axis, not both"))
+        if self.children.is_empty() {
+            return Err(ParamError::invalid("children", "give at least one child"));
         }
-        (Some(f), None) => vec2("target_frame", f)?,
-        (None, Some(axis)) => {
-            let r = crate::math::rotation::about_axis(
-                direction("rotation_axis", axis)?,
-                finite("rotation_deg", t.rotation_deg)?.to_radians(),
-            );
-            [r * from[0], r * from[1]]
+        let mut children = Vec::with_capacity(self.children.len());
+        for (i, (c, w)) in self.children.iter().zip(&self.weights).enumerate() {
+            let f = c.build().map_err(|e| e.at(&format!("children[{i}]")))?;
+            let w = weight(w).map_err(|e| e.at(&format!("weights[{i}]")))?;
+            children.push((f, w));
         }
-        (None, None) => from,
-    };
-    let from_field = if t.frame.is_some() { "frame" } else { "origin" };
-    TwisterTwist::from_frames(o, from, o2, to, t.radius).map_err(|e| match e.field() {
-        "from" => ParamError::invalid(from_field, "u and v must be unit vectors, perpendicular to each other"),
-        "to" => ParamError::invalid("target_frame", "u and v must be unit vectors, perpendicular to each other"),
-        _ => e,
-    })
+        Ok(Box::new(Blend::new(children, self.normalize)))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        self.children.iter().flat_map(Spec::handles).collect()
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        self.children.iter_mut().try_for_each(|c| c.load_files(files))
+    }
 }
 
 fn weight(w: &WeightSpec) -> Result<Box<dyn WeightField>, ParamError> {
@@ -1098,6 +537,8 @@ fn weight(w: &WeightSpec) -> Result<Box<dyn WeightField>, ParamError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lattice::prm::Prm;
+    use glam::DVec3;
 
     const ALL: &str = r#"
         [[deform]]
@@ -1427,5 +868,98 @@ mod tests {
             let tag = serde_json::to_value(&spec).unwrap()["kind"].as_str().unwrap().to_string();
             assert_eq!(spec.kind(), tag);
         }
+    }
+
+    #[test]
+    fn wire_recipes_take_holders_and_locators() {
+        let text = |extra: &str| {
+            format!(
+                "[[deform]]\nkind = \"wires\"\n[[deform.wires]]\nreference = [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n\
+                 wire = [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.3], [1.0, 0.0, 0.0]]\n{extra}"
+            )
+        };
+        let held = Recipe::from_toml(&text("holder = [[-1.0, 0.5, 0.0], [0.0, 0.5, 0.0], [1.0, 0.2, 0.0]]")).unwrap();
+        let f = held.build().unwrap();
+        // The holder is 0.5 from the middle of R: a point 0.4 below moves, one 0.55 below does not.
+        assert!(f.apply(DVec3::new(0.0, 0.0, -0.4)) != DVec3::new(0.0, 0.0, -0.4));
+        assert_eq!(f.apply(DVec3::new(0.0, 0.0, -0.55)), DVec3::new(0.0, 0.0, -0.55));
+        let located = Recipe::from_toml(&text(
+            "radius = 0.3\nlocators = [{ t = 0.0, radius = 0.1 }, { t = 1.0, radius = 0.5, scale = 1.5 }]",
+        ))
+        .unwrap();
+        assert!(located.build().is_ok());
+        let bad = |extra: &str| Recipe::from_toml(&text(extra)).unwrap().build().unwrap_err().field().to_string();
+        assert_eq!(bad(""), "deform[0].wires[0].radius");
+        assert_eq!(bad("radius = 0.3\nlocators = [{ t = 2.0 }]"), "deform[0].wires[0].locators[0].t");
+        assert_eq!(bad("holder = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]"), "deform[0].wires[0].holder");
+    }
+
+    #[test]
+    fn ffd_recipes_build_and_name_bad_fields() {
+        let r = Recipe::from_toml(
+            "[[deform]]\nkind = \"ffd\"\norigin = [-1.0, -1.0, -1.0]\nlengths = [2.0, 2.0, 2.0]\n\
+             control_points = [3, 3, 3]\ndisplacements = [[1, 1, 2, 0.0, 0.0, 0.25]]\n",
+        )
+        .unwrap();
+        let f = r.build().unwrap();
+        // The top centre control point moved up by a quarter of the box: the
+        // centre of the top face moves by 2 · 0.25 · B_1(0.5)² B_2(1) = 0.125.
+        let top = f.apply(DVec3::new(0.0, 0.0, 1.0));
+        assert!((top - DVec3::new(0.0, 0.0, 1.125)).length() < 1e-12, "{top:?}");
+        let bad = |text: &str| {
+            let r = Recipe::from_toml(&format!("[[deform]]\nkind = \"ffd\"\n{text}")).unwrap();
+            r.build().unwrap_err().field().to_string()
+        };
+        assert_eq!(bad("displacements = [[3, 0, 0, 0.1, 0.0, 0.0]]"), "deform[0].displacements[0][0]");
+        assert_eq!(bad("displacements = [[0, 0.5, 0, 0.1, 0.0, 0.0]]"), "deform[0].displacements[0][1]");
+        assert_eq!(bad("moved = [[0, 0, 0, 0.1, nan, 0.0]]"), "deform[0].moved[0][1]");
+        assert_eq!(bad("lengths = [1.0, 0.0, 1.0]"), "deform[0].lengths[1]");
+        assert_eq!(bad("basis = \"bspline\"\ndegree = 3\ncontrol_points = [4, 3, 4]"), "deform[0].control_points[1]");
+        assert_eq!(bad("prm = \"box.prm\""), "deform[0].prm");
+        assert_eq!(bad("basis = \"bspline\"\ncontrol_points = [1000, 1000, 1000]"), "deform[0].control_points");
+    }
+
+    #[test]
+    fn moved_points_and_displacements_agree() {
+        let text = |body: &str| {
+            format!("[[deform]]\nkind = \"ffd\"\norigin = [0.0, 0.0, 0.0]\nlengths = [2.0, 1.0, 1.0]\nrotation_deg = [0.0, 0.0, 90.0]\n{body}")
+        };
+        // Control point (2, 1, 1) of a 3×3×3 box rotated 90° about z rests at
+        // R·(2, 0.5, 0.5) = (−0.5, 2, 0.5); its box-x axis is world y.
+        let a = Recipe::from_toml(&text("displacements = [[2, 1, 1, 0.1, 0.0, 0.0]]")).unwrap().build().unwrap();
+        let b = Recipe::from_toml(&text("moved = [[2, 1, 1, -0.5, 2.2, 0.5]]")).unwrap().build().unwrap();
+        for p in crate::testing::cloud(200, DVec3::new(-0.5, 1.0, 0.5), 0.5) {
+            assert!((a.apply(p) - b.apply(p)).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_prm_file_fills_the_spec() {
+        let mut r = Recipe::from_toml("[[deform]]\nkind = \"ffd\"\nprm = \"box.prm\"\n").unwrap();
+        let prm = Prm {
+            control_points: [2, 3, 2],
+            lengths: [1.0, 2.0, 1.0],
+            origin: [0.5, 0.0, 0.0],
+            rotation_deg: [0.0, 10.0, 0.0],
+            mu: (0..12).map(|i| DVec3::new(0.0, 0.0, if i == 7 { 0.2 } else { 0.0 })).collect(),
+        };
+        let text = prm.to_text();
+        r.load_files(
+            |_| panic!("no mesh tools"),
+            |file| if file == "box.prm" { Ok(text.clone()) } else { Err("?".into()) },
+        )
+        .unwrap();
+        let Spec::Ffd(s) = &r.deform[0] else { panic!() };
+        assert_eq!(s.control_points, Some([2, 3, 2]));
+        assert_eq!(s.displacements, vec![[1.0, 0.0, 1.0, 0.0, 0.0, 0.2]]);
+        let (f, g) = (r.build().unwrap(), prm.to_ffd().unwrap());
+        for p in crate::testing::cloud(300, DVec3::new(1.0, 1.0, 0.5), 1.0) {
+            assert_eq!(f.apply(p), g.apply(p));
+        }
+        // Box fields beside the file are refused.
+        let mut both =
+            Recipe::from_toml("[[deform]]\nkind = \"ffd\"\nprm = \"box.prm\"\norigin = [0.0, 0.0, 0.0]\n").unwrap();
+        let e = both.load_files(|_| Err("?".into()), |_| Ok(text.clone())).unwrap_err();
+        assert!(e.to_string().contains("`origin` cannot be given with `prm`"), "{e}");
     }
 }

@@ -5,11 +5,10 @@
 pub mod dffd;
 pub mod dmffd;
 pub mod iffd;
-pub mod mesh_tool;
 pub mod scodef;
+pub mod spec;
 pub mod sweeper;
 pub mod sweepers;
 pub mod swirl;
 pub mod swirling_sweeper;
-pub mod tool;
 pub mod wires;

@@ -26,7 +26,7 @@
 //! garbled eq. 52, 55, 58; the tests check J_k against finite differences.
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::sweeper::Sweeper, blend::tool::{Field, Tool}, math::screw::AffineLog};
+//! use spacewarp::{Deformation, blend::sweeper::Sweeper, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
 //! let field = Field { tool: Tool::Ball { center: DVec3::ZERO, radius: 0.3 }, lambda: 0.5 };
 //! let s = Sweeper::new(field, AffineLog::translation(DVec3::new(0.0, 0.0, 1.0)), None, false)?;
@@ -35,9 +35,9 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::blend::tool::Field;
 use crate::combine::outer;
 use crate::math::screw::{Affine, AffineLog};
+use crate::tool::Field;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -257,9 +257,9 @@ stepped_deformation!(Sweeper);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blend::tool::Tool;
     use crate::math::rotation::about_axis;
     use crate::testing::*;
+    use crate::tool::Tool;
     use proptest::prelude::*;
 
     fn field() -> Field {
@@ -320,7 +320,7 @@ mod tests {
             .collect();
         let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
         let f: Vec<[u32; 3]> = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
-        let tool = Tool::Mesh(std::sync::Arc::new(crate::blend::mesh_tool::MeshTool::new(v, f).unwrap()));
+        let tool = Tool::Mesh(std::sync::Arc::new(crate::tool::mesh::MeshTool::new(v, f).unwrap()));
         let field = Field { tool, lambda: 0.3 };
         for log in [
             AffineLog::translation(DVec3::new(0.5, 0.2, 0.9)),

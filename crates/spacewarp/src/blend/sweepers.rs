@@ -15,7 +15,7 @@
 //! not commute, so the single sweeper's closed form does not carry over.
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::sweepers::{Sweepers, Blending}, blend::tool::{Field, Tool}, math::screw::AffineLog};
+//! use spacewarp::{Deformation, blend::sweepers::{Sweepers, Blending}, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
 //! let ball = |x: f64| Field { tool: Tool::Ball { center: DVec3::new(x, 0.0, 0.0), radius: 0.2 }, lambda: 0.5 };
 //! let up = AffineLog::translation(DVec3::new(0.0, 0.0, 0.5));
@@ -26,8 +26,8 @@
 //! ```
 
 use crate::blend::sweeper::{choose_steps, step_bound, stepped_deformation};
-use crate::blend::tool::Field;
 use crate::math::screw::{Affine, AffineLog};
+use crate::tool::Field;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
@@ -192,8 +192,8 @@ stepped_deformation!(Sweepers);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blend::tool::Tool;
     use crate::testing::*;
+    use crate::tool::Tool;
 
     fn ball(c: DVec3, r: f64) -> Field {
         Field { tool: Tool::Ball { center: c, radius: r }, lambda: 0.4 }

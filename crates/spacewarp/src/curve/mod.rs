@@ -446,3 +446,4 @@ mod tests {
         assert!(Curve::new(vec![DVec3::ZERO, DVec3::NAN], CurveKind::CatmullRom).is_err());
     }
 }
+pub mod spec;

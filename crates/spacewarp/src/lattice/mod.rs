@@ -16,3 +16,4 @@ pub mod foldover;
 pub mod prm;
 pub mod sfd;
 pub mod sffd;
+pub mod spec;

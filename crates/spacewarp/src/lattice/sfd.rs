@@ -31,8 +31,8 @@
 //! shapes' fields, and a shape's field whose level grows (a uniform offset of
 //! the shape, inflating or deflating it).
 
-use crate::blend::tool::Tool;
 use crate::math::screw::AffineLog;
+use crate::tool::Tool;
 use crate::{LengthMismatch, ParamError, SurfaceDeformation, SurfaceView};
 use glam::DVec3;
 

@@ -43,7 +43,7 @@ impl Bend {
     /// A value that is not finite, or z0 ≥ z1.
     pub fn new(z0: f64, z1: f64, angle: f64) -> Result<Self, ParamError> {
         crate::error::interval("range", [z0, z1])?;
-        crate::error::finite("angle_deg", angle)?;
+        crate::error::finite("angle", angle)?;
         let rho = if angle == 0.0 { f64::INFINITY } else { (z1 - z0) / angle };
         Ok(Self { z0, z1, rho })
     }

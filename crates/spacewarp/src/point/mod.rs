@@ -8,6 +8,7 @@ pub mod inflate;
 pub mod mold;
 pub mod pinch;
 pub mod shear;
+pub mod spec;
 pub mod taper;
 pub mod twist;
 pub mod twister;

@@ -35,7 +35,7 @@ impl Twist {
     /// A value that is not finite, or z0 ≥ z1.
     pub fn new(z0: f64, z1: f64, angle: f64, shape: Shape) -> Result<Self, ParamError> {
         crate::error::interval("range", [z0, z1])?;
-        crate::error::finite("angle_deg", angle)?;
+        crate::error::finite("angle", angle)?;
         Ok(Self { theta: Profile::new(z0, z1, 0.0, angle, shape) })
     }
 

@@ -20,9 +20,9 @@
 //! closest point comes from an R-tree of the triangles (rstar); it jumps across
 //! the medial axis of R, as the curve version's does.
 
-use crate::blend::mesh_tool::{closest_on_triangle, Tri};
 use crate::math::falloff::mu;
 use crate::surface::soffd::ControlSurface;
+use crate::tool::mesh::{closest_on_triangle, Tri};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rstar::RTree;

@@ -2,3 +2,4 @@
 
 pub mod axial_surface;
 pub mod soffd;
+pub mod spec;

@@ -25,7 +25,7 @@
 //! [`Deformation`] of space (any point, no registration), the full sum is
 //! used, which is continuous.
 
-use crate::blend::mesh_tool::closest_on_triangle;
+use crate::tool::mesh::closest_on_triangle;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;

@@ -1,12 +1,46 @@
-//! Recipe kinds of the curve and surface controls (survey §2.2, §2.3).
+//! Recipe kinds of the curve controls (survey §2.2): their parameters as
+//! written in recipes, their conversion into the techniques of this folder,
+//! and their handles.
 
 use crate::curve::chang_rockwood::{ChangRockwood, KnotFrame, Recursion};
+use crate::curve::{Curve, CurveKind};
 use crate::error::{finite, finite3, interval};
-use crate::placement::{Axis, PlacementParams};
+use crate::handle::{samples, Handle, Role, Shape};
+use crate::kind::KindSpec;
+use crate::placement::{frame_of, placed, Axis, PlacementParams};
 use crate::{Deformation, ParamError};
 use glam::DVec3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+
+/// How a control curve passes through its points.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum CurveName {
+    /// A uniform Catmull–Rom spline (default, C¹).
+    #[default]
+    CatmullRom,
+    /// Straight segments.
+    Polyline,
+    /// A uniform cubic B-spline (C², through the end points only).
+    Bspline,
+    /// A Bézier curve with the points as control polygon.
+    Bezier,
+}
+
+impl CurveName {
+    /// The curve kind.
+    #[must_use]
+    pub fn kind(self) -> crate::curve::CurveKind {
+        use crate::curve::CurveKind;
+        match self {
+            Self::CatmullRom => CurveKind::CatmullRom,
+            Self::Polyline => CurveKind::Polyline,
+            Self::Bspline => CurveKind::BSpline,
+            Self::Bezier => CurveKind::Bezier,
+        }
+    }
+}
 
 fn default_unit() -> [f64; 2] {
     [0.0, 1.0]
@@ -76,7 +110,7 @@ impl ChangRockwoodSpec {
     ///
     /// # Errors
     /// The first invalid field.
-    pub fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+    pub fn technique(&self) -> Result<Box<dyn Deformation>, ParamError> {
         let (z0, z1) = interval("range", self.range)?;
         let frames = self
             .frames
@@ -106,7 +140,7 @@ impl ChangRockwoodSpec {
             RecursionName::Points => Recursion::Points,
             RecursionName::RigidMaps => Recursion::RigidMaps,
         };
-        super::placed(self.axis, self.placement.as_ref(), Box::new(ChangRockwood::new(z0, z1, &frames, recursion)?))
+        placed(self.axis, self.placement.as_ref(), Box::new(ChangRockwood::new(z0, z1, &frames, recursion)?))
     }
 }
 
@@ -144,7 +178,7 @@ pub struct BlendCurveSpec {
     pub radii: Vec<f64>,
     /// "catmull_rom" (default) or "polyline".
     #[serde(default)]
-    pub kind: super::CurveName,
+    pub kind: CurveName,
 }
 
 /// Parameters of `kind = "blendeform"` (survey §2.2.3, eq. 18–19; Mason and Wyvill).
@@ -196,7 +230,7 @@ impl BlendeformSpec {
     ///
     /// # Errors
     /// The first invalid field; an amplitude above d_max without `allow_foldover` (`amplitude`).
-    pub fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+    pub fn technique(&self) -> Result<Box<dyn Deformation>, ParamError> {
         use crate::curve::blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
         let amplitude = match (&self.curve, self.points.is_empty()) {
             (Some(_), false) => {
@@ -232,48 +266,7 @@ impl BlendeformSpec {
                 e
             }
         })?;
-        super::placed(self.axis, self.placement.as_ref(), Box::new(f))
-    }
-}
-
-fn default_exponent() -> f64 {
-    4.0
-}
-
-/// Parameters of `kind = "soffd"` (survey §2.3.1, eq. 20–21; Singh and Kokkevis).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SoffdSpec {
-    /// The reference surface's vertices: a coarse version of the shape.
-    pub vertices: Vec<[f64; 3]>,
-    /// Its triangles, as vertex indices.
-    pub faces: Vec<[u32; 3]>,
-    /// The driver surface's vertices (the same topology), posed.
-    pub driver: Vec<[f64; 3]>,
-    /// The exponent l of the weights 1/(1 + (d/radius)^l) (> 0, default 4).
-    #[serde(default = "default_exponent")]
-    pub exponent: f64,
-    /// The length the distances are measured in (> 0; default 1, eq. 20 as printed): about a patch's size for local control.
-    #[serde(default = "default_one")]
-    pub radius: f64,
-}
-
-impl SoffdSpec {
-    /// The SOFFD posed at the driver.
-    ///
-    /// # Errors
-    /// The first invalid field.
-    pub fn build(&self) -> Result<crate::surface::soffd::Soffd, ParamError> {
-        use crate::surface::soffd::{ControlSurface, Soffd};
-        let v = self.vertices.iter().map(|p| DVec3::from_array(*p)).collect();
-        let reference = ControlSurface::new(v, self.faces.clone())?;
-        let driver = self
-            .driver
-            .iter()
-            .enumerate()
-            .map(|(i, p)| finite3(&format!("driver[{i}]"), *p))
-            .collect::<Result<Vec<_>, _>>()?;
-        Soffd::new(reference, self.exponent, self.radius)?.with_driver(driver)
+        placed(self.axis, self.placement.as_ref(), Box::new(f))
     }
 }
 
@@ -300,7 +293,7 @@ pub struct AxialSpec {
     pub deformed: Vec<[f64; 3]>,
     /// "catmull_rom" (default), "polyline", "bspline" or "bezier", for both curves.
     #[serde(default)]
-    pub curve: super::CurveName,
+    pub curve: CurveName,
     /// "double_reflection" (default), "rotation" or "frenet".
     #[serde(default)]
     pub frames: FrameMethodName,
@@ -320,7 +313,7 @@ impl AxialSpec {
     ///
     /// # Errors
     /// The first invalid field.
-    pub fn build(&self) -> Result<crate::curve::axial::Axial, ParamError> {
+    pub fn technique(&self) -> Result<crate::curve::axial::Axial, ParamError> {
         use crate::curve::axial::{Axial, FrameMethod};
         use crate::curve::Curve;
         let kind = self.curve.kind();
@@ -421,7 +414,7 @@ impl SkeletonDrivenSpec {
     ///
     /// # Errors
     /// The first invalid field.
-    pub fn build(&self) -> Result<crate::curve::skeleton::SkeletonFrames, ParamError> {
+    pub fn technique(&self) -> Result<crate::curve::skeleton::SkeletonFrames, ParamError> {
         use crate::curve::skeleton::{Bone, Material, SkeletonLattice};
         use crate::math::screw::Affine;
         let bones: Vec<Bone> = self
@@ -519,31 +512,102 @@ impl SkeletonDrivenSpec {
     }
 }
 
-/// Parameters of `kind = "surface_axial"` (survey §2.2.2, Crespin's extension of axial deformation to surfaces).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SurfaceAxialSpec {
-    /// The reference surface's vertices.
-    pub vertices: Vec<[f64; 3]>,
-    /// Its triangles.
-    pub faces: Vec<[u32; 3]>,
-    /// Where its vertices go (same count).
-    pub deformed: Vec<[f64; 3]>,
-    /// A radius of influence around the reference surface, with a smooth falloff (default: all space follows).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub radius: Option<f64>,
+/// `n + 1` samples of the curve of `kind` through `points`, if it is a valid curve.
+#[must_use]
+pub(crate) fn sampled(points: &[[f64; 3]], kind: CurveKind, n: u32) -> Option<Vec<DVec3>> {
+    let c = Curve::new(points.iter().map(|p| DVec3::from_array(*p)).collect(), kind).ok()?;
+    Some(samples(n, |t| c.eval(c.end() * t).0))
 }
 
-impl SurfaceAxialSpec {
-    /// The deformation.
-    ///
-    /// # Errors
-    /// The first invalid field.
-    pub fn build(&self) -> Result<crate::surface::axial_surface::SurfaceAxial, ParamError> {
-        use crate::surface::soffd::ControlSurface;
-        let v = self.vertices.iter().map(|p| DVec3::from_array(*p)).collect();
-        let reference = ControlSurface::new(v, self.faces.clone())?;
-        let d = self.deformed.iter().map(|p| DVec3::from_array(*p)).collect();
-        crate::surface::axial_surface::SurfaceAxial::new(reference, d, self.radius)
+impl KindSpec for ChangRockwoodSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        self.technique()
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The rest axis; the knots' control polygon and their handles after.
+        let f = frame_of(self.axis, self.placement.as_ref()).unwrap_or_default();
+        let rest: Vec<DVec3> = self.range.iter().map(|z| f.to_world(DVec3::new(0.0, 0.0, *z))).collect();
+        let centers: Vec<DVec3> = self.frames.iter().map(|k| f.to_world(DVec3::from_array(k.center))).collect();
+        let mut h = vec![
+            Handle::new(Role::Reference, Shape::Polyline(rest), "range"),
+            Handle::new(Role::Deformed, Shape::Polyline(centers), "frames"),
+        ];
+        if let Ok(d) = self.technique() {
+            // Each knot's handles, drawn as where the deformation takes a short step along e_x and e_y.
+            let n = self.frames.len().max(2) - 1;
+            let mut seg = Vec::new();
+            for i in 0..=n {
+                let z = self.range[0] + (self.range[1] - self.range[0]) * i as f64 / n as f64;
+                let at = |x: f64, y: f64| d.apply(f.to_world(DVec3::new(x, y, z)));
+                seg.push([at(0.0, 0.0), at(0.25, 0.0)]);
+                seg.push([at(0.0, 0.0), at(0.0, 0.25)]);
+            }
+            h.push(Handle::new(Role::Deformed, Shape::Segments(seg), "frames"));
+        }
+        h
+    }
+}
+
+impl KindSpec for BlendeformSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        self.technique()
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The height points' streamline bundles (their discs at both ends), or the control curve.
+        if self.streamlines == StreamlinesName::Cylindrical {
+            return Vec::new();
+        }
+        let f = frame_of(self.axis, self.placement.as_ref()).unwrap_or_default();
+        let mut h = Vec::new();
+        for (i, p) in self.points.iter().enumerate() {
+            let at = format!("points[{i}]");
+            for z in self.range {
+                let disc = Shape::Circle { center: DVec3::new(p[0], p[1], z), normal: DVec3::Z, radius: p[3] };
+                h.push(Handle::new(Role::Anchor, disc, at.clone()));
+            }
+            let bundle = vec![DVec3::new(p[0], p[1], self.range[0]), DVec3::new(p[0], p[1], self.range[1])];
+            h.push(Handle::new(Role::Anchor, Shape::Polyline(bundle), at));
+        }
+        if let Some(c) = &self.curve {
+            // Drawn where the shape is when the bundle holds z = 0, else at the bundle's start.
+            let z = if self.range[0] <= 0.0 && self.range[1] >= 0.0 { 0.0 } else { self.range[0] };
+            let pts: Vec<[f64; 3]> = c.points.iter().map(|p| [p[0], p[1], z]).collect();
+            if let Some(line) = sampled(&pts, c.kind.kind(), 96) {
+                h.push(Handle::new(Role::Anchor, Shape::Polyline(line), "curve"));
+            }
+        }
+        h.iter().map(|x| x.map(|p| f.to_world(p))).collect()
+    }
+}
+
+impl KindSpec for AxialSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let kind = self.curve.kind();
+        [(Role::Reference, &self.reference, "reference"), (Role::Deformed, &self.deformed, "deformed")]
+            .into_iter()
+            .filter_map(|(role, pts, name)| Some(Handle::new(role, Shape::Polyline(sampled(pts, kind, 96)?), name)))
+            .collect()
+    }
+}
+
+impl KindSpec for SkeletonDrivenSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The rest bones, then the bones carried by the frame's deformation (their nodes follow them).
+        let bones: Vec<[DVec3; 2]> =
+            self.bones.iter().map(|b| [DVec3::from_array(b.head), DVec3::from_array(b.tail)]).collect();
+        let mut h = vec![Handle::new(Role::Reference, Shape::Segments(bones.clone()), "bones")];
+        if let Ok(d) = self.technique() {
+            for (i, [a, b]) in bones.iter().enumerate() {
+                let pts = samples(16, |t| d.apply(*a + (*b - *a) * t));
+                h.push(Handle::new(Role::Deformed, Shape::Polyline(pts), format!("bones[{i}]")));
+            }
+        }
+        h
     }
 }

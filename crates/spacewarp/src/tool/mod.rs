@@ -7,11 +7,13 @@
 //! exact on the axes, ≥ the true distance elsewhere, smooth away from the
 //! centre, and whose gradient is bounded by 1 + a_max/a_min (used in the
 //! bounds on the number of steps). For a mesh it is the signed distance to the
-//! surface ([`crate::blend::mesh_tool`]).
+//! surface ([`crate::tool::mesh`]).
 
-use crate::blend::mesh_tool::MeshTool;
+pub mod mesh;
+
 use crate::error::{finite3, positive};
 use crate::math::falloff::{mu, mu_derivative};
+use crate::tool::mesh::MeshTool;
 use crate::{Aabb, ParamError};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -207,6 +209,26 @@ pub struct Field {
 }
 
 impl Field {
+    /// The field of `tool` with a coating of thickness `lambda` (> 0).
+    ///
+    /// # Errors
+    /// `lambda` not positive and finite.
+    pub fn new(tool: Tool, lambda: f64) -> Result<Self, ParamError> {
+        Ok(Self { tool, lambda: positive("lambda", lambda)? })
+    }
+
+    /// The tool.
+    #[must_use]
+    pub fn tool(&self) -> &Tool {
+        &self.tool
+    }
+
+    /// The coating thickness λ.
+    #[must_use]
+    pub fn lambda(&self) -> f64 {
+        self.lambda
+    }
+
     /// φ(p).
     #[inline]
     #[must_use]
@@ -233,6 +255,50 @@ impl Field {
     #[must_use]
     pub fn aabb(&self) -> Aabb {
         self.tool.aabb(self.lambda)
+    }
+}
+
+impl ToolSpec {
+    /// The tool as a handle's shape (a mesh tool not yet loaded draws nothing).
+    #[must_use]
+    pub fn shape(&self) -> crate::handle::Shape {
+        use crate::handle::Shape;
+        match self {
+            Self::Ball { center, radius } => Shape::Ball { center: DVec3::from_array(*center), radius: *radius },
+            Self::Ellipsoid { center, radii } => Shape::Ellipsoid {
+                center: DVec3::from_array(*center),
+                axes: [DVec3::X * radii[0], DVec3::Y * radii[1], DVec3::Z * radii[2]],
+            },
+            Self::Mesh { vertices, faces, .. } => {
+                Shape::Mesh { vertices: vertices.iter().map(|v| DVec3::from_array(*v)).collect(), faces: faces.clone() }
+            }
+        }
+    }
+
+    /// The tool's centre: the ellipsoid's or ball's, a mesh's bounding box centre.
+    #[must_use]
+    pub fn center(&self) -> DVec3 {
+        match self {
+            Self::Ball { center, .. } | Self::Ellipsoid { center, .. } => DVec3::from_array(*center),
+            Self::Mesh { vertices, .. } => {
+                Aabb::from_points(vertices.iter().map(|v| DVec3::from_array(*v))).map_or(DVec3::ZERO, |b| b.center())
+            }
+        }
+    }
+
+    /// Reads a mesh tool given by `file` (once: a tool already loaded is kept).
+    ///
+    /// # Errors
+    /// The file cannot be read, naming it.
+    pub fn load_files(&mut self, files: &mut dyn crate::kind::Files) -> Result<(), String> {
+        if let Self::Mesh { file: Some(f), vertices, faces } = self {
+            if vertices.is_empty() {
+                let (v, t) = files.mesh(f)?;
+                *vertices = v;
+                *faces = t;
+            }
+        }
+        Ok(())
     }
 }
 
