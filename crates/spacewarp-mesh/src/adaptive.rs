@@ -112,9 +112,28 @@ pub enum AdaptiveError {
         /// Its value.
         value: f64,
     },
+    /// A parameter of a recipe's `[adaptive]` table out of range.
+    #[error("`adaptive.{field}` = {value} is out of range: lengths must be positive with edge_min < edge_max, angles positive with angle_min_deg <= angle_max_deg")]
+    RecipeParam {
+        /// The field of the `[adaptive]` table.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// The mesh has a boundary or is not manifold.
     #[error("the adaptive surface needs a closed, manifold, consistently oriented mesh: {0}")]
     NotClosed(String),
+}
+
+impl AdaptiveError {
+    /// The error of a parameter given by a recipe's `[adaptive]` table, named as such.
+    #[must_use]
+    pub fn in_recipe(self) -> Self {
+        match self {
+            Self::Param { field, value } => Self::RecipeParam { field, value },
+            e => e,
+        }
+    }
 }
 
 /// What a step or a deformation did to the surface.

@@ -16,6 +16,28 @@ pub enum RunError {
     /// The adaptive surface cannot take the mesh.
     #[error(transparent)]
     Adaptive(#[from] AdaptiveError),
+    /// A surface deformation (SFD) was asked of a point set: it needs the
+    /// surface's vertex neighbours.
+    #[error(
+        "`{kind}` (deform[{index}]) moves a surface's vertices and needs a mesh with faces; this input is a point set"
+    )]
+    NeedsSurface {
+        /// The entry's kind.
+        kind: &'static str,
+        /// Its index in the recipe.
+        index: usize,
+    },
+    /// The deformation sent a vertex to a non-finite position.
+    #[error(
+        "the deformation sent vertex {vertex} to a non-finite position ({position}); a technique solved by \
+         iterations (EFFD's local coordinates, an inverse) that did not converge there does this"
+    )]
+    NonFinite {
+        /// The vertex.
+        vertex: usize,
+        /// Where it went.
+        position: glam::DVec3,
+    },
     /// A surface deformation wrote the wrong number of positions (a bug).
     #[error("a surface deformation returned {normals} positions for {points} vertices")]
     Surface {
@@ -32,6 +54,83 @@ pub fn ticks(recipe: &Recipe) -> usize {
     recipe.deform.len()
 }
 
+/// The adaptive surface's parameters for `recipe` on `mesh`: on when the
+/// recipe has an `[adaptive]` table, when `force`d, or when `edge_max` is
+/// given. `edge_max` overrides the recipe's L_max and scales L_min with it;
+/// without either, L_max is 1.5 times the mesh's mean edge length.
+///
+/// # Errors
+/// Parameters out of range: the recipe's are named `adaptive.…`.
+pub fn adaptive_params(
+    recipe: &Recipe,
+    mesh: &Mesh,
+    force: bool,
+    edge_max: Option<f64>,
+) -> Result<Option<AdaptiveParams>, AdaptiveError> {
+    if !(force || edge_max.is_some() || recipe.adaptive.is_some()) {
+        return Ok(None);
+    }
+    let mut params = match &recipe.adaptive {
+        Some(spec) => {
+            let p = AdaptiveParams::from_spec(spec);
+            p.validate().map_err(|e| e.in_recipe())?;
+            p
+        }
+        None => AdaptiveParams::new(1.5 * crate::measure::edge_lengths(mesh).map_or(0.0, |e| e.1)),
+    };
+    if let Some(l) = edge_max {
+        let min_ratio = params.edge_min / params.edge_max;
+        params.edge_max = l;
+        params.edge_min = l * min_ratio;
+    }
+    params.validate()?;
+    Ok(Some(params))
+}
+
+/// Checks that every vertex of a deformed mesh is finite.
+///
+/// # Errors
+/// [`RunError::NonFinite`] naming the first vertex that is not.
+pub fn check_finite(mesh: &Mesh) -> Result<(), RunError> {
+    match mesh.positions().iter().enumerate().find(|(_, p)| !p.is_finite()) {
+        Some((vertex, p)) => Err(RunError::NonFinite { vertex, position: *p }),
+        None => Ok(()),
+    }
+}
+
+/// `mesh` moved by the inverse of `recipe` (its entries' inverses, last
+/// first), with the adaptive surface between the steps when asked.
+///
+/// # Errors
+/// An invalid recipe, an entry without an inverse (named `deform[i]`), or a
+/// mesh the adaptive surface cannot take.
+pub fn apply_inverse(
+    mesh: &Mesh,
+    recipe: &Recipe,
+    adaptive: Option<AdaptiveParams>,
+    mut tick: impl FnMut(),
+) -> Result<Mesh, RunError> {
+    let f = recipe.build_inverse()?;
+    let mut current = mesh.clone();
+    match adaptive {
+        Some(params) => {
+            let mut surface = AdaptiveMesh::new(&current, params)?;
+            for part in f.parts() {
+                surface.deform(part.as_ref());
+                tick();
+            }
+            current = surface.to_mesh();
+        }
+        None => {
+            for part in f.parts() {
+                current.deform(part.as_ref());
+                tick();
+            }
+        }
+    }
+    Ok(current)
+}
+
 /// `mesh` deformed by every deformation of `recipe`, in order; with
 /// `adaptive`, refined and decimated between the steps. `tick` is called after
 /// each deformation.
@@ -45,6 +144,11 @@ pub fn apply(
     mut tick: impl FnMut(),
 ) -> Result<Mesh, RunError> {
     let surface_err = |e: spacewarp::LengthMismatch| RunError::Surface { points: e.points, normals: e.normals };
+    if mesh.faces().is_empty() {
+        if let Some((index, s)) = recipe.deform.iter().enumerate().find(|(_, s)| s.is_surface()) {
+            return Err(RunError::NeedsSurface { kind: s.kind(), index });
+        }
+    }
     let mut current = mesh.clone();
     for stage in recipe.stages()? {
         match stage {

@@ -9,6 +9,9 @@
 use crate::handle::Handle;
 use crate::{Deformation, ParamError, SurfaceDeformation};
 
+/// A triangle mesh as recipes hold it: vertex positions and triangles.
+pub type MeshData = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
 /// Reads the files a recipe names, for [`KindSpec::load_files`] (this crate
 /// reads no files itself: the command line resolves paths relative to the recipe).
 pub trait Files {
@@ -16,7 +19,7 @@ pub trait Files {
     ///
     /// # Errors
     /// The file cannot be read, with a message naming it.
-    fn mesh(&mut self, path: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String>;
+    fn mesh(&mut self, path: &str) -> Result<MeshData, String>;
     /// A text file's contents; the error names the file.
     ///
     /// # Errors

@@ -221,41 +221,6 @@ impl<D: Deformation + ?Sized> Deformation for Placed<D> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::point::twist::Twist;
-    use crate::testing::check_jacobian;
-
-    #[test]
-    fn axis_frames_are_rotations_mapping_z_to_the_axis() {
-        assert!(is_rotation(Frame::axis(Axis::X).rotation(), 1e-15));
-        assert!(is_rotation(Frame::axis(Axis::Y).rotation(), 1e-15));
-        assert_eq!(Frame::axis(Axis::X).rotation() * DVec3::Z, DVec3::X);
-        assert_eq!(Frame::axis(Axis::Y).rotation() * DVec3::Z, DVec3::Y);
-    }
-
-    #[test]
-    fn placed_twist_turns_about_the_placed_axis() {
-        let frame = Frame::try_from(&PlacementParams {
-            translation: [1.0, 2.0, 3.0],
-            rotation_axis: [1.0, 0.0, 0.0],
-            rotation_deg: 90.0,
-        })
-        .unwrap();
-        let d = Placed::new(frame, Twist::new(0.0, 1.0, 1.0, Default::default()).unwrap());
-        // The placed axis is the line through (1,2,3) along R e_z = -e_y.
-        let axis = frame.rotation() * DVec3::Z;
-        assert!((axis + DVec3::Y).length() < 1e-12);
-        for p in [DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.0, 1.5, 3.0)] {
-            assert!((d.apply(p) - p).length() < 1e-12, "points of the axis stay");
-        }
-        for p in [DVec3::new(0.3, 1.1, 2.4), DVec3::new(1.7, 1.6, 3.2)] {
-            check_jacobian(&d, p, 1e-6).unwrap();
-        }
-    }
-}
-
 /// The frame of a recipe's `axis` and optional `placement`: world from canonical.
 ///
 /// # Errors
@@ -292,4 +257,39 @@ pub(crate) fn placed_handles(
         return handles;
     }
     handles.iter().map(|h| h.map(|p| f.to_world(p))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::point::twist::Twist;
+    use crate::testing::check_jacobian;
+
+    #[test]
+    fn axis_frames_are_rotations_mapping_z_to_the_axis() {
+        assert!(is_rotation(Frame::axis(Axis::X).rotation(), 1e-15));
+        assert!(is_rotation(Frame::axis(Axis::Y).rotation(), 1e-15));
+        assert_eq!(Frame::axis(Axis::X).rotation() * DVec3::Z, DVec3::X);
+        assert_eq!(Frame::axis(Axis::Y).rotation() * DVec3::Z, DVec3::Y);
+    }
+
+    #[test]
+    fn placed_twist_turns_about_the_placed_axis() {
+        let frame = Frame::try_from(&PlacementParams {
+            translation: [1.0, 2.0, 3.0],
+            rotation_axis: [1.0, 0.0, 0.0],
+            rotation_deg: 90.0,
+        })
+        .unwrap();
+        let d = Placed::new(frame, Twist::new(0.0, 1.0, 1.0, Default::default()).unwrap());
+        // The placed axis is the line through (1,2,3) along R e_z = -e_y.
+        let axis = frame.rotation() * DVec3::Z;
+        assert!((axis + DVec3::Y).length() < 1e-12);
+        for p in [DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.0, 1.5, 3.0)] {
+            assert!((d.apply(p) - p).length() < 1e-12, "points of the axis stay");
+        }
+        for p in [DVec3::new(0.3, 1.1, 2.4), DVec3::new(1.7, 1.6, 3.2)] {
+            check_jacobian(&d, p, 1e-6).unwrap();
+        }
+    }
 }

@@ -44,7 +44,7 @@ use crate::{Deformation, ParamError};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-pub use crate::kind::{Files, KindSpec};
+pub use crate::kind::{Files, KindSpec, MeshData};
 pub use crate::motion::{Factor, MotionSpec, RotateMotion, ScaleMotion};
 pub use crate::tool::ToolSpec;
 
@@ -216,7 +216,7 @@ impl Recipe {
             M: FnMut(&str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String>,
             T: FnMut(&str) -> Result<String, String>,
         {
-            fn mesh(&mut self, path: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String> {
+            fn mesh(&mut self, path: &str) -> Result<MeshData, String> {
                 (self.0)(path)
             }
             fn text(&mut self, path: &str) -> Result<String, String> {
