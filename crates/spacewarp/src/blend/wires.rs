@@ -24,10 +24,15 @@
 //! * [`WireBlending::Product`] (figure 25): the same weights written
 //!   w_i ∝ Π_{j≠i} ‖Δp_j‖^{−m} — equal to the first wherever both are defined,
 //!   and defined also where one wire's Δp vanishes (at the reference curves'
-//!   intersection) for m < 0. With m < 0 a wire whose Δp is zero at p — one
-//!   that does not reach p, or one left in place — takes all the weight, so
-//!   this blending moves only the points every wire moves: it suits wires
-//!   that overlap.
+//!   intersection) for m < 0. Taken over every wire, a wire that does not
+//!   reach p (Δp = 0) would take all the weight for m < 0 and hold p, so a
+//!   point reached by one wire only would not move, even on that wire's own
+//!   reference curve. The sum is therefore over the wires that reach p
+//!   (F_i > 0), each fading with its F so that nothing jumps where a wire's
+//!   reach ends: w_i = F_i Π_{j≠i} (‖Δp_j‖ + (1 − F_j) L)^{−m}, L the largest
+//!   ‖Δp‖ at p. Where every F is 1 this is the printed blending; a wire that
+//!   reaches p but is left in place still holds it (figure 26's anchors), the
+//!   more the nearer p is to it.
 //! * [`WireBlending::Influence`] (figure 26): p + Σ Δp_i F_i^m / Σ F_i^m. F_i
 //!   measures proximity, so an unmoved wire (Δp = 0, F > 0) still takes
 //!   weight and holds the surface near it as an anchor: on the anchor a point
@@ -291,11 +296,15 @@ impl Deformation for Wires {
                 (s + d * w, t + w)
             }),
             WireBlending::Product { m } => {
-                let all: Vec<DVec3> = each.map(|e| e.0).collect();
-                let powers: Vec<f64> = all.iter().map(|d| d.length().powf(-m)).collect();
+                // Over the wires that reach p only, each fading with its F (see the module docs).
+                let all: Vec<(DVec3, f64)> = each.filter(|e| e.1 > 0.0).collect();
+                let scale = all.iter().map(|(d, _)| d.length()).fold(0.0, f64::max);
+                let powers: Vec<f64> =
+                    all.iter().map(|(d, f)| (d.length() + (1.0 - f) * scale).powf(-m)).collect();
                 (0..all.len()).fold((DVec3::ZERO, 0.0), |(s, t), i| {
-                    let w: f64 = powers.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).product();
-                    (s + all[i] * w, t + w)
+                    let others: f64 = powers.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).product();
+                    let w = all[i].1 * others;
+                    (s + all[i].0 * w, t + w)
                 })
             }
         };
@@ -414,6 +423,30 @@ mod tests {
             let (coarse, fine) = (jump(1e-3), jump(1e-6));
             assert!(fine < 0.01 * coarse.max(1e-6) + 1e-7, "{blending:?}: {coarse} then {fine}");
         }
+    }
+
+    /// The product blending moves a point reached by one wire only with that
+    /// wire, on its own reference curve exactly, and an unmoved wire that
+    /// reaches a point still holds it.
+    #[test]
+    fn product_blending_moves_what_one_wire_reaches() {
+        let lift = DVec3::new(0.0, 0.0, 0.3);
+        let a = Wire::new(line(0.0), moved(&line(0.0), |p| p + lift), 1.0, 0.3).unwrap();
+        let c = curve(&[[0.0, -1.0, 0.0], [0.0, -0.3, 0.0], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0]]);
+        let b = Wire::new(c.clone(), moved(&c, |p| p + lift), 1.0, 0.3).unwrap();
+        let w = Wires::new(vec![a.clone(), b], WireBlending::Product { m: -2.0 }).unwrap();
+        // On wire a's reference, beyond b's reach: exactly lifted.
+        for x in [-0.9, -0.6, 0.5, 0.8] {
+            let p = DVec3::new(x, 0.0, 0.0);
+            assert!((w.apply(p) - (p + lift)).length() < 1e-12, "{x}");
+        }
+        // At the crossing both lift by the same vector: so does the blend.
+        assert!((w.apply(DVec3::ZERO) - lift).length() < 1e-12);
+        // An unmoved anchor beside a moved wire holds the points on it.
+        let anchor = Wire::new(line(0.2), line(0.2), 1.0, 0.3).unwrap();
+        let held = Wires::new(vec![a, anchor], WireBlending::Product { m: -2.0 }).unwrap();
+        let p = DVec3::new(0.0, 0.2, 0.0);
+        assert!((held.apply(p) - p).length() < 1e-12, "on the anchor");
     }
 
     #[test]
