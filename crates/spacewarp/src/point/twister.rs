@@ -168,7 +168,8 @@ impl Twister {
                 format!("at most {MAX_TWISTS} constrained twists"),
             ));
         }
-        let t: Vec<Vec<f64>> = twists.iter().map(|a| twists.iter().map(|b| b.weight(a.origin).0).collect()).collect();
+        // w_i(p) = Σ_j A_ij t_j(p) must be δ_ik at o_k: A M = I with M_jk = t_j(o_k).
+        let t: Vec<Vec<f64>> = twists.iter().map(|a| twists.iter().map(|b| a.weight(b.origin).0).collect()).collect();
         let inv = invert(t).ok_or_else(|| {
             ParamError::invalid("twists", "two twists have the same centre: the constraint matrix is singular")
         })?;
@@ -335,5 +336,23 @@ mod tests {
         assert!(Twist::from_frames(DVec3::ZERO, [u, u], DVec3::X, [u, v], 1.0).is_err());
         assert!(Twist::from_frames(DVec3::ZERO, [u, v], DVec3::X, [u, v], 0.0).is_err());
         assert!(Twist::from_frames(DVec3::NAN, [u, v], DVec3::X, [u, v], 1.0).is_err());
+    }
+
+    /// The constraint holds for twists of unequal radii, whose matrix t_j(o_k) is not symmetric.
+    #[test]
+    fn constrained_centres_reach_their_targets_with_unequal_radii() {
+        let a = Twist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.3, 0.0), [DVec3::X, DVec3::Y], 1.0)
+            .unwrap();
+        let b = Twist::from_frames(
+            DVec3::new(0.5, 0.0, 0.0),
+            [DVec3::X, DVec3::Y],
+            DVec3::new(0.9, 0.0, 0.0),
+            [DVec3::X, DVec3::Y],
+            0.9,
+        )
+        .unwrap();
+        let f = Twister::constrained(vec![a, b]).unwrap();
+        assert!((f.apply(DVec3::ZERO) - DVec3::new(0.0, 0.3, 0.0)).length() < 1e-12);
+        assert!((f.apply(DVec3::new(0.5, 0.0, 0.0)) - DVec3::new(0.9, 0.0, 0.0)).length() < 1e-12);
     }
 }
