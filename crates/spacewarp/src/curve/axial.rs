@@ -30,7 +30,9 @@
 //!
 //! The reference frame at u = 0 has the normal `normal` (default: e_z, or e_x
 //! when the tangent is near e_z, made orthogonal to the tangent); the deformed
-//! one `deformed_normal`, by default the reference normal turned by the
+//! one `deformed_normal`, by default the reference normal turned by the rotation
+//! that best fits the two control polygons (Kabsch), so that rigid motions of
+//! the axis are reproduced; for a straight polygon, by the
 //! smallest rotation taking the reference's first tangent to the deformed one.
 
 use crate::curve::Curve;
@@ -214,7 +216,19 @@ impl Axial {
         let t_d = deformed.eval(0.0).1.normalize_or(DVec3::Z);
         let n_d = match deformed_normal {
             Some(n) => crate::error::direction("deformed_normal", n.to_array())?,
-            None => minimal_rotation(t_r, t_d) * (n_r - t_r * n_r.dot(t_r)).normalize(),
+            None => {
+                // The rotation that best fits the control polygons, so that a rigid motion of the
+                // axis moves space rigidly; the minimal rotation of the tangents where the polygon
+                // is straight (the turn about it is then not determined by the points).
+                let fit = crate::math::rotation::best_fit(reference.points(), deformed.points())
+                    .map(|r| r * n_r)
+                    .map(|n| n - t_d * n.dot(t_d))
+                    .filter(|n| n.length() > 1e-6);
+                match fit {
+                    Some(n) => n.normalize(),
+                    None => minimal_rotation(t_r, t_d) * (n_r - t_r * n_r.dot(t_r)).normalize(),
+                }
+            }
         };
         if n_d.cross(t_d).length() < 1e-9 {
             return Err(ParamError::invalid("deformed_normal", "is parallel to the deformed curve's first tangent"));
@@ -303,6 +317,13 @@ mod tests {
             let f = Axial::new(c, moved, FrameMethod::DoubleReflection, Some(n0), Some(r * n0), None).unwrap();
             for p in cloud(400, DVec3::ZERO, 0.6) {
                 assert!((f.apply(p) - (r * p + t)).length() < 1e-9, "{kind:?} {p:?}");
+            }
+            // With the default normals too: the deformed one comes from the polygons' best-fit rotation.
+            let c = s_curve(kind);
+            let moved = Curve::new(c.points().iter().map(|p| r * *p + t).collect(), kind).unwrap();
+            let f = Axial::new(c, moved, FrameMethod::DoubleReflection, None, None, None).unwrap();
+            for p in cloud(400, DVec3::ZERO, 0.6) {
+                assert!((f.apply(p) - (r * p + t)).length() < 1e-9, "default frame, {kind:?} {p:?}");
             }
         }
     }

@@ -40,6 +40,36 @@ pub fn is_rotation(m: DMat3, tol: f64) -> bool {
     off <= tol && (m.determinant() - 1.0).abs() <= tol
 }
 
+/// The rotation R that best maps the points `a` onto the points `b` after
+/// centring both (Kabsch: least squares Σ‖R(a_i − ā) − (b_i − b̄)‖²), when
+/// the points determine it: `None` for fewer than three points off one line,
+/// or lists of different lengths.
+#[must_use]
+pub fn best_fit(a: &[DVec3], b: &[DVec3]) -> Option<DMat3> {
+    if a.len() != b.len() || a.len() < 3 {
+        return None;
+    }
+    let n = a.len() as f64;
+    let (ca, cb) = (a.iter().sum::<DVec3>() / n, b.iter().sum::<DVec3>() / n);
+    let h = a.iter().zip(b).fold(nalgebra::Matrix3::<f64>::zeros(), |h, (p, q)| {
+        let (p, q) = (*p - ca, *q - cb);
+        h + nalgebra::Vector3::new(p.x, p.y, p.z) * nalgebra::Vector3::new(q.x, q.y, q.z).transpose()
+    });
+    let svd = h.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let mut s = svd.singular_values;
+    s.as_mut_slice().sort_by(|x, y| y.total_cmp(x));
+    if !(s[1] > 1e-9 * s[0].max(f64::MIN_POSITIVE)) {
+        return None;
+    }
+    let v = v_t.transpose();
+    let d = (v * u.transpose()).determinant().signum();
+    let r = v * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, d)) * u.transpose();
+    Some(DMat3::from_cols_array(&[
+        r[(0, 0)], r[(1, 0)], r[(2, 0)], r[(0, 1)], r[(1, 1)], r[(2, 1)], r[(0, 2)], r[(1, 2)], r[(2, 2)],
+    ]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
