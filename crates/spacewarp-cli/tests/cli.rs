@@ -324,3 +324,91 @@ fn a_closed_pipe_ends_output_quietly() {
     assert!(out.status.success(), "{:?}", out.status);
     assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
 }
+
+#[test]
+fn sfd_mesh_tools_load_and_sfd_refuses_point_sets() {
+    let dir = tempfile::tempdir().unwrap();
+    let tool = dir.path().join("cube.off");
+    sw().args(["primitive", "box", "--half-extents", "0.6,0.6,0.6", "--divisions", "2", "-o"])
+        .arg(&tool)
+        .assert()
+        .success();
+    let recipe = write(
+        dir.path(),
+        "sfd.toml",
+        "[[deform]]\nkind = \"sfd\"\nsteps = 4\nfield = { type = \"offset\", tool = { shape = \"mesh\", file = \"cube.off\" }, offset = 0.1 }\n",
+    );
+    let sphere = dir.path().join("s.ply");
+    sw().args(["primitive", "icosphere", "--level", "2", "-o"]).arg(&sphere).assert().success();
+    let out = dir.path().join("o.ply");
+    // The mesh tool named by file is read (it used to be skipped, and the SFD refused as empty).
+    sw().arg("apply").arg(&recipe).arg(&sphere).arg("-o").arg(&out).assert().success();
+    // A point set has no vertex neighbours: SFD refuses it, naming the entry.
+    let pts = write(dir.path(), "p.xyz", "0 0 1\n1 0 0\n");
+    sw().arg("apply")
+        .arg(&recipe)
+        .arg(&pts)
+        .arg("-o")
+        .arg(dir.path().join("q.xyz"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("deform[0]").and(predicate::str::contains("point set")));
+}
+
+#[test]
+fn adaptive_errors_name_the_recipe_and_its_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let recipe =
+        write(dir.path(), "a.toml", "[adaptive]\nedge_max = -1.0\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 30.0\n");
+    let sphere = dir.path().join("s.ply");
+    sw().args(["primitive", "icosphere", "--level", "1", "-o"]).arg(&sphere).assert().success();
+    let assert = sw().arg("apply").arg(&recipe).arg(&sphere).arg("-o").arg(dir.path().join("o.ply")).assert().code(2);
+    let err = String::from_utf8_lossy(&assert.get_output().stderr).to_string();
+    assert!(err.contains("a.toml") && err.contains("adaptive.edge_max") && !err.contains("s.ply"), "{err}");
+}
+
+#[test]
+fn apply_inverse_undoes_the_recipe_and_names_what_cannot_be_inverted() {
+    let dir = tempfile::tempdir().unwrap();
+    let recipe = write(
+        dir.path(),
+        "r.toml",
+        "[[deform]]\nkind = \"twist\"\nangle_deg = 70.0\n[[deform]]\nkind = \"taper\"\nscale = [1.0, 0.6]\n[[deform]]\nkind = \"shear\"\noffset = 0.3\n",
+    );
+    let pts = write(dir.path(), "p.xyz", "0.1 0.2 0.3\n-0.4 0.2 0.9\n0.3 -0.3 0.5\n");
+    let (mid, back) = (dir.path().join("m.xyz"), dir.path().join("b.xyz"));
+    sw().arg("apply").arg(&recipe).arg(&pts).arg("-o").arg(&mid).assert().success();
+    sw().arg("apply").arg(&recipe).arg(&mid).arg("-o").arg(&back).arg("--inverse").assert().success();
+    let read = |p: &Path| -> Vec<f64> {
+        std::fs::read_to_string(p).unwrap().split_whitespace().map(|t| t.parse().unwrap()).collect()
+    };
+    let (a, b, m) = (read(&pts), read(&back), read(&mid));
+    assert!(a.iter().zip(&m).any(|(x, y)| (x - y).abs() > 1e-3), "the recipe moves the points");
+    assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9), "{a:?} {b:?}");
+    let no_inverse = write(
+        dir.path(),
+        "n.toml",
+        "[[deform]]\nkind = \"twist\"\nangle_deg = 10.0\n[[deform]]\nkind = \"scodef\"\nconstraints = [[0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.5]]\n",
+    );
+    sw().arg("apply")
+        .arg(&no_inverse)
+        .arg(&pts)
+        .arg("-o")
+        .arg(&back)
+        .arg("--inverse")
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("deform[1]").and(predicate::str::contains("scodef")));
+}
+
+#[test]
+fn render_turns_y_up_files_upright() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s.obj");
+    sw().args(["primitive", "superellipsoid", "--segments", "16", "--rings", "16", "-o"]).arg(&s).assert().success();
+    let png = dir.path().join("s.png");
+    for up in ["x", "y", "z"] {
+        sw().arg("render").arg(&s).arg("-o").arg(&png).args(["--size", "64", "--up", up]).assert().success();
+    }
+    sw().arg("render").arg(&s).arg("-o").arg(&png).args(["--up", "w"]).assert().code(2);
+}

@@ -299,8 +299,7 @@ impl Deformation for Wires {
                 // Over the wires that reach p only, each fading with its F (see the module docs).
                 let all: Vec<(DVec3, f64)> = each.filter(|e| e.1 > 0.0).collect();
                 let scale = all.iter().map(|(d, _)| d.length()).fold(0.0, f64::max);
-                let powers: Vec<f64> =
-                    all.iter().map(|(d, f)| (d.length() + (1.0 - f) * scale).powf(-m)).collect();
+                let powers: Vec<f64> = all.iter().map(|(d, f)| (d.length() + (1.0 - f) * scale).powf(-m)).collect();
                 (0..all.len()).fold((DVec3::ZERO, 0.0), |(s, t), i| {
                     let others: f64 = powers.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).product();
                     let w = all[i].1 * others;

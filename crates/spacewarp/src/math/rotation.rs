@@ -66,7 +66,15 @@ pub fn best_fit(a: &[DVec3], b: &[DVec3]) -> Option<DMat3> {
     let d = (v * u.transpose()).determinant().signum();
     let r = v * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, d)) * u.transpose();
     Some(DMat3::from_cols_array(&[
-        r[(0, 0)], r[(1, 0)], r[(2, 0)], r[(0, 1)], r[(1, 1)], r[(2, 1)], r[(0, 2)], r[(1, 2)], r[(2, 2)],
+        r[(0, 0)],
+        r[(1, 0)],
+        r[(2, 0)],
+        r[(0, 1)],
+        r[(1, 1)],
+        r[(2, 1)],
+        r[(0, 2)],
+        r[(1, 2)],
+        r[(2, 2)],
     ]))
 }
 

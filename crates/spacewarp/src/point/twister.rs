@@ -341,8 +341,9 @@ mod tests {
     /// The constraint holds for twists of unequal radii, whose matrix t_j(o_k) is not symmetric.
     #[test]
     fn constrained_centres_reach_their_targets_with_unequal_radii() {
-        let a = Twist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.3, 0.0), [DVec3::X, DVec3::Y], 1.0)
-            .unwrap();
+        let a =
+            Twist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.3, 0.0), [DVec3::X, DVec3::Y], 1.0)
+                .unwrap();
         let b = Twist::from_frames(
             DVec3::new(0.5, 0.0, 0.0),
             [DVec3::X, DVec3::Y],
