@@ -12,7 +12,7 @@
 //! some constraint reaches enter the system, so a B-spline lattice of any size
 //! costs what its constraints touch.
 //!
-//! [`crate::lattice::foldover::repair`] splits a fit that may fold into
+//! [`crate::blend::repair::repair`] splits a fit that may fold into
 //! foldover-free steps (§2.4.3). [`SpaceTime`] is Borrel and Bechmann's form
 //! for animation, with the time basis of eq. 38.
 

@@ -9,6 +9,7 @@ pub mod scodef;
 pub mod spec;
 pub mod sweeper;
 pub mod sweepers;
-pub mod swirl;
+pub use crate::math::swirl;
+pub mod repair;
 pub mod swirling_sweeper;
 pub mod wires;

@@ -5,7 +5,6 @@
 use crate::blend::dmffd::Unknowns;
 use crate::blend::sweeper::Sweeper;
 use crate::blend::sweepers::{Blending, Mirror, Sweepers};
-use crate::blend::swirl::Swirl;
 use crate::blend::swirling_sweeper::{SwirlMethod, SwirlingSweeper};
 use crate::curve::spec::CurveName;
 use crate::error::{direction, finite, finite3, points, positive};
@@ -15,6 +14,7 @@ use crate::lattice::basis::Basis;
 use crate::lattice::ffd::{Ffd, LatticeBox};
 use crate::lattice::foldover;
 use crate::lattice::spec::{default_degree, lattice_box};
+use crate::math::swirl::Swirl;
 use crate::motion::MotionSpec;
 use crate::tool::{Field, Tool as SweepTool, ToolSpec};
 use crate::{Deformation, ParamError};
@@ -295,9 +295,9 @@ impl DmffdSpec {
             RepairName::GainDodgson => foldover::Test::GainDodgson,
             RepairName::Certified => foldover::Test::Certified,
         };
-        match foldover::repair_with(&template, &constraints, test, unknowns) {
+        match crate::blend::repair::repair_with(&template, &constraints, test, unknowns) {
             Ok(r) => Ok(Box::new(r)),
-            Err(foldover::RepairError::Param(e)) => Err(e),
+            Err(crate::blend::repair::RepairError::Param(e)) => Err(e),
             Err(e) => Err(ParamError::invalid("repair", e.to_string())),
         }
     }

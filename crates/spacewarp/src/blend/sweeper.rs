@@ -186,71 +186,7 @@ impl Sweeper {
     }
 }
 
-/// Applies steps in order: shared by every stepped technique of this module.
-pub(crate) fn apply_steps<D: Deformation>(steps: &[D], p: DVec3) -> DVec3 {
-    steps.iter().fold(p, |q, f| f.apply(q))
-}
-
-/// The chain rule over steps.
-pub(crate) fn jacobian_steps<D: Deformation>(steps: &[D], p: DVec3) -> DMat3 {
-    let mut q = p;
-    let mut j = DMat3::IDENTITY;
-    for f in steps {
-        j = f.jacobian(q) * j;
-        q = f.apply(q);
-    }
-    j
-}
-
-/// The union of the steps' supports.
-pub(crate) fn support_steps<D: Deformation>(steps: &[D]) -> Option<Aabb> {
-    let mut it = steps.iter().map(Deformation::support);
-    let first = it.next()??;
-    it.try_fold(first, |a, b| b.map(|b| a.union(&b)))
-}
-
-/// Implements [`Deformation`] and [`Stepped`] for a type with a `steps` vector.
-macro_rules! stepped_deformation {
-    ($ty:ty) => {
-        impl $crate::Deformation for $ty {
-            fn apply(&self, p: glam::DVec3) -> glam::DVec3 {
-                $crate::blend::sweeper::apply_steps(&self.steps, p)
-            }
-            fn jacobian(&self, p: glam::DVec3) -> glam::DMat3 {
-                $crate::blend::sweeper::jacobian_steps(&self.steps, p)
-            }
-            fn support(&self) -> Option<$crate::Aabb> {
-                $crate::blend::sweeper::support_steps(&self.steps)
-            }
-            fn as_stepped(&self) -> Option<&dyn $crate::Stepped> {
-                Some(self)
-            }
-            fn apply_with_normal(&self, p: glam::DVec3, n: glam::DVec3) -> (glam::DVec3, glam::DVec3) {
-                self.steps.iter().fold((p, n), |(q, m), f| f.apply_with_normal(q, m))
-            }
-            fn apply_chunk(&self, points: &mut [glam::DVec3]) {
-                for f in &self.steps {
-                    f.apply_chunk(points);
-                }
-            }
-            fn apply_chunk_with_normals(&self, points: &mut [glam::DVec3], normals: &mut [glam::DVec3]) {
-                for f in &self.steps {
-                    f.apply_chunk_with_normals(points, normals);
-                }
-            }
-        }
-
-        impl $crate::Stepped for $ty {
-            fn step_count(&self) -> usize {
-                self.steps.len()
-            }
-            fn step(&self, k: usize) -> Option<&dyn $crate::Deformation> {
-                self.steps.get(k).map(|s| s as &dyn $crate::Deformation)
-            }
-        }
-    };
-}
-pub(crate) use stepped_deformation;
+use crate::combine::stepped_deformation;
 
 stepped_deformation!(Sweeper);
 

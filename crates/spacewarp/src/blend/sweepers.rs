@@ -25,7 +25,8 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::blend::sweeper::{choose_steps, step_bound, stepped_deformation};
+use crate::blend::sweeper::{choose_steps, step_bound};
+use crate::combine::stepped_deformation;
 use crate::math::screw::{Affine, AffineLog};
 use crate::tool::Field;
 use crate::{Aabb, Deformation, ParamError};

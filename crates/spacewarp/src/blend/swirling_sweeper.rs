@@ -38,10 +38,10 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::blend::sweeper::stepped_deformation;
-use crate::blend::swirl::Swirl;
+use crate::combine::stepped_deformation;
 use crate::math::falloff::mu;
 use crate::math::screw::AffineLog;
+use crate::math::swirl::Swirl;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};

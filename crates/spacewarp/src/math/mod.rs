@@ -6,3 +6,4 @@ pub mod profile;
 pub mod rotation;
 pub mod screw;
 pub mod solve;
+pub mod swirl;

@@ -59,7 +59,7 @@ pub fn best_fit(a: &[DVec3], b: &[DVec3]) -> Option<DMat3> {
     let (u, v_t) = (svd.u?, svd.v_t?);
     let mut s = svd.singular_values;
     s.as_mut_slice().sort_by(|x, y| y.total_cmp(x));
-    if !(s[1] > 1e-9 * s[0].max(f64::MIN_POSITIVE)) {
+    if s[1].is_nan() || s[1] <= 1e-9 * s[0].max(f64::MIN_POSITIVE) {
         return None;
     }
     let v = v_t.transpose();

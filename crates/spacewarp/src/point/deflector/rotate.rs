@@ -5,7 +5,7 @@
 //! turns rigidly, the map is a bijection for any θ with det J = 1, and the shape
 //! map is the same formula with +θ, in closed form. Its Jacobian is
 //! R + (n × R u) ∇φᵀ with φ(ρ) = θ(1 − ρ²/r²)⁴ and u = p − c. It is a swirl
-//! ([`crate::blend::swirl`]) with this falloff.
+//! ([`crate::math::swirl`]) with this falloff.
 //!
 //! ```
 //! use spacewarp::{Deformation, point::deflector::rotate::RotateDeflector};
@@ -17,8 +17,8 @@
 //! ```
 
 use super::Ball;
-use crate::blend::swirl::Swirl;
 use crate::math::falloff::Falloff;
+use crate::math::swirl::Swirl;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
