@@ -111,7 +111,17 @@ pub fn apply_inverse(
     mut tick: impl FnMut(),
 ) -> Result<Mesh, RunError> {
     let f = recipe.build_inverse()?;
-    let mut current = mesh.clone();
+    deform_space(mesh.clone(), &f, adaptive, &mut tick)
+}
+
+/// `mesh` moved by the composed space deformations `f`, part by part, on the
+/// adaptive surface when asked; `tick` after each part.
+fn deform_space(
+    mut current: Mesh,
+    f: &spacewarp::combine::Compose,
+    adaptive: Option<AdaptiveParams>,
+    tick: &mut impl FnMut(),
+) -> Result<Mesh, RunError> {
     match adaptive {
         Some(params) => {
             let mut surface = AdaptiveMesh::new(&current, params)?;
@@ -152,22 +162,7 @@ pub fn apply(
     let mut current = mesh.clone();
     for stage in recipe.stages()? {
         match stage {
-            Stage::Space(f) => match adaptive {
-                Some(params) => {
-                    let mut surface = AdaptiveMesh::new(&current, params)?;
-                    for part in f.parts() {
-                        surface.deform(part.as_ref());
-                        tick();
-                    }
-                    current = surface.to_mesh();
-                }
-                None => {
-                    for part in f.parts() {
-                        current.deform(part.as_ref());
-                        tick();
-                    }
-                }
-            },
+            Stage::Space(f) => current = deform_space(std::mem::take(&mut current), &f, adaptive, &mut tick)?,
             Stage::Surface(s) => {
                 current.deform_surface(s.as_ref()).map_err(surface_err)?;
                 tick();

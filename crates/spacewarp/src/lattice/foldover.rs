@@ -30,10 +30,10 @@
 //!   much stricter (12 of the same 3 000 lattices pass it), so repairs that use
 //!   it take more steps.
 //!
-//! **Repair** ([`repair`]): a direct-manipulation FFD given by point
+//! **Repair** ([`crate::blend::repair::repair`]): a direct-manipulation FFD given by point
 //! constraints (p_i, v_i) that fails the test is split into (p_i, v_i/2)
 //! followed by (p_i + v_i/2, v_i/2), recursively, until every piece passes.
-//! The pieces are the steps of a [`Repaired`] stepped deformation, each
+//! The pieces are the steps of a [`crate::blend::repair::Repaired`] stepped deformation, each
 //! foldover-free, so their composition is too (det J of a composition is the
 //! product of the steps' determinants). Halving converges: at half the
 //! vectors, the lattice is twice as close to the rest lattice, where every
