@@ -403,10 +403,7 @@ fn cut_along_x(m: &Mesh) -> Mesh {
 pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
     let recipe = Recipe::from_toml(entry.recipe).map_err(|e| format!("{}: {e}", entry.id))?;
     // The space deformations, to carry the controls (surface deformations move no space).
-    let space = Recipe {
-        deform: recipe.deform.iter().filter(|s| !matches!(s, Spec::Sfd(_))).cloned().collect(),
-        adaptive: None,
-    };
+    let space = Recipe { deform: recipe.deform.iter().filter(|s| !s.is_surface()).cloned().collect(), adaptive: None };
     let f = space.build().map_err(|e| format!("{}: {e}", entry.id))?;
     let base = entry.base.mesh();
     let apply = |mesh: &Mesh, r: &Recipe| {

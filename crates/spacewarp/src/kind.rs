@@ -48,6 +48,11 @@ pub trait KindSpec {
         Ok(())
     }
 
+    /// Whether the kind moves a surface's vertices rather than space (SFD).
+    fn is_surface(&self) -> bool {
+        false
+    }
+
     /// For a kind that moves a surface's vertices rather than space (SFD):
     /// the surface deformation. `None` for space deformations.
     fn surface(&self) -> Option<Result<Box<dyn SurfaceDeformation>, ParamError>> {

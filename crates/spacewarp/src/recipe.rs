@@ -414,7 +414,7 @@ impl Spec {
     /// Whether this kind moves a surface's vertices rather than space.
     #[must_use]
     pub fn is_surface(&self) -> bool {
-        matches!(self, Self::Sfd(_))
+        self.as_kind().is_surface()
     }
 
     /// The surface deformation of a surface kind, `None` for space kinds.
@@ -756,10 +756,8 @@ mod tests {
         let stages = r.stages().unwrap();
         assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_)]));
         assert!(r.build().unwrap_err().field().ends_with("kind"));
-        let space_only = Recipe {
-            deform: r.deform.iter().filter(|s| !matches!(s, Spec::Sfd(_))).cloned().collect(),
-            adaptive: None,
-        };
+        let space_only =
+            Recipe { deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(), adaptive: None };
         let f = space_only.build().unwrap();
         let p = f.apply(DVec3::new(0.2, 0.3, 0.4));
         assert!(p.is_finite());

@@ -502,6 +502,9 @@ impl KindSpec for SfdSpec {
             }
         }
     }
+    fn is_surface(&self) -> bool {
+        true
+    }
     fn surface(&self) -> Option<Result<Box<dyn crate::SurfaceDeformation>, ParamError>> {
         Some(self.technique().map(|s| Box::new(s) as Box<dyn crate::SurfaceDeformation>))
     }
