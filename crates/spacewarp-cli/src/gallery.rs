@@ -318,7 +318,7 @@ pub const ENTRIES: &[Entry] = &[
         id: "double_punch",
         title: "Adaptive surface: two punches",
         cite: "§3.2, figure 36",
-        caption: "Left, after a small punch: fine triangles in and around its dent. Right: a wide punch pressed onto the same place has flattened the dent, and its decimation has coarsened them (684 faces over the dent, then 201). Tools not drawn, as in the survey.",
+        caption: "Left, after a small punch: fine triangles in and around its dent. Right: a wide punch pressed onto the same place has flattened the dent, and its decimation has coarsened them (675 faces over the dent, then 217). Tools not drawn, as in the survey.",
         recipe: recipe!("double_punch"),
         base: Base::SphereTop,
         wireframe: true,

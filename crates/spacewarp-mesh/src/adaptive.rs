@@ -518,32 +518,77 @@ impl AdaptiveMesh {
         })
     }
 
+    /// Whether splitting the edge of corner `c` at `at` for its curvature would
+    /// make an edge to an opposite vertex below L_min/20 (a needle split across
+    /// its long side): such a split is left out. Edges longer than L_max are
+    /// always split.
+    fn would_be_tiny(&self, c: u32, at: DVec3) -> bool {
+        let (a, b) = self.edge(c);
+        if (self.pos[a as usize] - self.pos[b as usize]).length() > self.params.edge_max {
+            return false;
+        }
+        let opposite = |c: u32| self.faces[(c / 3) as usize][((c % 3 + 2) % 3) as usize];
+        let t = self.twin[c as usize];
+        let near = |v: u32| (self.pos[v as usize] - at).length() < self.params.edge_min / 20.0;
+        near(opposite(c)) || (t != NONE && near(opposite(t)))
+    }
+
+    /// Whether the edge of corner `c` lies on a face with a vertex in the
+    /// step's support: refinement may split it. (An edge with an end in the
+    /// support is not enough: a face with one vertex inside could then never
+    /// have its far, longest edge split, and its other edges would be split
+    /// over and over into a fan of slivers around the far vertices.)
+    fn touches_support(&self, support: Option<&Aabb>, c: u32) -> bool {
+        let (a, b) = self.edge(c);
+        if self.in_support(support, a, b) {
+            return true;
+        }
+        let opposite = |c: u32| self.faces[(c / 3) as usize][((c % 3 + 2) % 3) as usize];
+        let x = opposite(c);
+        let t = self.twin[c as usize];
+        let y = if t == NONE { x } else { opposite(t) };
+        self.in_support(support, x, y)
+    }
+
     /// Splits the too-long edges around `touched`, and the edges the splits make.
     fn refine(&mut self, f: &dyn Deformation, touched: &[u32]) -> usize {
         let support = f.support();
-        let mut queue = self.edges_around(touched);
+        // Longest edge first (Rivara's longest-edge bisection: splitting a
+        // triangle across its longest side keeps its angles bounded). In any
+        // other order a coarse mesh grows fans of slivers around the far ends of
+        // its long edges, whose valence, and the cost, explode.
+        let key = |m: &Self, c: u32| {
+            let (a, b) = m.edge(c);
+            ((m.pos[a as usize] - m.pos[b as usize]).length().to_bits(), c)
+        };
+        let mut queue: std::collections::BinaryHeap<(u64, u32)> =
+            self.edges_around(touched).into_iter().map(|c| key(self, c)).collect();
         let mut splits = 0;
         let limit = 64 * (queue.len() + 16);
-        while let Some(c) = queue.pop() {
+        while let Some((_, c)) = queue.pop() {
             if !self.face_alive[(c / 3) as usize] {
                 continue;
             }
             let (a, b) = self.edge(c);
-            if !self.in_support(support.as_ref(), a, b) || !self.should_split(a as usize, b as usize) {
+            if !self.touches_support(support.as_ref(), c) || !self.should_split(a as usize, b as usize) {
                 continue;
             }
             let (pre, pre_n, post, post_n) = self.new_vertex(f, a as usize, b as usize);
+            if self.would_be_tiny(c, post) {
+                continue;
+            }
             let m = self.push_vertex(pre, pre_n, post, post_n);
             self.split(c, m);
             splits += 1;
             if splits > limit {
                 break;
             }
-            self.for_each_outgoing(m, |e| queue.push(e));
-            let ring = self.ring(m);
-            for v in ring {
-                self.for_each_outgoing(v, |e| queue.push(e));
+            let mut around = Vec::new();
+            self.for_each_outgoing(m, |e| around.push(e));
+            for v in self.ring(m) {
+                self.for_each_outgoing(v, |e| around.push(e));
             }
+            queue.extend(around.into_iter().map(|c| key(self, c)));
         }
         splits
     }
