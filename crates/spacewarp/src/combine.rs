@@ -112,12 +112,23 @@ impl WeightField for ConstantWeight {
 /// A radial weight falloff(‖p − c‖ / r).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RadialWeight {
-    /// The centre c.
-    pub center: DVec3,
-    /// The radius r (> 0).
-    pub radius: f64,
-    /// The falloff of the normalised distance.
-    pub falloff: Falloff,
+    center: DVec3,
+    radius: f64,
+    falloff: Falloff,
+}
+
+impl RadialWeight {
+    /// falloff(‖p − center‖ / radius).
+    ///
+    /// # Errors
+    /// A centre that is not finite, a radius that is not positive, or an
+    /// invalid falloff exponent.
+    pub fn new(center: DVec3, radius: f64, falloff: Falloff) -> Result<Self, crate::ParamError> {
+        crate::error::finite3("center", center.to_array())?;
+        crate::error::positive("radius", radius)?;
+        falloff.validate()?;
+        Ok(Self { center, radius, falloff })
+    }
 }
 
 impl WeightField for RadialWeight {
@@ -314,7 +325,7 @@ mod tests {
         assert!((b.apply(p) - t.apply(p)).length() < 1e-15);
 
         let [f, g] = <[Box<dyn Deformation>; 2]>::try_from(parts()).unwrap();
-        let w = RadialWeight { center: DVec3::ZERO, radius: 2.0, falloff: Falloff::Smooth };
+        let w = RadialWeight::new(DVec3::ZERO, 2.0, Falloff::Smooth).unwrap();
         for normalize in [false, true] {
             let b = Blend::new(
                 vec![(f.inverse().unwrap(), Box::new(w)), (g.inverse().unwrap(), Box::new(ConstantWeight(0.4)))],

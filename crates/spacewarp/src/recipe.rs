@@ -34,7 +34,7 @@
 pub use crate::blend::spec::*;
 use crate::combine::{Blend, Compose, ConstantWeight, RadialWeight, WeightField};
 pub use crate::curve::spec::*;
-use crate::error::{finite, finite3, positive};
+use crate::error::{finite, finite3};
 use crate::handle::Handle;
 pub use crate::lattice::spec::*;
 use crate::math::falloff::Falloff;
@@ -524,12 +524,7 @@ fn weight(w: &WeightSpec) -> Result<Box<dyn WeightField>, ParamError> {
                 FalloffName::Poly => Falloff::Poly { exponent },
                 FalloffName::InversePower => Falloff::InversePower { exponent },
             };
-            falloff.validate()?;
-            Ok(Box::new(RadialWeight {
-                center: finite3("center", r.center)?,
-                radius: positive("radius", r.radius)?,
-                falloff,
-            }))
+            Ok(Box::new(RadialWeight::new(finite3("center", r.center)?, r.radius, falloff)?))
         }
     }
 }

@@ -203,9 +203,9 @@ impl Tool {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Field {
     /// The tool.
-    pub tool: Tool,
+    pub(crate) tool: Tool,
     /// The coating thickness λ (> 0).
-    pub lambda: f64,
+    pub(crate) lambda: f64,
 }
 
 impl Field {
@@ -316,7 +316,7 @@ mod tests {
             ];
             let p = DVec3::new(x, y, z);
             for tool in tools {
-                let f = Field { tool: tool.clone(), lambda: 0.7 };
+                let f = Field::new(tool.clone(), 0.7).unwrap();
                 let (_, g) = f.value_gradient(p);
                 let h = 1e-6;
                 let fd = DVec3::new(
@@ -333,7 +333,7 @@ mod tests {
 
     #[test]
     fn one_inside_zero_beyond_lambda() {
-        let f = Field { tool: Tool::Ball { center: DVec3::ZERO, radius: 1.0 }, lambda: 0.5 };
+        let f = Field::new(Tool::Ball { center: DVec3::ZERO, radius: 1.0 }, 0.5).unwrap();
         assert_eq!(f.value(DVec3::new(0.9, 0.0, 0.0)), 1.0);
         assert_eq!(f.value(DVec3::new(1.5, 0.0, 0.0)), 0.0);
         assert!((f.value(DVec3::new(1.25, 0.0, 0.0)) - 0.5).abs() < 1e-15);
