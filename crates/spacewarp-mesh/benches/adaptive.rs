@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use glam::DVec3;
-use spacewarp::blend::sweeper::Sweeper;
+use spacewarp::blend::Sweeper;
 use spacewarp::math::screw::AffineLog;
 use spacewarp::tool::{Field, Tool};
 use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};

@@ -851,8 +851,8 @@ mod tests {
     use super::*;
     use crate::{measure, primitives};
     use proptest::prelude::*;
-    use spacewarp::blend::sweeper::Sweeper;
-    use spacewarp::blend::swirling_sweeper::{SwirlMethod, SwirlingSweeper};
+    use spacewarp::blend::Sweeper;
+    use spacewarp::blend::{SwirlMethod, SwirlingSweeper};
     use spacewarp::math::screw::AffineLog;
     use spacewarp::tool::{Field, Tool};
 
@@ -1086,7 +1086,7 @@ mod grid_tests {
     use super::*;
     #[test]
     fn grid_holds_each_vertex_once() {
-        use spacewarp::blend::sweeper::Sweeper;
+        use spacewarp::blend::Sweeper;
         use spacewarp::math::screw::AffineLog;
         use spacewarp::tool::{Field, Tool};
         let sphere = crate::primitives::icosphere(1.0, 3);

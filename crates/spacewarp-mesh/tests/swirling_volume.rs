@@ -3,7 +3,7 @@
 //! self-intersections; the summed method (eq. 65) drifts more.
 
 use glam::DVec3;
-use spacewarp::blend::swirling_sweeper::{SwirlMethod, SwirlingSweeper};
+use spacewarp::blend::{SwirlMethod, SwirlingSweeper};
 use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};
 use spacewarp_mesh::{measure, primitives, Mesh};
 

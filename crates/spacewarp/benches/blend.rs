@@ -8,9 +8,9 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
-use spacewarp::blend::dffd::{Continuity, Dffd, Gradients};
-use spacewarp::blend::scodef::Scodef;
-use spacewarp::blend::wires::{Wire, WireBlending, Wires};
+use spacewarp::blend::Scodef;
+use spacewarp::blend::{Continuity, Dffd, Gradients};
+use spacewarp::blend::{Wire, WireBlending, Wires};
 use spacewarp::curve::{Curve, CurveKind};
 use spacewarp::Deformation;
 

@@ -8,15 +8,15 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
-use spacewarp::curve::axial::{Axial, FrameMethod};
-use spacewarp::curve::blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
-use spacewarp::curve::chang_rockwood::{ChangRockwood, KnotFrame, Recursion};
-use spacewarp::curve::skeleton::{Bone, Material, SkeletonLattice};
+use spacewarp::curve::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
+use spacewarp::curve::{Axial, FrameMethod};
+use spacewarp::curve::{Bone, Material, SkeletonLattice};
+use spacewarp::curve::{ChangRockwood, KnotFrame, Recursion};
 use spacewarp::curve::{Curve, CurveKind};
 use spacewarp::math::rotation::about_axis;
 use spacewarp::math::screw::Affine;
-use spacewarp::surface::axial_surface::SurfaceAxial;
-use spacewarp::surface::soffd::{ControlSurface, Soffd};
+use spacewarp::surface::SurfaceAxial;
+use spacewarp::surface::{ControlSurface, Soffd};
 use spacewarp::Deformation;
 
 const N: usize = 1_000_000;

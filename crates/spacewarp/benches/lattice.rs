@@ -6,8 +6,8 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
-use spacewarp::lattice::basis::Basis;
-use spacewarp::lattice::ffd::{Ffd, LatticeBox};
+use spacewarp::lattice::Basis;
+use spacewarp::lattice::{Ffd, LatticeBox};
 use spacewarp::Deformation;
 
 const N: usize = 1_000_000;

@@ -127,3 +127,16 @@ pub use deformation::{
     SurfaceDeformation, SurfaceView, CHUNK,
 };
 pub use error::ParamError;
+
+// The techniques, flat (each family's module has them all, with their
+// parameter types): files can move without breaking users.
+pub use blend::{
+    Dffd, Iffd, Repaired, Scodef, SpaceTime as DmffdSpaceTime, Sweeper, Sweepers, Swirl, SwirlingSweeper, Wire, Wires,
+};
+pub use curve::{Axial, Blendeform, ChangRockwood, Curve, CurveKind, SkeletonFrames, SkeletonLattice};
+pub use lattice::{Effd, Ffd, LatticeBox, Prm, Sfd, Sffd};
+pub use point::{
+    Bend, DiscontinuousDeflector, Inflate, Mold, Pinch, RotateDeflector, ScaleDeflector, Shear, Taper,
+    TranslateDeflector, Twist, Twister,
+};
+pub use surface::{ControlSurface, Soffd, SurfaceAxial};

@@ -55,7 +55,7 @@ fn dependencies_run_one_way() {
     for file in &all {
         let from = module_of(&src, file);
         let text = std::fs::read_to_string(file).unwrap();
-        let shipped = text.split("#[cfg(test)]").next().unwrap_or("");
+        let shipped = text.split("#[cfg(test)]\nmod tests").next().unwrap_or("");
         for (n, line) in shipped.lines().enumerate() {
             let code = line.split("//").next().unwrap_or("");
             let mut rest = code;

@@ -2,14 +2,24 @@
 //! So far: direct manipulation of FFD (§2.5.1), scodef (§2.5.2), DFFD (§2.5.3), IFFD (§2.5.4), sweepers (§2.5.6) and
 //! swirling-sweepers (§2.5.7), wires (§2.5.5).
 
-pub mod dffd;
-pub mod dmffd;
-pub mod iffd;
-pub mod scodef;
-pub mod spec;
-pub mod sweeper;
-pub mod sweepers;
-pub use crate::math::swirl;
-pub mod repair;
-pub mod swirling_sweeper;
-pub mod wires;
+pub(crate) mod dffd;
+pub(crate) mod dmffd;
+pub(crate) mod iffd;
+pub(crate) mod scodef;
+pub(crate) mod spec;
+pub(crate) mod sweeper;
+pub(crate) mod sweepers;
+pub use crate::math::swirl::Swirl;
+pub(crate) mod repair;
+pub(crate) mod swirling_sweeper;
+pub(crate) mod wires;
+
+pub use dffd::{Continuity, Dffd, Gradients, MAX_CONTROL_POINTS};
+pub use dmffd::{fit, fit_with, SpaceTime, Unknowns, MAX_SYSTEM};
+pub use iffd::{Iffd, IffdBlending, IffdField, Skeleton};
+pub use repair::{repair, repair_with, RepairError, Repaired, MAX_DEPTH};
+pub use scodef::{phi, Scodef, MAX_CONSTRAINTS};
+pub use sweeper::{choose_steps, step_bound, steps_for, Sweeper, SweeperStep, MAX_STEPS};
+pub use sweepers::{Blending, Mirror, Sweepers, SweepersStep};
+pub use swirling_sweeper::{SwirlMethod, SwirlRing, SwirlingSweeper, MAX_SWIRLS};
+pub use wires::{Locator, Wire, WireBlending, Wires};

@@ -26,7 +26,7 @@
 //! garbled eq. 52, 55, 58; the tests check J_k against finite differences.
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::sweeper::Sweeper, tool::{Field, Tool}, math::screw::AffineLog};
+//! use spacewarp::{Deformation, blend::Sweeper, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
 //! let field = Field::new(Tool::Ball { center: DVec3::ZERO, radius: 0.3 }, 0.5).unwrap();
 //! let s = Sweeper::new(field, AffineLog::translation(DVec3::new(0.0, 0.0, 1.0)), None, false)?;

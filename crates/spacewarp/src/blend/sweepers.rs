@@ -15,7 +15,7 @@
 //! not commute, so the single sweeper's closed form does not carry over.
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::sweepers::{Sweepers, Blending}, tool::{Field, Tool}, math::screw::AffineLog};
+//! use spacewarp::{Deformation, blend::{Sweepers, Blending}, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
 //! let ball = |x: f64| Field::new(Tool::Ball { center: DVec3::new(x, 0.0, 0.0), radius: 0.2 }, 0.5).unwrap();
 //! let up = AffineLog::translation(DVec3::new(0.0, 0.0, 0.5));

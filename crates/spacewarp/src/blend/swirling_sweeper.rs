@@ -29,7 +29,7 @@
 //! per step (det J of one step ranges over about 0.98–1.02 for ‖t‖/s = r/4).
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::swirling_sweeper::{SwirlingSweeper, SwirlMethod}};
+//! use spacewarp::{Deformation, blend::{SwirlingSweeper, SwirlMethod}};
 //! use glam::DVec3;
 //! let h = DVec3::new(0.0, 0.0, 1.0);
 //! let t = DVec3::new(0.0, 0.0, 0.5);

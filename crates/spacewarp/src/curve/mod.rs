@@ -11,10 +11,10 @@
 //! parametrisation, which is how a wire's reference and deformed curves
 //! correspond (§2.5.5).
 
-pub mod axial;
-pub mod blendeform;
-pub mod chang_rockwood;
-pub mod skeleton;
+pub(crate) mod axial;
+pub(crate) mod blendeform;
+pub(crate) mod chang_rockwood;
+pub(crate) mod skeleton;
 
 use crate::ParamError;
 use glam::DVec3;
@@ -446,4 +446,9 @@ mod tests {
         assert!(Curve::new(vec![DVec3::ZERO, DVec3::NAN], CurveKind::CatmullRom).is_err());
     }
 }
-pub mod spec;
+pub(crate) mod spec;
+
+pub use axial::{minimal_rotation, Axial, FrameMethod};
+pub use blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
+pub use chang_rockwood::{ChangRockwood, KnotFrame, Recursion, MAX_KNOTS};
+pub use skeleton::{Animation, Bone, Material, SkeletonFrames, SkeletonLattice, MAX_NODES};

@@ -12,7 +12,7 @@
 //! rotate deflector (§2.1.4, eq. 8), which is built on this type.
 //!
 //! ```
-//! use spacewarp::{Deformation, blend::swirl::Swirl};
+//! use spacewarp::{Deformation, blend::Swirl};
 //! use glam::DVec3;
 //! let s = Swirl::new(DVec3::ZERO, DVec3::Z, 1.0, 1.0)?;
 //! let p = DVec3::new(0.3, 0.0, 0.2);

@@ -16,7 +16,7 @@
 //! (for angles past 180° the rigid part can overlap the untouched one).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::bend::Bend};
+//! use spacewarp::{Deformation, point::Bend};
 //! use glam::DVec3;
 //! let b = Bend::new(0.0, 1.0, std::f64::consts::PI)?; // a half circle of radius 1/π
 //! let top = b.apply(DVec3::new(0.0, 0.0, 1.0));

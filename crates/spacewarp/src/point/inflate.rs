@@ -18,7 +18,7 @@
 //! discontinuous across the planes through c and the box's edges.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::inflate::{Inflate, Tool}};
+//! use spacewarp::{Deformation, point::{Inflate, Tool}};
 //! use glam::DVec3;
 //! let f = Inflate::new(DVec3::ZERO, Tool::Sphere { radius: 1.0 })?;
 //! // A point at distance 1 goes to distance ∛2.

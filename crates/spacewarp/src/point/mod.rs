@@ -1,14 +1,26 @@
 //! Point/parameter controls (survey §2.1): deformations whose handles are a few
 //! parameters, often without a visual handle.
 
-pub mod bend;
-pub mod deflector;
+pub(crate) mod bend;
+pub(crate) mod deflector;
 pub(crate) mod fast;
-pub mod inflate;
-pub mod mold;
-pub mod pinch;
-pub mod shear;
-pub mod spec;
-pub mod taper;
-pub mod twist;
-pub mod twister;
+pub(crate) mod inflate;
+pub(crate) mod mold;
+pub(crate) mod pinch;
+pub(crate) mod shear;
+pub(crate) mod spec;
+pub(crate) mod taper;
+pub(crate) mod twist;
+pub(crate) mod twister;
+
+pub use bend::Bend;
+pub use deflector::{
+    max_translation, Ball, DiscontinuousDeflector, RotateDeflector, ScaleDeflector, TranslateDeflector, MIN_SCALE,
+};
+pub use inflate::{Inflate, Tool};
+pub use mold::Mold;
+pub use pinch::Pinch;
+pub use shear::Shear;
+pub use taper::Taper;
+pub use twist::Twist;
+pub use twister::{Twister, WeightedTwist, MAX_TWISTS};

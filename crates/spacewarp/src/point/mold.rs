@@ -12,7 +12,7 @@
 //! continuous but not differentiable.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::mold::Mold};
+//! use spacewarp::{Deformation, point::Mold};
 //! use glam::DVec3;
 //! let m = Mold::new(4, 0.5, 0.0)?;
 //! assert!((m.apply(DVec3::new(1.0, 0.0, 0.0)) - DVec3::new(1.5, 0.0, 0.0)).length() < 1e-15);

@@ -6,7 +6,7 @@
 //! so a superellipsoid is squeezed flat towards one end. det J = r(z).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::pinch::Pinch, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Pinch, math::profile::Shape};
 //! use glam::DVec3;
 //! let p = Pinch::new(0.0, 1.0, 1.0, 0.0, Shape::Linear)?;
 //! assert_eq!(p.apply(DVec3::new(2.0, 2.0, 1.0)), DVec3::new(0.0, 2.0, 1.0));

@@ -5,7 +5,7 @@
 //! det J = 1 (volume is preserved) and the inverse is the shear by −δ.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::shear::Shear, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Shear, math::profile::Shape};
 //! use glam::DVec3;
 //! let s = Shear::new(0.0, 1.0, 0.5, Shape::Linear)?;
 //! assert_eq!(s.apply(DVec3::new(0.0, 0.0, 2.0)), DVec3::new(0.5, 0.0, 2.0));

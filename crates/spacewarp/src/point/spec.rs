@@ -12,7 +12,7 @@ use crate::point::deflector::{
     translate::TranslateDeflector,
 };
 use crate::point::inflate::{Inflate, Tool};
-use crate::point::twister::{Twist as TwisterTwist, Twister};
+use crate::point::twister::{Twister, WeightedTwist as TwisterTwist};
 use crate::point::{bend::Bend, mold::Mold, pinch::Pinch, shear::Shear, taper::Taper, twist::Twist};
 use crate::{Deformation, ParamError};
 use glam::DVec3;

@@ -8,7 +8,7 @@
 //! without inverse).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::taper::Taper, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Taper, math::profile::Shape};
 //! use glam::DVec3;
 //! let t = Taper::new(0.0, 1.0, 1.0, 0.5, Shape::Linear)?;
 //! assert_eq!(t.apply(DVec3::new(2.0, 2.0, 1.0)), DVec3::new(1.0, 1.0, 1.0));

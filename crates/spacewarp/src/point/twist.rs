@@ -10,7 +10,7 @@
 //! preserves volume) and the inverse is the twist by −θ(z).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::twist::Twist, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Twist, math::profile::Shape};
 //! use glam::DVec3;
 //! let t = Twist::new(0.0, 1.0, std::f64::consts::FRAC_PI_2, Shape::Linear)?;
 //! let p = t.apply(DVec3::new(1.0, 0.0, 1.0));

@@ -28,9 +28,9 @@
 //! the same constraint, exactly).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::twister::{Twister, Twist}};
+//! use spacewarp::{Deformation, point::{Twister, WeightedTwist}};
 //! use glam::DVec3;
-//! let tw = Twist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.0, 0.5), [DVec3::Y, -DVec3::X], 1.0)?;
+//! let tw = WeightedTwist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.0, 0.5), [DVec3::Y, -DVec3::X], 1.0)?;
 //! let f = Twister::new(vec![tw]);
 //! assert!((f.apply(DVec3::ZERO) - DVec3::new(0.0, 0.0, 0.5)).length() < 1e-12);
 //! # Ok::<(), spacewarp::ParamError>(())
@@ -44,7 +44,7 @@ use glam::{DMat3, DQuat, DVec3};
 
 /// One weighted twist: the screw motion from a frame to another and its ball.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Twist {
+pub struct WeightedTwist {
     origin: DVec3,
     target: DVec3,
     radius: f64,
@@ -55,7 +55,7 @@ pub struct Twist {
     translation: DVec3,
 }
 
-impl Twist {
+impl WeightedTwist {
     /// The twist that takes the frame (`o`, u, v, u×v) to (`o2`, u′, v′, u′×v′), in the
     /// ball of `radius` about `o`; the frames are given as [u, v] and must be orthonormal.
     ///
@@ -141,7 +141,7 @@ impl Twist {
 /// Simultaneous weighted twists whose displacements add (§2.1.5).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Twister {
-    twists: Vec<Twist>,
+    twists: Vec<WeightedTwist>,
     /// Row i: the coefficients of twist i's weight in the cos² fields; identity
     /// unless constrained.
     mix: Option<Vec<Vec<f64>>>,
@@ -150,7 +150,7 @@ pub struct Twister {
 impl Twister {
     /// Twists weighted by their own cos² fields (eq. 12).
     #[must_use]
-    pub fn new(twists: Vec<Twist>) -> Self {
+    pub fn new(twists: Vec<WeightedTwist>) -> Self {
         Self { twists, mix: None }
     }
 
@@ -159,7 +159,7 @@ impl Twister {
     /// # Errors
     /// When the matrix t_j(o_i) is singular (two twists share a centre), or for
     /// more than [`MAX_TWISTS`] twists.
-    pub fn constrained(twists: Vec<Twist>) -> Result<Self, ParamError> {
+    pub fn constrained(twists: Vec<WeightedTwist>) -> Result<Self, ParamError> {
         let n = twists.len();
         if n > MAX_TWISTS {
             return Err(ParamError::out_of_range(
@@ -180,7 +180,7 @@ impl Twister {
     /// Calls `visit` with every twist and its weight and weight gradient at p,
     /// without allocating.
     #[inline]
-    fn for_each_weight(&self, p: DVec3, mut visit: impl FnMut(&Twist, f64, DVec3)) {
+    fn for_each_weight(&self, p: DVec3, mut visit: impl FnMut(&WeightedTwist, f64, DVec3)) {
         match &self.mix {
             None => {
                 for t in &self.twists {
@@ -289,7 +289,7 @@ mod tests {
             let o2 = DVec3::new(ox, oy, 0.5);
             let [u, v] = frame(0.0, 0.0);
             let [u2, v2] = frame(a, b);
-            let tw = Twist::from_frames(o, [u, v], o2, [u2, v2], 1.2).unwrap();
+            let tw = WeightedTwist::from_frames(o, [u, v], o2, [u2, v2], 1.2).unwrap();
             let f = Twister::new(vec![tw]);
             prop_assert!((f.apply(o) - o2).length() < 1e-9);
             let j = f.jacobian(o);
@@ -308,7 +308,7 @@ mod tests {
         let (w, w2) = (u.cross(v), u2.cross(v2));
         let g = (u2 - u).cross(v2 - v) + (v2 - v).cross(w2 - w) + (w2 - w).cross(u2 - u);
         let d = g.normalize();
-        let tw = Twist::from_frames(DVec3::ZERO, [u, v], DVec3::X, [u2, v2], 1.0).unwrap();
+        let tw = WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::X, [u2, v2], 1.0).unwrap();
         assert!((tw.axis() - d).length() < 1e-9, "{:?} vs {d:?}", tw.axis());
         let alpha = 2.0 * ((u2 - u).length() / (2.0 * d.cross(u).length())).asin();
         assert!((tw.angle() - alpha).abs() < 1e-9);
@@ -317,10 +317,16 @@ mod tests {
     #[test]
     fn two_point_constraint_is_exact_even_with_overlapping_balls() {
         let [u, v] = frame(0.0, 0.0);
-        let a = Twist::from_frames(DVec3::ZERO, [u, v], DVec3::new(0.0, 0.3, 0.0), frame(0.5, 0.0), 1.0).unwrap();
-        let b =
-            Twist::from_frames(DVec3::new(0.6, 0.0, 0.0), [u, v], DVec3::new(0.9, -0.2, 0.1), frame(-0.4, 0.2), 1.0)
-                .unwrap();
+        let a =
+            WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::new(0.0, 0.3, 0.0), frame(0.5, 0.0), 1.0).unwrap();
+        let b = WeightedTwist::from_frames(
+            DVec3::new(0.6, 0.0, 0.0),
+            [u, v],
+            DVec3::new(0.9, -0.2, 0.1),
+            frame(-0.4, 0.2),
+            1.0,
+        )
+        .unwrap();
         let loose = Twister::new(vec![a, b]);
         assert!((loose.apply(DVec3::ZERO) - DVec3::new(0.0, 0.3, 0.0)).length() > 1e-3);
         let tight = Twister::constrained(vec![a, b]).unwrap();
@@ -333,18 +339,23 @@ mod tests {
     #[test]
     fn invalid_frames_are_errors() {
         let [u, v] = frame(0.0, 0.0);
-        assert!(Twist::from_frames(DVec3::ZERO, [u, u], DVec3::X, [u, v], 1.0).is_err());
-        assert!(Twist::from_frames(DVec3::ZERO, [u, v], DVec3::X, [u, v], 0.0).is_err());
-        assert!(Twist::from_frames(DVec3::NAN, [u, v], DVec3::X, [u, v], 1.0).is_err());
+        assert!(WeightedTwist::from_frames(DVec3::ZERO, [u, u], DVec3::X, [u, v], 1.0).is_err());
+        assert!(WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::X, [u, v], 0.0).is_err());
+        assert!(WeightedTwist::from_frames(DVec3::NAN, [u, v], DVec3::X, [u, v], 1.0).is_err());
     }
 
     /// The constraint holds for twists of unequal radii, whose matrix t_j(o_k) is not symmetric.
     #[test]
     fn constrained_centres_reach_their_targets_with_unequal_radii() {
-        let a =
-            Twist::from_frames(DVec3::ZERO, [DVec3::X, DVec3::Y], DVec3::new(0.0, 0.3, 0.0), [DVec3::X, DVec3::Y], 1.0)
-                .unwrap();
-        let b = Twist::from_frames(
+        let a = WeightedTwist::from_frames(
+            DVec3::ZERO,
+            [DVec3::X, DVec3::Y],
+            DVec3::new(0.0, 0.3, 0.0),
+            [DVec3::X, DVec3::Y],
+            1.0,
+        )
+        .unwrap();
+        let b = WeightedTwist::from_frames(
             DVec3::new(0.5, 0.0, 0.0),
             [DVec3::X, DVec3::Y],
             DVec3::new(0.9, 0.0, 0.0),

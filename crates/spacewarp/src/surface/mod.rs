@@ -1,5 +1,8 @@
 //! Surface controls (survey §2.3): deformations driven by a coarse surface.
 
-pub mod axial_surface;
-pub mod soffd;
-pub mod spec;
+pub(crate) mod axial_surface;
+pub(crate) mod soffd;
+pub(crate) mod spec;
+
+pub use axial_surface::SurfaceAxial;
+pub use soffd::{ControlSurface, Registered, Soffd, MAX_PATCHES};

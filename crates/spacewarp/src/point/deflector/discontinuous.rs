@@ -9,7 +9,7 @@
 //! itself both maps are the identity; the Jacobian jumps across it.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::deflector::discontinuous::DiscontinuousDeflector};
+//! use spacewarp::{Deformation, point::DiscontinuousDeflector};
 //! use glam::DVec3;
 //! let f = DiscontinuousDeflector::new([0.0; 3], 1.0, [0.0, 0.0, 0.3])?;
 //! assert!(f.apply(DVec3::new(0.0, 0.0, 1e-9)).z > 0.2);

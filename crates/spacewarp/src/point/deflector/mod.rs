@@ -23,10 +23,14 @@
 //! [−16/27, 1], so the exact bound is −27/16 < s ≤ 1 (at s = 1 the centre is a
 //! singular point of the ray map, and the shape map has an infinite derivative there).
 
-pub mod discontinuous;
-pub mod rotate;
-pub mod scale;
-pub mod translate;
+pub(crate) mod discontinuous;
+pub use discontinuous::DiscontinuousDeflector;
+pub(crate) mod rotate;
+pub use rotate::RotateDeflector;
+pub(crate) mod scale;
+pub use scale::{ScaleDeflector, MIN_SCALE};
+pub(crate) mod translate;
+pub use translate::TranslateDeflector;
 
 use crate::error::{finite3, positive};
 use crate::{Aabb, ParamError};

@@ -8,7 +8,7 @@
 //! ([`crate::math::swirl`]) with this falloff.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::deflector::rotate::RotateDeflector};
+//! use spacewarp::{Deformation, point::RotateDeflector};
 //! use glam::DVec3;
 //! let f = RotateDeflector::new([0.0; 3], 1.0, [0.0, 0.0, 1.0], 1.0)?;
 //! let p = DVec3::new(0.5, 0.0, 0.0);

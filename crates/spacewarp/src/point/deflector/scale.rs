@@ -8,7 +8,7 @@
 //! shape map magnifies the middle of the ball by up to 1/(1 − s).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::deflector::scale::ScaleDeflector};
+//! use spacewarp::{Deformation, point::ScaleDeflector};
 //! use glam::DVec3;
 //! let f = ScaleDeflector::new([0.0; 3], 1.0, 0.5)?;
 //! // Near the centre, the shape map scales by 1/(1 − s) = 2.

@@ -9,7 +9,7 @@
 //! form by Sherman–Morrison: I + t aᵀ/(1 − a·t), a = ∇w at f(q).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::deflector::translate::TranslateDeflector};
+//! use spacewarp::{Deformation, point::TranslateDeflector};
 //! use glam::DVec3;
 //! let f = TranslateDeflector::new([0.0; 3], 1.0, [0.5, 0.0, 0.0])?;
 //! let c = f.apply(DVec3::ZERO); // c + w t with w = (1 − w²‖t‖²)²
