@@ -5,5 +5,6 @@ pub mod falloff;
 pub mod profile;
 pub mod rotation;
 pub mod screw;
+pub(crate) mod sincos;
 pub mod solve;
 pub mod swirl;

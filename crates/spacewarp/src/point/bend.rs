@@ -87,7 +87,25 @@ impl Deformation for Bend {
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
         if !self.rho.is_infinite() {
-            crate::point::fast::bend_chunk(self.z0, self.z1, self.rho, points);
+            bend_chunk(self.z0, self.z1, self.rho, points);
+        }
+    }
+}
+
+/// Bends a chunk of points (see the module docs); `rho` the signed radius.
+fn bend_chunk(z0: f64, z1: f64, rho: f64, points: &mut [DVec3]) {
+    let mut t = [0.0; crate::math::sincos::BLOCK];
+    let mut s = [0.0; crate::math::sincos::BLOCK];
+    let mut c = [0.0; crate::math::sincos::BLOCK];
+    let inv_rho = 1.0 / rho;
+    for block in points.chunks_mut(crate::math::sincos::BLOCK) {
+        let n = block.len();
+        for (ti, p) in t.iter_mut().zip(block.iter()) {
+            *ti = (p.z.clamp(z0, z1) - z0) * inv_rho;
+        }
+        crate::math::sincos::sin_cos_block(&t[..n], &mut s[..n], &mut c[..n]);
+        for (((p, &si), &ci), &th) in block.iter_mut().zip(&s).zip(&c).zip(&t) {
+            *p = bend_point(*p, z0, z1, rho, th, si, ci);
         }
     }
 }

@@ -3,7 +3,6 @@
 
 pub(crate) mod bend;
 pub(crate) mod deflector;
-pub(crate) mod fast;
 pub(crate) mod inflate;
 pub(crate) mod mold;
 pub(crate) mod pinch;

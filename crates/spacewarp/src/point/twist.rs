@@ -68,7 +68,24 @@ impl Deformation for Twist {
     }
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        crate::point::fast::twist_chunk(&self.theta, points);
+        twist_chunk(&self.theta, points);
+    }
+}
+
+/// Twists a chunk of points by the angle profile `theta` (eq. of figure 2).
+fn twist_chunk(theta: &crate::math::profile::Profile, points: &mut [DVec3]) {
+    let mut t = [0.0; crate::math::sincos::BLOCK];
+    let mut s = [0.0; crate::math::sincos::BLOCK];
+    let mut c = [0.0; crate::math::sincos::BLOCK];
+    for block in points.chunks_mut(crate::math::sincos::BLOCK) {
+        let n = block.len();
+        for (ti, p) in t.iter_mut().zip(block.iter()) {
+            *ti = theta.value(p.z);
+        }
+        crate::math::sincos::sin_cos_block(&t[..n], &mut s[..n], &mut c[..n]);
+        for ((p, &si), &ci) in block.iter_mut().zip(&s).zip(&c) {
+            *p = DVec3::new(p.x * ci - p.y * si, p.x * si + p.y * ci, p.z);
+        }
     }
 }
 

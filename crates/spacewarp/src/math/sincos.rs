@@ -1,6 +1,6 @@
-//! Batch kernels of the axial deformations: per block of points, first the
-//! profile values, then their sines and cosines in a branch-free polynomial
-//! that the compiler vectorises, then the map.
+//! Sines and cosines of a block of angles in a branch-free polynomial that the
+//! compiler vectorises: the batch kernels of the twist and the bend compute
+//! their angles per block of points, then these, then the map.
 //!
 //! The sine and cosine are fdlibm's kernels (minimax polynomials on
 //! [−π/4, π/4], error below 1 ulp there) after a three-part Cody–Waite
@@ -8,10 +8,8 @@
 //! through `f64::sin_cos`. They are written here because the standard library's
 //! `sin_cos` is a scalar call that the compiler cannot vectorise.
 
-use crate::math::profile::Profile;
-use glam::DVec3;
-
-const BLOCK: usize = 64;
+/// Points per block of the batch kernels that use [`sin_cos_block`].
+pub(crate) const BLOCK: usize = 64;
 
 /// sin and cos of every entry of `theta`, written into `s` and `c`.
 #[inline]
@@ -51,41 +49,6 @@ pub(crate) fn sin_cos_block(theta: &[f64], s: &mut [f64], c: &mut [f64]) {
     for ((&x, so), co) in theta.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
         if x.is_nan() || x.abs() >= 1e6 {
             (*so, *co) = x.sin_cos();
-        }
-    }
-}
-
-/// Twists a chunk of points by the angle profile `theta` (eq. of figure 2).
-pub(crate) fn twist_chunk(theta: &Profile, points: &mut [DVec3]) {
-    let mut t = [0.0; BLOCK];
-    let mut s = [0.0; BLOCK];
-    let mut c = [0.0; BLOCK];
-    for block in points.chunks_mut(BLOCK) {
-        let n = block.len();
-        for (ti, p) in t.iter_mut().zip(block.iter()) {
-            *ti = theta.value(p.z);
-        }
-        sin_cos_block(&t[..n], &mut s[..n], &mut c[..n]);
-        for ((p, &si), &ci) in block.iter_mut().zip(&s).zip(&c) {
-            *p = DVec3::new(p.x * ci - p.y * si, p.x * si + p.y * ci, p.z);
-        }
-    }
-}
-
-/// Bends a chunk of points (see [`crate::point::bend`]); `rho` the signed radius.
-pub(crate) fn bend_chunk(z0: f64, z1: f64, rho: f64, points: &mut [DVec3]) {
-    let mut t = [0.0; BLOCK];
-    let mut s = [0.0; BLOCK];
-    let mut c = [0.0; BLOCK];
-    let inv_rho = 1.0 / rho;
-    for block in points.chunks_mut(BLOCK) {
-        let n = block.len();
-        for (ti, p) in t.iter_mut().zip(block.iter()) {
-            *ti = (p.z.clamp(z0, z1) - z0) * inv_rho;
-        }
-        sin_cos_block(&t[..n], &mut s[..n], &mut c[..n]);
-        for (((p, &si), &ci), &th) in block.iter_mut().zip(&s).zip(&c).zip(&t) {
-            *p = crate::point::bend::bend_point(*p, z0, z1, rho, th, si, ci);
         }
     }
 }
