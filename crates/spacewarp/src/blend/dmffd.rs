@@ -84,14 +84,10 @@ fn solve_min_norm(rows: &[Vec<(usize, f64)>], rhs: &[DVec3], columns: usize) -> 
             b[(r, column(idx))] += w;
         }
     }
-    let v = nalgebra::DMatrix::<f64>::from_fn(rows.len(), 3, |r, c| rhs[r][c]);
-    let svd = b.svd(true, true);
-    let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
-    let solution = svd
-        .solve(&v, RANK_TOLERANCE * largest)
+    let solution = crate::math::solve::min_norm_solve(b, rhs, RANK_TOLERANCE)
         .map_err(|e| ParamError::invalid("constraints", format!("the least-squares solve failed: {e}")))?;
-    for (k, &idx) in used.iter().enumerate() {
-        x[idx] = DVec3::new(solution[(k, 0)], solution[(k, 1)], solution[(k, 2)]);
+    for (&idx, v) in used.iter().zip(solution) {
+        x[idx] = v;
     }
     Ok(x)
 }

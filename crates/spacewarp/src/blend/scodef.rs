@@ -79,15 +79,9 @@ impl Scodef {
         if n > 0 {
             let phi_matrix =
                 nalgebra::DMatrix::from_fn(n, n, |k, i| phi((constraints[k].0 - centers[i]).length() * inv_radii[i]).0);
-            let v = nalgebra::DMatrix::from_fn(n, 3, |k, c| constraints[k].1[c]);
-            let svd = phi_matrix.svd(true, true);
-            let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
-            let w = svd
-                .solve(&v, RANK_TOLERANCE * largest)
+            let rhs: Vec<DVec3> = constraints.iter().map(|c| c.1).collect();
+            weights = crate::math::solve::min_norm_solve(phi_matrix, &rhs, RANK_TOLERANCE)
                 .map_err(|e| ParamError::invalid("constraints", format!("the solve of eq. 42 failed: {e}")))?;
-            for (i, slot) in weights.iter_mut().enumerate() {
-                *slot = DVec3::new(w[(i, 0)], w[(i, 1)], w[(i, 2)]);
-            }
         }
         let support = constraints
             .iter()

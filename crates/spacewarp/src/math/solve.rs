@@ -81,6 +81,27 @@ pub fn newton3(
     (s, r)
 }
 
+/// The minimum-norm least-squares solution X of A X = B for three right-hand
+/// sides (the rows of `rhs`), by the pseudo-inverse of A from its singular
+/// value decomposition (nalgebra): singular values below `rank_tolerance`
+/// times the largest count as zero, so the solution stays finite when rows
+/// repeat or columns vanish. Shared by direct manipulation (eq. 36) and
+/// scodef (eq. 42).
+///
+/// # Errors
+/// The decomposition's own failure, in words.
+pub(crate) fn min_norm_solve(
+    a: nalgebra::DMatrix<f64>,
+    rhs: &[glam::DVec3],
+    rank_tolerance: f64,
+) -> Result<Vec<glam::DVec3>, String> {
+    let v = nalgebra::DMatrix::<f64>::from_fn(rhs.len(), 3, |r, c| rhs[r][c]);
+    let svd = a.svd(true, true);
+    let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
+    let x = svd.solve(&v, rank_tolerance * largest).map_err(|e| e.to_string())?;
+    Ok((0..x.nrows()).map(|k| glam::DVec3::new(x[(k, 0)], x[(k, 1)], x[(k, 2)])).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
