@@ -91,48 +91,6 @@ fn segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
     (a + ab * t - p).length()
 }
 
-/// The 24×24 stiffness of a cube of side h, nodes ordered by (i, j, k) bits (x fastest).
-fn cube_stiffness(h: f64, e: f64, nu: f64) -> Box<[[f64; 24]; 24]> {
-    let lambda = e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
-    let mu = e / (2.0 * (1.0 + nu));
-    let mut k = Box::new([[0.0; 24]; 24]);
-    let g = 1.0 / 3.0_f64.sqrt();
-    let sign = |n: usize, axis: usize| if (n >> axis) & 1 == 1 { 1.0 } else { -1.0 };
-    for gp in 0..8 {
-        let xi = [sign(gp, 0) * g, sign(gp, 1) * g, sign(gp, 2) * g];
-        // dN_n/dx = (2/h) dN_n/dξ, N_n = Π (1 + s ξ)/2.
-        let mut grad = [[0.0; 3]; 8];
-        for (n, gr) in grad.iter_mut().enumerate() {
-            for (a, slot) in gr.iter_mut().enumerate() {
-                let mut v = sign(n, a) / 2.0;
-                for (b, x) in xi.iter().enumerate() {
-                    if b != a {
-                        v *= (1.0 + sign(n, b) * x) / 2.0;
-                    }
-                }
-                *slot = v * 2.0 / h;
-            }
-        }
-        let weight = (h / 2.0).powi(3);
-        // K_{(m,a),(n,b)} = λ ∂_a N_m ∂_b N_n + μ (∂_b N_m ∂_a N_n + δ_ab ∇N_m·∇N_n).
-        for m in 0..8 {
-            for n in 0..8 {
-                let dot: f64 = (0..3).map(|c| grad[m][c] * grad[n][c]).sum();
-                for a in 0..3 {
-                    for b in 0..3 {
-                        let mut v = lambda * grad[m][a] * grad[n][b] + mu * grad[m][b] * grad[n][a];
-                        if a == b {
-                            v += mu * dot;
-                        }
-                        k[3 * m + a][3 * n + b] += v * weight;
-                    }
-                }
-            }
-        }
-    }
-    k
-}
-
 impl SkeletonLattice {
     /// The lattice of cubic cells of side `cell` covering `bounds`, over `bones`.
     ///
@@ -237,7 +195,7 @@ impl SkeletonLattice {
             bones: bones.to_vec(),
             bound,
             cells,
-            stiffness: cube_stiffness(cell, material.young, nu),
+            stiffness: crate::math::fem::cube_stiffness(cell, material.young, nu),
             mass,
             material,
         })
@@ -327,38 +285,8 @@ impl SkeletonLattice {
             *d = DVec3::splat(a * m) + *d * b;
         }
         let mut tmp = vec![DVec3::ZERO; n];
-        let mut av = vec![DVec3::ZERO; n];
-        apply(v, &mut av, &mut tmp);
-        let mut r: Vec<DVec3> = (0..n).map(|i| if free(i) { rhs[i] - av[i] } else { DVec3::ZERO }).collect();
-        let mut z: Vec<DVec3> = (0..n).map(|i| r[i] / diag[i]).collect();
-        let mut p = z.clone();
-        let dot = |x: &[DVec3], y: &[DVec3]| x.iter().zip(y).map(|(a, b)| a.dot(*b)).sum::<f64>();
-        let mut rz = dot(&r, &z);
-        let norm0 = dot(&r, &r).sqrt().max(1e-300);
-        let mut ap = vec![DVec3::ZERO; n];
-        for _ in 0..10 * n {
-            if dot(&r, &r).sqrt() <= 1e-12 * norm0 || rz == 0.0 {
-                break;
-            }
-            apply(&p, &mut ap, &mut tmp);
-            for (i, e) in ap.iter_mut().enumerate() {
-                if !free(i) {
-                    *e = DVec3::ZERO;
-                }
-            }
-            let alpha = rz / dot(&p, &ap);
-            for i in 0..n {
-                v[i] += p[i] * alpha;
-                r[i] -= ap[i] * alpha;
-            }
-            z = (0..n).map(|i| r[i] / diag[i]).collect();
-            let rz1 = dot(&r, &z);
-            let beta = rz1 / rz;
-            rz = rz1;
-            for i in 0..n {
-                p[i] = z[i] + p[i] * beta;
-            }
-        }
+        let apply = |x: &[DVec3], y: &mut [DVec3]| apply(x, y, &mut tmp);
+        crate::math::fem::conjugate_gradients(apply, &diag, free, rhs, v);
     }
 
     /// The static equilibrium under `pose`: the free nodes where the elastic forces vanish.
@@ -637,7 +565,7 @@ mod tests {
 
     #[test]
     fn the_stiffness_has_the_rigid_motions_as_its_kernel() {
-        let k = cube_stiffness(0.3, 100.0, 0.25);
+        let k = crate::math::fem::cube_stiffness(0.3, 100.0, 0.25);
         // Translations and infinitesimal rotations of the cube's nodes cost nothing.
         let nodes: Vec<DVec3> =
             (0..8).map(|n| DVec3::new((n & 1) as f64, ((n >> 1) & 1) as f64, ((n >> 2) & 1) as f64) * 0.3).collect();

@@ -2,6 +2,7 @@
 //! logs and exponentials of affine motions, scalar solvers.
 
 pub mod falloff;
+pub(crate) mod fem;
 pub(crate) mod polytope;
 pub mod profile;
 pub mod rotation;
