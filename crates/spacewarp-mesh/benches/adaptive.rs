@@ -19,7 +19,7 @@ fn bench(c: &mut Criterion) {
         let sphere = primitives::uv_sphere(1.0, n, n);
         let mean = measure::edge_lengths(&sphere).map_or(0.0, |e| e.1);
         let Ok(surface) = AdaptiveMesh::new(&sphere, AdaptiveParams::new(1.5 * mean)) else { continue };
-        let field = Field::new(Tool::Ball { center: DVec3::new(1.0, 0.0, 0.0), radius: 0.05 }, 0.1).unwrap();
+        let field = Field::new(Tool::ball(DVec3::new(1.0, 0.0, 0.0), 0.05).unwrap(), 0.1).unwrap();
         let Ok(gesture) = Sweeper::new(field, AffineLog::translation(DVec3::new(0.3, 0.0, 0.0)), None, false) else {
             continue;
         };

@@ -905,11 +905,11 @@ mod tests {
         match kind % 3 {
             0 => Box::new(SwirlingSweeper::new(h, d, r, 8, SwirlMethod::Split, None).unwrap()),
             1 => {
-                let field = Field::new(Tool::Ball { center: h, radius: r * 0.5 }, r).unwrap();
+                let field = Field::new(Tool::ball(h, r * 0.5).unwrap(), r).unwrap();
                 Box::new(Sweeper::new(field, AffineLog::translation(d), None, false).unwrap())
             }
             _ => {
-                let field = Field::new(Tool::Ball { center: h, radius: r * 0.5 }, r).unwrap();
+                let field = Field::new(Tool::ball(h, r * 0.5).unwrap(), r).unwrap();
                 let axis = d.normalize_or(DVec3::Z);
                 Box::new(
                     Sweeper::new(field, AffineLog::rotation(h * 0.5, axis, d.length() * 2.0), None, false).unwrap(),
@@ -1006,7 +1006,7 @@ mod tests {
         let sphere = primitives::icosphere(1.0, 5);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.08)).unwrap();
         let punch = |center: f64, radius: f64, lambda: f64, depth: f64| {
-            let field = Field::new(Tool::Ball { center: DVec3::new(0.0, 0.0, center), radius }, lambda).unwrap();
+            let field = Field::new(Tool::ball(DVec3::new(0.0, 0.0, center), radius).unwrap(), lambda).unwrap();
             Sweeper::new(field, AffineLog::translation(DVec3::new(0.0, 0.0, -depth)), None, false).unwrap()
         };
         // The faces over the first dent: within 0.25 of the z axis, upper half.
@@ -1092,7 +1092,7 @@ mod grid_tests {
         let sphere = crate::primitives::icosphere(1.0, 3);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.15)).unwrap();
         let h = DVec3::new(0.0035, -0.636, 0.912).normalize();
-        let field = Field::new(Tool::Ball { center: h, radius: 0.175 }, 0.35).unwrap();
+        let field = Field::new(Tool::ball(h, 0.175).unwrap(), 0.35).unwrap();
         let f = Sweeper::new(field, AffineLog::translation(h * 0.48), None, false).unwrap();
         for k in 0..f.steps().len() {
             am.step(&f.steps()[k]);

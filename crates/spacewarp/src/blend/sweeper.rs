@@ -28,7 +28,7 @@
 //! ```
 //! use spacewarp::{Deformation, blend::Sweeper, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
-//! let field = Field::new(Tool::Ball { center: DVec3::ZERO, radius: 0.3 }, 0.5).unwrap();
+//! let field = Field::new(Tool::ball(DVec3::ZERO, 0.3).unwrap(), 0.5).unwrap();
 //! let s = Sweeper::new(field, AffineLog::translation(DVec3::new(0.0, 0.0, 1.0)), None, false)?;
 //! // The tool's inside moves rigidly by d.
 //! assert!((s.apply(DVec3::new(0.1, 0.0, 0.0)) - DVec3::new(0.1, 0.0, 1.0)).length() < 1e-12);
@@ -199,7 +199,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn field() -> Field {
-        Field::new(Tool::Ball { center: DVec3::new(0.1, 0.0, 0.2), radius: 0.3 }, 0.4).unwrap()
+        Field::new(Tool::ball(DVec3::new(0.1, 0.0, 0.2), 0.3).unwrap(), 0.4).unwrap()
     }
 
     fn motions(a: f64, b: f64, c: f64) -> Vec<AffineLog> {
@@ -256,7 +256,7 @@ mod tests {
             .collect();
         let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
         let f: Vec<[u32; 3]> = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
-        let tool = Tool::Mesh(std::sync::Arc::new(crate::tool::mesh::MeshTool::new(v, f).unwrap()));
+        let tool = Tool::mesh(crate::tool::mesh::MeshTool::new(v, f).unwrap());
         let field = Field::new(tool, 0.3).unwrap();
         for log in [
             AffineLog::translation(DVec3::new(0.5, 0.2, 0.9)),

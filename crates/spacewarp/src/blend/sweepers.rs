@@ -17,7 +17,7 @@
 //! ```
 //! use spacewarp::{Deformation, blend::{Sweepers, Blending}, tool::{Field, Tool}, math::screw::AffineLog};
 //! use glam::DVec3;
-//! let ball = |x: f64| Field::new(Tool::Ball { center: DVec3::new(x, 0.0, 0.0), radius: 0.2 }, 0.5).unwrap();
+//! let ball = |x: f64| Field::new(Tool::ball(DVec3::new(x, 0.0, 0.0), 0.2).unwrap(), 0.5).unwrap();
 //! let up = AffineLog::translation(DVec3::new(0.0, 0.0, 0.5));
 //! let s = Sweepers::new(vec![(ball(-0.5), up), (ball(0.5), up)], None, Blending::Normalized, None, false)?;
 //! // Where the two fields overlap the weights are normalised: the middle moves by at most 0.5.
@@ -197,7 +197,7 @@ mod tests {
     use crate::tool::Tool;
 
     fn ball(c: DVec3, r: f64) -> Field {
-        Field::new(Tool::Ball { center: c, radius: r }, 0.4).unwrap()
+        Field::new(Tool::ball(c, r).unwrap(), 0.4).unwrap()
     }
 
     #[test]

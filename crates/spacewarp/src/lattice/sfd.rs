@@ -252,7 +252,7 @@ mod tests {
     }
 
     fn ball(c: DVec3, r: f64) -> Tool {
-        Tool::Ball { center: c, radius: r }
+        Tool::ball(c, r).unwrap()
     }
 
     #[test]
@@ -264,7 +264,7 @@ mod tests {
             },
             AnimatedField::Morph {
                 from: ball(DVec3::ZERO, 1.0),
-                to: Tool::Ellipsoid { center: DVec3::ZERO, radii: DVec3::new(1.6, 0.7, 1.0) },
+                to: Tool::ellipsoid(DVec3::ZERO, DVec3::new(1.6, 0.7, 1.0)).unwrap(),
             },
             AnimatedField::Offset { shape: ball(DVec3::ZERO, 1.0), offset: 0.4 },
         ];

@@ -56,9 +56,15 @@ pub enum ToolSpec {
     },
 }
 
-/// A validated tool.
+/// A validated tool: a ball, an axis-aligned ellipsoid or a closed triangle
+/// mesh, built by [`Tool::ball`], [`Tool::ellipsoid`], [`Tool::mesh`] or from
+/// a recipe's [`ToolSpec`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tool(ToolShape);
+
+/// The shapes of a tool.
 #[derive(Clone, Debug)]
-pub enum Tool {
+pub(crate) enum ToolShape {
     /// A ball.
     Ball {
         /// Centre.
@@ -77,7 +83,7 @@ pub enum Tool {
     Mesh(Arc<MeshTool>),
 }
 
-impl PartialEq for Tool {
+impl PartialEq for ToolShape {
     fn eq(&self, other: &Self) -> bool {
         match (self, other) {
             (Self::Ball { center: a, radius: r }, Self::Ball { center: b, radius: s }) => a == b && r == s,
@@ -92,14 +98,9 @@ impl TryFrom<&ToolSpec> for Tool {
     type Error = ParamError;
     fn try_from(s: &ToolSpec) -> Result<Self, ParamError> {
         Ok(match *s {
-            ToolSpec::Ball { center, radius } => {
-                Self::Ball { center: finite3("center", center)?, radius: positive("radius", radius)? }
-            }
+            ToolSpec::Ball { center, radius } => Self::ball(finite3("center", center)?, radius)?,
             ToolSpec::Ellipsoid { center, radii } => {
-                for (i, r) in radii.iter().enumerate() {
-                    positive(&format!("radii[{i}]"), *r)?;
-                }
-                Self::Ellipsoid { center: finite3("center", center)?, radii: DVec3::from_array(radii) }
+                Self::ellipsoid(finite3("center", center)?, DVec3::from_array(radii))?
             }
             ToolSpec::Mesh { ref file, ref vertices, ref faces } => {
                 if vertices.is_empty() {
@@ -112,25 +113,52 @@ impl TryFrom<&ToolSpec> for Tool {
                     return Err(ParamError::invalid("vertices", why));
                 }
                 let v = vertices.iter().map(|p| DVec3::from_array(*p)).collect();
-                Self::Mesh(Arc::new(MeshTool::new(v, faces.clone())?))
+                Self::mesh(MeshTool::new(v, faces.clone())?)
             }
         })
     }
 }
 
 impl Tool {
+    /// A ball of `radius` (> 0) about `center`.
+    ///
+    /// # Errors
+    /// A centre that is not finite or a radius that is not positive.
+    pub fn ball(center: DVec3, radius: f64) -> Result<Self, ParamError> {
+        finite3("center", center.to_array())?;
+        Ok(Self(ToolShape::Ball { center, radius: positive("radius", radius)? }))
+    }
+
+    /// An axis-aligned ellipsoid of semi-axes `radii` (each > 0) about `center`.
+    ///
+    /// # Errors
+    /// A centre that is not finite or a semi-axis that is not positive (`radii[i]`).
+    pub fn ellipsoid(center: DVec3, radii: DVec3) -> Result<Self, ParamError> {
+        finite3("center", center.to_array())?;
+        for (i, r) in radii.to_array().iter().enumerate() {
+            positive(&format!("radii[{i}]"), *r)?;
+        }
+        Ok(Self(ToolShape::Ellipsoid { center, radii }))
+    }
+
+    /// The inside of a closed triangle mesh.
+    #[must_use]
+    pub fn mesh(mesh: MeshTool) -> Self {
+        Self(ToolShape::Mesh(Arc::new(mesh)))
+    }
+
     /// The signed distance d(p) (negative inside) and its gradient.
     #[inline]
     #[must_use]
     pub fn distance(&self, p: DVec3) -> (f64, DVec3) {
-        match *self {
-            Self::Mesh(ref m) => m.distance(p),
-            Self::Ball { center, radius } => {
+        match self.0 {
+            ToolShape::Mesh(ref m) => m.distance(p),
+            ToolShape::Ball { center, radius } => {
                 let u = p - center;
                 let l = u.length();
                 (l - radius, if l > 0.0 { u / l } else { DVec3::ZERO })
             }
-            Self::Ellipsoid { center, radii } => {
+            ToolShape::Ellipsoid { center, radii } => {
                 let u = p - center;
                 let l = u.length();
                 let v = u / radii;
@@ -148,31 +176,31 @@ impl Tool {
     /// A bound on ‖∇d‖.
     #[must_use]
     pub fn gradient_bound(&self) -> f64 {
-        match *self {
-            Self::Ball { .. } => 1.0,
-            Self::Ellipsoid { radii, .. } => 1.0 + radii.max_element() / radii.min_element(),
-            Self::Mesh(_) => 1.0,
+        match self.0 {
+            ToolShape::Ball { .. } => 1.0,
+            ToolShape::Ellipsoid { radii, .. } => 1.0 + radii.max_element() / radii.min_element(),
+            ToolShape::Mesh(_) => 1.0,
         }
     }
 
     /// The box of the tool grown by `margin`.
     #[must_use]
     pub fn aabb(&self, margin: f64) -> Aabb {
-        match *self {
-            Self::Ball { center, radius } => Aabb::cube(center, radius + margin),
-            Self::Ellipsoid { center, radii } => {
+        match self.0 {
+            ToolShape::Ball { center, radius } => Aabb::cube(center, radius + margin),
+            ToolShape::Ellipsoid { center, radii } => {
                 Aabb::new(center - radii - DVec3::splat(margin), center + radii + DVec3::splat(margin))
             }
-            Self::Mesh(ref m) => m.aabb().expanded(margin),
+            ToolShape::Mesh(ref m) => m.aabb().expanded(margin),
         }
     }
 
     /// The centre.
     #[must_use]
     pub fn center(&self) -> DVec3 {
-        match self {
-            Self::Ball { center, .. } | Self::Ellipsoid { center, .. } => *center,
-            Self::Mesh(m) => m.aabb().center(),
+        match &self.0 {
+            ToolShape::Ball { center, .. } | ToolShape::Ellipsoid { center, .. } => *center,
+            ToolShape::Mesh(m) => m.aabb().center(),
         }
     }
 
@@ -182,9 +210,9 @@ impl Tool {
     /// An ellipsoid whose mirror is not axis-aligned (the plane's normal is not an axis).
     pub fn mirrored(&self, point: DVec3, normal: DVec3) -> Result<Self, ParamError> {
         let reflect = |p: DVec3| p - 2.0 * (p - point).dot(normal) * normal;
-        Ok(match *self {
-            Self::Ball { center, radius } => Self::Ball { center: reflect(center), radius },
-            Self::Ellipsoid { center, radii } => {
+        Ok(match self.0 {
+            ToolShape::Ball { center, radius } => Self(ToolShape::Ball { center: reflect(center), radius }),
+            ToolShape::Ellipsoid { center, radii } => {
                 let axis_aligned = normal.abs().max_element() > 1.0 - 1e-12;
                 if !axis_aligned && (radii.max_element() - radii.min_element()) > 0.0 {
                     return Err(ParamError::invalid(
@@ -192,9 +220,9 @@ impl Tool {
                         "an ellipsoid tool can be mirrored only by a plane normal to an axis",
                     ));
                 }
-                Self::Ellipsoid { center: reflect(center), radii }
+                Self(ToolShape::Ellipsoid { center: reflect(center), radii })
             }
-            Self::Mesh(ref m) => Self::Mesh(Arc::new(m.mirrored(point, normal)?)),
+            ToolShape::Mesh(ref m) => Self(ToolShape::Mesh(Arc::new(m.mirrored(point, normal)?))),
         })
     }
 }
@@ -311,8 +339,8 @@ mod tests {
         #[test]
         fn gradients_match_and_stay_within_their_bounds(x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0) {
             let tools = [
-                Tool::Ball { center: DVec3::new(0.1, 0.2, 0.0), radius: 0.5 },
-                Tool::Ellipsoid { center: DVec3::new(0.1, 0.2, 0.0), radii: DVec3::new(0.3, 0.6, 0.9) },
+                Tool::ball(DVec3::new(0.1, 0.2, 0.0), 0.5).unwrap(),
+                Tool::ellipsoid(DVec3::new(0.1, 0.2, 0.0), DVec3::new(0.3, 0.6, 0.9)).unwrap(),
             ];
             let p = DVec3::new(x, y, z);
             for tool in tools {
@@ -333,7 +361,7 @@ mod tests {
 
     #[test]
     fn one_inside_zero_beyond_lambda() {
-        let f = Field::new(Tool::Ball { center: DVec3::ZERO, radius: 1.0 }, 0.5).unwrap();
+        let f = Field::new(Tool::ball(DVec3::ZERO, 1.0).unwrap(), 0.5).unwrap();
         assert_eq!(f.value(DVec3::new(0.9, 0.0, 0.0)), 1.0);
         assert_eq!(f.value(DVec3::new(1.5, 0.0, 0.0)), 0.0);
         assert!((f.value(DVec3::new(1.25, 0.0, 0.0)) - 0.5).abs() < 1e-15);
