@@ -762,6 +762,17 @@ mod tests {
         assert_eq!(serde_json::from_str::<Recipe>(&json).unwrap(), r);
     }
 
+    /// Library constructors take radians and name their own parameters; recipes keep `_deg`.
+    #[test]
+    fn constructors_and_recipes_name_their_own_fields() {
+        use crate::math::profile::Shape;
+        assert_eq!(crate::point::Twist::new(0.0, 1.0, f64::NAN, Shape::Linear).unwrap_err().field(), "angle");
+        assert_eq!(crate::point::Bend::new(0.0, 1.0, f64::NAN).unwrap_err().field(), "angle");
+        assert_eq!(crate::point::Mold::new(2, 0.1, f64::NAN).unwrap_err().field(), "phase");
+        let bad = Recipe::from_toml("[[deform]]\nkind = \"twist\"\nangle_deg = nan").unwrap();
+        assert_eq!(bad.build().unwrap_err().field(), "deform[0].angle_deg");
+    }
+
     #[test]
     fn errors_name_the_field() {
         let bad = |text: &str| Recipe::from_toml(text).unwrap().build().unwrap_err().field().to_string();

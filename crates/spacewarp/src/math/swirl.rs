@@ -60,7 +60,7 @@ impl Swirl {
             return Err(ParamError::invalid("center", "must be finite"));
         }
         let axis = crate::error::direction("axis", axis.to_array())?;
-        crate::error::finite("angle_deg", theta)?;
+        crate::error::finite("theta", theta)?;
         crate::error::positive("radius", radius)?;
         falloff.validate()?;
         Ok(Self { center, axis, theta, radius, falloff })

@@ -41,7 +41,7 @@ impl Mold {
             return Err(ParamError::out_of_range("lobes", 0.0, "an integer >= 1"));
         }
         crate::error::finite("amplitude", amplitude)?;
-        crate::error::finite("phase_deg", phase)?;
+        crate::error::finite("phase", phase)?;
         if amplitude.abs() >= 1.0 {
             return Err(ParamError::out_of_range("amplitude", amplitude, "-1 < amplitude < 1"));
         }

@@ -38,7 +38,7 @@ impl RotateDeflector {
     pub fn new(center: [f64; 3], radius: f64, axis: [f64; 3], theta: f64) -> Result<Self, ParamError> {
         let ball = Ball::new(center, radius)?;
         let axis = crate::error::direction("axis", axis)?;
-        crate::error::finite("angle_deg", theta)?;
+        crate::error::finite("theta", theta)?;
         Ok(Self { swirl: Swirl::with_falloff(ball.center, axis, theta, ball.radius, Falloff::Poly { exponent: 4.0 })? })
     }
 
