@@ -22,7 +22,8 @@
 //!   Casteljau, axial deformation, blendeforming, skeleton-driven dynamics.
 //! * [`surface`] — §2.3: SOFFD, and axial deformation along a reference surface.
 //! * [`blend`] — §2.5: direct manipulation of FFD (with the space-time form),
-//!   scodef, DFFD, IFFD, wires, sweepers with ball, ellipsoid and mesh tools, simultaneous
+//!   scodef and RBF interpolation, DFFD and inverse distance weighting, IFFD,
+//!   wires, sweepers with ball, ellipsoid and mesh tools, simultaneous
 //!   sweepers, swirls and the volume-preserving swirling-sweeper, on the
 //!   closed-form screw logs of [`math::screw`].
 //! * [`recipe`] — the registry: the serde description of every kind, as read
@@ -131,7 +132,8 @@ pub use error::ParamError;
 // The techniques, flat (each family's module has them all, with their
 // parameter types): files can move without breaking users.
 pub use blend::{
-    Dffd, Iffd, Repaired, Scodef, SpaceTime as DmffdSpaceTime, Sweeper, Sweepers, Swirl, SwirlingSweeper, Wire, Wires,
+    Dffd, Idw, Iffd, Rbf, Repaired, Scodef, SpaceTime as DmffdSpaceTime, Sweeper, Sweepers, Swirl, SwirlingSweeper,
+    Wire, Wires,
 };
 pub use curve::{Axial, Blendeform, ChangRockwood, Curve, CurveKind, SkeletonFrames, SkeletonLattice};
 pub use lattice::{Effd, Ffd, LatticeBox, Prm, Sfd, Sffd};

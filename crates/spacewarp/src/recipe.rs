@@ -390,6 +390,8 @@ registry! {
     Dmffd(DmffdSpec) = "dmffd", "§2.5.1, eq. 33–36; §2.4.3", "Direct manipulation of FFD: point constraints, split into foldover-free steps";
     DmffdSpaceTime(DmffdSpaceTimeSpec) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
     Scodef(ScodefSpec) = "scodef", "§2.5.2, eq. 39–42", "Simple constrained deformations: point constraints with radii of influence";
+    Rbf(RbfSpec) = "rbf", "§2.5.2 (beside scodef)", "Radial basis functions with an affine part: control points moved to their images (PyGeM's RBF, six kernels)";
+    Idw(IdwSpec) = "idw", "§2.5.3 (beside DFFD)", "Inverse distance weighting: space follows the control points' motions by Shepard's weights (PyGeM's IDW)";
     Dffd(DffdSpec) = "dffd", "§2.5.3, eq. 43", "Dirichlet FFD: control points anywhere, Sibson coordinates in their Voronoi diagram";
     Iffd(IffdSpec) = "iffd", "§2.5.4, eq. 44–45", "Implicit free-form deformations: skeleton fields modulating transformations";
     Wires(WiresSpec) = "wires", "§2.5.5", "Wires: reference and wire curves with radii, blended by influence, displacement or product weights";
@@ -723,6 +725,19 @@ mod tests {
         kind = "chang_rockwood"
         recursion = "rigid_maps"
         frames = [{ center = [0.0, 0.0, 0.0] }, { center = [0.0, 0.0, 1.0], rotation_deg = 30.0 }]
+
+        [[deform]]
+        kind = "rbf"
+        original = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]]
+        displacements = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]]
+        kernel = "polyharmonic_spline"
+        extra_parameter = 3.0
+
+        [[deform]]
+        kind = "idw"
+        original = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
+        deformed = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.1]]
+        weights = "minkowski"
 
         [[deform]]
         kind = "dffd"

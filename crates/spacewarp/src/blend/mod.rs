@@ -1,10 +1,13 @@
 //! Blendable controls (survey §2.5): handles placed anywhere and blended freely.
 //! So far: direct manipulation of FFD (§2.5.1), scodef (§2.5.2), DFFD (§2.5.3), IFFD (§2.5.4), sweepers (§2.5.6) and
-//! swirling-sweepers (§2.5.7), wires (§2.5.5).
+//! swirling-sweepers (§2.5.7), wires (§2.5.5); beside scodef and DFFD, the scattered-data interpolations of
+//! PyGeM: RBF with an affine part and inverse distance weighting.
 
 pub(crate) mod dffd;
 pub(crate) mod dmffd;
+pub(crate) mod idw;
 pub(crate) mod iffd;
+pub(crate) mod rbf;
 pub(crate) mod scodef;
 pub(crate) mod spec;
 pub(crate) mod sweeper;
@@ -16,7 +19,9 @@ pub(crate) mod wires;
 
 pub use dffd::{Continuity, Dffd, Gradients, MAX_CONTROL_POINTS};
 pub use dmffd::{fit, fit_with, SpaceTime, Unknowns, MAX_SYSTEM};
+pub use idw::{Idw, IdwWeights, MAX_IDW_POINTS};
 pub use iffd::{Iffd, IffdBlending, IffdField, Skeleton};
+pub use rbf::{Rbf, RbfKernel, MAX_RBF_POINTS};
 pub use repair::{repair, repair_with, RepairError, Repaired, MAX_DEPTH};
 pub use scodef::{phi, Scodef, MAX_CONSTRAINTS};
 pub use sweeper::{choose_steps, step_bound, steps_for, Sweeper, SweeperStep, MAX_STEPS};

@@ -1,0 +1,215 @@
+//! Inverse distance weighting of control points (Shepard 1968; the scattered
+//! interpolation beside DFFD's Sibson coordinates, survey §2.5.3; PyGeM's
+//! `IDW`).
+//!
+//! Control points X_i move by v_i = Y_i − X_i, and space follows their weighted
+//! mean,
+//!
+//! f(x) = x + Σ_i w_i(x) v_i / Σ_i w_i(x),
+//!
+//! where x = X_i gives Y_i exactly. Two weights are offered:
+//! * [`IdwWeights::Shepard`], Shepard's w_i = ‖x − X_i‖^(−p), which is what
+//!   PyGeM's documentation states;
+//! * [`IdwWeights::Minkowski`], w_i = 1 / ‖x − X_i‖_p, the reciprocal of the
+//!   Minkowski p-norm distance, which is what PyGeM's code computes (checked on
+//!   its outputs in `../shared/peers/pygem/`).
+//!
+//! The Jacobian is analytic: J = I + Σ v_i ∇w_iᵀ / W − d ∇Wᵀ / W with d the
+//! displacement and W = Σ w_i. f has no support (every point moves towards the
+//! weighted mean) and no closed-form inverse.
+
+use crate::combine::outer;
+use crate::{Deformation, ParamError};
+use glam::{DMat3, DVec3};
+
+/// The most control points an IDW takes (its cost per point is linear in them).
+pub const MAX_IDW_POINTS: usize = 100_000;
+
+/// Which inverse distance the weights are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum IdwWeights {
+    /// Shepard's ‖x − X_i‖₂^(−p) (PyGeM's documented form).
+    #[default]
+    Shepard,
+    /// 1 / ‖x − X_i‖_p, the Minkowski p-norm (PyGeM's computed form).
+    Minkowski,
+}
+
+/// A validated inverse distance weighting.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Idw {
+    centers: Vec<DVec3>,
+    moves: Vec<DVec3>,
+    power: f64,
+    weights: IdwWeights,
+}
+
+impl Idw {
+    /// The IDW moving `original[i]` to `deformed[i]` with the power p.
+    ///
+    /// # Errors
+    /// No control point, lists of different lengths, a value that is not finite,
+    /// a power ≤ 0 (or < 1 for the Minkowski form, which is no norm below 1),
+    /// or too many points.
+    pub fn new(original: &[DVec3], deformed: &[DVec3], power: f64, weights: IdwWeights) -> Result<Self, ParamError> {
+        let n = original.len();
+        if n == 0 {
+            return Err(ParamError::invalid("original", "needs at least one control point"));
+        }
+        if deformed.len() != n {
+            return Err(ParamError::invalid(
+                "deformed",
+                format!("{} deformed points for {n} original ones: give one per control point", deformed.len()),
+            ));
+        }
+        if n > MAX_IDW_POINTS {
+            return Err(ParamError::out_of_range(
+                "original",
+                n as f64,
+                format!("at most {MAX_IDW_POINTS} control points"),
+            ));
+        }
+        for (i, (x, y)) in original.iter().zip(deformed).enumerate() {
+            crate::error::finite3(&format!("original[{i}]"), x.to_array())?;
+            crate::error::finite3(&format!("deformed[{i}]"), y.to_array())?;
+        }
+        crate::error::positive("power", power)?;
+        if weights == IdwWeights::Minkowski && power < 1.0 {
+            return Err(ParamError::out_of_range("power", power, "≥ 1 for the Minkowski weights (a p-norm)"));
+        }
+        if power > 64.0 {
+            return Err(ParamError::out_of_range("power", power, "at most 64 (higher powers overflow)"));
+        }
+        let moves = original.iter().zip(deformed).map(|(x, y)| *y - *x).collect();
+        Ok(Self { centers: original.to_vec(), moves, power, weights })
+    }
+
+    /// w(u) and ∇w(u) for u = x − X_i ≠ 0.
+    #[inline]
+    fn weight(&self, u: DVec3) -> (f64, DVec3) {
+        let p = self.power;
+        match self.weights {
+            IdwWeights::Shepard => {
+                let d2 = u.length_squared();
+                let w = d2.powf(-0.5 * p);
+                (w, u * (-p * w / d2))
+            }
+            IdwWeights::Minkowski => {
+                let a = u.abs();
+                let s = a.x.powf(p) + a.y.powf(p) + a.z.powf(p);
+                let norm = s.powf(1.0 / p);
+                // ∂‖u‖_p/∂u_c = sign(u_c) |u_c|^(p−1) / ‖u‖_p^(p−1).
+                let g = DVec3::new(
+                    u.x.signum() * a.x.powf(p - 1.0),
+                    u.y.signum() * a.y.powf(p - 1.0),
+                    u.z.signum() * a.z.powf(p - 1.0),
+                ) / norm.powf(p - 1.0);
+                (1.0 / norm, -g / (norm * norm))
+            }
+        }
+    }
+
+    /// The index of the control point at x, if x is one.
+    fn at_center(&self, p: DVec3) -> Option<usize> {
+        self.centers.iter().position(|c| *c == p)
+    }
+}
+
+impl Deformation for Idw {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        if let Some(i) = self.at_center(p) {
+            return p + self.moves[i];
+        }
+        let mut sum = DVec3::ZERO;
+        let mut total = 0.0;
+        for (c, v) in self.centers.iter().zip(&self.moves) {
+            let w = self.weight(p - *c).0;
+            total += w;
+            sum += w * *v;
+        }
+        p + sum / total
+    }
+
+    fn jacobian(&self, p: DVec3) -> DMat3 {
+        if self.at_center(p).is_some() {
+            // Every weight but one vanishes to first order there (p > 1) or
+            // the map is not differentiable (p ≤ 1): the identity's slope.
+            return DMat3::IDENTITY;
+        }
+        let mut sum = DVec3::ZERO;
+        let mut total = 0.0;
+        let mut grad_total = DVec3::ZERO;
+        let mut sum_j = DMat3::ZERO;
+        for (c, v) in self.centers.iter().zip(&self.moves) {
+            let (w, g) = self.weight(p - *c);
+            total += w;
+            grad_total += g;
+            sum += w * *v;
+            sum_j += outer(*v, g);
+        }
+        let d = sum / total;
+        DMat3::IDENTITY + (sum_j - outer(d, grad_total)) * (1.0 / total)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::check_jacobian;
+
+    fn cloud() -> (Vec<DVec3>, Vec<DVec3>) {
+        let x: Vec<DVec3> =
+            (0..9).map(f64::from).map(|t| DVec3::new((t * 1.1).sin(), (t * 0.9).cos(), (t * 1.7).sin())).collect();
+        let y = x.iter().map(|p| *p + DVec3::new(0.1, -0.2 * p.x, 0.05 * p.y)).collect();
+        (x, y)
+    }
+
+    #[test]
+    fn interpolates_and_jacobian_matches_finite_differences() {
+        let (x, y) = cloud();
+        for weights in [IdwWeights::Shepard, IdwWeights::Minkowski] {
+            for power in [1.0, 2.0, 3.0] {
+                let f = Idw::new(&x, &y, power, weights).unwrap();
+                for (a, b) in x.iter().zip(&y) {
+                    assert_eq!(f.apply(*a), *a + (*b - *a));
+                }
+                // Away from the planes u_c = 0, where the 1-norm has a kink.
+                for p in [DVec3::new(0.2, 0.1, -0.3), DVec3::new(-0.6, 0.4, 0.5), DVec3::new(1.5, 1.1, 0.2)] {
+                    check_jacobian(&f, p, 1e-6).unwrap();
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn shepard_of_power_one_is_minkowski_of_power_two() {
+        // Shepard with p = 1 and Minkowski with p = 2 both weigh by 1/‖u‖₂.
+        let (x, y) = cloud();
+        let a = Idw::new(&x, &y, 1.0, IdwWeights::Shepard).unwrap();
+        let b = Idw::new(&x, &y, 2.0, IdwWeights::Minkowski).unwrap();
+        let p = DVec3::new(0.3, -0.4, 0.25);
+        assert!((a.apply(p) - b.apply(p)).length() < 1e-14);
+    }
+
+    #[test]
+    fn a_common_motion_is_reproduced_everywhere() {
+        // The weights are a partition of unity: equal moves give a translation.
+        let (x, _) = cloud();
+        let t = DVec3::new(0.3, 0.1, -0.2);
+        let y: Vec<DVec3> = x.iter().map(|p| *p + t).collect();
+        let f = Idw::new(&x, &y, 2.0, IdwWeights::Shepard).unwrap();
+        let p = DVec3::new(4.0, -2.0, 1.0);
+        assert!((f.apply(p) - (p + t)).length() < 1e-14);
+    }
+
+    #[test]
+    fn bad_input_is_refused_with_its_field() {
+        let (x, y) = cloud();
+        assert_eq!(Idw::new(&x, &y, 0.0, IdwWeights::Shepard).unwrap_err().field(), "power");
+        assert_eq!(Idw::new(&x, &y, 0.5, IdwWeights::Minkowski).unwrap_err().field(), "power");
+        assert_eq!(Idw::new(&x, &y[1..], 2.0, IdwWeights::Shepard).unwrap_err().field(), "deformed");
+        let mut bad = x.clone();
+        bad[2].z = f64::INFINITY;
+        assert_eq!(Idw::new(&bad, &y, 2.0, IdwWeights::Shepard).unwrap_err().field(), "original[2][2]");
+    }
+}

@@ -1,0 +1,318 @@
+//! Radial basis function interpolation of control points (the global relative
+//! of scodef, survey §2.5.2; the RBF morphing of PyGeM and of CFD mesh
+//! morphing).
+//!
+//! Control points X_i move to Y_i. The map is
+//!
+//! f(x) = Σ_i W_i φ(‖x − X_i‖) + c + Qᵀ x
+//!
+//! with the kernel weights W_i, the constant c and the linear part Q solved from
+//! the (n + 4)-square system
+//!
+//! ```text
+//! [ Φ   1  X ] [ W  ]   [ Y ]
+//! [ 1ᵀ  0  0 ] [ c  ] = [ 0 ]
+//! [ Xᵀ  0  0 ] [ Qᵀ ]   [ 0 ]
+//! ```
+//!
+//! Φ_ab = φ(‖X_a − X_b‖), so f(X_i) = Y_i exactly and an affine motion of the
+//! control points is reproduced exactly by the affine part. This is PyGeM's
+//! `RBF` (positions in, positions out), solved by LU with partial pivoting as
+//! numpy's `solve` is; unlike scodef, f is not the identity anywhere in
+//! general, so it has no support.
+//!
+//! The six kernels are PyGeM's, with the same names, radius r and exponent k
+//! (`extra_parameter`). The Jacobian is analytic: J = Σ_i W_i ∇φ_iᵀ + Qᵀ.
+
+use crate::combine::outer;
+use crate::{Deformation, ParamError};
+use glam::{DMat3, DVec3};
+
+/// The most control points an RBF takes: the solve is cubic in their number.
+pub const MAX_RBF_POINTS: usize = 4000;
+
+/// A radial kernel φ(d), by PyGeM's names.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RbfKernel {
+    /// exp(−d²/r²).
+    Gaussian,
+    /// √(d² + r²).
+    MultiQuadratic,
+    /// 1 / √(d² + r²).
+    InverseMultiQuadratic,
+    /// (d/r)^k ln(d/r), 0 at d = 0.
+    ThinPlate {
+        /// The exponent k (PyGeM's default 2).
+        k: f64,
+    },
+    /// max(1 − d/r, 0)⁴ (4d/r + 1), compactly supported and C².
+    BeckertWendland,
+    /// (d/r)^k for odd k, (d/r)^k ln(d/r) for even k (0 at d = 0).
+    Polyharmonic {
+        /// The exponent k, a positive integer (PyGeM's default 2).
+        k: u32,
+    },
+}
+
+impl RbfKernel {
+    /// φ(d) and φ′(d) for the radius r.
+    #[inline]
+    #[must_use]
+    pub fn eval(self, d: f64, r: f64) -> (f64, f64) {
+        match self {
+            Self::Gaussian => {
+                let v = (-(d * d) / (r * r)).exp();
+                (v, -2.0 * d / (r * r) * v)
+            }
+            Self::MultiQuadratic => {
+                let v = (d * d + r * r).sqrt();
+                (v, d / v)
+            }
+            Self::InverseMultiQuadratic => {
+                let s = d * d + r * r;
+                let v = 1.0 / s.sqrt();
+                (v, -d * v / s)
+            }
+            Self::ThinPlate { k } => log_power(d / r, k, r),
+            Self::BeckertWendland => {
+                let a = d / r;
+                if a >= 1.0 {
+                    (0.0, 0.0)
+                } else {
+                    let m = 1.0 - a;
+                    let m3 = m * m * m;
+                    (m3 * m * (4.0 * a + 1.0), -20.0 * a * m3 / r)
+                }
+            }
+            Self::Polyharmonic { k } => {
+                let a = d / r;
+                if k % 2 == 1 {
+                    let p = a.powi(k as i32 - 1);
+                    (p * a, f64::from(k) * p / r)
+                } else {
+                    log_power(a, f64::from(k), r)
+                }
+            }
+        }
+    }
+}
+
+/// a^k ln a and its derivative in d = a r, both 0 at a = 0.
+fn log_power(a: f64, k: f64, r: f64) -> (f64, f64) {
+    if a <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let p = a.powf(k - 1.0);
+    let l = a.ln();
+    (p * a * l, p * (k * l + 1.0) / r)
+}
+
+/// A validated RBF interpolation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rbf {
+    centers: Vec<DVec3>,
+    weights: Vec<DVec3>,
+    constant: DVec3,
+    /// f's linear part: f = … + linear · x.
+    linear: DMat3,
+    kernel: RbfKernel,
+    radius: f64,
+}
+
+impl Rbf {
+    /// The RBF moving `original[i]` to `deformed[i]`.
+    ///
+    /// # Errors
+    /// No control point, lists of different lengths, a value that is not finite
+    /// (`original[i]`, `deformed[i]`), a radius ≤ 0, too many points, or a
+    /// singular system (coincident points, or points all in one plane with a
+    /// kernel that cannot fit them).
+    pub fn new(original: &[DVec3], deformed: &[DVec3], kernel: RbfKernel, radius: f64) -> Result<Self, ParamError> {
+        let n = original.len();
+        if n == 0 {
+            return Err(ParamError::invalid("original", "needs at least one control point"));
+        }
+        if deformed.len() != n {
+            return Err(ParamError::invalid(
+                "deformed",
+                format!("{} deformed points for {n} original ones: give one per control point", deformed.len()),
+            ));
+        }
+        if n > MAX_RBF_POINTS {
+            return Err(ParamError::out_of_range(
+                "original",
+                n as f64,
+                format!("at most {MAX_RBF_POINTS} control points: the solve is cubic in their number"),
+            ));
+        }
+        for (i, (x, y)) in original.iter().zip(deformed).enumerate() {
+            crate::error::finite3(&format!("original[{i}]"), x.to_array())?;
+            crate::error::finite3(&format!("deformed[{i}]"), y.to_array())?;
+        }
+        crate::error::positive("radius", radius)?;
+        let m = n + 4;
+        let mut a = nalgebra::DMatrix::<f64>::zeros(m, m);
+        let mut b = nalgebra::DMatrix::<f64>::zeros(m, 3);
+        for (i, xi) in original.iter().enumerate() {
+            for (j, xj) in original.iter().enumerate() {
+                a[(i, j)] = kernel.eval(xi.distance(*xj), radius).0;
+            }
+            a[(i, n)] = 1.0;
+            a[(n, i)] = 1.0;
+            for c in 0..3 {
+                a[(i, n + 1 + c)] = xi[c];
+                a[(n + 1 + c, i)] = xi[c];
+                b[(i, c)] = deformed[i][c];
+            }
+        }
+        let lu = a.lu();
+        let singular = || {
+            ParamError::invalid(
+                "original",
+                "the interpolation system is singular: control points coincide, or too few of them span space for the affine part",
+            )
+        };
+        let w = lu.solve(&b).ok_or_else(singular)?;
+        if w.iter().any(|v| !v.is_finite()) {
+            return Err(singular());
+        }
+        let row = |i: usize| DVec3::new(w[(i, 0)], w[(i, 1)], w[(i, 2)]);
+        // Row n + 1 + d holds ∂f/∂x_d: column d of the linear part.
+        let linear = DMat3::from_cols(row(n + 1), row(n + 2), row(n + 3));
+        Ok(Self {
+            centers: original.to_vec(),
+            weights: (0..n).map(row).collect(),
+            constant: row(n),
+            linear,
+            kernel,
+            radius,
+        })
+    }
+
+    /// The kernel weights W_i, one per control point.
+    #[must_use]
+    pub fn weights(&self) -> &[DVec3] {
+        &self.weights
+    }
+
+    /// The affine part: the constant c and the matrix whose column d is ∂f/∂x_d.
+    #[must_use]
+    pub fn affine(&self) -> (DVec3, DMat3) {
+        (self.constant, self.linear)
+    }
+}
+
+impl Deformation for Rbf {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        let mut out = self.constant + self.linear * p;
+        for (x, w) in self.centers.iter().zip(&self.weights) {
+            out += *w * self.kernel.eval(p.distance(*x), self.radius).0;
+        }
+        out
+    }
+
+    fn jacobian(&self, p: DVec3) -> DMat3 {
+        let mut j = self.linear;
+        for (x, w) in self.centers.iter().zip(&self.weights) {
+            let u = p - *x;
+            let d = u.length();
+            if d > 0.0 {
+                j += outer(*w, u * (self.kernel.eval(d, self.radius).1 / d));
+            }
+        }
+        j
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::check_jacobian;
+
+    fn cloud() -> (Vec<DVec3>, Vec<DVec3>) {
+        let x: Vec<DVec3> = (0..12)
+            .map(|i| {
+                let t = f64::from(i);
+                DVec3::new((t * 1.3).sin(), (t * 0.7).cos(), (t * 2.1).sin() * 0.8)
+            })
+            .collect();
+        let y = x.iter().map(|p| *p + DVec3::new(0.1 * p.y, -0.05, 0.2 * p.x * p.z)).collect();
+        (x, y)
+    }
+
+    fn kernels() -> Vec<RbfKernel> {
+        use RbfKernel::*;
+        vec![
+            Gaussian,
+            MultiQuadratic,
+            InverseMultiQuadratic,
+            ThinPlate { k: 2.0 },
+            ThinPlate { k: 3.5 },
+            BeckertWendland,
+            Polyharmonic { k: 2 },
+            Polyharmonic { k: 3 },
+        ]
+    }
+
+    #[test]
+    fn interpolates_the_control_points_with_every_kernel() {
+        let (x, y) = cloud();
+        for k in kernels() {
+            let f = Rbf::new(&x, &y, k, 0.9).unwrap();
+            for (a, b) in x.iter().zip(&y) {
+                assert!((f.apply(*a) - *b).length() < 1e-9, "{k:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn reproduces_an_affine_motion_exactly() {
+        // The affine part carries affine motions: W = 0 and f = A x + t everywhere.
+        let (x, _) = cloud();
+        let a = DMat3::from_cols_array(&[1.1, 0.2, 0.0, -0.1, 0.9, 0.3, 0.0, 0.05, 1.2]);
+        let t = DVec3::new(0.3, -0.2, 0.5);
+        let y: Vec<DVec3> = x.iter().map(|p| a * *p + t).collect();
+        for k in kernels() {
+            let f = Rbf::new(&x, &y, k, 0.7).unwrap();
+            let q = DVec3::new(2.5, -1.0, 0.4);
+            assert!((f.apply(q) - (a * q + t)).length() < 1e-8, "{k:?}");
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let (x, y) = cloud();
+        for k in kernels() {
+            let f = Rbf::new(&x, &y, k, 0.9).unwrap();
+            for p in [DVec3::new(0.2, 0.1, -0.3), DVec3::new(-0.6, 0.4, 0.5), DVec3::new(1.5, 1.0, 0.2)] {
+                check_jacobian(&f, p, 1e-6).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn kernel_derivatives_match_finite_differences() {
+        for k in kernels() {
+            for d in [0.1, 0.45, 0.8, 1.7] {
+                let h = 1e-6;
+                let fd = (k.eval(d + h, 0.9).0 - k.eval(d - h, 0.9).0) / (2.0 * h);
+                assert!((fd - k.eval(d, 0.9).1).abs() < 1e-6 * (1.0 + fd.abs()), "{k:?} at {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input_is_refused_with_its_field() {
+        let (x, y) = cloud();
+        let g = RbfKernel::Gaussian;
+        assert_eq!(Rbf::new(&[], &[], g, 1.0).unwrap_err().field(), "original");
+        assert_eq!(Rbf::new(&x, &y[..3], g, 1.0).unwrap_err().field(), "deformed");
+        assert_eq!(Rbf::new(&x, &y, g, 0.0).unwrap_err().field(), "radius");
+        let mut bad = y.clone();
+        bad[4].x = f64::NAN;
+        assert_eq!(Rbf::new(&x, &bad, g, 1.0).unwrap_err().field(), "deformed[4][0]");
+        // Four points in a plane cannot fix the affine part's normal direction.
+        let flat = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::ONE.with_z(0.0)];
+        assert!(Rbf::new(&flat, &flat, g, 1.0).is_err());
+    }
+}
