@@ -48,6 +48,28 @@ pub enum RunError {
     },
 }
 
+/// Reads a recipe file, and the mesh tools and PyGeM `.prm` files it names
+/// (paths relative to the recipe's folder).
+///
+/// # Errors
+/// A message naming the file: unreadable, not a valid recipe (with its line
+/// or field), or a named file that cannot be read.
+pub fn read_recipe(path: &std::path::Path) -> Result<Recipe, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let mut recipe = Recipe::from_toml(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    recipe
+        .load_files(
+            |file| {
+                let mesh = crate::io::read(&dir.join(file)).map_err(|e| e.to_string())?;
+                Ok((mesh.positions().iter().map(|p| p.to_array()).collect(), mesh.faces().to_vec()))
+            },
+            |file| std::fs::read_to_string(dir.join(file)).map_err(|e| format!("{file}: cannot read: {e}")),
+        )
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(recipe)
+}
+
 /// The number of progress ticks [`apply`] makes: one per deformation.
 #[must_use]
 pub fn ticks(recipe: &Recipe) -> usize {

@@ -12,7 +12,7 @@ use crate::Failure;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use spacewarp::recipe::Recipe;
-use spacewarp_mesh::io::{self, Format, WriteOptions};
+use spacewarp_mesh::io::{Format, WriteOptions};
 use std::path::Path;
 
 /// What a subcommand returns.
@@ -52,21 +52,7 @@ pub fn check_output(path: &Path) -> Outcome {
 
 /// Reads a recipe, and the mesh tools and `.prm` files it names (relative to the recipe).
 pub fn read_recipe(path: &Path) -> Result<Recipe, Failure> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| Failure::Input(format!("{}: cannot read: {e}", path.display())))?;
-    let mut recipe = Recipe::from_toml(&text)
-        .map_err(|e| Failure::Input(format!("{}: {}", path.display(), e.to_string().trim_end())))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    recipe
-        .load_files(
-            |file| {
-                let mesh = io::read(&dir.join(file)).map_err(|e| e.to_string())?;
-                Ok((mesh.positions().iter().map(|p| p.to_array()).collect(), mesh.faces().to_vec()))
-            },
-            |file| std::fs::read_to_string(dir.join(file)).map_err(|e| format!("{file}: cannot read: {e}")),
-        )
-        .map_err(|e| Failure::Input(format!("{}: {e}", path.display())))?;
-    Ok(recipe)
+    spacewarp_mesh::run::read_recipe(path).map_err(Failure::Input)
 }
 
 pub fn progress(len: u64, what: &str) -> ProgressBar {

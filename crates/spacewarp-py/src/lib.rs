@@ -1,0 +1,702 @@
+//! `spacewarp._native`: the Rust side of the Python package.
+//!
+//! A [`Recipe`] is a validated list of deformations (any recipe the command
+//! line runs), built once when it is made. Points come in as numpy arrays of
+//! shape (n, 3), float64 or float32, in any memory layout (C, Fortran, strided
+//! views); they are checked (shape, finiteness, naming the row) before
+//! anything is written, and deformed with the GIL released, in parallel on
+//! rayon's global pool (which honours `RAYON_NUM_THREADS`) or on a pool of
+//! `threads` threads.
+//!
+//! The pure-Python package (`python/spacewarp/`) builds on these functions:
+//! dict and keyword constructors, the PyGeM layer and Dask.
+
+use glam::DVec3;
+use numpy::ndarray::{ArrayView2, ArrayViewMut2, Axis};
+use numpy::{Element, PyArray2, PyArray3, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+use rayon::prelude::*;
+use spacewarp::combine::Compose;
+use spacewarp::recipe::Recipe as RecipeData;
+use spacewarp::{Deformation, CHUNK};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// A float type numpy arrays may hold.
+trait Real: Element + Copy + Send + Sync + 'static {
+    fn to_f64(self) -> f64;
+    fn from_f64(v: f64) -> Self;
+    /// The slice as points, where the type is f64.
+    fn as_points_mut(s: &mut [Self]) -> Option<&mut [DVec3]>;
+}
+
+impl Real for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn as_points_mut(s: &mut [Self]) -> Option<&mut [DVec3]> {
+        bytemuck::try_cast_slice_mut(s).ok()
+    }
+}
+
+impl Real for f32 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+    #[allow(clippy::cast_possible_truncation)]
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn as_points_mut(_: &mut [Self]) -> Option<&mut [DVec3]> {
+        None
+    }
+}
+
+fn row<T: Real>(v: &ArrayView2<T>, i: usize) -> DVec3 {
+    DVec3::new(v[[i, 0]].to_f64(), v[[i, 1]].to_f64(), v[[i, 2]].to_f64())
+}
+
+/// The first row of `v` that is not finite.
+fn first_non_finite<T: Real>(v: &ArrayView2<T>) -> Option<(usize, DVec3)> {
+    (0..v.nrows()).into_par_iter().map(|i| (i, row(v, i))).find_first(|(_, p)| !p.is_finite())
+}
+
+/// Rayon pools of a given size, made once.
+fn pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
+    static POOLS: Mutex<BTreeMap<usize, Arc<rayon::ThreadPool>>> = Mutex::new(BTreeMap::new());
+    let mut pools = POOLS.lock().map_err(|_| value_error("the thread pools' lock is poisoned"))?;
+    if let Some(p) = pools.get(&threads) {
+        return Ok(p.clone());
+    }
+    let p = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("spacewarp-{i}"))
+            .build()
+            .map_err(value_error)?,
+    );
+    pools.insert(threads, p.clone());
+    Ok(p)
+}
+
+/// Runs `job` without the GIL, on `threads` threads or rayon's global pool.
+fn run<R: Send>(py: Python<'_>, threads: Option<usize>, job: impl FnOnce() -> R + Send) -> PyResult<R> {
+    match threads {
+        None => Ok(py.detach(job)),
+        Some(0) => Err(value_error("threads must be at least 1")),
+        Some(n) => {
+            let p = pool(n)?;
+            Ok(py.detach(move || p.install(job)))
+        }
+    }
+}
+
+/// An array of shape (n, 3) and float dtype: the array itself when it is
+/// float64 or float32, otherwise converted to float64 (when `convert`).
+fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str, convert: bool) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let py = obj.py();
+    let arr = match obj.cast::<PyUntypedArray>() {
+        Ok(a) if a.dtype().is_equiv_to(&numpy::dtype::<f64>(py)) || a.dtype().is_equiv_to(&numpy::dtype::<f32>(py)) => {
+            a.clone()
+        }
+        Ok(a) if !convert => {
+            return Err(PyTypeError::new_err(format!(
+                "{name} must be a float64 or float32 array to be deformed in place; it is {}",
+                a.dtype()
+            )))
+        }
+        _ if !convert => {
+            return Err(PyTypeError::new_err(format!(
+                "{name} must be a numpy array to be deformed in place; got {}",
+                obj.get_type().name()?
+            )))
+        }
+        _ => {
+            let np = py.import("numpy")?;
+            let a = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
+                PyTypeError::new_err(format!("{name} must be an array of numbers of shape (n, 3): {e}"))
+            })?;
+            a.cast::<PyUntypedArray>()?.clone()
+        }
+    };
+    let shape = arr.shape();
+    if shape.len() != 2 || shape[1] != 3 {
+        let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+        return Err(value_error(format!(
+            "{name} must have shape (n, 3); got ({}{})",
+            dims.join(", "),
+            if dims.len() == 1 { "," } else { "" }
+        )));
+    }
+    Ok(arr)
+}
+
+fn check_finite<T: Real>(v: &ArrayView2<T>, name: &str) -> PyResult<()> {
+    match first_non_finite(v) {
+        Some((i, p)) => Err(value_error(format!("{name}[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z))),
+        None => Ok(()),
+    }
+}
+
+/// Deforms the rows of `input` into the C-ordered `out` (3 values per row).
+fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T]) {
+    let contiguous = input.as_slice();
+    out.par_chunks_mut(3 * CHUNK).enumerate().for_each(|(c, o)| {
+        let start = c * CHUNK;
+        let n = o.len() / 3;
+        if let Some(src) = contiguous {
+            o.copy_from_slice(&src[3 * start..3 * (start + n)]);
+            if let Some(points) = T::as_points_mut(o) {
+                f.apply_chunk(points);
+                return;
+            }
+        }
+        let mut buf: Vec<DVec3> = (start..start + n).map(|i| row(input, i)).collect();
+        f.apply_chunk(&mut buf);
+        for (k, p) in buf.iter().enumerate() {
+            o[3 * k] = T::from_f64(p.x);
+            o[3 * k + 1] = T::from_f64(p.y);
+            o[3 * k + 2] = T::from_f64(p.z);
+        }
+    });
+}
+
+/// Deforms the rows of `view` in place, in any layout.
+fn deform_in_place<T: Real>(f: &dyn Deformation, mut view: ArrayViewMut2<T>) {
+    if let Some(s) = view.as_slice_mut() {
+        if T::as_points_mut(s).is_some() {
+            s.par_chunks_mut(3 * CHUNK).for_each(|c| {
+                if let Some(points) = T::as_points_mut(c) {
+                    f.apply_chunk(points);
+                }
+            });
+            return;
+        }
+    }
+    view.axis_chunks_iter_mut(Axis(0), CHUNK).into_par_iter().for_each(|mut chunk| {
+        let mut buf: Vec<DVec3> = (0..chunk.nrows()).map(|i| row(&chunk.view(), i)).collect();
+        f.apply_chunk(&mut buf);
+        for (k, p) in buf.iter().enumerate() {
+            chunk[[k, 0]] = T::from_f64(p.x);
+            chunk[[k, 1]] = T::from_f64(p.y);
+            chunk[[k, 2]] = T::from_f64(p.z);
+        }
+    });
+}
+
+fn to_points<T: Real>(v: &ArrayView2<T>) -> Vec<DVec3> {
+    (0..v.nrows()).into_par_iter().map(|i| row(v, i)).collect()
+}
+
+fn points_array<'py, T: Real>(py: Python<'py>, points: &[DVec3]) -> Bound<'py, PyArray2<T>> {
+    let flat: Vec<T> = points.iter().flat_map(|p| [T::from_f64(p.x), T::from_f64(p.y), T::from_f64(p.z)]).collect();
+    numpy::ndarray::Array2::from_shape_vec((points.len(), 3), flat)
+        .map(|a| PyArray2::from_owned_array(py, a))
+        .unwrap_or_else(|_| PyArray2::zeros(py, [0, 3], false))
+}
+
+/// A validated recipe: one deformation, or several applied in order.
+#[pyclass(module = "spacewarp._native", frozen)]
+struct Recipe {
+    data: RecipeData,
+    /// The inverse of the recipe instead of the recipe.
+    inverse: bool,
+    /// The space deformation, when the recipe has no surface kind.
+    space: Option<Arc<Compose>>,
+}
+
+impl Recipe {
+    fn make(data: RecipeData, inverse: bool) -> PyResult<Self> {
+        // Validates every entry, surface kinds included.
+        data.stages().map_err(value_error)?;
+        let space = if data.needs_surface() {
+            None
+        } else if inverse {
+            Some(Arc::new(data.build_inverse().map_err(value_error)?))
+        } else {
+            Some(Arc::new(data.build().map_err(value_error)?))
+        };
+        Ok(Self { data, inverse, space })
+    }
+
+    fn space(&self) -> PyResult<Arc<Compose>> {
+        self.space.clone().ok_or_else(|| {
+            let kind = self.data.deform.iter().find(|s| s.is_surface()).map_or("a surface kind", |s| s.kind());
+            value_error(format!(
+                "`{kind}` moves a surface's vertices and needs its faces: use spacewarp.deform_mesh(recipe, vertices, faces)"
+            ))
+        })
+    }
+}
+
+fn check_threads(threads: Option<usize>) -> PyResult<()> {
+    if threads == Some(0) {
+        return Err(value_error("threads must be at least 1"));
+    }
+    Ok(())
+}
+
+macro_rules! with_real {
+    ($arr:expr, $t:ident => $body:expr) => {{
+        let arr = $arr;
+        if let Ok(a) = arr.cast::<PyArray2<f64>>() {
+            type $t = f64;
+            let a = a.clone();
+            $body(a)
+        } else {
+            let a = arr.cast::<PyArray2<f32>>()?.clone();
+            type $t = f32;
+            $body(a)
+        }
+    }};
+}
+
+#[pymethods]
+impl Recipe {
+    /// A recipe from TOML text (the command line's format).
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<Self> {
+        Self::make(RecipeData::from_toml(text).map_err(|e| value_error(e.to_string().trim_end()))?, false)
+    }
+
+    /// A recipe from JSON text of the same structure.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Self::make(parse_json(text)?, false)
+    }
+
+    /// A recipe from a dict: `{"deform": [...], "adaptive": {...}}`, or one
+    /// entry `{"kind": ..., ...}`; numpy arrays and scalars are taken as lists
+    /// and numbers.
+    #[staticmethod]
+    fn from_dict(d: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let text: String = d.py().import("spacewarp")?.getattr("_dict_to_json")?.call1((d,))?.extract()?;
+        Self::from_json(&text)
+    }
+
+    /// The recipe as a dict (`from_dict` gives it back).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("json")?.call_method1("loads", (self.to_json()?,))
+    }
+
+    /// The control structures every entry draws: dicts with `role`
+    /// (reference, deformed, tool or anchor), `shape`, `label` (the recipe
+    /// field), the shape's fields, and `segments`, a (k, 2, 3) array of the
+    /// lines that draw it.
+    fn handles<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        let json = py.import("json")?;
+        self.data
+            .handles()
+            .iter()
+            .map(|h| {
+                let d = json.call_method1("loads", (handle_json(h).to_string(),))?;
+                let segs = h.segments();
+                let flat: Vec<f64> = segs.iter().flat_map(|[a, b]| [a.x, a.y, a.z, b.x, b.y, b.z]).collect();
+                let arr = numpy::ndarray::Array3::from_shape_vec((segs.len(), 2, 3), flat).map_err(value_error)?;
+                d.set_item("segments", numpy::PyArray3::from_owned_array(py, arr))?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// A recipe file, with the mesh tools and `.prm` files it names.
+    #[staticmethod]
+    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+        Self::make(spacewarp_mesh::run::read_recipe(&path).map_err(value_error)?, false)
+    }
+
+    /// The recipes' entries one after the other.
+    #[staticmethod]
+    fn compose(parts: Vec<PyRef<'_, Recipe>>) -> PyResult<Self> {
+        if parts.iter().any(|p| p.inverse) {
+            return Err(value_error("an inverse cannot be composed: compose the recipe, then take its inverse"));
+        }
+        let deform = parts.iter().flat_map(|p| p.data.deform.iter().cloned()).collect();
+        Self::make(RecipeData { deform, adaptive: None }, false)
+    }
+
+    /// f(points): a new (n, 3) array of the same float type (float64 for
+    /// other input).
+    #[pyo3(signature = (points, threads = None))]
+    fn apply<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let arr = float_array(points, "points", true)?;
+        with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
+            let ro = a.readonly();
+            let view = ro.as_array();
+            check_finite(&view, "points")?;
+            let out = PyArray2::<T>::zeros(py, [view.nrows(), 3], false);
+            {
+                let mut rw = out.readwrite();
+                let slice = rw.as_slice_mut().map_err(value_error)?;
+                run(py, threads, || deform_into(&*f, &view, slice))?;
+            }
+            Ok(out.into_any())
+        })
+    }
+
+    /// Deforms `points` in place (a writeable float64 or float32 array of
+    /// shape (n, 3), any layout); nothing is changed when an error is raised.
+    #[pyo3(signature = (points, threads = None))]
+    fn apply_inplace<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<()> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let arr = float_array(points, "points", false)?;
+        with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<()> {
+            let mut rw = a.try_readwrite().map_err(|e| {
+                value_error(format!("points cannot be deformed in place: {e} (is it a read-only array or view?)"))
+            })?;
+            let view = rw.as_array_mut();
+            check_finite(&view.view(), "points")?;
+            run(py, threads, || deform_in_place(&*f, view))?;
+            Ok(())
+        })
+    }
+
+    /// J(f, p) at every point: an (n, 3, 3) array, J[i, r, c] = ∂f_r/∂x_c.
+    #[pyo3(signature = (points, threads = None))]
+    fn jacobian<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let arr = float_array(points, "points", true)?;
+        with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
+            let ro = a.readonly();
+            let view = ro.as_array();
+            check_finite(&view, "points")?;
+            let out = PyArray3::<T>::zeros(py, [view.nrows(), 3, 3], false);
+            {
+                let mut rw = out.readwrite();
+                let slice = rw.as_slice_mut().map_err(value_error)?;
+                run(py, threads, || {
+                    slice.par_chunks_mut(9).enumerate().for_each(|(i, o)| {
+                        let m = f.jacobian(row(&view, i));
+                        for r in 0..3 {
+                            for c in 0..3 {
+                                o[3 * r + c] = T::from_f64(m.col(c)[r]);
+                            }
+                        }
+                    });
+                })?;
+            }
+            Ok(out.into_any())
+        })
+    }
+
+    /// (f(points), the deformed unit normals by eq. 2): two new arrays.
+    #[pyo3(signature = (points, normals, threads = None))]
+    fn apply_with_normals<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        normals: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let pa = float_array(points, "points", true)?;
+        let na = float_array(normals, "normals", true)?;
+        if pa.shape()[0] != na.shape()[0] {
+            return Err(value_error(format!(
+                "{} points but {} normals: give one normal per point",
+                pa.shape()[0],
+                na.shape()[0]
+            )));
+        }
+        let read = |a: &Bound<'py, PyUntypedArray>, name: &str| -> PyResult<Vec<DVec3>> {
+            with_real!(a, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
+                let ro = a.readonly();
+                let view = ro.as_array();
+                check_finite(&view, name)?;
+                Ok(to_points(&view))
+            })
+        };
+        let mut ps = read(&pa, "points")?;
+        let mut ns = read(&na, "normals")?;
+        run(py, threads, || f.apply_slice_with_normals(&mut ps, &mut ns))?.map_err(value_error)?;
+        let f32_in = pa.dtype().is_equiv_to(&numpy::dtype::<f32>(py));
+        let out = if f32_in {
+            (points_array::<f32>(py, &ps).into_any(), points_array::<f32>(py, &ns).into_any())
+        } else {
+            (points_array::<f64>(py, &ps).into_any(), points_array::<f64>(py, &ns).into_any())
+        };
+        PyTuple::new(py, [out.0, out.1])
+    }
+
+    /// The inverse, where every entry has one (applied last entry first).
+    fn inverse(&self) -> PyResult<Self> {
+        Self::make(self.data.clone(), !self.inverse)
+    }
+
+    /// A box outside which the recipe is the identity, as a (2, 3) array
+    /// [min, max]; None when it moves all of space.
+    fn support<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        Ok(self.space()?.support().map(|b| points_array::<f64>(py, &[b.min(), b.max()])))
+    }
+
+    /// The recipe as TOML text.
+    fn to_toml(&self) -> PyResult<String> {
+        self.data.to_toml().map_err(value_error)
+    }
+
+    /// The recipe as JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.data).map_err(value_error)
+    }
+
+    /// The kinds of the entries, in order.
+    #[getter]
+    fn kinds(&self) -> Vec<&'static str> {
+        self.data.deform.iter().map(|s| s.kind()).collect()
+    }
+
+    /// Whether this is the inverse of its recipe.
+    #[getter]
+    fn is_inverse(&self) -> bool {
+        self.inverse
+    }
+
+    /// Whether the recipe has a surface kind (SFD), which needs a mesh.
+    #[getter]
+    fn needs_surface(&self) -> bool {
+        self.data.needs_surface()
+    }
+
+    fn __len__(&self) -> usize {
+        self.data.deform.len()
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Recipe>().is_ok_and(|o| o.get().data == self.data && o.get().inverse == self.inverse)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("spacewarp.Recipe({}{})", self.kinds().join(", "), if self.inverse { ", inverse" } else { "" })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let make = py.import("spacewarp._native")?.getattr("_recipe_from_state")?;
+        let r = slf.get();
+        let state = PyTuple::new(py, [r.to_json()?.into_pyobject(py)?.into_any(), r.inverse.into_pyobject(py)?.to_owned().into_any()])?;
+        PyTuple::new(py, [make, state.into_any()])
+    }
+}
+
+fn vec3(p: DVec3) -> serde_json::Value {
+    serde_json::json!([p.x, p.y, p.z])
+}
+
+fn handle_json(h: &spacewarp::handle::Handle) -> serde_json::Value {
+    use serde_json::json;
+    use spacewarp::handle::{Role, Shape};
+    let role = match h.role {
+        Role::Reference => "reference",
+        Role::Deformed => "deformed",
+        Role::Tool => "tool",
+        Role::Anchor => "anchor",
+    };
+    let (shape, fields) = match &h.shape {
+        Shape::Point(p) => ("point", json!({ "point": vec3(*p) })),
+        Shape::Arrow { from, to } => ("arrow", json!({ "from": vec3(*from), "to": vec3(*to) })),
+        Shape::Polyline(ps) => ("polyline", json!({ "points": ps.iter().map(|p| vec3(*p)).collect::<Vec<_>>() })),
+        Shape::Segments(_) => ("segments", json!({})),
+        Shape::Lattice { points, counts } => {
+            ("lattice", json!({ "points": points.iter().map(|p| vec3(*p)).collect::<Vec<_>>(), "counts": counts }))
+        }
+        Shape::Box { origin, edges } => ("box", json!({ "origin": vec3(*origin), "edges": edges.map(vec3) })),
+        Shape::Ball { center, radius } => ("ball", json!({ "center": vec3(*center), "radius": radius })),
+        Shape::Ellipsoid { center, axes } => ("ellipsoid", json!({ "center": vec3(*center), "axes": axes.map(vec3) })),
+        Shape::Circle { center, normal, radius } => {
+            ("circle", json!({ "center": vec3(*center), "normal": vec3(*normal), "radius": radius }))
+        }
+        Shape::Frame { origin, axes } => ("frame", json!({ "origin": vec3(*origin), "axes": axes.map(vec3) })),
+        Shape::Plane { point, normal, size } => {
+            ("plane", json!({ "point": vec3(*point), "normal": vec3(*normal), "size": size }))
+        }
+        Shape::Mesh { vertices, faces } => {
+            ("mesh", json!({ "vertices": vertices.iter().map(|p| vec3(*p)).collect::<Vec<_>>(), "faces": faces }))
+        }
+    };
+    let mut v = fields;
+    v["role"] = json!(role);
+    v["shape"] = json!(shape);
+    v["label"] = json!(h.label);
+    v
+}
+
+/// A recipe from JSON, errors naming the field (`deform[0].axis: …`).
+fn parse_json(text: &str) -> PyResult<RecipeData> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        // serde_json appends the position in the JSON text, which the user never wrote.
+        let message = inner.split(" at line ").next().unwrap_or(&inner).to_string();
+        value_error(if path == "." { message } else { format!("{path}: {message}") })
+    })
+}
+
+/// Rebuilds a pickled recipe.
+#[pyfunction]
+fn _recipe_from_state(json: &str, inverse: bool) -> PyResult<Recipe> {
+    Recipe::make(parse_json(json)?, inverse)
+}
+
+/// The catalogue of kinds as JSON: name, section, summary and parameters.
+#[pyfunction]
+fn kinds_json() -> PyResult<String> {
+    let v: Vec<serde_json::Value> = spacewarp::recipe::CATALOGUE
+        .iter()
+        .map(|k| {
+            serde_json::json!({
+                "name": k.name,
+                "section": k.section,
+                "summary": k.summary,
+                "params": k.params().iter().map(|p| serde_json::json!({
+                    "name": p.name,
+                    "required": p.required,
+                    "default": p.default.as_deref().and_then(|d| serde_json::from_str::<serde_json::Value>(d).ok()),
+                    "doc": p.doc,
+                })).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    serde_json::to_string(&v).map_err(value_error)
+}
+
+/// The JSON Schema of recipes, as text.
+#[pyfunction]
+fn schema_json() -> PyResult<String> {
+    serde_json::to_string(&RecipeData::json_schema()).map_err(value_error)
+}
+
+type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
+fn mesh_arrays<'py>(py: Python<'py>, mesh: &spacewarp_mesh::Mesh) -> MeshArrays<'py> {
+    let faces: Vec<i64> = mesh.faces().iter().flat_map(|f| f.map(i64::from)).collect();
+    let faces = numpy::ndarray::Array2::from_shape_vec((mesh.faces().len(), 3), faces)
+        .map(|a| PyArray2::from_owned_array(py, a))
+        .unwrap_or_else(|_| PyArray2::zeros(py, [0, 3], false));
+    (points_array::<f64>(py, mesh.positions()), faces)
+}
+
+/// A mesh from arrays: vertices (n, 3) and integer faces (m, 3).
+fn mesh_from<'py>(vertices: &Bound<'py, PyAny>, faces: &Bound<'py, PyAny>) -> PyResult<spacewarp_mesh::Mesh> {
+    let va = float_array(vertices, "vertices", true)?;
+    let positions = with_real!(va, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
+        let ro = a.readonly();
+        let view = ro.as_array();
+        check_finite(&view, "vertices")?;
+        Ok(to_points(&view))
+    })?;
+    let np = vertices.py().import("numpy")?;
+    let fa = np.call_method1("asarray", (faces, "int64")).map_err(|e| PyTypeError::new_err(format!("faces: {e}")))?;
+    let fa = fa.cast::<PyArray2<i64>>().map_err(|_| value_error("faces must have shape (m, 3)"))?;
+    let ro = fa.readonly();
+    let view = ro.as_array();
+    if view.ncols() != 3 && view.nrows() > 0 {
+        return Err(value_error(format!("faces must have shape (m, 3); got ({}, {})", view.nrows(), view.ncols())));
+    }
+    let n = positions.len();
+    let mut tris = Vec::with_capacity(view.nrows());
+    for (i, f) in view.rows().into_iter().enumerate() {
+        let mut t = [0_u32; 3];
+        for (k, v) in f.iter().enumerate() {
+            t[k] = u32::try_from(*v)
+                .ok()
+                .filter(|v| (*v as usize) < n)
+                .ok_or_else(|| value_error(format!("faces[{i}] names vertex {v}, but there are {n} vertices")))?;
+        }
+        tris.push(t);
+    }
+    spacewarp_mesh::Mesh::new(positions, tris).map_err(value_error)
+}
+
+/// Reads a mesh file (any format of the library): (vertices, faces).
+#[pyfunction]
+fn read_mesh(py: Python<'_>, path: std::path::PathBuf) -> PyResult<MeshArrays<'_>> {
+    let mesh = py.detach(|| spacewarp_mesh::io::read(&path)).map_err(value_error)?;
+    Ok(mesh_arrays(py, &mesh))
+}
+
+/// Writes a mesh file atomically, in the format of its extension.
+#[pyfunction]
+#[pyo3(signature = (path, vertices, faces = None, ascii = false))]
+fn write_mesh(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    vertices: &Bound<'_, PyAny>,
+    faces: Option<&Bound<'_, PyAny>>,
+    ascii: bool,
+) -> PyResult<()> {
+    let empty = numpy::PyArray2::<i64>::zeros(py, [0, 3], false).into_any();
+    let mesh = mesh_from(vertices, faces.unwrap_or(&empty))?;
+    let options = spacewarp_mesh::io::WriteOptions { ascii, big_endian: false };
+    py.detach(|| spacewarp_mesh::io::write(&mesh, &path, options)).map_err(value_error)
+}
+
+/// A mesh deformed by a recipe, surface kinds included; `adaptive` None
+/// follows the recipe's `[adaptive]` table, True turns the adaptive surface on
+/// (L_max 1.5 × the mean edge), False off, a number sets L_max.
+#[pyfunction]
+#[pyo3(signature = (recipe, vertices, faces, adaptive = None, threads = None))]
+fn deform_mesh<'py>(
+    py: Python<'py>,
+    recipe: &Recipe,
+    vertices: &Bound<'py, PyAny>,
+    faces: &Bound<'py, PyAny>,
+    adaptive: Option<&Bound<'py, PyAny>>,
+    threads: Option<usize>,
+) -> PyResult<MeshArrays<'py>> {
+    let mesh = mesh_from(vertices, faces)?;
+    let (force, edge_max, off) = match adaptive {
+        None => (false, None, false),
+        Some(a) if a.is_instance_of::<pyo3::types::PyBool>() => {
+            let on: bool = a.extract()?;
+            (on, None, !on)
+        }
+        Some(a) => (false, Some(a.extract::<f64>().map_err(|_| value_error("adaptive must be None, a bool or L_max"))?), false),
+    };
+    let data = &recipe.data;
+    let params = if off {
+        None
+    } else {
+        spacewarp_mesh::run::adaptive_params(data, &mesh, force, edge_max).map_err(value_error)?
+    };
+    let inverse = recipe.inverse;
+    let out = run(py, threads, || {
+        let out = if inverse {
+            spacewarp_mesh::run::apply_inverse(&mesh, data, params, || {})
+        } else {
+            spacewarp_mesh::run::apply(&mesh, data, params, || {})
+        }?;
+        spacewarp_mesh::run::check_finite(&out)?;
+        Ok::<_, spacewarp_mesh::run::RunError>(out)
+    })?
+    .map_err(value_error)?;
+    Ok(mesh_arrays(py, &out))
+}
+
+/// The Rust side of `spacewarp`.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Recipe>()?;
+    m.add_function(wrap_pyfunction!(_recipe_from_state, m)?)?;
+    m.add_function(wrap_pyfunction!(kinds_json, m)?)?;
+    m.add_function(wrap_pyfunction!(schema_json, m)?)?;
+    m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(deform_mesh, m)?)?;
+    m.add("CHUNK", CHUNK)?;
+    Ok(())
+}
