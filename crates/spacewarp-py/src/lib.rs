@@ -574,6 +574,38 @@ fn kinds_json() -> PyResult<String> {
     serde_json::to_string(&v).map_err(value_error)
 }
 
+/// A PyGeM FFD parameter file's contents: a dict of `control_points`,
+/// `lengths`, `origin`, `rotation_deg` and `mu` (one row per control point,
+/// index (i·ny + j)·nz + k).
+#[pyfunction]
+fn read_ffd_prm<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let prm = spacewarp::Prm::parse(text).map_err(value_error)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("control_points", prm.control_points.to_vec())?;
+    d.set_item("lengths", prm.lengths.to_vec())?;
+    d.set_item("origin", prm.origin.to_vec())?;
+    d.set_item("rotation_deg", prm.rotation_deg.to_vec())?;
+    d.set_item("mu", prm.mu.iter().map(|m| m.to_array().to_vec()).collect::<Vec<_>>())?;
+    Ok(d)
+}
+
+/// A PyGeM FFD parameter file's text, as PyGeM writes it.
+#[pyfunction]
+fn write_ffd_prm(
+    control_points: [usize; 3],
+    lengths: [f64; 3],
+    origin: [f64; 3],
+    rotation_deg: [f64; 3],
+    mu: Vec<[f64; 3]>,
+) -> PyResult<String> {
+    let n = control_points.iter().product::<usize>();
+    if mu.len() != n {
+        return Err(value_error(format!("{} weights for {n} control points", mu.len())));
+    }
+    let mu = mu.into_iter().map(DVec3::from_array).collect();
+    Ok(spacewarp::Prm { control_points, lengths, origin, rotation_deg, mu }.to_text())
+}
+
 /// The JSON Schema of recipes, as text.
 #[pyfunction]
 fn schema_json() -> PyResult<String> {
@@ -694,6 +726,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_recipe_from_state, m)?)?;
     m.add_function(wrap_pyfunction!(kinds_json, m)?)?;
     m.add_function(wrap_pyfunction!(schema_json, m)?)?;
+    m.add_function(wrap_pyfunction!(read_ffd_prm, m)?)?;
+    m.add_function(wrap_pyfunction!(write_ffd_prm, m)?)?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(deform_mesh, m)?)?;

@@ -1,0 +1,580 @@
+"""A PyGeM-compatible layer: ``from spacewarp.pygem import FFD, RBF, IDW``.
+
+Scripts written for PyGeM (github.com/mathLab/PyGeM) run with only the import
+changed: the classes have PyGeM's constructors, attribute names and units
+(``rot_angle`` in degrees, ``array_mu_*`` as fractions of the box length along
+the box's own axes), its ``.prm`` parameter files, and compute what PyGeM
+computes (checked against PyGeM's own outputs). The deformation itself runs in
+spacewarp's Rust kernels: the classes build a spacewarp recipe from their
+current attributes at each call (cached while they do not change).
+
+Where this layer differs from PyGeM, on purpose:
+
+* ``FFD`` deforms every point whose box coordinates lie in [0, 1]³, faces
+  included. PyGeM finds box coordinates by a least-squares fit, so points
+  exactly on a face can come out at -1e-17 and stay unmoved (PyGeM issue #272:
+  the corners of an unrotated unit box do not move).
+* ``RBF.write_parameters`` writes the kernel in use; PyGeM always writes
+  ``gaussian_spline``. ``func`` must be one of PyGeM's six kernel names (a
+  Python callable kernel is not supported).
+* ``IDW`` weighs by what PyGeM computes, 1/‖x − X_i‖_p (the Minkowski p-norm
+  distance), not by the Shepard weights its documentation states;
+  ``spacewarp.deformation("idw", weights="shepard", ...)`` gives the latter.
+* ``CFFD.adjust_control_points`` finds the affine map from weights to the
+  constraint as PyGeM does (sampled weights, least squares) but with its own
+  random generator, leaving numpy's global one alone. ``BFFD`` and ``VFFD``
+  compute that map exactly (the barycentre is linear in the weights; the
+  volume is linear in each axis's weights), which is PyGeM's answer up to
+  round-off.
+"""
+
+from __future__ import annotations
+
+import configparser
+import os
+from typing import Any, Callable
+
+import numpy as np
+
+from . import Recipe
+
+__all__ = ["FFD", "RBF", "IDW", "CFFD", "BFFD", "VFFD", "CustomDeformation", "Deformation"]
+
+
+class Deformation:
+    """The base of the PyGeM classes: ``deformation(points)`` gives the
+    deformed points, an (n, 3) array."""
+
+    def __call__(self, src_pts: Any) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _points(x: Any, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3); got {a.shape}")
+    return a
+
+
+def _rotation(angles_deg: Any) -> np.ndarray:
+    """Rx(ax)·Ry(ay)·Rz(az), column vectors: PyGeM's rotation of the box."""
+    ax, ay, az = np.radians(np.asarray(angles_deg, dtype=np.float64))
+    rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
+    ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
+    rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
+    return rx @ ry @ rz
+
+
+class _Cached:
+    """Rebuilds the spacewarp recipe only when the parameters change."""
+
+    _key: Any = None
+    _recipe: Recipe | None = None
+
+    def _spec(self) -> dict[str, Any]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def recipe(self) -> Recipe:
+        """The spacewarp recipe of the current parameters."""
+        spec = self._spec()
+        key = repr(spec)
+        if self._recipe is None or key != self._key:
+            self._recipe = Recipe.from_dict(spec)
+            self._key = key
+        return self._recipe
+
+    def __call__(self, src_pts: Any) -> np.ndarray:
+        return self.recipe().apply(_points(src_pts, "src_pts"))
+
+
+class FFD(_Cached, Deformation):
+    """PyGeM's free-form deformation: a box of ``n_control_points`` (default
+    [2, 2, 2]) with its corner at ``box_origin`` (also the centre of rotation),
+    edges ``box_length`` along axes rotated by ``rot_angle`` (degrees about x,
+    y, z: R = Rx·Ry·Rz), and the weights ``array_mu_x/y/z`` of shape
+    ``n_control_points``, in box lengths along the box's own axes."""
+
+    def __init__(self, n_control_points: Any = None) -> None:
+        self.conversion_unit = 1.0
+        self.box_length = np.array([1.0, 1.0, 1.0])
+        self.box_origin = np.array([0.0, 0.0, 0.0])
+        self.rot_angle = np.array([0.0, 0.0, 0.0])
+        self.n_control_points = [2, 2, 2] if n_control_points is None else n_control_points
+
+    @property
+    def n_control_points(self) -> np.ndarray:
+        """Control points along the box's x, y and z; setting it resets the weights."""
+        return self._n_control_points
+
+    @n_control_points.setter
+    def n_control_points(self, npts: Any) -> None:
+        n = np.array(npts, dtype=int)
+        if n.shape != (3,) or np.any(n < 2):
+            raise ValueError(f"n_control_points must be three integers ≥ 2; got {npts}")
+        self._n_control_points = n
+        self.array_mu_x = np.zeros(n)
+        self.array_mu_y = np.zeros(n)
+        self.array_mu_z = np.zeros(n)
+
+    def reset_weights(self) -> None:
+        """Sets every weight to 0."""
+        self.array_mu_x.fill(0.0)
+        self.array_mu_y.fill(0.0)
+        self.array_mu_z.fill(0.0)
+
+    @property
+    def rotation_matrix(self) -> np.ndarray:
+        """R = Rx·Ry·Rz of ``rot_angle``."""
+        return _rotation(self.rot_angle)
+
+    @property
+    def position_vertices(self) -> np.ndarray:
+        """The box's origin and the ends of its three edges from it, (4, 3)."""
+        return self.box_origin + np.vstack([np.zeros((1, 3)), (self.rotation_matrix @ np.diag(self.box_length)).T])
+
+    def _mu(self) -> np.ndarray:
+        """The weights as an (nx, ny, nz, 3) array."""
+        shape = tuple(self.n_control_points)
+        mus = [np.asarray(m, dtype=np.float64) for m in (self.array_mu_x, self.array_mu_y, self.array_mu_z)]
+        for c, m in zip("xyz", mus):
+            if m.shape != shape:
+                raise ValueError(f"array_mu_{c} has shape {m.shape}; n_control_points is {shape}")
+        return np.stack(mus, axis=-1)
+
+    def _spec(self) -> dict[str, Any]:
+        mu = self._mu()
+        idx = np.argwhere(np.any(mu != 0.0, axis=-1))
+        disp = np.hstack([idx.astype(np.float64), mu[tuple(idx.T)]]) if len(idx) else np.zeros((0, 6))
+        return {
+            "kind": "ffd",
+            "origin": np.asarray(self.box_origin, dtype=np.float64),
+            "lengths": np.asarray(self.box_length, dtype=np.float64),
+            "rotation_deg": np.asarray(self.rot_angle, dtype=np.float64),
+            "control_points": [int(n) for n in self.n_control_points],
+            "displacements": disp,
+        }
+
+    def control_points(self, deformed: bool = True) -> np.ndarray:
+        """The lattice's points, (nx·ny·nz, 3), index (i·ny + j)·nz + k; moved
+        by the weights when ``deformed``."""
+        n = self.n_control_points
+        grid = np.stack(
+            np.meshgrid(*[np.linspace(0.0, 1.0, int(k)) for k in n], indexing="ij"), axis=-1
+        ).reshape(-1, 3)
+        if deformed:
+            grid = grid + self._mu().reshape(-1, 3)
+        return (self.rotation_matrix @ (grid * self.box_length).T).T + self.box_origin
+
+    def fit_to_points(self, points: Any, padding_factor: float = 0.05) -> None:
+        """Places an unrotated box around ``points``, grown on every side by
+        ``padding_factor`` of its extent (an axis where the points are flat
+        gets ``padding_factor`` of the largest extent, or 1)."""
+        p = _points(points, "points")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("points must be finite")
+        if padding_factor < 0 or not np.isfinite(padding_factor):
+            raise ValueError(f"padding_factor must be ≥ 0; got {padding_factor}")
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        extent = hi - lo
+        flat = extent <= 0
+        extent[flat] = (padding_factor * extent.max()) or 1.0
+        lo[flat] -= extent[flat] / 2
+        self.box_origin = lo - padding_factor * extent
+        self.box_length = extent * (1 + 2 * padding_factor)
+        self.rot_angle = np.zeros(3)
+
+    def read_parameters(self, filename: str = "parameters.prm") -> None:
+        """Reads a PyGeM FFD parameter file (writes the current parameters
+        there first when it does not exist, as PyGeM does)."""
+        if not isinstance(filename, (str, os.PathLike)):
+            raise TypeError("filename must be a string")
+        if not os.path.isfile(filename):
+            self.write_parameters(filename)
+            return
+        with open(filename, encoding="utf-8") as f:
+            text = f.read()
+        d = _native_prm(text, filename)
+        self.n_control_points = d["control_points"]
+        self.box_length = np.array(d["lengths"], dtype=np.float64)
+        self.box_origin = np.array(d["origin"], dtype=np.float64)
+        self.rot_angle = np.array(d["rotation_deg"], dtype=np.float64)
+        mu = np.array(d["mu"], dtype=np.float64).reshape(*self.n_control_points, 3)
+        self.array_mu_x, self.array_mu_y, self.array_mu_z = (mu[..., c].copy() for c in range(3))
+
+    def write_parameters(self, filename: str = "parameters.prm") -> None:
+        """Writes the parameters as a PyGeM FFD parameter file."""
+        if not isinstance(filename, (str, os.PathLike)):
+            raise TypeError("filename must be a string")
+        from . import _native
+
+        text = _native.write_ffd_prm(
+            [int(n) for n in self.n_control_points],
+            [float(v) for v in self.box_length],
+            [float(v) for v in self.box_origin],
+            [float(v) for v in self.rot_angle],
+            self._mu().reshape(-1, 3).tolist(),
+        )
+        _write_text(filename, text)
+
+    def __str__(self) -> str:
+        return (
+            f"conversion_unit = {self.conversion_unit}\nn_control_points = {self.n_control_points}\n\n"
+            f"box_length = {self.box_length}\nbox_origin = {self.box_origin}\nrot_angle  = {self.rot_angle}\n\n"
+            f"array_mu_x =\n{self.array_mu_x}\n\narray_mu_y =\n{self.array_mu_y}\n\narray_mu_z =\n{self.array_mu_z}\n\n"
+            f"rotation_matrix = \n{self.rotation_matrix}\n\nposition_vertices = {self.position_vertices}\n"
+        )
+
+
+def _native_prm(text: str, filename: Any) -> dict[str, Any]:
+    from . import _native
+
+    try:
+        return _native.read_ffd_prm(text)
+    except ValueError as e:
+        raise ValueError(f"{os.fspath(filename)}: {e}") from None
+
+
+def _write_text(filename: Any, text: str) -> None:
+    """Writes ``text`` atomically: a temporary file beside, then a rename."""
+    path = os.fspath(filename)
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+_CUBE = np.array(
+    [[0, 0, 0], [0, 0, 1], [0, 1, 0], [1, 0, 0], [0, 1, 1], [1, 0, 1], [1, 1, 0], [1, 1, 1]], dtype=np.float64
+)
+
+
+def _point_lines(points: np.ndarray, indent: int) -> str:
+    rows = ["   ".join(repr(float(v)) for v in p) for p in points]
+    return ("\n" + " " * indent).join(rows)
+
+
+def _read_points(config: configparser.RawConfigParser, filename: Any, key: str) -> np.ndarray:
+    try:
+        rows = [line.split() for line in config.get("Control points", key).strip().split("\n") if line.strip()]
+        return _points(np.array(rows, dtype=np.float64), key)
+    except (configparser.Error, ValueError) as e:
+        raise ValueError(f"{os.fspath(filename)}: [Control points] {key}: {e}") from None
+
+
+class RBF(_Cached, Deformation):
+    """PyGeM's radial basis function interpolation: ``original_control_points``
+    X go to ``deformed_control_points`` Y (positions, default both the unit
+    cube's corners) through the kernel ``func`` of ``radius`` with
+    ``extra_parameter`` (a dict, ``{"k": 4}`` for the thin plate and
+    polyharmonic kernels) and an affine part."""
+
+    KERNELS = (
+        "gaussian_spline",
+        "multi_quadratic_biharmonic_spline",
+        "inv_multi_quadratic_biharmonic_spline",
+        "thin_plate_spline",
+        "beckert_wendland_c2_basis",
+        "polyharmonic_spline",
+    )
+
+    def __init__(
+        self,
+        original_control_points: Any = None,
+        deformed_control_points: Any = None,
+        func: str = "gaussian_spline",
+        radius: float = 0.5,
+        extra_parameter: dict[str, Any] | None = None,
+    ) -> None:
+        self.basis = func
+        self.radius = radius
+        self.original_control_points = _CUBE.copy() if original_control_points is None else _points(original_control_points, "original_control_points")
+        self.deformed_control_points = _CUBE.copy() if deformed_control_points is None else _points(deformed_control_points, "deformed_control_points")
+        self.extra = dict(extra_parameter) if extra_parameter else {}
+        self.recipe()
+
+    @property
+    def basis(self) -> str:
+        """The kernel's name."""
+        return self._basis
+
+    @basis.setter
+    def basis(self, func: Any) -> None:
+        if callable(func):
+            raise TypeError("a Python callable kernel is not supported: give one of " + ", ".join(self.KERNELS))
+        if func not in self.KERNELS:
+            raise ValueError(f"unknown kernel {func!r}: choose one of " + ", ".join(self.KERNELS))
+        self._basis = func
+
+    @property
+    def n_control_points(self) -> int:
+        """The number of control points."""
+        return int(np.asarray(self.original_control_points).shape[0])
+
+    def _spec(self) -> dict[str, Any]:
+        unknown = set(self.extra) - {"k"}
+        if unknown:
+            raise ValueError(f"extra_parameter: unknown key(s) {sorted(unknown)}; the kernels take k")
+        spec: dict[str, Any] = {
+            "kind": "rbf",
+            "original": _points(self.original_control_points, "original_control_points"),
+            "deformed": _points(self.deformed_control_points, "deformed_control_points"),
+            "kernel": self.basis,
+            "radius": float(self.radius),
+        }
+        if "k" in self.extra:
+            spec["extra_parameter"] = float(self.extra["k"])
+        return spec
+
+    def read_parameters(self, filename: str = "parameters_rbf.prm") -> None:
+        """Reads a PyGeM RBF parameter file (writes the current parameters
+        there first when it does not exist, as PyGeM does)."""
+        if not os.path.isfile(filename):
+            self.write_parameters(filename)
+            return
+        config = configparser.RawConfigParser()
+        config.read(filename, encoding="utf-8")
+        try:
+            settings = dict(config.items("Radial Basis Functions"))
+            self.basis = settings.pop("basis function")
+            self.radius = float(settings.pop("radius"))
+            self.extra = {k: float(v) for k, v in settings.items()}
+        except (configparser.Error, KeyError, ValueError) as e:
+            raise ValueError(f"{os.fspath(filename)}: [Radial Basis Functions]: {e}") from None
+        self.original_control_points = _read_points(config, filename, "original control points")
+        self.deformed_control_points = _read_points(config, filename, "deformed control points")
+        if len(self.original_control_points) != len(self.deformed_control_points):
+            raise ValueError(f"{os.fspath(filename)}: the original and deformed control points differ in number")
+
+    def write_parameters(self, filename: str = "parameters_rbf.prm") -> None:
+        """Writes the parameters as a PyGeM RBF parameter file."""
+        extra = "".join(f"{k}: {v}\n" for k, v in self.extra.items())
+        text = (
+            "\n[Radial Basis Functions]\n"
+            "# The kernel: gaussian_spline, multi_quadratic_biharmonic_spline,\n"
+            "# inv_multi_quadratic_biharmonic_spline, thin_plate_spline,\n"
+            "# beckert_wendland_c2_basis or polyharmonic_spline.\n"
+            f"basis function: {self.basis}\n\n"
+            "# The kernel's radius r.\n"
+            f"radius: {float(self.radius)!r}\n{extra}\n\n"
+            "[Control points]\n"
+            "# The control points before the deformation, one per line.\n"
+            f"original control points: {_point_lines(np.asarray(self.original_control_points), 25)}\n\n"
+            "# Where they go, one per line.\n"
+            f"deformed control points: {_point_lines(np.asarray(self.deformed_control_points), 25)}\n"
+        )
+        _write_text(filename, text)
+
+
+class IDW(_Cached, Deformation):
+    """PyGeM's inverse distance weighting: ``original_control_points`` go to
+    ``deformed_control_points`` (default both the unit cube's corners) and
+    space follows with weights 1/‖x − X_i‖_power."""
+
+    def __init__(self, original_control_points: Any = None, deformed_control_points: Any = None, power: float = 2) -> None:
+        self.power = power
+        self.original_control_points = _CUBE.copy() if original_control_points is None else _points(original_control_points, "original_control_points")
+        self.deformed_control_points = _CUBE.copy() if deformed_control_points is None else _points(deformed_control_points, "deformed_control_points")
+        self.recipe()
+
+    def _spec(self) -> dict[str, Any]:
+        return {
+            "kind": "idw",
+            "original": _points(self.original_control_points, "original_control_points"),
+            "deformed": _points(self.deformed_control_points, "deformed_control_points"),
+            "power": float(self.power),
+            "weights": "minkowski",
+        }
+
+    def read_parameters(self, filename: str = "parameters_idw.prm") -> None:
+        """Reads a PyGeM IDW parameter file (writes the current parameters
+        there first when it does not exist, as PyGeM does)."""
+        if not os.path.isfile(filename):
+            self.write_parameters(filename)
+            return
+        config = configparser.RawConfigParser()
+        config.read(filename, encoding="utf-8")
+        try:
+            self.power = config.getint("Inverse Distance Weighting", "power")
+        except (configparser.Error, ValueError) as e:
+            raise ValueError(f"{os.fspath(filename)}: [Inverse Distance Weighting] power: {e}") from None
+        self.original_control_points = _read_points(config, filename, "original control points")
+        self.deformed_control_points = _read_points(config, filename, "deformed control points")
+
+    def write_parameters(self, filename: str = "parameters_idw.prm") -> None:
+        """Writes the parameters as a PyGeM IDW parameter file."""
+        text = (
+            "\n[Inverse Distance Weighting]\n"
+            "# The power p of the distances.\n"
+            f"power = {self.power}\n\n\n"
+            "[Control points]\n"
+            "# The control points before the deformation, one per line.\n"
+            f"original control points: {_point_lines(np.asarray(self.original_control_points), 25)}\n\n"
+            "# Where they go, one per line.\n"
+            f"deformed control points: {_point_lines(np.asarray(self.deformed_control_points), 25)}\n"
+        )
+        _write_text(filename, text)
+
+
+class CFFD(FFD):
+    """PyGeM's constrained FFD: ``adjust_control_points(points)`` changes the
+    weights so that ``fun(ffd(points)) = fixval``, one axis at a time, each by
+    the minimum-norm change of the weights ``ffd_mask`` (nx, ny, nz, 3) lets
+    move; ``fun_mask`` (n_constraints, 3) says which axes each constraint
+    depends on, its share of the change split equally among them. Exact when
+    ``fun`` is affine in each axis's coordinates."""
+
+    def __init__(self, fixval: Any, fun: Callable[[np.ndarray], Any] | None, n_control_points: Any = None, ffd_mask: Any = None, fun_mask: Any = None) -> None:
+        super().__init__(n_control_points)
+        self.fixval = np.atleast_1d(np.asarray(fixval, dtype=np.float64)) if fixval is not None else np.array([1.0])
+        self.num_cons = len(self.fixval)
+        self.fun = fun
+        self.ffd_mask = np.full((*self.n_control_points, 3), True) if ffd_mask is None else np.asarray(ffd_mask, dtype=bool)
+        self.fun_mask = np.full((self.num_cons, 3), True) if fun_mask is None else np.asarray(fun_mask, dtype=bool)
+
+    def ffd(self, src_pts: Any) -> np.ndarray:
+        """The plain FFD of the current weights."""
+        return FFD.__call__(self, src_pts)
+
+    def _constraint(self, pts: np.ndarray) -> np.ndarray:
+        if self.fun is None:
+            raise ValueError("fun is not set: give the constraint function F of F(ffd(points)) = fixval")
+        return np.atleast_1d(np.asarray(self.fun(pts), dtype=np.float64))
+
+    def _get_weights(self) -> np.ndarray:
+        return self._mu().copy()
+
+    def _set_weights(self, mu: np.ndarray) -> None:
+        self.array_mu_x, self.array_mu_y, self.array_mu_z = (mu[..., c].copy() for c in range(3))
+
+    def _linear_map(self, src_pts: np.ndarray, axis: int, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A, b) with F(ffd(points)) = A w + b for the weights w of `axis` at
+        the flat indices `free`, the others held: sampled as PyGeM does."""
+        mu = self._get_weights()
+        n = len(free)
+        rng = np.random.RandomState(0)
+        inputs = np.empty((n + 1, n + 1))
+        outputs = np.empty((n + 1, self.num_cons))
+        for s in range(n + 1):
+            w = rng.rand(n)
+            trial = mu.copy()
+            flat = trial[..., axis].reshape(-1)
+            flat[free] = w
+            trial[..., axis] = flat.reshape(trial.shape[:3])
+            self._set_weights(trial)
+            inputs[s] = np.append(w, 1.0)
+            outputs[s] = self._constraint(self.ffd(src_pts))
+        self._set_weights(mu)
+        sol = np.linalg.lstsq(inputs, outputs, rcond=None)[0].T
+        return sol[:, :-1], sol[:, -1]
+
+    def adjust_control_points(self, src_pts: Any) -> None:
+        """Changes the allowed weights so that ``fun(ffd(src_pts)) = fixval``."""
+        pts = _points(src_pts, "src_pts")
+        share = self.fun_mask.astype(np.float64)
+        counts = share.sum(axis=1, keepdims=True)
+        if np.any(counts == 0):
+            raise ValueError("fun_mask: every constraint must depend on at least one axis")
+        share = share / counts
+        if self.ffd_mask.shape != (*self.n_control_points, 3):
+            raise ValueError(f"ffd_mask must have shape {(*self.n_control_points, 3)}; got {self.ffd_mask.shape}")
+        missing = self.fixval - self._constraint(self.ffd(pts))
+        for axis in range(3):
+            rows = self.fun_mask[:, axis]
+            free = np.flatnonzero(self.ffd_mask[..., axis].reshape(-1))
+            if not rows.any() or len(free) == 0:
+                continue
+            target = self._constraint(self.ffd(pts)) + share[:, axis] * missing
+            a, b = self._linear_map(pts, axis, free)
+            a, b, target = a[rows], b[rows], target[rows]
+            mu = self._get_weights()
+            flat = mu[..., axis].reshape(-1).copy()
+            current = a @ flat[free] + b
+            gram = a @ a.T
+            try:
+                step = a.T @ np.linalg.solve(gram, target - current)
+            except np.linalg.LinAlgError:
+                raise ValueError(
+                    f"the constraint cannot be met by moving the weights of axis {'xyz'[axis]}: "
+                    "the allowed weights do not change it (check ffd_mask and fun_mask)"
+                ) from None
+            flat[free] += step
+            mu[..., axis] = flat.reshape(mu.shape[:3])
+            self._set_weights(mu)
+
+
+class _ExactCFFD(CFFD):
+    """A CFFD whose constraint's map from each axis's weights is computed exactly."""
+
+    def _deformed_columns(self, src_pts: np.ndarray, axis: int, free: np.ndarray) -> np.ndarray:
+        """d ffd(points) / d w for the weights of `axis` at `free`: (n_points, 3, len(free))."""
+        mu = self._get_weights()
+        base = self.ffd(src_pts)
+        cols = np.empty((len(src_pts), 3, len(free)))
+        for j, f in enumerate(free):
+            trial = mu.copy()
+            flat = trial[..., axis].reshape(-1)
+            flat[f] += 1.0
+            trial[..., axis] = flat.reshape(trial.shape[:3])
+            self._set_weights(trial)
+            cols[:, :, j] = self.ffd(src_pts) - base
+        self._set_weights(mu)
+        return cols
+
+
+class BFFD(_ExactCFFD):
+    """PyGeM's barycentre-constrained FFD: ``adjust_control_points(points)``
+    moves the weights so that the points' mean becomes ``fixval``."""
+
+    def __init__(self, fixval: Any = None, n_control_points: Any = None, ffd_mask: Any = None) -> None:
+        super().__init__(np.zeros(3) if fixval is None else fixval, None, n_control_points, ffd_mask, np.eye(3, dtype=bool))
+        self.fun = lambda x: np.mean(np.asarray(x).reshape(-1, 3), axis=0)
+
+    def _linear_map(self, src_pts: np.ndarray, axis: int, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # The mean is linear in the deformed points, which are affine in the weights.
+        a = self._deformed_columns(src_pts, axis, free).mean(axis=0)
+        flat = self._get_weights()[..., axis].reshape(-1)
+        b = self.fun(self.ffd(src_pts)) - a @ flat[free]
+        return a, b
+
+
+class VFFD(_ExactCFFD):
+    """PyGeM's volume-constrained FFD: ``adjust_control_points(points)`` moves
+    the weights so that the closed surface ``triangles`` over the points gets
+    the "volume" ``fixval``, which PyGeM defines as Σ det([a; b; c]) over the
+    triangles (six times the signed volume)."""
+
+    def __init__(self, triangles: Any, fixval: Any, n_control_points: Any = None, ffd_mask: Any = None) -> None:
+        super().__init__(fixval, None, n_control_points, ffd_mask, np.array([[True, True, True]]))
+        self.triangles = np.asarray(triangles, dtype=np.int64)
+        if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
+            raise ValueError(f"triangles must have shape (m, 3); got {self.triangles.shape}")
+        self.fun = lambda x: np.array([np.sum(np.linalg.det(np.asarray(x).reshape(-1, 3)[self.triangles]))])
+
+    def _linear_map(self, src_pts: np.ndarray, axis: int, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # Σ det is linear in each coordinate column of the box frame, so along
+        # one axis's weights it is affine, with the gradient d det/d a = b × c.
+        x = self.ffd(src_pts)
+        t = x[self.triangles]
+        grad = np.zeros_like(x)
+        np.add.at(grad, self.triangles[:, 0], np.cross(t[:, 1], t[:, 2]))
+        np.add.at(grad, self.triangles[:, 1], np.cross(t[:, 2], t[:, 0]))
+        np.add.at(grad, self.triangles[:, 2], np.cross(t[:, 0], t[:, 1]))
+        cols = self._deformed_columns(src_pts, axis, free)
+        a = np.einsum("pc,pcj->j", grad, cols)[None, :]
+        flat = self._get_weights()[..., axis].reshape(-1)
+        b = self.fun(x) - a @ flat[free]
+        return a, b
+
+
+class CustomDeformation(Deformation):
+    """PyGeM's custom deformation: ``func`` of an (n, 3) array, or, when that
+    raises ValueError or TypeError, of each point."""
+
+    def __init__(self, func: Callable[[Any], Any]) -> None:
+        self._func = func
+
+    def __call__(self, src_pts: Any) -> np.ndarray:
+        try:
+            return np.asarray(self._func(src_pts))
+        except (ValueError, TypeError):
+            return np.array([self._func(p) for p in src_pts])
