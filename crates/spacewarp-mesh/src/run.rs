@@ -56,7 +56,8 @@ pub enum RunError {
 /// or field), or a named file that cannot be read.
 pub fn read_recipe(path: &std::path::Path) -> Result<Recipe, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let mut recipe = Recipe::from_toml(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    let mut recipe =
+        Recipe::from_toml(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     recipe
         .load_files(

@@ -97,7 +97,7 @@ def blend(parts: Sequence[Recipe], weights: Sequence[Any], normalize: bool = Fal
         if len(d) != 1:
             raise ValueError(f"parts[{i}] has {len(d)} entries: blend single deformations")
         children.append(d[0])
-    ws = [{"constant": float(w)} if isinstance(w, (int, float, _np.number)) else _plain(w) for w in weights]
+    ws = [float(w) if isinstance(w, (int, float, _np.number)) else _plain(w) for w in weights]
     return Recipe.from_dict({"kind": "blend", "children": children, "weights": ws, "normalize": normalize})
 
 

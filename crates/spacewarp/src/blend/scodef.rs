@@ -127,7 +127,10 @@ impl Deformation for Scodef {
         if !self.support.is_some_and(|s| s.contains(p)) {
             return p;
         }
-        p + self.field(p, false).0
+        // The batch kernel, so that one point and a batch agree bit for bit.
+        let mut one = [p];
+        self.apply_chunk(&mut one);
+        one[0]
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {

@@ -479,8 +479,9 @@ impl Ffd {
     }
 }
 
-impl Deformation for Ffd {
-    fn apply(&self, p: DVec3) -> DVec3 {
+impl Ffd {
+    /// f(p) by the basis functions, point by point (no power table).
+    fn apply_scalar(&self, p: DVec3) -> DVec3 {
         if !self.support.contains(p) {
             return p;
         }
@@ -489,6 +490,19 @@ impl Deformation for Ffd {
             return p;
         }
         p + self.lattice.vector_to_world(self.displacement(u, false).0)
+    }
+}
+
+impl Deformation for Ffd {
+    /// By the batch kernel when it has one, so that one point and a batch
+    /// agree bit for bit.
+    fn apply(&self, p: DVec3) -> DVec3 {
+        if self.power.is_none() {
+            return self.apply_scalar(p);
+        }
+        let mut one = [p];
+        self.apply_chunk(&mut one);
+        one[0]
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
@@ -507,7 +521,7 @@ impl Deformation for Ffd {
     fn apply_chunk(&self, points: &mut [DVec3]) {
         let Some(table) = &self.power else {
             for p in points.iter_mut() {
-                *p = self.apply(*p);
+                *p = self.apply_scalar(*p);
             }
             return;
         };

@@ -53,6 +53,15 @@ pub(crate) fn sin_cos_block(theta: &[f64], s: &mut [f64], c: &mut [f64]) {
     }
 }
 
+/// sin and cos of one angle by the same arithmetic as [`sin_cos_block`], so
+/// that a technique's single-point and batch paths agree bit for bit.
+#[inline]
+pub(crate) fn sin_cos(theta: f64) -> (f64, f64) {
+    let (mut s, mut c) = ([0.0], [0.0]);
+    sin_cos_block(&[theta], &mut s, &mut c);
+    (s[0], c[0])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -70,8 +70,9 @@ impl Deformation for Bend {
         if self.rho.is_infinite() {
             return p;
         }
-        let theta = (p.z.clamp(self.z0, self.z1) - self.z0) / self.rho;
-        let (s, c) = theta.sin_cos();
+        // As the batch kernel computes it, to agree with it bit for bit.
+        let theta = (p.z.clamp(self.z0, self.z1) - self.z0) * (1.0 / self.rho);
+        let (s, c) = crate::math::sincos::sin_cos(theta);
         bend_point(p, self.z0, self.z1, self.rho, theta, s, c)
     }
 
@@ -80,7 +81,7 @@ impl Deformation for Bend {
             return DMat3::IDENTITY;
         }
         let theta = (p.z.clamp(self.z0, self.z1) - self.z0) / self.rho;
-        let (s, c) = theta.sin_cos();
+        let (s, c) = crate::math::sincos::sin_cos(theta);
         let k = if (self.z0..=self.z1).contains(&p.z) { 1.0 - p.x / self.rho } else { 1.0 };
         DMat3::from_cols(DVec3::new(c, 0.0, -s), DVec3::Y, DVec3::new(k * s, 0.0, k * c))
     }

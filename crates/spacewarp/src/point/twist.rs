@@ -49,12 +49,12 @@ impl Twist {
 impl Deformation for Twist {
     #[inline]
     fn apply(&self, p: DVec3) -> DVec3 {
-        let (s, c) = self.theta.value(p.z).sin_cos();
+        let (s, c) = crate::math::sincos::sin_cos(self.theta.value(p.z));
         DVec3::new(p.x * c - p.y * s, p.x * s + p.y * c, p.z)
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
-        let (s, c) = self.theta.value(p.z).sin_cos();
+        let (s, c) = crate::math::sincos::sin_cos(self.theta.value(p.z));
         let dt = self.theta.derivative(p.z);
         DMat3::from_cols(
             DVec3::new(c, s, 0.0),

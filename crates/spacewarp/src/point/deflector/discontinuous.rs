@@ -63,7 +63,12 @@ impl Deformation for DiscontinuousDeflector {
     fn apply(&self, p: DVec3) -> DVec3 {
         match self.side(p) {
             Some(h) if self.ray => h.ray_point(p),
-            Some(h) => h.shape_point(p),
+            Some(_) => {
+                // The batch kernel, so that one point and a batch agree bit for bit.
+                let mut one = [p];
+                self.apply_chunk(&mut one);
+                one[0]
+            }
             None => p,
         }
     }

@@ -145,6 +145,16 @@ impl TranslateDeflector {
         let mut lanes = [0usize; LANES];
         let mut signs = [0.0; LANES];
         let mut n = 0;
+        let flush = |lanes: &[usize; LANES], signs: &[f64; LANES], n: usize, points: &mut [DVec3]| {
+            // A partial block is padded with its first point: every lane is
+            // computed alone, so a point's image does not depend on its block.
+            let input: [DVec3; LANES] = std::array::from_fn(|k| points[lanes[if k < n { k } else { 0 }]]);
+            let signs: [f64; LANES] = std::array::from_fn(|k| signs[if k < n { k } else { 0 }]);
+            let out = self.shape_lanes(&input, &signs);
+            for k in 0..n {
+                points[lanes[k]] = out[k];
+            }
+        };
         for i in 0..points.len() {
             let u = points[i] - self.ball.center;
             let sign = side(u);
@@ -153,20 +163,20 @@ impl TranslateDeflector {
                 signs[n] = sign;
                 n += 1;
                 if n == LANES {
-                    self.shape_lanes(points, &lanes, &signs);
+                    flush(&lanes, &signs, n, points);
                     n = 0;
                 }
             }
         }
-        for k in 0..n {
-            let i = lanes[k];
-            points[i] = self.with_sign(signs[k]).shape_point(points[i]);
+        if n > 0 {
+            flush(&lanes, &signs, n, points);
         }
     }
 
-    /// [`Self::shape_chunk`] on the points `idx`, all inside the ball.
+    /// The images of `points`, all inside the ball: a fixed number of Newton
+    /// steps per lane, then the scalar solve for a lane that has not converged.
     #[inline]
-    fn shape_lanes<const L: usize>(&self, points: &mut [DVec3], idx: &[usize; L], signs: &[f64; L]) {
+    fn shape_lanes<const L: usize>(&self, points: &[DVec3; L], signs: &[f64; L]) -> [DVec3; L] {
         const STEPS: usize = 6;
         let inv_r2 = 1.0 / (self.ball.radius * self.ball.radius);
         let a = self.t.length_squared() * inv_r2;
@@ -174,7 +184,7 @@ impl TranslateDeflector {
         let mut b = [0.0; L];
         let mut alpha = [0.0; L];
         for k in 0..L {
-            let u = points[idx[k]] - self.ball.center;
+            let u = points[k] - self.ball.center;
             c[k] = u.length_squared() * inv_r2;
             b[k] = signs[k] * u.dot(self.t) * inv_r2;
             alpha[k] = (1.0 - c[k]) * (1.0 - c[k]);
@@ -189,14 +199,14 @@ impl TranslateDeflector {
                 alpha[k] = (alpha[k] - step[k]).clamp(0.0, 1.0);
             }
         }
-        for k in 0..L {
-            let p = points[idx[k]];
-            points[idx[k]] = if step[k].abs() <= 1e-15 {
+        std::array::from_fn(|k| {
+            let p = points[k];
+            if step[k].abs() <= 1e-15 {
                 p + (signs[k] * alpha[k]) * self.t
             } else {
                 self.with_sign(signs[k]).shape_point(p)
-            };
-        }
+            }
+        })
     }
 
     pub(crate) fn ray_jacobian(&self, p: DVec3) -> DMat3 {
@@ -219,7 +229,10 @@ impl Deformation for TranslateDeflector {
         if self.ray {
             self.ray_point(p)
         } else {
-            self.shape_point(p)
+            // The batch kernel, so that one point and a batch agree bit for bit.
+            let mut one = [p];
+            self.shape_chunk(&mut one);
+            one[0]
         }
     }
 
@@ -243,7 +256,7 @@ impl Deformation for TranslateDeflector {
         if self.ray {
             return (self.ray_point(q), crate::deform_normal(self.ray_jacobian(q), n));
         }
-        let p = self.shape_point(q);
+        let p = self.apply(q);
         (p, crate::deform_normal(self.shape_jacobian_at(p), n))
     }
 
