@@ -90,7 +90,9 @@ impl Mesh {
         Self::new(positions, Vec::new())
     }
 
-    /// The same mesh with vertex normals (normalised here; zero normals stay zero).
+    /// The same mesh with vertex normals (normalised here unless already unit
+    /// to rounding, so that normals read back from a file keep their bits;
+    /// zero normals stay zero).
     ///
     /// # Errors
     /// A count that differs from the vertices', or a normal that is not finite.
@@ -101,7 +103,8 @@ impl Mesh {
         if let Some((i, n)) = normals.iter().enumerate().find(|(_, n)| !n.is_finite()) {
             return Err(MeshError::NotFinite { vertex: i, value: n.to_array() });
         }
-        self.normals = Some(normals.into_iter().map(|n| n.normalize_or_zero()).collect());
+        let unit = |n: DVec3| (n.length_squared() - 1.0).abs() <= 4.0 * f64::EPSILON;
+        self.normals = Some(normals.into_iter().map(|n| if unit(n) { n } else { n.normalize_or_zero() }).collect());
         Ok(self)
     }
 

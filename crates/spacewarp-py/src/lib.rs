@@ -654,11 +654,19 @@ fn mesh_from<'py>(vertices: &Bound<'py, PyAny>, faces: &Bound<'py, PyAny>) -> Py
     spacewarp_mesh::Mesh::new(positions, tris).map_err(value_error)
 }
 
-/// Reads a mesh file (any format of the library): (vertices, faces).
+/// Reads a mesh file (any format of the library): (vertices, faces), and the
+/// file's normals as a third array (None when it has none) with `normals`.
 #[pyfunction]
-fn read_mesh(py: Python<'_>, path: std::path::PathBuf) -> PyResult<MeshArrays<'_>> {
+#[pyo3(signature = (path, normals = false))]
+fn read_mesh(py: Python<'_>, path: std::path::PathBuf, normals: bool) -> PyResult<Bound<'_, PyTuple>> {
     let mesh = py.detach(|| spacewarp_mesh::io::read(&path)).map_err(value_error)?;
-    Ok(mesh_arrays(py, &mesh))
+    let (v, f) = mesh_arrays(py, &mesh);
+    if normals {
+        let n = mesh.normals().map(|n| points_array::<f64>(py, n).into_any()).unwrap_or_else(|| py.None().into_bound(py));
+        PyTuple::new(py, [v.into_any(), f.into_any(), n])
+    } else {
+        PyTuple::new(py, [v.into_any(), f.into_any()])
+    }
 }
 
 /// Writes a mesh file atomically, in the format of its extension.
@@ -679,18 +687,31 @@ fn write_mesh(
 
 /// A mesh deformed by a recipe, surface kinds included; `adaptive` None
 /// follows the recipe's `[adaptive]` table, True turns the adaptive surface on
-/// (L_max 1.5 × the mean edge), False off, a number sets L_max.
+/// (L_max 1.5 × the mean edge), False off, a number sets L_max. With
+/// `normals` (one unit normal per vertex), the deformed normals (eq. 2) come
+/// back as a third array.
 #[pyfunction]
-#[pyo3(signature = (recipe, vertices, faces, adaptive = None, threads = None))]
+#[pyo3(signature = (recipe, vertices, faces, normals = None, adaptive = None, threads = None))]
 fn deform_mesh<'py>(
     py: Python<'py>,
     recipe: &Recipe,
     vertices: &Bound<'py, PyAny>,
     faces: &Bound<'py, PyAny>,
+    normals: Option<&Bound<'py, PyAny>>,
     adaptive: Option<&Bound<'py, PyAny>>,
     threads: Option<usize>,
-) -> PyResult<MeshArrays<'py>> {
-    let mesh = mesh_from(vertices, faces)?;
+) -> PyResult<Bound<'py, PyTuple>> {
+    let mut mesh = mesh_from(vertices, faces)?;
+    if let Some(n) = normals {
+        let na = float_array(n, "normals", true)?;
+        let ns = with_real!(na, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
+            let ro = a.readonly();
+            let view = ro.as_array();
+            check_finite(&view, "normals")?;
+            Ok(to_points(&view))
+        })?;
+        mesh = mesh.with_normals(ns).map_err(value_error)?;
+    }
     let (force, edge_max, off) = match adaptive {
         None => (false, None, false),
         Some(a) if a.is_instance_of::<pyo3::types::PyBool>() => {
@@ -716,7 +737,11 @@ fn deform_mesh<'py>(
         Ok::<_, spacewarp_mesh::run::RunError>(out)
     })?
     .map_err(value_error)?;
-    Ok(mesh_arrays(py, &out))
+    let (v, f) = mesh_arrays(py, &out);
+    match (normals, out.normals()) {
+        (Some(_), Some(n)) => PyTuple::new(py, [v.into_any(), f.into_any(), points_array::<f64>(py, n).into_any()]),
+        _ => PyTuple::new(py, [v.into_any(), f.into_any()]),
+    }
 }
 
 /// The Rust side of `spacewarp`.

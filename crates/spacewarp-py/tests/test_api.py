@@ -75,17 +75,20 @@ def test_every_layout_gives_the_same_result(dtype) -> None:
     fortran = np.asfortranarray(p)
     strided = np.zeros((len(p), 6), dtype=dtype)[:, ::2]
     strided[:] = p
+    from numpy.lib import recfunctions
+
     structured = np.zeros(len(p), dtype=[("x", dtype), ("y", dtype), ("z", dtype), ("w", np.int32)])
-    view = np.lib.recfunctions.structured_to_unstructured(structured[["x", "y", "z"]], copy=False) if hasattr(np.lib, "recfunctions") else None
+    view = recfunctions.structured_to_unstructured(structured[["x", "y", "z"]], copy=False)
+    assert np.shares_memory(view, structured) and not view.flags.c_contiguous
     for arr in (fortran, strided, p[::-1][::-1]):
         assert np.array_equal(t.apply(arr), expect)
     # In place, every layout that can hold the result.
     for arr in (p.copy(), np.asfortranarray(p), strided.copy(), strided):
         t.apply_inplace(arr)
         assert np.array_equal(arr, expect)
-    if view is not None:
-        view[:] = p
-        t.apply_inplace(view)
+    view[:] = p
+    assert np.array_equal(t.apply(view), expect)
+    t.apply_inplace(view)
         assert np.array_equal(np.stack([structured["x"], structured["y"], structured["z"]], 1), expect)
 
 
@@ -199,9 +202,6 @@ def test_catalogue_and_schema() -> None:
 
 
 def test_meshes_read_write_and_deform(tmp) -> None:
-    sphere = spacewarp.Recipe  # noqa: F841
-    import subprocess  # noqa: F401
-
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float64)
     f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     for ext in ("obj", "ply", "stl", "off", "glb"):
