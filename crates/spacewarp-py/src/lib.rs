@@ -128,6 +128,12 @@ fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str, convert: bool) -> PyRes
             a.cast::<PyUntypedArray>()?.clone()
         }
     };
+    let arr = if convert && !well_strided(&arr) {
+        let np = py.import("numpy")?;
+        np.call_method1("ascontiguousarray", (&arr,))?.cast::<PyUntypedArray>()?.clone()
+    } else {
+        arr
+    };
     let shape = arr.shape();
     if shape.len() != 2 || shape[1] != 3 {
         let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
@@ -138,6 +144,15 @@ fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str, convert: bool) -> PyRes
         )));
     }
     Ok(arr)
+}
+
+/// Whether the array's strides are whole elements and its data aligned, as
+/// the ndarray view needs (a column view of a packed structured array is not).
+fn well_strided(arr: &Bound<'_, PyUntypedArray>) -> bool {
+    let size = arr.dtype().itemsize() as isize;
+    let aligned =
+        arr.getattr("flags").and_then(|f| f.getattr("aligned")).and_then(|a| a.extract::<bool>()).unwrap_or(false);
+    aligned && arr.strides().iter().all(|s| s % size == 0)
 }
 
 fn check_finite<T: Real>(v: &ArrayView2<T>, name: &str) -> PyResult<()> {
@@ -327,7 +342,12 @@ impl Recipe {
     /// f(points): a new (n, 3) array of the same float type (float64 for
     /// other input).
     #[pyo3(signature = (points, threads = None))]
-    fn apply<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+    fn apply<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         check_threads(threads)?;
         let f = self.space()?;
         let arr = float_array(points, "points", true)?;
@@ -352,6 +372,13 @@ impl Recipe {
         check_threads(threads)?;
         let f = self.space()?;
         let arr = float_array(points, "points", false)?;
+        if !well_strided(&arr) {
+            // Deformed in a packed copy, then written back through numpy.
+            let copy = py.import("numpy")?.call_method1("ascontiguousarray", (&arr,))?;
+            self.apply_inplace(py, &copy, threads)?;
+            arr.set_item(py.Ellipsis(), copy)?;
+            return Ok(());
+        }
         with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<()> {
             let mut rw = a.try_readwrite().map_err(|e| {
                 value_error(format!("points cannot be deformed in place: {e} (is it a read-only array or view?)"))
@@ -365,7 +392,12 @@ impl Recipe {
 
     /// J(f, p) at every point: an (n, 3, 3) array, J[i, r, c] = ∂f_r/∂x_c.
     #[pyo3(signature = (points, threads = None))]
-    fn jacobian<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         check_threads(threads)?;
         let f = self.space()?;
         let arr = float_array(points, "points", true)?;
@@ -487,7 +519,10 @@ impl Recipe {
         let py = slf.py();
         let make = py.import("spacewarp._native")?.getattr("_recipe_from_state")?;
         let r = slf.get();
-        let state = PyTuple::new(py, [r.to_json()?.into_pyobject(py)?.into_any(), r.inverse.into_pyobject(py)?.to_owned().into_any()])?;
+        let state = PyTuple::new(
+            py,
+            [r.to_json()?.into_pyobject(py)?.into_any(), r.inverse.into_pyobject(py)?.to_owned().into_any()],
+        )?;
         PyTuple::new(py, [make, state.into_any()])
     }
 }
@@ -662,7 +697,8 @@ fn read_mesh(py: Python<'_>, path: std::path::PathBuf, normals: bool) -> PyResul
     let mesh = py.detach(|| spacewarp_mesh::io::read(&path)).map_err(value_error)?;
     let (v, f) = mesh_arrays(py, &mesh);
     if normals {
-        let n = mesh.normals().map(|n| points_array::<f64>(py, n).into_any()).unwrap_or_else(|| py.None().into_bound(py));
+        let n =
+            mesh.normals().map(|n| points_array::<f64>(py, n).into_any()).unwrap_or_else(|| py.None().into_bound(py));
         PyTuple::new(py, [v.into_any(), f.into_any(), n])
     } else {
         PyTuple::new(py, [v.into_any(), f.into_any()])
@@ -718,7 +754,9 @@ fn deform_mesh<'py>(
             let on: bool = a.extract()?;
             (on, None, !on)
         }
-        Some(a) => (false, Some(a.extract::<f64>().map_err(|_| value_error("adaptive must be None, a bool or L_max"))?), false),
+        Some(a) => {
+            (false, Some(a.extract::<f64>().map_err(|_| value_error("adaptive must be None, a bool or L_max"))?), false)
+        }
     };
     let data = &recipe.data;
     let params = if off {

@@ -89,7 +89,7 @@ def test_every_layout_gives_the_same_result(dtype) -> None:
     view[:] = p
     assert np.array_equal(t.apply(view), expect)
     t.apply_inplace(view)
-        assert np.array_equal(np.stack([structured["x"], structured["y"], structured["z"]], 1), expect)
+    assert np.array_equal(np.stack([structured["x"], structured["y"], structured["z"]], 1), expect)
 
 
 def test_lists_and_integer_arrays_are_converted_when_a_copy_is_made() -> None:

@@ -56,4 +56,4 @@ def apply(deformation: Any, array: Any, threads: int | None = None) -> Any:
     if threads < 1:
         raise ValueError("threads must be at least 1")
     dtype = arr.dtype if arr.dtype in (np.float32, np.float64) else np.float64
-    return arr.map_blocks(_block, recipe, threads, dtype=dtype, meta=np.empty((0, 3), dtype=dtype))
+    return arr.map_blocks(_block, recipe, threads, dtype=dtype, meta=np.empty((0, 3), dtype=dtype))  # type: ignore[arg-type]

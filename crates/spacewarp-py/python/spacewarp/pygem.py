@@ -533,7 +533,7 @@ class BFFD(_ExactCFFD):
         # The mean is linear in the deformed points, which are affine in the weights.
         a = self._deformed_columns(src_pts, axis, free).mean(axis=0)
         flat = self._get_weights()[..., axis].reshape(-1)
-        b = self.fun(self.ffd(src_pts)) - a @ flat[free]
+        b = self._constraint(self.ffd(src_pts)) - a @ flat[free]
         return a, b
 
 
@@ -562,7 +562,7 @@ class VFFD(_ExactCFFD):
         cols = self._deformed_columns(src_pts, axis, free)
         a = np.einsum("pc,pcj->j", grad, cols)[None, :]
         flat = self._get_weights()[..., axis].reshape(-1)
-        b = self.fun(x) - a @ flat[free]
+        b = self._constraint(x) - a @ flat[free]
         return a, b
 
 

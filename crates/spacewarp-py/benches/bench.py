@@ -1,0 +1,120 @@
+"""Benchmarks of the Python package, each against its reference measured in
+the same run (medians of repeated runs, after a warm-up):
+
+* apply on 10⁶ points against the Rust kernel (`spacewarp bench --kind`, the
+  same example recipe and point count),
+* spacewarp.pygem.FFD 4×4×4 on 10⁶ points, every control point moved,
+* spacewarp.pygem.RBF with 50 control points on 10⁵ points, construction included,
+* the memory apply_inplace adds on 10⁷ points (peak resident size),
+* two Python threads deforming at once with threads=1 each, against one.
+
+Run: python crates/spacewarp-py/benches/bench.py [--json]  (needs the
+`spacewarp` binary: $SPACEWARP_BIN or target/release/spacewarp).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import resource
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+import spacewarp
+from spacewarp import pygem
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+CLI = pathlib.Path(os.environ.get("SPACEWARP_BIN", ROOT / "target" / "release" / "spacewarp"))
+
+
+def median_time(f, runs: int = 9) -> float:
+    f()
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def rust_rate(kind: str, n: int, threads: int) -> tuple[float, str]:
+    out = subprocess.run(
+        [str(CLI), "bench", "--kind", kind, "--points", str(n), "--threads", str(threads), "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    d = json.loads(out.splitlines()[0])
+    return d["points_per_second"], d["recipe"]
+
+
+def main() -> None:
+    threads = os.cpu_count() or 1
+    results = {}
+    rng = np.random.default_rng(0)
+    cloud = rng.uniform(-1, 1, (1_000_000, 3))
+    for kind in ("twist", "ffd"):
+        rust, recipe_name = rust_rate(kind, len(cloud), threads)
+        r = spacewarp.Recipe.load(ROOT / "examples" / "recipes" / f"{recipe_name}.toml")
+        t_apply = median_time(lambda: r.apply(cloud))
+        work = cloud.copy()
+        t_inplace = median_time(lambda: r.apply_inplace(work))
+        rust_again, _ = rust_rate(kind, len(cloud), threads)
+        rust = max(rust, rust_again)
+        results[kind] = {
+            "recipe": recipe_name,
+            "rust_points_per_second": rust,
+            "apply_points_per_second": len(cloud) / t_apply,
+            "apply_inplace_points_per_second": len(cloud) / t_inplace,
+            "apply_ratio_to_rust": len(cloud) / t_apply / rust,
+            "apply_inplace_ratio_to_rust": len(cloud) / t_inplace / rust,
+        }
+
+    ffd = pygem.FFD([4, 4, 4])
+    ffd.box_origin = np.array([-1.0, -1.0, -1.0])
+    ffd.box_length = np.array([2.0, 2.0, 2.0])
+    for name in ("array_mu_x", "array_mu_y", "array_mu_z"):
+        setattr(ffd, name, rng.uniform(-0.1, 0.1, (4, 4, 4)))
+    results["pygem_ffd_4x4x4_1e6"] = {"seconds": median_time(lambda: ffd(cloud)), "pygem_seconds": 1.63}
+
+    x = rng.uniform(0, 1, (50, 3))
+    y = x + rng.uniform(-0.05, 0.05, (50, 3))
+    pts = rng.uniform(0, 1, (100_000, 3))
+    for func in ("gaussian_spline", "thin_plate_spline"):
+        t = median_time(lambda: pygem.RBF(x, y, func=func, radius=0.5)(pts))
+        results[f"pygem_rbf_{func}_50_1e5"] = {"seconds": t, "pygem_seconds": [0.07, 0.15] if func == "gaussian_spline" else [0.12, 0.21]}
+
+    twist = spacewarp.deformation("twist", axis="z", range=[-1, 1], angle_deg=90)
+    big = rng.uniform(-1, 1, (10_000_000, 3))
+    twist.apply_inplace(big[:1000])  # the pools exist before measuring
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    twist.apply_inplace(big)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    results["apply_inplace_1e7_extra_peak_kib"] = after - before
+
+    half = rng.uniform(-1, 1, (2_000_000, 3))
+    one = median_time(lambda: twist.apply(half, threads=1), runs=5)
+
+    def two() -> None:
+        ts = [threading.Thread(target=twist.apply, args=(half,), kwargs={"threads": 1}) for _ in range(2)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+
+    both = median_time(two, runs=5)
+    results["two_python_threads_speedup"] = 2 * one / both
+    results["threads"] = threads
+    if "--json" in sys.argv:
+        print(json.dumps(results, indent=1))
+        return
+    for k, v in results.items():
+        print(f"{k}: {v}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Every test of the project: the Rust workspace's, then the Python package's
+# (built once as an abi3 wheel, tested under numpy 2.x and numpy 1.26, the
+# one Blender ships). Python environments go to .venv-np2 and .venv-np1,
+# made on the first run from the package index.
+set -euo pipefail
+cd "$(dirname "$0")"
+export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-auto}"
+
+cargo test --workspace --locked
+cargo build --release --locked --bin spacewarp
+
+PYTHON="${PYTHON:-python3}"
+"$PYTHON" -c 'import sys; assert sys.version_info >= (3, 11), "the Python package needs CPython >= 3.11"'
+
+venv() { # venv DIR NUMPY-SPEC
+    if [ ! -x "$1/bin/python" ]; then
+        "$PYTHON" -m venv "$1"
+    fi
+    "$1/bin/python" -m pip install --quiet --disable-pip-version-check \
+        "$2" pytest "dask[array]" distributed mypy maturin
+}
+venv .venv-np2 "numpy>=2,<3"
+venv .venv-np1 "numpy==1.26.*"
+
+rm -rf target/wheels
+.venv-np2/bin/maturin build --release --locked -i .venv-np2/bin/python \
+    -m crates/spacewarp-py/Cargo.toml -o target/wheels
+wheel=$(ls target/wheels/spacewarp-*.whl)
+
+export SPACEWARP_BIN="$PWD/target/release/spacewarp"
+for env in .venv-np2 .venv-np1; do
+    "$env/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps "$wheel"
+    echo "== pytest with $("$env/bin/python" -c 'import numpy; print("numpy", numpy.__version__)')"
+    (cd crates/spacewarp-py && "../../$env/bin/python" -m pytest -q tests)
+done
+.venv-np2/bin/python -m mypy --ignore-missing-imports crates/spacewarp-py/python/spacewarp
