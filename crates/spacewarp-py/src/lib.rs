@@ -21,8 +21,9 @@ use rayon::prelude::*;
 use spacewarp::combine::Compose;
 use spacewarp::recipe::Recipe as RecipeData;
 use spacewarp::{Deformation, CHUNK};
+use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -67,15 +68,23 @@ fn row<T: Real>(v: &ArrayView2<T>, i: usize) -> DVec3 {
 
 /// The first row of `v` that is not finite.
 fn first_non_finite<T: Real>(v: &ArrayView2<T>) -> Option<(usize, DVec3)> {
+    if let Some(flat) = v.as_slice() {
+        // Contiguous: whole chunks at memory speed, then the row within the first bad one.
+        let bad = flat.par_chunks(3 * CHUNK).position_first(|c| !c.iter().all(|x| x.to_f64().is_finite()))?;
+        let start = bad * CHUNK;
+        return (start..(start + CHUNK).min(v.nrows())).map(|i| (i, row(v, i))).find(|(_, p)| !p.is_finite());
+    }
     (0..v.nrows()).into_par_iter().map(|i| (i, row(v, i))).find_first(|(_, p)| !p.is_finite())
 }
 
-/// Rayon pools of a given size, made once.
+/// Rayon pools of a given size, made once per calling thread: two Python
+/// threads asking for one thread each run at once, not one after the other.
 fn pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
-    static POOLS: Mutex<BTreeMap<usize, Arc<rayon::ThreadPool>>> = Mutex::new(BTreeMap::new());
-    let mut pools = POOLS.lock().map_err(|_| value_error("the thread pools' lock is poisoned"))?;
-    if let Some(p) = pools.get(&threads) {
-        return Ok(p.clone());
+    thread_local! {
+        static POOLS: RefCell<BTreeMap<usize, Arc<rayon::ThreadPool>>> = const { RefCell::new(BTreeMap::new()) };
+    }
+    if let Some(p) = POOLS.with(|m| m.borrow().get(&threads).cloned()) {
+        return Ok(p);
     }
     let p = Arc::new(
         rayon::ThreadPoolBuilder::new()
@@ -84,7 +93,7 @@ fn pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
             .build()
             .map_err(value_error)?,
     );
-    pools.insert(threads, p.clone());
+    POOLS.with(|m| m.borrow_mut().insert(threads, p.clone()));
     Ok(p)
 }
 
@@ -163,26 +172,39 @@ fn check_finite<T: Real>(v: &ArrayView2<T>, name: &str) -> PyResult<()> {
 }
 
 /// Deforms the rows of `input` into the C-ordered `out` (3 values per row).
-fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T]) {
+fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T]) -> Option<usize> {
+    // Each chunk is checked as it is copied, while it is in cache; the first
+    // non-finite row found is returned (the output is then discarded).
     let contiguous = input.as_slice();
-    out.par_chunks_mut(3 * CHUNK).enumerate().for_each(|(c, o)| {
-        let start = c * CHUNK;
-        let n = o.len() / 3;
-        if let Some(src) = contiguous {
-            o.copy_from_slice(&src[3 * start..3 * (start + n)]);
-            if let Some(points) = T::as_points_mut(o) {
-                f.apply_chunk(points);
-                return;
+    out.par_chunks_mut(3 * CHUNK)
+        .enumerate()
+        .filter_map(|(c, o)| {
+            let start = c * CHUNK;
+            let n = o.len() / 3;
+            if let Some(src) = contiguous {
+                let src = &src[3 * start..3 * (start + n)];
+                if !src.iter().all(|x| x.to_f64().is_finite()) {
+                    return (start..start + n).find(|&i| !row(input, i).is_finite());
+                }
+                o.copy_from_slice(src);
+                if let Some(points) = T::as_points_mut(o) {
+                    f.apply_chunk(points);
+                    return None;
+                }
             }
-        }
-        let mut buf: Vec<DVec3> = (start..start + n).map(|i| row(input, i)).collect();
-        f.apply_chunk(&mut buf);
-        for (k, p) in buf.iter().enumerate() {
-            o[3 * k] = T::from_f64(p.x);
-            o[3 * k + 1] = T::from_f64(p.y);
-            o[3 * k + 2] = T::from_f64(p.z);
-        }
-    });
+            let mut buf: Vec<DVec3> = (start..start + n).map(|i| row(input, i)).collect();
+            if let Some(k) = buf.iter().position(|p| !p.is_finite()) {
+                return Some(start + k);
+            }
+            f.apply_chunk(&mut buf);
+            for (k, p) in buf.iter().enumerate() {
+                o[3 * k] = T::from_f64(p.x);
+                o[3 * k + 1] = T::from_f64(p.y);
+                o[3 * k + 2] = T::from_f64(p.z);
+            }
+            None
+        })
+        .min()
 }
 
 /// Deforms the rows of `view` in place, in any layout.
@@ -354,12 +376,15 @@ impl Recipe {
         with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
             let ro = a.readonly();
             let view = ro.as_array();
-            check_finite(&view, "points")?;
             let out = PyArray2::<T>::zeros(py, [view.nrows(), 3], false);
-            {
+            let bad = {
                 let mut rw = out.readwrite();
                 let slice = rw.as_slice_mut().map_err(value_error)?;
-                run(py, threads, || deform_into(&*f, &view, slice))?;
+                run(py, threads, || deform_into(&*f, &view, slice))?
+            };
+            if let Some(i) = bad {
+                let p = row(&view, i);
+                return Err(value_error(format!("points[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z)));
             }
             Ok(out.into_any())
         })

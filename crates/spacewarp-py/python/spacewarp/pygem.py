@@ -65,6 +65,17 @@ def _rotation(angles_deg: Any) -> np.ndarray:
     return rx @ ry @ rz
 
 
+def _key(value: Any) -> Any:
+    """A comparable, hashable image of a spec: arrays by their bytes."""
+    if isinstance(value, np.ndarray):
+        return (value.dtype.str, value.shape, value.tobytes())
+    if isinstance(value, dict):
+        return tuple((k, _key(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return tuple(_key(v) for v in value)
+    return value
+
+
 class _Cached:
     """Rebuilds the spacewarp recipe only when the parameters change."""
 
@@ -77,7 +88,7 @@ class _Cached:
     def recipe(self) -> Recipe:
         """The spacewarp recipe of the current parameters."""
         spec = self._spec()
-        key = repr(spec)
+        key = _key(spec)
         if self._recipe is None or key != self._key:
             self._recipe = Recipe.from_dict(spec)
             self._key = key

@@ -97,6 +97,78 @@ impl RbfKernel {
     }
 }
 
+impl RbfKernel {
+    /// φ of every distance whose square is in `d2` (at most [`BLOCK`] of
+    /// them), into `phi`: the batch form of [`Self::eval`], in arithmetic the
+    /// compiler vectorises.
+    fn values_from_squares(self, d2: &[f64], r: f64, phi: &mut [f64]) {
+        use crate::math::explog::{exp_block, ln_block};
+        let inv_r2 = 1.0 / (r * r);
+        match self {
+            Self::Gaussian => {
+                let mut t = [0.0; BLOCK];
+                for (t, &d) in t.iter_mut().zip(d2) {
+                    *t = -d * inv_r2;
+                }
+                exp_block(&t[..d2.len()], phi);
+            }
+            Self::MultiQuadratic => {
+                for (p, &d) in phi.iter_mut().zip(d2) {
+                    *p = (d + r * r).sqrt();
+                }
+            }
+            Self::InverseMultiQuadratic => {
+                for (p, &d) in phi.iter_mut().zip(d2) {
+                    *p = 1.0 / (d + r * r).sqrt();
+                }
+            }
+            Self::BeckertWendland => {
+                for (p, &d) in phi.iter_mut().zip(d2) {
+                    let a = d.sqrt() / r;
+                    let m = (1.0 - a).max(0.0);
+                    *p = m * m * m * m * (4.0 * a + 1.0);
+                }
+            }
+            Self::Polyharmonic { k } if k % 2 == 1 => {
+                for (p, &d) in phi.iter_mut().zip(d2) {
+                    let a = d.sqrt() / r;
+                    *p = a.powi(k as i32);
+                }
+            }
+            Self::ThinPlate { .. } | Self::Polyharmonic { .. } => {
+                // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
+                let n = d2.len();
+                let mut a2 = [0.0; BLOCK];
+                for (a, &d) in a2.iter_mut().zip(d2) {
+                    *a = d * inv_r2;
+                }
+                let a2 = &a2[..n];
+                ln_block(a2, phi);
+                let half_k = match self {
+                    Self::ThinPlate { k } => 0.5 * k,
+                    Self::Polyharmonic { k } => 0.5 * f64::from(k),
+                    _ => 1.0,
+                };
+                if half_k == 1.0 {
+                    for (p, &a) in phi.iter_mut().zip(a2) {
+                        *p = if a > 0.0 { a * 0.5 * *p } else { 0.0 };
+                    }
+                } else {
+                    let mut t = [0.0; BLOCK];
+                    for (t, l) in t.iter_mut().zip(phi.iter()) {
+                        *t = half_k * l;
+                    }
+                    let mut pw = [0.0; BLOCK];
+                    exp_block(&t[..n], &mut pw[..n]);
+                    for ((p, &a), &w) in phi.iter_mut().zip(a2).zip(&pw) {
+                        *p = if a > 0.0 { w * 0.5 * *p } else { 0.0 };
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// a^k ln a and its derivative in d = a r, both 0 at a = 0.
 fn log_power(a: f64, k: f64, r: f64) -> (f64, f64) {
     if a <= 0.0 {
@@ -202,13 +274,39 @@ impl Rbf {
     }
 }
 
+/// Points per block of the batch kernel.
+const BLOCK: usize = 64;
+
 impl Deformation for Rbf {
+    /// By the batch kernel, so that one point and a batch agree bit for bit.
     fn apply(&self, p: DVec3) -> DVec3 {
-        let mut out = self.constant + self.linear * p;
-        for (x, w) in self.centers.iter().zip(&self.weights) {
-            out += *w * self.kernel.eval(p.distance(*x), self.radius).0;
+        let mut one = [p];
+        self.apply_chunk(&mut one);
+        one[0]
+    }
+
+    /// A block of points against each control point in turn: squared
+    /// distances, the kernel on the block, the weighted sum.
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        let mut d2 = [0.0; BLOCK];
+        let mut phi = [0.0; BLOCK];
+        for block in points.chunks_mut(BLOCK) {
+            let n = block.len();
+            let mut acc: [DVec3; BLOCK] = [DVec3::ZERO; BLOCK];
+            for (a, p) in acc.iter_mut().zip(block.iter()) {
+                *a = self.constant + self.linear * *p;
+            }
+            for (x, w) in self.centers.iter().zip(&self.weights) {
+                for (d, p) in d2.iter_mut().zip(block.iter()) {
+                    *d = (*p - *x).length_squared();
+                }
+                self.kernel.values_from_squares(&d2[..n], self.radius, &mut phi[..n]);
+                for (a, f) in acc.iter_mut().zip(&phi[..n]) {
+                    *a += *w * *f;
+                }
+            }
+            block.copy_from_slice(&acc[..n]);
         }
-        out
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
