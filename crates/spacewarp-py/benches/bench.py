@@ -58,13 +58,16 @@ def main() -> None:
     rng = np.random.default_rng(0)
     cloud = rng.uniform(-1, 1, (1_000_000, 3))
     for kind in ("twist", "ffd"):
+        rates = []
         rust, recipe_name = rust_rate(kind, len(cloud), threads)
+        rates.append(rust)
         r = spacewarp.Recipe.load(ROOT / "examples" / "recipes" / f"{recipe_name}.toml")
         t_apply = median_time(lambda: r.apply(cloud))
+        rates.append(rust_rate(kind, len(cloud), threads)[0])
         work = cloud.copy()
         t_inplace = median_time(lambda: r.apply_inplace(work))
-        rust_again, _ = rust_rate(kind, len(cloud), threads)
-        rust = max(rust, rust_again)
+        rates.append(rust_rate(kind, len(cloud), threads)[0])
+        rust = statistics.median(rates)
         results[kind] = {
             "recipe": recipe_name,
             "rust_points_per_second": rust,
@@ -96,18 +99,19 @@ def main() -> None:
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     results["apply_inplace_1e7_extra_peak_kib"] = after - before
 
-    half = rng.uniform(-1, 1, (2_000_000, 3))
-    one = median_time(lambda: twist.apply(half, threads=1), runs=5)
+    arrays = [rng.uniform(-1, 1, (2_000_000, 3)) for _ in range(2)]
+    for name in ("apply", "apply_inplace"):
+        method = getattr(twist, name)
+        one = median_time(lambda: method(arrays[0], threads=1), runs=7)
 
-    def two() -> None:
-        ts = [threading.Thread(target=twist.apply, args=(half,), kwargs={"threads": 1}) for _ in range(2)]
-        for t in ts:
-            t.start()
-        for t in ts:
-            t.join()
+        def two() -> None:
+            ts = [threading.Thread(target=method, args=(a,), kwargs={"threads": 1}) for a in arrays]
+            for t in ts:
+                t.start()
+            for t in ts:
+                t.join()
 
-    both = median_time(two, runs=5)
-    results["two_python_threads_speedup"] = 2 * one / both
+        results[f"two_python_threads_speedup_{name}"] = 2 * one / median_time(two, runs=7)
     results["threads"] = threads
     if "--json" in sys.argv:
         print(json.dumps(results, indent=1))
