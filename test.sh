@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust workspace's, then the Python package's
 # (built once as an abi3 wheel, tested under numpy 2.x and numpy 1.26, the
-# one Blender ships). Python environments go to .venv-np2 and .venv-np1,
-# made on the first run from the package index.
+# one Blender ships), then the Blender extension's under bpy 5.0.1 (Blender as
+# a Python module, headless). Python environments go to .venv-np2, .venv-np1
+# and .venv-bpy, made on the first run from the package index.
 set -euo pipefail
 cd "$(dirname "$0")"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-auto}"
@@ -22,6 +23,10 @@ venv() { # venv DIR NUMPY-SPEC
 }
 venv .venv-np2 "numpy>=2,<3"
 venv .venv-np1 "numpy==1.26.*"
+if [ ! -x .venv-bpy/bin/python ]; then
+    "$PYTHON" -m venv .venv-bpy
+fi
+.venv-bpy/bin/python -m pip install --quiet --disable-pip-version-check "numpy==1.26.*" pytest "bpy==5.0.1"
 
 rm -rf target/wheels
 .venv-np2/bin/maturin build --release --locked -i .venv-np2/bin/python \
@@ -35,3 +40,7 @@ for env in .venv-np2 .venv-np1; do
     (cd crates/spacewarp-py && "../../$env/bin/python" -m pytest -q tests)
 done
 .venv-np2/bin/python -m mypy --ignore-missing-imports crates/spacewarp-py/python/spacewarp
+
+echo "== Blender extension under bpy $(.venv-bpy/bin/python -c 'import importlib.metadata as m; print(m.version("bpy"))')"
+PYTHON=.venv-np2/bin/python blender/build.sh >/dev/null
+(cd blender && ../.venv-bpy/bin/python -m pytest -q tests)

@@ -489,6 +489,55 @@ impl Recipe {
         PyTuple::new(py, [out.0, out.1])
     }
 
+    /// The positions after every step, in order: one (n, 3) float64 array per
+    /// step of a stepped entry (sweepers, repaired DMFFD, …) and per other
+    /// entry; the last is `apply(points)`.
+    #[pyo3(signature = (points, threads = None))]
+    fn apply_steps<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let arr = float_array(points, "points", true)?;
+        let start = with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
+            let ro = a.readonly();
+            let view = ro.as_array();
+            check_finite(&view, "points")?;
+            Ok(to_points(&view))
+        })?;
+        let frames = run(py, threads, move || {
+            let mut current = start;
+            let mut frames = Vec::new();
+            for part in f.parts() {
+                match part.as_stepped() {
+                    Some(st) => {
+                        for k in 0..st.step_count() {
+                            if let Some(step) = st.step(k) {
+                                step.apply_slice(&mut current);
+                                frames.push(current.clone());
+                            }
+                        }
+                    }
+                    None => {
+                        part.apply_slice(&mut current);
+                        frames.push(current.clone());
+                    }
+                }
+            }
+            frames
+        })?;
+        Ok(frames.iter().map(|f| points_array::<f64>(py, f)).collect())
+    }
+
+    /// The number of arrays [`Self::apply_steps`] returns.
+    #[getter]
+    fn step_count(&self) -> PyResult<usize> {
+        Ok(self.space()?.parts().iter().map(|p| p.as_stepped().map_or(1, |s| s.step_count())).sum())
+    }
+
     /// The inverse, where every entry has one (applied last entry first).
     fn inverse(&self) -> PyResult<Self> {
         Self::make(self.data.clone(), !self.inverse)

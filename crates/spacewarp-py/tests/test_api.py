@@ -244,3 +244,14 @@ def test_threads_and_the_gil() -> None:
     for x in ts:
         x.join()
     assert all(np.array_equal(o, expect) for o in out)
+
+
+def test_apply_steps_ends_at_apply_and_has_one_frame_per_step() -> None:
+    sweeper = spacewarp.Recipe.load(RECIPES / "sweeper_translate.toml")
+    twist = spacewarp.deformation("twist", **TWIST)
+    both = spacewarp.compose([twist, sweeper])
+    p = cloud(500)
+    frames = both.apply_steps(p)
+    assert len(frames) == both.step_count == 1 + sweeper.step_count > 2
+    assert np.array_equal(frames[0], twist.apply(p))
+    assert np.array_equal(frames[-1], both.apply(p))
