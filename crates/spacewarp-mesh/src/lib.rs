@@ -35,6 +35,8 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod adaptive;
+#[doc(hidden)]
+pub mod fuzz;
 pub mod io;
 pub mod measure;
 mod mesh;

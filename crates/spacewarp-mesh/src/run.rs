@@ -55,6 +55,17 @@ pub enum RunError {
 /// A message naming the file: unreadable, not a valid recipe (with its line
 /// or field), or a named file that cannot be read.
 pub fn read_recipe(path: &std::path::Path) -> Result<Recipe, String> {
+    // Refused by its size before it is read: nothing is allocated for a file too big to be a recipe.
+    if let Ok(meta) = std::fs::metadata(path) {
+        if meta.len() > spacewarp::recipe::MAX_RECIPE_BYTES as u64 {
+            return Err(format!(
+                "{}: the recipe is {} bytes; at most {} are read (put large meshes in files the recipe names)",
+                path.display(),
+                meta.len(),
+                spacewarp::recipe::MAX_RECIPE_BYTES
+            ));
+        }
+    }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let mut recipe =
         Recipe::from_toml(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;

@@ -97,13 +97,43 @@ pub enum RecipeError {
     Param(#[from] ParamError),
 }
 
+/// The largest recipe text read: a recipe names large meshes by file, so
+/// anything bigger is refused before parsing (the TOML parser holds the whole
+/// document, many times the text's size).
+pub const MAX_RECIPE_BYTES: usize = 16 << 20;
+
+/// A TOML error as "TOML parse error at line L, column C: what", its source
+/// line shown only when short (a generated line can be megabytes long).
+fn parse_message(text: &str, e: &toml::de::Error) -> String {
+    let Some(span) = e.span() else {
+        return e.message().to_string();
+    };
+    let start = span.start.min(text.len());
+    let before = &text[..text.floor_char_boundary(start)];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = before[line_start..].chars().count() + 1;
+    let source = text[line_start..].lines().next().unwrap_or("");
+    if source.chars().count() <= 120 {
+        format!("TOML parse error at line {line}, column {column}\n  | {source}\n{}", e.message().trim_end())
+    } else {
+        format!("TOML parse error at line {line}, column {column}: {}", e.message().trim_end())
+    }
+}
+
 impl Recipe {
     /// Parses a recipe from TOML text.
     ///
     /// # Errors
     /// [`RecipeError::Parse`] with the line, column and what is wrong.
     pub fn from_toml(text: &str) -> Result<Self, RecipeError> {
-        toml::from_str(text).map_err(|e| RecipeError::Parse(e.to_string()))
+        if text.len() > MAX_RECIPE_BYTES {
+            return Err(RecipeError::Parse(format!(
+                "the recipe is {} bytes; at most {MAX_RECIPE_BYTES} are read (put large meshes in files the recipe names)",
+                text.len()
+            )));
+        }
+        toml::from_str(text).map_err(|e| RecipeError::Parse(parse_message(text, &e)))
     }
 
     /// The recipe as TOML text.
