@@ -17,11 +17,14 @@ else
     export RUSTC_BOOTSTRAP=1
 fi
 targets=(obj ply stl off glb xyz recipe prm)
+# A recipe may legitimately simulate (the skeleton example takes 0.3 s, about
+# 1.5 s under the sanitizers): 5 s is its hang limit, 1 s every other's.
+limit() { if [ "$1" = recipe ]; then echo 5; else echo 1; fi; }
 for t in "${targets[@]}"; do
     mkdir -p "runs/$t"
     echo "== $t, ${SECONDS_EACH} s"
     # -rss_limit_mb: memory over 2 GB is a finding; -timeout: a run over 1 s is one.
-    cargo "${toolchain[@]}" fuzz run "$t" "runs/$t" "corpus/$t" -- \
-        -max_total_time="$SECONDS_EACH" -timeout=1 -rss_limit_mb=2048 -max_len=262144 \
+    cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
+        -max_total_time="$SECONDS_EACH" -timeout="$(limit "$t")" -rss_limit_mb=2048 -max_len=262144 \
         -print_final_stats=1 2>&1 | tee "runs/$t.log" | grep -E "^(#[0-9]+.*DONE|stat::|==|SUMMARY)" || true
 done
