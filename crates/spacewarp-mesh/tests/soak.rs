@@ -1,0 +1,152 @@
+//! The adaptive surface under a long modeling session (survey §3): random
+//! gestures — sweepers translating, rotating and scaling ball and ellipsoid
+//! tools, swirling pulls, mirrored simultaneous tools, tools smaller and
+//! larger than the shape — on a fine and on a coarse start sphere, checking
+//! after every gesture that the surface is closed, manifold, free of
+//! self-intersections and of NaN, and that every edge inside the gesture's
+//! support is within [L_min/20, L_max].
+//!
+//! Ignored by default (minutes); `scripts/soak.sh [GESTURES]` runs it in
+//! release mode and prints the figures.
+
+use glam::DVec3;
+use spacewarp::recipe::Recipe;
+use spacewarp::Deformation;
+use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};
+use spacewarp_mesh::{measure, primitives};
+use std::time::Instant;
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+    fn unit(&mut self) -> DVec3 {
+        loop {
+            let v = DVec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
+            if let Some(u) = v.try_normalize() {
+                return u;
+            }
+        }
+    }
+}
+
+fn v3(p: DVec3) -> String {
+    format!("[{}, {}, {}]", p.x, p.y, p.z)
+}
+
+/// One random gesture at a point of the surface, as a recipe.
+fn gesture(rng: &mut Rng, at: DVec3, normal: DVec3, size: f64) -> (String, &'static str) {
+    let r = size * rng.range(0.08, 1.2);
+    let tool = if rng.next() < 0.7 {
+        format!("{{ shape = \"ball\", center = {}, radius = {r} }}", v3(at))
+    } else {
+        let radii = DVec3::new(r, r * rng.range(0.4, 1.0), r * rng.range(0.3, 1.0));
+        format!("{{ shape = \"ellipsoid\", center = {}, radii = {} }}", v3(at), v3(radii))
+    };
+    let lambda = r * rng.range(0.5, 2.0);
+    let pick = rng.next();
+    let motion = |rng: &mut Rng| -> String {
+        let k = rng.next();
+        if k < 0.5 {
+            format!("{{ translate = {} }}", v3((normal * rng.range(-0.6, 0.8) + rng.unit() * 0.3) * r))
+        } else if k < 0.8 {
+            format!(
+                "{{ rotate = {{ center = {}, axis = {}, angle_deg = {} }} }}",
+                v3(at),
+                v3(rng.unit()),
+                rng.range(-90.0, 90.0)
+            )
+        } else {
+            format!("{{ scale = {{ center = {}, factor = {} }} }}", v3(at), rng.range(0.6, 1.6))
+        }
+    };
+    if pick < 0.45 {
+        (
+            format!("[[deform]]\nkind = \"sweeper\"\ntool = {tool}\nlambda = {lambda}\nmotion = {}\n", motion(rng)),
+            "sweeper",
+        )
+    } else if pick < 0.7 {
+        let t = normal * r * rng.range(0.2, 1.0);
+        (
+            format!("[[deform]]\nkind = \"swirling_sweeper\"\nfrom = {}\ntranslate = {}\nradius = {r}\nswirls = 8\nmethod = \"split\"\n", v3(at), v3(t)),
+            "pull",
+        )
+    } else {
+        let plane = ["[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"][(rng.next() * 3.0) as usize % 3];
+        (
+            format!(
+                "[[deform]]\nkind = \"sweepers\"\nmirror = {{ point = [0.0, 0.0, 0.0], normal = {plane} }}\ntools = [{{ tool = {tool}, lambda = {lambda}, motion = {} }}]\n",
+                motion(rng)
+            ),
+            "mirrored",
+        )
+    }
+}
+
+fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
+    let start = primitives::icosphere(1.0, level);
+    let params = AdaptiveParams::new(edge_max);
+    let mut surface = AdaptiveMesh::new(&start, params).unwrap();
+    let mut rng = Rng(seed);
+    let (mut worst, mut worst_per_vertex, mut refused) = (0.0_f64, 0.0_f64, 0);
+    for g in 0..gestures {
+        let mesh = surface.to_mesh();
+        let i = (rng.next() * mesh.vertex_count() as f64) as usize % mesh.vertex_count();
+        let (at, normal) = (mesh.positions()[i], mesh.normals().map_or(DVec3::Z, |n| n[i]));
+        let size = mesh.bounding_box().map_or(1.0, |b| (b.max() - b.min()).max_element());
+        let (text, what) = gesture(&mut rng, at, normal, size);
+        let recipe = Recipe::from_toml(&text).unwrap();
+        let Ok(f) = recipe.build() else {
+            // A gesture the library refuses (too many steps, say) is no failure of the surface.
+            refused += 1;
+            continue;
+        };
+        let t = Instant::now();
+        let stats = surface.deform(&f);
+        let dt = t.elapsed().as_secs_f64();
+        worst = worst.max(dt);
+        worst_per_vertex = worst_per_vertex.max(dt / (stats.moved.max(1) as f64));
+        let out = surface.to_mesh();
+        let topo = out.topology();
+        let ctx = format!("level {level}, gesture {g} ({what}):\n{text}");
+        assert!(topo.is_closed() && topo.is_manifold(&out), "not closed and manifold after {ctx}");
+        assert!(out.positions().iter().all(|p| p.is_finite()), "NaN after {ctx}");
+        assert_eq!(measure::self_intersections(&out), 0, "self-intersection after {ctx}");
+        if let Some(b) = f.support() {
+            for l in surface.edge_lengths(Some(&b)) {
+                assert!(l <= edge_max * 1.000_001, "edge {l} > L_max after {ctx}");
+                assert!(l >= params.edge_min / 20.0, "edge {l} < L_min/20 after {ctx}");
+            }
+        }
+    }
+    let end = surface.to_mesh();
+    println!(
+        "level {level} (L_max {edge_max}): {gestures} gestures ({refused} refused by the library), {} faces at the end, \
+         worst gesture {worst:.3} s, worst {:.2} µs per moved vertex, volume {:.4} of the start",
+        end.faces().len(),
+        worst_per_vertex * 1e6,
+        measure::volume(&end) / measure::volume(&start)
+    );
+}
+
+fn count() -> usize {
+    std::env::var("SOAK_GESTURES").ok().and_then(|s| s.parse().ok()).unwrap_or(1000)
+}
+
+#[test]
+#[ignore = "minutes: run by scripts/soak.sh"]
+fn soak_on_a_fine_sphere() {
+    soak(4, 0.06, count(), 1);
+}
+
+#[test]
+#[ignore = "minutes: run by scripts/soak.sh"]
+fn soak_on_a_coarse_sphere() {
+    soak(1, 0.1, count(), 2);
+}
