@@ -90,6 +90,9 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
                 let (Some(name), Some(count)) = (t.get(1), t.get(2).and_then(|c| c.parse().ok())) else {
                     return Err(Fault::line(line, "expected `element NAME COUNT`"));
                 };
+                if elements.iter().any(|e: &Element| e.name == *name) {
+                    return Err(Fault::line(line, format!("a second `{name}` element: each element is declared once")));
+                }
                 elements.push(Element { name: (*name).to_string(), count, props: Vec::new() });
             }
             Some("property") => {
