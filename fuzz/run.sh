@@ -17,9 +17,11 @@ else
     export RUSTC_BOOTSTRAP=1
 fi
 targets=(obj ply stl off glb xyz recipe prm)
-# A recipe may legitimately simulate (the skeleton example takes 0.3 s, about
-# 1.5 s under the sanitizers): 5 s is its hang limit, 1 s every other's.
-limit() { if [ "$1" = recipe ]; then echo 5; else echo 1; fi; }
+# A recipe may legitimately simulate: the skeleton example's 13 frames take
+# 0.8 s natively and several seconds under the sanitizers, twice (its handles
+# show the simulated bones): 20 s is the recipe target's hang limit, 1 s every
+# other's.
+limit() { if [ "$1" = recipe ]; then echo 20; else echo 1; fi; }
 for t in "${targets[@]}"; do
     mkdir -p "runs/$t"
     echo "== $t, ${SECONDS_EACH} s"

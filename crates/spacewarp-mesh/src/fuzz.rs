@@ -77,7 +77,10 @@ pub fn prm(data: &[u8]) {
     let Ok(prm) = spacewarp::Prm::parse(text) else {
         return;
     };
-    let _ = spacewarp::Prm::parse(&prm.to_text());
+    if prm.mu.len() <= 4096 {
+        let back = spacewarp::Prm::parse(&prm.to_text());
+        assert!(back.is_ok_and(|b| b == prm), "a written .prm file does not read back the same");
+    }
     if let Ok(ffd) = prm.to_ffd() {
         let mut pts = probe_points();
         ffd.apply_slice(&mut pts);

@@ -8,7 +8,11 @@ use crate::Mesh;
 use glam::{DMat4, DVec3};
 
 pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
-    let (doc, buffers, _) = gltf::import_slice(bytes).map_err(|e| Fault::file(format!("invalid glTF: {e}")))?;
+    // The gltf crate's validation can panic on inconsistent documents (an index
+    // into an empty accessor list, found by fuzzing): such a file is invalid.
+    let imported = std::panic::catch_unwind(|| gltf::import_slice(bytes))
+        .map_err(|_| Fault::file("invalid glTF: the document refers to parts it does not have"))?;
+    let (doc, buffers, _) = imported.map_err(|e| Fault::file(format!("invalid glTF: {e}")))?;
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     let mut all_normals = true;

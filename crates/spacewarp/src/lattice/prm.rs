@@ -72,7 +72,10 @@ impl Default for Prm {
 }
 
 /// The largest lattice a `.prm` may declare (control points in all).
-const MAX_POINTS: usize = super::ffd::MAX_CONTROL_POINTS;
+/// The largest lattice a `.prm` file may describe: 2^18 control points, far
+/// beyond what PyGeM's own FFD evaluates in reasonable time, and small enough
+/// that a short file claiming a huge lattice allocates little.
+const MAX_POINTS: usize = 1 << 18;
 
 struct Entry {
     section: String,
