@@ -7,7 +7,30 @@ use super::Fault;
 use crate::Mesh;
 use glam::{DMat4, DVec3};
 
+/// Every accessor a mesh primitive's attributes or indices name exists: the
+/// gltf crate's own validation indexes them without checking (a panic that
+/// fuzzing found), so this runs first, on the unvalidated document.
+fn check_accessor_indices(bytes: &[u8]) -> Result<(), Fault> {
+    let Ok(gltf) = gltf::Gltf::from_slice_without_validation(bytes) else {
+        return Ok(()); // the import below reports what is wrong
+    };
+    let root = gltf.document.as_json();
+    let n = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let named = prim.attributes.values().map(|i| i.value()).chain(prim.indices.map(|i| i.value()));
+            if let Some(bad) = named.into_iter().find(|&i| i >= n) {
+                return Err(Fault::file(format!(
+                    "invalid glTF: mesh {m}, primitive {p} names accessor {bad}, but there are {n}"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
+    check_accessor_indices(bytes)?;
     // The gltf crate's validation can panic on inconsistent documents (an index
     // into an empty accessor list, found by fuzzing): such a file is invalid.
     let imported = std::panic::catch_unwind(|| gltf::import_slice(bytes))
@@ -50,6 +73,21 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
             }
             if mode == gltf::mesh::Mode::Triangles {
                 points_only = false;
+                // Indices must be unsigned integers: the gltf crate reaches
+                // `unreachable!` on others (fuzzing found it).
+                if let Some(a) = prim.indices() {
+                    use gltf::accessor::DataType;
+                    if !matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::U32)
+                        || a.dimensions() != gltf::accessor::Dimensions::Scalar
+                    {
+                        return Err(Fault::file(format!(
+                            "invalid glTF: mesh {}'s indices are {:?} {:?}, not unsigned integer scalars",
+                            mesh.index(),
+                            a.data_type(),
+                            a.dimensions()
+                        )));
+                    }
+                }
                 let idx: Vec<u32> = match reader.read_indices() {
                     Some(i) => i.into_u32().collect(),
                     None => (0..count as u32).collect(),
