@@ -297,6 +297,17 @@ macro_rules! with_real {
     }};
 }
 
+/// An (n, 3) array of any float layout as checked points, named `name` in errors.
+fn read_points(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<DVec3>> {
+    let arr = float_array(obj, name, true)?;
+    with_real!(arr, T => |a: Bound<'_, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
+        let ro = a.readonly();
+        let view = ro.as_array();
+        check_finite(&view, name)?;
+        Ok(to_points(&view))
+    })
+}
+
 #[pymethods]
 impl Recipe {
     /// A recipe from TOML text (the command line's format).
@@ -460,27 +471,17 @@ impl Recipe {
     ) -> PyResult<Bound<'py, PyTuple>> {
         check_threads(threads)?;
         let f = self.space()?;
-        let pa = float_array(points, "points", true)?;
-        let na = float_array(normals, "normals", true)?;
-        if pa.shape()[0] != na.shape()[0] {
+        let mut ps = read_points(points, "points")?;
+        let mut ns = read_points(normals, "normals")?;
+        if ps.len() != ns.len() {
             return Err(value_error(format!(
                 "{} points but {} normals: give one normal per point",
-                pa.shape()[0],
-                na.shape()[0]
+                ps.len(),
+                ns.len()
             )));
         }
-        let read = |a: &Bound<'py, PyUntypedArray>, name: &str| -> PyResult<Vec<DVec3>> {
-            with_real!(a, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
-                let ro = a.readonly();
-                let view = ro.as_array();
-                check_finite(&view, name)?;
-                Ok(to_points(&view))
-            })
-        };
-        let mut ps = read(&pa, "points")?;
-        let mut ns = read(&na, "normals")?;
         run(py, threads, || f.apply_slice_with_normals(&mut ps, &mut ns))?.map_err(value_error)?;
-        let f32_in = pa.dtype().is_equiv_to(&numpy::dtype::<f32>(py));
+        let f32_in = points.cast::<PyUntypedArray>().is_ok_and(|a| a.dtype().is_equiv_to(&numpy::dtype::<f32>(py)));
         let out = if f32_in {
             (points_array::<f32>(py, &ps).into_any(), points_array::<f32>(py, &ns).into_any())
         } else {
@@ -501,13 +502,7 @@ impl Recipe {
     ) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
         check_threads(threads)?;
         let f = self.space()?;
-        let arr = float_array(points, "points", true)?;
-        let start = with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
-            let ro = a.readonly();
-            let view = ro.as_array();
-            check_finite(&view, "points")?;
-            Ok(to_points(&view))
-        })?;
+        let start = read_points(points, "points")?;
         let frames = run(py, threads, move || {
             let mut current = start;
             let mut frames = Vec::new();
@@ -733,13 +728,7 @@ fn mesh_arrays<'py>(py: Python<'py>, mesh: &spacewarp_mesh::Mesh) -> MeshArrays<
 
 /// A mesh from arrays: vertices (n, 3) and integer faces (m, 3).
 fn mesh_from<'py>(vertices: &Bound<'py, PyAny>, faces: &Bound<'py, PyAny>) -> PyResult<spacewarp_mesh::Mesh> {
-    let va = float_array(vertices, "vertices", true)?;
-    let positions = with_real!(va, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
-        let ro = a.readonly();
-        let view = ro.as_array();
-        check_finite(&view, "vertices")?;
-        Ok(to_points(&view))
-    })?;
+    let positions = read_points(vertices, "vertices")?;
     let np = vertices.py().import("numpy")?;
     let fa = np.call_method1("asarray", (faces, "int64")).map_err(|e| PyTypeError::new_err(format!("faces: {e}")))?;
     let fa = fa.cast::<PyArray2<i64>>().map_err(|_| value_error("faces must have shape (m, 3)"))?;
@@ -813,13 +802,7 @@ fn deform_mesh<'py>(
 ) -> PyResult<Bound<'py, PyTuple>> {
     let mut mesh = mesh_from(vertices, faces)?;
     if let Some(n) = normals {
-        let na = float_array(n, "normals", true)?;
-        let ns = with_real!(na, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Vec<DVec3>> {
-            let ro = a.readonly();
-            let view = ro.as_array();
-            check_finite(&view, "normals")?;
-            Ok(to_points(&view))
-        })?;
+        let ns = read_points(n, "normals")?;
         mesh = mesh.with_normals(ns).map_err(value_error)?;
     }
     let (force, edge_max, off) = match adaptive {

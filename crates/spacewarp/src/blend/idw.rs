@@ -52,27 +52,7 @@ impl Idw {
     /// a power ≤ 0 (or < 1 for the Minkowski form, which is no norm below 1),
     /// or too many points.
     pub fn new(original: &[DVec3], deformed: &[DVec3], power: f64, weights: IdwWeights) -> Result<Self, ParamError> {
-        let n = original.len();
-        if n == 0 {
-            return Err(ParamError::invalid("original", "needs at least one control point"));
-        }
-        if deformed.len() != n {
-            return Err(ParamError::invalid(
-                "deformed",
-                format!("{} deformed points for {n} original ones: give one per control point", deformed.len()),
-            ));
-        }
-        if n > MAX_IDW_POINTS {
-            return Err(ParamError::out_of_range(
-                "original",
-                n as f64,
-                format!("at most {MAX_IDW_POINTS} control points"),
-            ));
-        }
-        for (i, (x, y)) in original.iter().zip(deformed).enumerate() {
-            crate::error::finite3(&format!("original[{i}]"), x.to_array())?;
-            crate::error::finite3(&format!("deformed[{i}]"), y.to_array())?;
-        }
+        crate::blend::rbf::check_pairs(original, deformed, MAX_IDW_POINTS, "the cost per point is linear in them")?;
         crate::error::positive("power", power)?;
         if weights == IdwWeights::Minkowski && power < 1.0 {
             return Err(ParamError::out_of_range("power", power, "≥ 1 for the Minkowski weights (a p-norm)"));

@@ -179,6 +179,29 @@ fn log_power(a: f64, k: f64, r: f64) -> (f64, f64) {
     (p * a * l, p * (k * l + 1.0) / r)
 }
 
+/// Control points and their images: at least one, as many images as points,
+/// at most `max`, all finite (fields `original`, `deformed`, `original[i]`, …).
+pub(crate) fn check_pairs(original: &[DVec3], deformed: &[DVec3], max: usize, why: &str) -> Result<(), ParamError> {
+    let n = original.len();
+    if n == 0 {
+        return Err(ParamError::invalid("original", "needs at least one control point"));
+    }
+    if deformed.len() != n {
+        return Err(ParamError::invalid(
+            "deformed",
+            format!("{} deformed points for {n} original ones: give one per control point", deformed.len()),
+        ));
+    }
+    if n > max {
+        return Err(ParamError::out_of_range("original", n as f64, format!("at most {max} control points: {why}")));
+    }
+    for (i, (x, y)) in original.iter().zip(deformed).enumerate() {
+        crate::error::finite3(&format!("original[{i}]"), x.to_array())?;
+        crate::error::finite3(&format!("deformed[{i}]"), y.to_array())?;
+    }
+    Ok(())
+}
+
 /// A validated RBF interpolation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rbf {
@@ -200,27 +223,8 @@ impl Rbf {
     /// singular system (coincident points, or points all in one plane with a
     /// kernel that cannot fit them).
     pub fn new(original: &[DVec3], deformed: &[DVec3], kernel: RbfKernel, radius: f64) -> Result<Self, ParamError> {
+        check_pairs(original, deformed, MAX_RBF_POINTS, "the solve is cubic in their number")?;
         let n = original.len();
-        if n == 0 {
-            return Err(ParamError::invalid("original", "needs at least one control point"));
-        }
-        if deformed.len() != n {
-            return Err(ParamError::invalid(
-                "deformed",
-                format!("{} deformed points for {n} original ones: give one per control point", deformed.len()),
-            ));
-        }
-        if n > MAX_RBF_POINTS {
-            return Err(ParamError::out_of_range(
-                "original",
-                n as f64,
-                format!("at most {MAX_RBF_POINTS} control points: the solve is cubic in their number"),
-            ));
-        }
-        for (i, (x, y)) in original.iter().zip(deformed).enumerate() {
-            crate::error::finite3(&format!("original[{i}]"), x.to_array())?;
-            crate::error::finite3(&format!("deformed[{i}]"), y.to_array())?;
-        }
         crate::error::positive("radius", radius)?;
         let m = n + 4;
         let mut a = nalgebra::DMatrix::<f64>::zeros(m, m);
