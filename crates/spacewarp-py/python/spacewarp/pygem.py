@@ -272,6 +272,28 @@ def _read_points(config: configparser.RawConfigParser, filename: Any, key: str) 
         raise ValueError(f"{os.fspath(filename)}: [Control points] {key}: {e}") from None
 
 
+def _open_prm(obj: Any, filename: Any) -> configparser.RawConfigParser | None:
+    """The parameter file's contents, or None after writing `obj`'s current
+    parameters there when it does not exist (as PyGeM does)."""
+    if not os.path.isfile(filename):
+        obj.write_parameters(filename)
+        return None
+    config = configparser.RawConfigParser()
+    config.read(filename, encoding="utf-8")
+    return config
+
+
+def _control_points_text(original: Any, deformed: Any) -> str:
+    """The [Control points] section of an RBF or IDW parameter file."""
+    return (
+        "[Control points]\n"
+        "# The control points before the deformation, one per line.\n"
+        f"original control points: {_point_lines(np.asarray(original), 25)}\n\n"
+        "# Where they go, one per line.\n"
+        f"deformed control points: {_point_lines(np.asarray(deformed), 25)}\n"
+    )
+
+
 class RBF(_Cached, Deformation):
     """PyGeM's radial basis function interpolation: ``original_control_points``
     X go to ``deformed_control_points`` Y (positions, default both the unit
@@ -339,11 +361,9 @@ class RBF(_Cached, Deformation):
     def read_parameters(self, filename: str = "parameters_rbf.prm") -> None:
         """Reads a PyGeM RBF parameter file (writes the current parameters
         there first when it does not exist, as PyGeM does)."""
-        if not os.path.isfile(filename):
-            self.write_parameters(filename)
+        config = _open_prm(self, filename)
+        if config is None:
             return
-        config = configparser.RawConfigParser()
-        config.read(filename, encoding="utf-8")
         try:
             settings = dict(config.items("Radial Basis Functions"))
             self.basis = settings.pop("basis function")
@@ -367,11 +387,7 @@ class RBF(_Cached, Deformation):
             f"basis function: {self.basis}\n\n"
             "# The kernel's radius r.\n"
             f"radius: {float(self.radius)!r}\n{extra}\n\n"
-            "[Control points]\n"
-            "# The control points before the deformation, one per line.\n"
-            f"original control points: {_point_lines(np.asarray(self.original_control_points), 25)}\n\n"
-            "# Where they go, one per line.\n"
-            f"deformed control points: {_point_lines(np.asarray(self.deformed_control_points), 25)}\n"
+            + _control_points_text(self.original_control_points, self.deformed_control_points)
         )
         _write_text(filename, text)
 
@@ -399,11 +415,9 @@ class IDW(_Cached, Deformation):
     def read_parameters(self, filename: str = "parameters_idw.prm") -> None:
         """Reads a PyGeM IDW parameter file (writes the current parameters
         there first when it does not exist, as PyGeM does)."""
-        if not os.path.isfile(filename):
-            self.write_parameters(filename)
+        config = _open_prm(self, filename)
+        if config is None:
             return
-        config = configparser.RawConfigParser()
-        config.read(filename, encoding="utf-8")
         try:
             self.power = config.getint("Inverse Distance Weighting", "power")
         except (configparser.Error, ValueError) as e:
@@ -417,11 +431,7 @@ class IDW(_Cached, Deformation):
             "\n[Inverse Distance Weighting]\n"
             "# The power p of the distances.\n"
             f"power = {self.power}\n\n\n"
-            "[Control points]\n"
-            "# The control points before the deformation, one per line.\n"
-            f"original control points: {_point_lines(np.asarray(self.original_control_points), 25)}\n\n"
-            "# Where they go, one per line.\n"
-            f"deformed control points: {_point_lines(np.asarray(self.deformed_control_points), 25)}\n"
+            + _control_points_text(self.original_control_points, self.deformed_control_points)
         )
         _write_text(filename, text)
 
