@@ -165,6 +165,7 @@ pub const ENTRIES: &[Entry] = &[
         left: Left::Base,
     },
     Entry { id: "sweeper_translate", title: "Sweeper: translation", cite: "§2.5.6, eq. 48–51, figure 27 (Angelidis et al. 2004)", caption: "A ball tool pulled out of the sphere: the inside of the tool moves rigidly, the coating of thickness λ follows smoothly, in steps that never fold.", recipe: recipe!("sweeper_translate"), base: Base::Sphere, wireframe: false, left: Left::Base },
+    Entry { id: "compose", title: "A gesture: sweepers composed", cite: "§1.1, eq. 1; §2.5.6", caption: "A grab as the modeler records it: one sweeper per frame of the drag, the tool following the mouse along a bent path.", recipe: recipe!("compose"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "sweeper_rotate", title: "Sweeper: rotation", cite: "§2.5.6, eq. 56–57, figure 27", caption: "The tool turns 70° about an axis below it and bends the top of the sphere over.", recipe: recipe!("sweeper_rotate"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "sweeper_scale", title: "Sweeper: scaling", cite: "§2.5.6, eq. 53–54, figure 27", caption: "The tool grows by a factor 1.8 about its centre, on the sphere's surface.", recipe: recipe!("sweeper_scale"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "sweeper_mesh", title: "Sweeper with a mesh tool", cite: "§2.5.6 (mesh tools)", caption: "A closed triangle mesh (a cube) as the tool: φ follows the signed distance to its surface.", recipe: recipe!("sweeper_mesh"), base: Base::Sphere, wireframe: false, left: Left::Base },
@@ -423,7 +424,11 @@ fn cut_along_x(m: &Mesh) -> Mesh {
 pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
     let recipe = Recipe::from_toml(entry.recipe).map_err(|e| format!("{}: {e}", entry.id))?;
     // The space deformations, to carry the controls (surface deformations move no space).
-    let space = Recipe { deform: recipe.deform.iter().filter(|s| !s.is_surface()).cloned().collect(), adaptive: None };
+    let space = Recipe {
+        deform: recipe.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
+        adaptive: None,
+        start: None,
+    };
     let f = space.build().map_err(|e| format!("{}: {e}", entry.id))?;
     let base = entry.base.mesh();
     let apply = |mesh: &Mesh, r: &Recipe| {
@@ -440,6 +445,7 @@ pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
             let part = |range: std::ops::Range<usize>| Recipe {
                 deform: recipe.deform[range].to_vec(),
                 adaptive: recipe.adaptive.clone(),
+                start: None,
             };
             let before = apply(&base, &part(0..n))?;
             let after = apply(&before, &part(n..recipe.deform.len()))?;

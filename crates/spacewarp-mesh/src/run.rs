@@ -151,28 +151,17 @@ pub fn apply_inverse(
 /// `mesh` moved by the composed space deformations `f`, part by part, on the
 /// adaptive surface when asked; `tick` after each part.
 fn deform_space(
-    mut current: Mesh,
+    current: Mesh,
     f: &spacewarp::combine::Compose,
     adaptive: Option<AdaptiveParams>,
     tick: &mut impl FnMut(),
 ) -> Result<Mesh, RunError> {
-    match adaptive {
-        Some(params) => {
-            let mut surface = AdaptiveMesh::new(&current, params)?;
-            for part in f.parts() {
-                surface.deform(part.as_ref());
-                tick();
-            }
-            current = surface.to_mesh();
-        }
-        None => {
-            for part in f.parts() {
-                current.deform(part.as_ref());
-                tick();
-            }
-        }
+    let mut runner = Runner::new(current, adaptive);
+    for part in f.parts() {
+        runner.space(part.as_ref())?;
+        tick();
     }
-    Ok(current)
+    Ok(runner.into_mesh())
 }
 
 /// `mesh` deformed by every deformation of `recipe`, in order; with
@@ -187,23 +176,181 @@ pub fn apply(
     adaptive: Option<AdaptiveParams>,
     mut tick: impl FnMut(),
 ) -> Result<Mesh, RunError> {
-    let surface_err = |e: spacewarp::LengthMismatch| RunError::Surface { points: e.points, normals: e.normals };
     if mesh.faces().is_empty() {
         if let Some((index, s)) = recipe.deform.iter().enumerate().find(|(_, s)| s.is_surface()) {
             return Err(RunError::NeedsSurface { kind: s.kind(), index });
         }
     }
-    let mut current = mesh.clone();
+    let mut runner = Runner::new(mesh.clone(), adaptive);
     for stage in recipe.stages()? {
         match stage {
-            Stage::Space(f) => current = deform_space(std::mem::take(&mut current), &f, adaptive, &mut tick)?,
+            Stage::Space(f) => {
+                for part in f.parts() {
+                    runner.space(part.as_ref())?;
+                    tick();
+                }
+            }
             Stage::Surface(s) => {
-                current.deform_surface(s.as_ref()).map_err(surface_err)?;
+                runner.surface(s.as_ref())?;
                 tick();
             }
         }
     }
-    Ok(current)
+    Ok(runner.into_mesh())
+}
+
+/// A recipe applied one entry at a time: the command line runs whole recipes
+/// through it and the modeler runs each gesture as it comes, so that a
+/// session replayed by `spacewarp apply` gives the same vertex and face
+/// arrays, bit for bit, as the modeler showed.
+///
+/// With the adaptive surface, each entry runs on an adaptive surface made
+/// from the mesh the previous entry left (split and collapse between the
+/// entry's steps, §3.2), and leaves a compact mesh: what an entry does depends
+/// on that mesh only, so an undo that restores the mesh restores everything.
+/// An entry in progress is a [`Stroke`]: the modeler moves it frame by frame.
+#[derive(Clone, Debug)]
+pub struct Runner {
+    mesh: Mesh,
+    adaptive: Option<AdaptiveParams>,
+}
+
+/// One entry in progress: its deformations applied one after the other, as
+/// the children of a `compose` entry are.
+#[derive(Clone, Debug)]
+pub struct Stroke(StrokeState);
+
+#[derive(Clone, Debug)]
+enum StrokeState {
+    Plain(Mesh),
+    Adaptive(AdaptiveMesh),
+}
+
+impl Stroke {
+    /// Moves the surface by a space deformation (step by step if it is stepped).
+    pub fn space(&mut self, d: &dyn spacewarp::Deformation) {
+        match &mut self.0 {
+            StrokeState::Plain(mesh) => {
+                mesh.deform(d);
+            }
+            StrokeState::Adaptive(surface) => {
+                surface.deform(d);
+            }
+        }
+    }
+
+    /// The surface now, as a compact mesh with the deformation's normals.
+    #[must_use]
+    pub fn mesh(&self) -> Mesh {
+        match &self.0 {
+            StrokeState::Plain(m) => m.clone(),
+            StrokeState::Adaptive(s) => s.to_mesh(),
+        }
+    }
+
+    fn into_mesh(self) -> Mesh {
+        match self.0 {
+            StrokeState::Plain(m) => m,
+            StrokeState::Adaptive(s) => s.to_mesh(),
+        }
+    }
+}
+
+impl Runner {
+    /// A runner on `mesh`; with `adaptive`, space deformations refine and
+    /// decimate it between their steps.
+    #[must_use]
+    pub fn new(mesh: Mesh, adaptive: Option<AdaptiveParams>) -> Self {
+        Self { mesh, adaptive }
+    }
+
+    /// The adaptive surface's parameters, if it is on.
+    #[must_use]
+    pub fn adaptive(&self) -> Option<AdaptiveParams> {
+        self.adaptive
+    }
+
+    /// The mesh the entries so far have left.
+    #[must_use]
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// Starts an entry on the current mesh.
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh (not closed or not manifold).
+    pub fn stroke(&self) -> Result<Stroke, RunError> {
+        Ok(Stroke(match self.adaptive {
+            Some(params) => StrokeState::Adaptive(AdaptiveMesh::new(&self.mesh, params)?),
+            None => StrokeState::Plain(self.mesh.clone()),
+        }))
+    }
+
+    /// Ends an entry: its surface becomes the current mesh.
+    pub fn finish(&mut self, stroke: Stroke) {
+        self.mesh = stroke.into_mesh();
+    }
+
+    /// Moves the surface by a space deformation, as one entry.
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh (not closed or not manifold).
+    pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
+        let mut stroke = self.stroke()?;
+        stroke.space(d);
+        self.finish(stroke);
+        Ok(())
+    }
+
+    /// Moves the surface by a surface deformation (SFD).
+    ///
+    /// # Errors
+    /// A surface deformation that returns the wrong number of positions (a bug).
+    pub fn surface(&mut self, s: &dyn spacewarp::SurfaceDeformation) -> Result<(), RunError> {
+        self.mesh.deform_surface(s).map_err(|e| RunError::Surface { points: e.points, normals: e.normals })
+    }
+
+    /// Applies one recipe entry; `index` names it in errors.
+    ///
+    /// # Errors
+    /// An invalid entry (its fields under `deform[index]`), a surface
+    /// deformation on a point set, or a mesh the adaptive surface cannot take.
+    pub fn entry(&mut self, spec: &spacewarp::recipe::Spec, index: usize) -> Result<(), RunError> {
+        match spec.surface() {
+            Some(s) => {
+                if self.mesh.faces().is_empty() {
+                    return Err(RunError::NeedsSurface { kind: spec.kind(), index });
+                }
+                let s = s.map_err(|e| e.at(&format!("deform[{index}]")))?;
+                self.surface(s.as_ref())
+            }
+            None => {
+                let f = spec.build().map_err(|e| e.at(&format!("deform[{index}]")))?;
+                self.space(f.as_ref())
+            }
+        }
+    }
+
+    /// The current mesh, giving the runner up.
+    #[must_use]
+    pub fn into_mesh(self) -> Mesh {
+        self.mesh
+    }
+}
+
+/// The mesh a recipe's `[start]` names: an icosphere, or a mesh file read
+/// relative to `dir` (the recipe's folder).
+///
+/// # Errors
+/// Invalid parameters (named `start.…`) or a file that cannot be read.
+pub fn start_mesh(start: &spacewarp::recipe::StartSpec, dir: &std::path::Path) -> Result<Mesh, String> {
+    use spacewarp::recipe::StartSpec;
+    start.validate().map_err(|e| e.to_string())?;
+    match start {
+        StartSpec::Icosphere { radius, level } => Ok(crate::primitives::icosphere(*radius, *level)),
+        StartSpec::File(file) => crate::io::read(&dir.join(file)).map_err(|e| e.to_string()),
+    }
 }
 
 #[cfg(test)]

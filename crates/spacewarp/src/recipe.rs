@@ -57,6 +57,59 @@ pub struct Recipe {
     /// Refine and decimate the mesh between the steps (survey §3.2); meshes only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveSpec>,
+    /// The shape the recipe starts from, when it carries one (a modeling
+    /// session does): `spacewarp apply` deforms it when no input is given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<StartSpec>,
+}
+
+/// The `[start]` table: the shape a recipe starts from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum StartSpec {
+    /// `[start.icosphere]`: a subdivided icosahedron on a sphere (the
+    /// survey's modeling sessions start from a sphere, §3).
+    Icosphere {
+        /// Radius (> 0, default 1).
+        #[serde(default = "default_radius")]
+        radius: f64,
+        /// Subdivision level, 0–8 (level 5 has 10 242 vertices, 6 has 40 962).
+        level: u32,
+    },
+    /// `start = { file = "shape.obj" }`: a mesh file, relative to the recipe.
+    File(String),
+}
+
+fn default_radius() -> f64 {
+    1.0
+}
+
+impl StartSpec {
+    /// The deepest icosphere level a recipe may ask for (655 362 vertices).
+    pub const MAX_LEVEL: u32 = 8;
+
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// A radius that is not finite and positive, or a level above [`Self::MAX_LEVEL`].
+    pub fn validate(&self) -> Result<(), ParamError> {
+        match self {
+            Self::Icosphere { radius, level } => {
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err(ParamError::invalid("start.icosphere.radius", format!("must be finite and > 0, got {radius}")));
+                }
+                if *level > Self::MAX_LEVEL {
+                    return Err(ParamError::invalid(
+                        "start.icosphere.level",
+                        format!("must be at most {}, got {level}", Self::MAX_LEVEL),
+                    ));
+                }
+                Ok(())
+            }
+            Self::File(f) if f.is_empty() => Err(ParamError::invalid("start.file", "must name a mesh file")),
+            Self::File(_) => Ok(()),
+        }
+    }
 }
 
 /// The `[adaptive]` table: the adaptive surface's parameters (survey §3.2).
@@ -406,6 +459,7 @@ registry! {
     DiscontinuousDeflector(DiscontinuousDeflectorSpec) = "discontinuous_deflector", "§2.1.4, eq. 10", "Kurzion–Yagel discontinuous deflector: space cut along a disk";
     Twister(TwisterSpec) = "twister", "§2.1.5, eq. 11–12", "Llamas et al.'s Twister: weighted screw motions between frames";
     Blend(BlendSpec) = "blend", "§1.1, eq. 3", "Generic blending: p + Σ w_i(p)(f_i(p) − p)";
+    Compose(ComposeSpec) = "compose", "§1.1, eq. 1", "Composition as one entry: the children applied in order (the modeler writes each gesture so)";
     ChangRockwood(ChangRockwoodSpec) = "chang_rockwood", "§2.2.1, eq. 13–14", "Chang–Rockwood generalized de Casteljau: frames at knots along the axis";
     Axial(AxialSpec) = "axial", "§2.2.2, eq. 15–17", "Axial deformation: space follows a curved reference axis onto its deformed copy";
     SurfaceAxial(SurfaceAxialSpec) = "surface_axial", "§2.2.2 (Crespin)", "Axial deformation along a reference surface: space follows a mesh onto its deformed copy";
@@ -539,6 +593,43 @@ impl KindSpec for BlendSpec {
             children.push((f, w));
         }
         Ok(Box::new(Blend::new(children, self.normalize)))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        self.children.iter().flat_map(Spec::handles).collect()
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        self.children.iter_mut().try_for_each(|c| c.load_files(files))
+    }
+}
+
+/// Parameters of `kind = "compose"`: one entry made of several (eq. 1), as
+/// the modeler writes a gesture (one child per frame of the drag).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ComposeSpec {
+    /// A name for people (the modeler writes the gesture's tool); ignored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    /// The space deformations, first to last (at least one).
+    pub children: Vec<Spec>,
+}
+
+impl KindSpec for ComposeSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        if self.children.is_empty() {
+            return Err(ParamError::invalid("children", "give at least one child"));
+        }
+        let mut parts = Vec::with_capacity(self.children.len());
+        for (i, c) in self.children.iter().enumerate() {
+            if c.is_surface() {
+                return Err(ParamError::invalid(
+                    &format!("children[{i}]"),
+                    format!("`{}` moves a surface's vertices, not space; put it beside the compose entry", c.kind()),
+                ));
+            }
+            parts.push(c.build().map_err(|e| e.at(&format!("children[{i}]")))?);
+        }
+        Ok(Box::new(Compose::new(parts)))
     }
     fn handles(&self) -> Vec<Handle> {
         self.children.iter().flat_map(Spec::handles).collect()
@@ -800,7 +891,11 @@ mod tests {
         assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_)]));
         assert!(r.build().unwrap_err().field().ends_with("kind"));
         let space_only =
-            Recipe { deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(), adaptive: None };
+            Recipe {
+                deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
+                adaptive: None,
+                start: None,
+            };
         let f = space_only.build().unwrap();
         let p = f.apply(DVec3::new(0.2, 0.3, 0.4));
         assert!(p.is_finite());

@@ -13,7 +13,8 @@ pub struct ApplyArgs {
     /// The recipe.
     recipe: PathBuf,
     /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv); never modified.
-    input: PathBuf,
+    /// Default: the recipe's [start] (a modeling session names its start shape there).
+    input: Option<PathBuf>,
     /// Where to write the result; its extension picks the format. Written atomically.
     #[arg(short, long)]
     output: PathBuf,
@@ -36,7 +37,7 @@ pub struct ApplyArgs {
 /// Runs `spacewarp apply`.
 pub fn run(a: &ApplyArgs) -> Outcome {
     check_output(&a.output)?;
-    if let (Ok(i), Ok(o)) = (a.input.canonicalize(), a.output.canonicalize()) {
+    if let (Some(Ok(i)), Ok(o)) = (a.input.as_ref().map(|i| i.canonicalize()), a.output.canonicalize()) {
         if i == o {
             return Err(Failure::Input(format!(
                 "{}: the output would overwrite the input; choose another path",
@@ -52,7 +53,19 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     } else {
         recipe.stages().map_err(|e| in_recipe(&e))?;
     }
-    let mesh = io::read(&a.input).map_err(input)?;
+    let (mesh, input_name) = match (&a.input, &recipe.start) {
+        (Some(path), _) => (io::read(path).map_err(input)?, path.display().to_string()),
+        (None, Some(start)) => {
+            let dir = a.recipe.parent().unwrap_or(std::path::Path::new("."));
+            (run::start_mesh(start, dir).map_err(|e| in_recipe(&e))?, "the recipe's [start]".to_string())
+        }
+        (None, None) => {
+            return Err(Failure::Input(format!(
+                "{}: the recipe has no [start] table; name the mesh to deform after the recipe",
+                a.recipe.display()
+            )))
+        }
+    };
     let params = run::adaptive_params(&recipe, &mesh, a.adaptive, a.edge_max).map_err(|e| match e {
         e @ spacewarp_mesh::adaptive::AdaptiveError::RecipeParam { .. } => in_recipe(&e),
         e => Failure::Input(format!("--edge-max: {e}")),
@@ -65,13 +78,13 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     };
     bar.finish_and_clear();
     let mesh = result.map_err(|e| match e {
-        RunError::Adaptive(e) => Failure::Input(format!("{}: {e}", a.input.display())),
-        e @ RunError::NeedsSurface { .. } => Failure::Input(format!("{}: {e}", a.input.display())),
+        RunError::Adaptive(e) => Failure::Input(format!("{input_name}: {e}")),
+        e @ RunError::NeedsSurface { .. } => Failure::Input(format!("{input_name}: {e}")),
         e @ RunError::Param(_) => in_recipe(&e),
         e => Failure::Internal(e.to_string()),
     })?;
     run::check_finite(&mesh).map_err(|e| {
-        Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), a.input.display()))
+        Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display()))
     })?;
     io::write(&mesh, &a.output, a.write.into()).map_err(input)
 }

@@ -1,0 +1,28 @@
+//! spacewarp-modeler: shapes modeled by gestures, starting from a sphere,
+//! with the survey's foldover-free tools (Angelidis & Singh, §2.5.6–§2.5.7,
+//! §3): sweepers that grab, rotate and scale, swirling-sweepers that pull
+//! while preserving volume, on the adaptive surface (§3.2).
+//!
+//! The session is a recipe: its `[start]`, its `[adaptive]` table and one
+//! `compose` entry per gesture (one child per frame of the drag).
+//! `spacewarp apply SESSION.toml -o out.obj` replays it bit for bit.
+//!
+//! Layers: [`session`], [`gesture`], [`undo`], [`camera`] and [`pick`] know
+//! nothing of the window; [`app`] turns mouse and keys into their calls and
+//! [`viewport`] draws on wgpu. [`replay`] runs a session's frames without a
+//! window, for the benchmark. Written by hand here: the gesture mapping, the
+//! undo differences and the turntable camera (what the modeler is about);
+//! everything else is egui, eframe and wgpu.
+
+pub mod app;
+pub mod camera;
+pub mod files;
+pub mod gesture;
+pub mod pick;
+pub mod replay;
+pub mod session;
+pub mod undo;
+pub mod viewport;
+
+pub use app::{App, Options};
+pub use session::Session;

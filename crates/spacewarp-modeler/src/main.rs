@@ -1,0 +1,108 @@
+//! `spacewarp-modeler [MESH|SESSION]`: the gesture modeler's window, and its
+//! replay benchmark (`--replay SESSION.toml --bench`).
+
+#[cfg(not(target_arch = "wasm32"))]
+fn main() -> std::process::ExitCode {
+    native::main()
+}
+
+#[cfg(target_arch = "wasm32")]
+fn main() {}
+
+#[cfg(not(target_arch = "wasm32"))]
+mod native {
+    use clap::Parser;
+    use spacewarp_modeler::{app, replay, App, Options};
+    use std::path::PathBuf;
+    use std::process::ExitCode;
+
+    /// Model shapes by gestures: sweepers and swirling-sweepers on the adaptive surface.
+    ///
+    /// Mouse: left-drag on the shape uses the tool (Ctrl: grab along the normal,
+    /// scale shrinks); left-drag beside it or right-drag orbits; middle-drag or
+    /// Shift+right-drag pans; the wheel or a pinch zooms.
+    /// Keys: G R S P pick grab, rotate, scale, pull; X Y Z toggle mirror planes;
+    /// F frames all (hold F and move: radius; Shift: strength); [ ] radius;
+    /// W wireframe; O orthographic; Ctrl-Z undo; Ctrl-Shift-Z redo; Ctrl-S save.
+    #[derive(Parser, Debug)]
+    #[command(name = "spacewarp-modeler", version)]
+    struct Cli {
+        /// A mesh (.obj .ply .stl .off .glb) or a saved session (.toml) to open; default: a sphere.
+        file: Option<PathBuf>,
+        /// The icosphere level of the start sphere (1–7).
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=7))]
+        level: u32,
+        /// Replay a session's gestures frame by frame without a window.
+        #[arg(long, value_name = "SESSION")]
+        replay: Option<PathBuf>,
+        /// With --replay: print p50 / p95 / max frame times as JSON.
+        #[arg(long, requires = "replay")]
+        bench: bool,
+        /// With --replay: write the replayed mesh here.
+        #[arg(short, long, requires = "replay")]
+        output: Option<PathBuf>,
+        /// Write a scripted session (gestures on a sphere at --level, each tool in
+        /// turn, about 5 % of the surface under the tool) to this file, then exit.
+        #[arg(long, value_name = "SESSION")]
+        script: Option<PathBuf>,
+        /// With --script: the number of gestures.
+        #[arg(long, default_value_t = 50)]
+        gestures: usize,
+        /// The recovery file, written after every gesture (default: under
+        /// $XDG_STATE_HOME or ~/.local/state, or $SPACEWARP_MODELER_RECOVERY).
+        #[arg(long)]
+        recovery: Option<PathBuf>,
+    }
+
+    pub fn main() -> ExitCode {
+        let cli = Cli::parse();
+        if let Some(path) = &cli.script {
+            return match replay::scripted(cli.level, cli.gestures, 12, false, 1).and_then(|mut s| s.save(path)) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => fail(&e.to_string()),
+            };
+        }
+        if let Some(path) = &cli.replay {
+            let recovery = cli.recovery.clone();
+            let result = replay::replay(path, |s| {
+                if let Some(r) = &recovery {
+                    let _ = s.autosave(r);
+                }
+            });
+            return match result {
+                Ok((session, report)) => {
+                    if let Some(out) = &cli.output {
+                        if let Err(e) = session.export(out) {
+                            return fail(&e.to_string());
+                        }
+                    }
+                    if cli.bench {
+                        match serde_json::to_string_pretty(&report) {
+                            Ok(j) => println!("{j}"),
+                            Err(e) => return fail(&e.to_string()),
+                        }
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e.to_string()),
+            };
+        }
+        let options = Options { open: cli.file, recovery: cli.recovery.or_else(app::default_recovery), level: cli.level };
+        let native = eframe::NativeOptions {
+            viewport: eframe::egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("spacewarp-modeler"),
+            ..Default::default()
+        };
+        match eframe::run_native("spacewarp-modeler", native, Box::new(|cc| Ok(Box::new(App::new(cc, options))))) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("spacewarp-modeler: cannot open a window: {e}");
+                ExitCode::from(1)
+            }
+        }
+    }
+
+    fn fail(message: &str) -> ExitCode {
+        eprintln!("spacewarp-modeler: {message}");
+        ExitCode::from(2)
+    }
+}

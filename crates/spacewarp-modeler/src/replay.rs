@@ -1,0 +1,155 @@
+//! A session's gestures replayed frame by frame without a window: the
+//! modeler's own code path (the session's drag, the adaptive surface, the
+//! normals, the vertex buffer), timed for the benchmark; and scripted
+//! sessions to benchmark and test with.
+
+use crate::gesture::{Brush, FrameMotion, ToolKind};
+use crate::session::{Session, SessionError};
+use glam::DVec3;
+use serde::Serialize;
+use spacewarp::recipe::{Recipe, Spec};
+use std::path::Path;
+
+/// Frame times of a replay, in milliseconds.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// The session replayed.
+    pub session: String,
+    /// Frames timed (one per child of a gesture, one per other entry).
+    pub frames: usize,
+    /// Vertices at the start and at the end.
+    pub vertices: [usize; 2],
+    /// Median frame time.
+    pub p50_ms: f64,
+    /// 95th percentile.
+    pub p95_ms: f64,
+    /// Slowest frame.
+    pub max_ms: f64,
+    /// Threads the deformations ran on.
+    pub threads: usize,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// Replays a session file, frame by frame; `each` is called after every
+/// gesture with the session (the command line autosaves there).
+///
+/// # Errors
+/// The file is not a session, or an entry cannot be applied.
+pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, Report), SessionError> {
+    let recipe = spacewarp_mesh::run::read_recipe(path).map_err(SessionError::File)?;
+    let Some(start) = recipe.start.clone() else {
+        return Err(SessionError::File(format!("{}: no [start] table: not a session", path.display())));
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut session = Session::new(start, dir, recipe.adaptive.clone())?;
+    let first = session.mesh().vertex_count();
+    let mut times = Vec::new();
+    let mut sink = 0usize;
+    for (i, spec) in recipe.deform.iter().enumerate() {
+        match spec {
+            Spec::Compose(c) => {
+                session.begin_labelled(c.label.as_deref().unwrap_or("gesture"))?;
+                for child in &c.children {
+                    let t0 = web_time::Instant::now();
+                    session.frame(vec![child.clone()]).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
+                    sink ^= crate::viewport::vertex_bytes(session.mesh()).len();
+                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+                session.end();
+            }
+            other => {
+                let t0 = web_time::Instant::now();
+                let one = Recipe { deform: vec![other.clone()], adaptive: None, start: None };
+                session.apply_recipe(&one).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
+                sink ^= crate::viewport::vertex_bytes(session.mesh()).len();
+                times.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        each(&session);
+    }
+    std::hint::black_box(sink);
+    let mut sorted = times.clone();
+    sorted.sort_by(f64::total_cmp);
+    let report = Report {
+        session: path.display().to_string(),
+        frames: times.len(),
+        vertices: [first, session.mesh().vertex_count()],
+        p50_ms: percentile(&sorted, 0.5),
+        p95_ms: percentile(&sorted, 0.95),
+        max_ms: sorted.last().copied().unwrap_or(0.0),
+        threads: rayon::current_num_threads(),
+    };
+    Ok((session, report))
+}
+
+/// A small deterministic generator (SplitMix64), so that scripted sessions
+/// are the same on every machine.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// Seeded.
+    #[must_use]
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+    /// Uniform in [0, 1).
+    pub fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// A unit vector, uniform on the sphere.
+    pub fn direction(&mut self) -> DVec3 {
+        let z = 2.0 * self.next() - 1.0;
+        let a = std::f64::consts::TAU * self.next();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        DVec3::new(r * a.cos(), r * a.sin(), z)
+    }
+}
+
+/// A scripted session on a unit icosphere at `level`: `gestures` drags of
+/// `frames` frames each, with the tools in turn (only `pull` when
+/// `pull_only`), the tool's influence covering about 5 % of the sphere.
+///
+/// # Errors
+/// A gesture the library refuses (a bug).
+pub fn scripted(level: u32, gestures: usize, frames: usize, pull_only: bool, seed: u64) -> Result<Session, SessionError> {
+    let mut session = Session::sphere(level, true)?;
+    let mut rng = Rng::new(seed);
+    let mut brush = Brush { radius: 0.2, strength: 1.0, ..Brush::default() };
+    for g in 0..gestures {
+        brush.kind = if pull_only { ToolKind::Pull } else { ToolKind::ALL[g % 4] };
+        let dir = rng.direction();
+        // The surface point in that direction (the shape is star-shaped about the origin for these small gestures).
+        let center = session
+            .mesh()
+            .positions()
+            .iter()
+            .copied()
+            .max_by(|a, b| a.normalize_or_zero().dot(dir).total_cmp(&b.normalize_or_zero().dot(dir)))
+            .unwrap_or(dir);
+        let tangent = dir.any_orthonormal_vector();
+        session.begin(&brush, center)?;
+        for _ in 0..frames {
+            let motion = match brush.kind {
+                ToolKind::Grab => FrameMotion::Translate((tangent * 0.6 + dir * 0.8) * 0.012),
+                ToolKind::Pull => FrameMotion::Translate(dir * 0.012 + tangent * 0.006),
+                ToolKind::Rotate => FrameMotion::Rotate { axis: dir, angle_deg: 3.0 },
+                ToolKind::Scale => FrameMotion::Scale(1.01),
+            };
+            session.drag(&brush, motion)?;
+        }
+        session.end();
+    }
+    Ok(session)
+}

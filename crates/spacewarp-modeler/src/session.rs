@@ -1,0 +1,472 @@
+//! A modeling session: a start shape and the gestures applied to it, which
+//! is exactly a recipe (`[start]`, `[adaptive]`, one `compose` entry per
+//! gesture). Everything the window does to the shape goes through here, so
+//! that the command line (`spacewarp apply SESSION.toml -o out.obj`) replays
+//! it bit for bit: both run entries through [`spacewarp_mesh::run::Runner`].
+
+use crate::gesture::{Brush, FrameMotion};
+use crate::undo::MeshDelta;
+use glam::DVec3;
+use spacewarp::recipe::{AdaptiveSpec, ComposeSpec, Recipe, Spec, StartSpec};
+use spacewarp_mesh::adaptive::AdaptiveParams;
+use spacewarp_mesh::run::{Runner, Stroke};
+use spacewarp_mesh::{measure, Mesh};
+use std::path::{Path, PathBuf};
+
+/// What can go wrong in a session; every message names what it is about.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// A file could not be read or written, or is not what it should be.
+    #[error("{0}")]
+    File(String),
+    /// A recipe entry could not be applied.
+    #[error("{0}")]
+    Run(String),
+}
+
+/// One step of the history: the mesh before it, as a difference from the
+/// mesh after it, and the recipe entries it added.
+#[derive(Clone, Debug)]
+struct Step {
+    mesh: MeshDelta,
+    entries: Vec<Spec>,
+}
+
+/// A drag in progress.
+#[derive(Clone, Debug)]
+struct Live {
+    stroke: Stroke,
+    children: Vec<Spec>,
+    label: String,
+    center: DVec3,
+}
+
+/// The session.
+#[derive(Debug)]
+pub struct Session {
+    start: StartSpec,
+    start_dir: PathBuf,
+    start_volume: f64,
+    adaptive: Option<AdaptiveSpec>,
+    runner: Runner,
+    mesh: Mesh,
+    entries: Vec<Spec>,
+    undo: Vec<Step>,
+    redo: Vec<Step>,
+    live: Option<Live>,
+    /// The number of entries when the session was last saved (None: never).
+    saved: Option<usize>,
+}
+
+/// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
+/// the command line's default.
+#[must_use]
+pub fn default_detail(mesh: &Mesh) -> f64 {
+    1.5 * measure::edge_lengths(mesh).map_or(0.1, |e| e.1)
+}
+
+impl Session {
+    /// A session on the mesh `start` names (relative to `dir`), with the
+    /// adaptive surface when `adaptive` is given.
+    ///
+    /// # Errors
+    /// The start cannot be made (a file that cannot be read) or the
+    /// adaptive parameters are out of range.
+    pub fn new(start: StartSpec, dir: &Path, adaptive: Option<AdaptiveSpec>) -> Result<Self, SessionError> {
+        let mesh = spacewarp_mesh::run::start_mesh(&start, dir).map_err(SessionError::File)?;
+        Self::with_mesh(start, dir, mesh, adaptive)
+    }
+
+    fn with_mesh(
+        start: StartSpec,
+        dir: &Path,
+        mut mesh: Mesh,
+        adaptive: Option<AdaptiveSpec>,
+    ) -> Result<Self, SessionError> {
+        let params = match &adaptive {
+            Some(spec) => {
+                let p = AdaptiveParams::from_spec(spec);
+                p.validate().map_err(|e| SessionError::Run(e.in_recipe().to_string()))?;
+                if mesh.faces().is_empty() || !mesh.topology().is_closed() {
+                    return Err(SessionError::Run(
+                        "the adaptive surface needs a closed mesh; turn it off to model this one".into(),
+                    ));
+                }
+                Some(p)
+            }
+            None => None,
+        };
+        if mesh.normals().is_none() {
+            mesh.recompute_normals();
+        }
+        let start_volume = measure::volume(&mesh);
+        Ok(Self {
+            start,
+            start_dir: dir.to_path_buf(),
+            start_volume,
+            adaptive,
+            runner: Runner::new(mesh.clone(), params),
+            mesh,
+            entries: Vec::new(),
+            undo: Vec::new(),
+            redo: Vec::new(),
+            live: None,
+            saved: None,
+        })
+    }
+
+    /// A session on an icosphere of radius 1 at `level`, adaptive with the
+    /// default detail.
+    ///
+    /// # Errors
+    /// A level above [`StartSpec::MAX_LEVEL`].
+    pub fn sphere(level: u32, adaptive: bool) -> Result<Self, SessionError> {
+        Self::sphere_detail(level, adaptive.then_some(1.0))
+    }
+
+    /// A session on an icosphere of radius 1 at `level`; with `detail`, on
+    /// the adaptive surface with L_max = `detail` × the default.
+    ///
+    /// # Errors
+    /// A level above [`StartSpec::MAX_LEVEL`], or a detail that is not positive.
+    pub fn sphere_detail(level: u32, detail: Option<f64>) -> Result<Self, SessionError> {
+        let start = StartSpec::Icosphere { radius: 1.0, level };
+        let mesh = spacewarp_mesh::run::start_mesh(&start, Path::new(".")).map_err(SessionError::File)?;
+        let spec = detail.map(|d| detail_spec(default_detail(&mesh) * d));
+        Self::with_mesh(start, Path::new("."), mesh, spec)
+    }
+
+    /// A session on a mesh file.
+    ///
+    /// # Errors
+    /// The file cannot be read (the message names it and the line).
+    pub fn open_mesh(path: &Path, adaptive: bool) -> Result<Self, SessionError> {
+        let mesh = spacewarp_mesh::io::read(path).map_err(|e| SessionError::File(e.to_string()))?;
+        if mesh.faces().is_empty() {
+            return Err(SessionError::File(format!("{}: a point set; the modeler needs a triangle mesh", path.display())));
+        }
+        let file = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        let closed = mesh.topology().is_closed() && mesh.topology().is_manifold(&mesh);
+        let spec = (adaptive && closed).then(|| detail_spec(default_detail(&mesh)));
+        Self::with_mesh(StartSpec::File(file.display().to_string()), Path::new("."), mesh, spec)
+    }
+
+    /// A saved session (a recipe with a `[start]`), replayed.
+    ///
+    /// # Errors
+    /// The file cannot be read, is no valid recipe, has no `[start]`, or an
+    /// entry cannot be applied; the message names the file.
+    pub fn open_session(path: &Path) -> Result<Self, SessionError> {
+        let recipe = spacewarp_mesh::run::read_recipe(path).map_err(SessionError::File)?;
+        let Some(start) = recipe.start.clone() else {
+            return Err(SessionError::File(format!(
+                "{}: no [start] table: this is a recipe, not a session (open a mesh, then apply it from the recipe panel)",
+                path.display()
+            )));
+        };
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut s = Self::new(start, dir, recipe.adaptive.clone())
+            .map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
+        s.replay(&recipe).map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
+        s.undo.clear();
+        s.saved = Some(s.entries.len());
+        Ok(s)
+    }
+
+    /// Applies a recipe's entries to the current mesh, as one step of the
+    /// history (each entry stays one entry of the session).
+    ///
+    /// # Errors
+    /// The first entry that cannot be applied (`deform[i]…`); the mesh is unchanged then.
+    pub fn apply_recipe(&mut self, recipe: &Recipe) -> Result<(), SessionError> {
+        self.cancel();
+        let before_runner = self.runner.clone();
+        for (i, spec) in recipe.deform.iter().enumerate() {
+            if let Err(e) = self.runner.entry(spec, self.entries.len() + i) {
+                self.runner = before_runner;
+                return Err(SessionError::Run(e.to_string()));
+            }
+        }
+        self.commit(before_runner.mesh(), recipe.deform.clone());
+        Ok(())
+    }
+
+    fn replay(&mut self, recipe: &Recipe) -> Result<(), SessionError> {
+        for (i, spec) in recipe.deform.iter().enumerate() {
+            self.runner.entry(spec, i).map_err(|e| SessionError::Run(e.to_string()))?;
+            self.entries.push(spec.clone());
+        }
+        self.mesh = self.runner.mesh().clone();
+        Ok(())
+    }
+
+    /// Records a step: `before` is the mesh before it, the runner's the one after.
+    fn commit(&mut self, before: &Mesh, entries: Vec<Spec>) {
+        self.mesh = self.runner.mesh().clone();
+        self.undo.push(Step { mesh: MeshDelta::new(before, &self.mesh), entries: entries.clone() });
+        self.entries.extend(entries);
+        self.redo.clear();
+    }
+
+    /// Starts a drag of `brush` at `center` (the picked surface point).
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh.
+    pub fn begin(&mut self, brush: &Brush, center: DVec3) -> Result<(), SessionError> {
+        self.begin_labelled(brush.kind.name())?;
+        if let Some(live) = &mut self.live {
+            live.center = center;
+        }
+        Ok(())
+    }
+
+    /// One frame of the drag: the tool moves by `motion`. Returns whether the surface moved.
+    ///
+    /// # Errors
+    /// A motion the library refuses (it names the field); the frame is skipped.
+    pub fn drag(&mut self, brush: &Brush, motion: FrameMotion) -> Result<bool, SessionError> {
+        let Some(live) = &self.live else { return Ok(false) };
+        let specs = brush.frame(live.center, motion);
+        let center = brush.moved_center(live.center, motion);
+        let moved = self.frame(specs)?;
+        if let Some(live) = &mut self.live {
+            live.center = center;
+        }
+        Ok(moved)
+    }
+
+    /// One frame of the drag given as its recipe entries (a replay's frames).
+    /// Returns whether the surface moved.
+    ///
+    /// # Errors
+    /// An entry the library refuses (it names the field); the frame is skipped.
+    pub fn frame(&mut self, specs: Vec<Spec>) -> Result<bool, SessionError> {
+        let Some(live) = &mut self.live else { return Ok(false) };
+        if specs.is_empty() {
+            return Ok(false);
+        }
+        let mut built = Vec::with_capacity(specs.len());
+        for s in &specs {
+            if s.is_surface() {
+                return Err(SessionError::Run(format!("`{}` moves a surface, not space: it cannot be a frame", s.kind())));
+            }
+            built.push(s.build().map_err(|e| SessionError::Run(e.to_string()))?);
+        }
+        for f in &built {
+            live.stroke.space(f.as_ref());
+        }
+        live.children.extend(specs);
+        self.mesh = live.stroke.mesh();
+        Ok(true)
+    }
+
+    /// Starts a drag labelled `label` without a tool (a replay's gesture).
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh.
+    pub fn begin_labelled(&mut self, label: &str) -> Result<(), SessionError> {
+        self.cancel();
+        let stroke = self.runner.stroke().map_err(|e| SessionError::Run(e.to_string()))?;
+        self.live = Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO });
+        Ok(())
+    }
+
+    /// Where the drag's tool is now.
+    #[must_use]
+    pub fn tool_center(&self) -> Option<DVec3> {
+        self.live.as_ref().map(|l| l.center)
+    }
+
+    /// Ends the drag: the gesture becomes one entry and one step of the history.
+    pub fn end(&mut self) {
+        let Some(live) = self.live.take() else { return };
+        if live.children.is_empty() {
+            self.mesh = self.runner.mesh().clone();
+            return;
+        }
+        let before = self.runner.mesh().clone();
+        self.runner.finish(live.stroke);
+        let entry = Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children });
+        self.commit(&before, vec![entry]);
+    }
+
+    /// Drops a drag in progress: the mesh is as before it.
+    pub fn cancel(&mut self) {
+        if self.live.take().is_some() {
+            self.mesh = self.runner.mesh().clone();
+        }
+    }
+
+    /// Whether a drag is in progress.
+    #[must_use]
+    pub fn dragging(&self) -> bool {
+        self.live.is_some()
+    }
+
+    /// Undoes the last step. Returns false when there is none.
+    pub fn undo(&mut self) -> bool {
+        self.cancel();
+        let Some(step) = self.undo.pop() else { return false };
+        let Ok(before) = step.mesh.apply(&self.mesh) else { return false };
+        let after = std::mem::replace(&mut self.mesh, before);
+        let n = self.entries.len() - step.entries.len();
+        self.entries.truncate(n);
+        self.redo.push(Step { mesh: MeshDelta::new(&after, &self.mesh), entries: step.entries });
+        self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
+        true
+    }
+
+    /// Redoes the last undone step. Returns false when there is none.
+    pub fn redo(&mut self) -> bool {
+        self.cancel();
+        let Some(step) = self.redo.pop() else { return false };
+        let Ok(after) = step.mesh.apply(&self.mesh) else { return false };
+        let before = std::mem::replace(&mut self.mesh, after);
+        self.undo.push(Step { mesh: MeshDelta::new(&before, &self.mesh), entries: step.entries.clone() });
+        self.entries.extend(step.entries);
+        self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
+        true
+    }
+
+    /// Steps that can be undone and redone.
+    #[must_use]
+    pub fn history(&self) -> (usize, usize) {
+        (self.undo.len(), self.redo.len())
+    }
+
+    /// The bytes the undo and redo history hold.
+    #[must_use]
+    pub fn history_bytes(&self) -> usize {
+        self.undo.iter().chain(&self.redo).map(|s| s.mesh.bytes()).sum()
+    }
+
+    /// The mesh as shown (during a drag, the drag's surface).
+    #[must_use]
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The volume relative to the start mesh's.
+    #[must_use]
+    pub fn relative_volume(&self) -> f64 {
+        measure::volume(&self.mesh) / self.start_volume
+    }
+
+    /// The session's entries (its gestures and applied recipes).
+    #[must_use]
+    pub fn entries(&self) -> &[Spec] {
+        &self.entries
+    }
+
+    /// The adaptive surface's table, if it is on.
+    #[must_use]
+    pub fn adaptive(&self) -> Option<&AdaptiveSpec> {
+        self.adaptive.as_ref()
+    }
+
+    /// What the session started from.
+    #[must_use]
+    pub fn start(&self) -> &StartSpec {
+        &self.start
+    }
+
+    /// The session as a recipe. A start file is named relative to `dir`
+    /// when it lies below it, else by its absolute path.
+    #[must_use]
+    pub fn recipe(&self, dir: Option<&Path>) -> Recipe {
+        let start = match &self.start {
+            StartSpec::File(f) => {
+                let path = self.start_dir.join(f);
+                let abs = std::path::absolute(&path).unwrap_or(path);
+                let shown = dir
+                    .and_then(|d| std::path::absolute(d).ok())
+                    .and_then(|d| abs.strip_prefix(d).ok().map(Path::to_path_buf))
+                    .unwrap_or(abs);
+                StartSpec::File(shown.display().to_string())
+            }
+            s => s.clone(),
+        };
+        Recipe { deform: self.entries.clone(), adaptive: self.adaptive.clone(), start: Some(start) }
+    }
+
+    /// The session as recipe text.
+    ///
+    /// # Errors
+    /// Serialisation failed (a bug).
+    pub fn to_toml(&self, dir: Option<&Path>) -> Result<String, SessionError> {
+        let text = self.recipe(dir).to_toml().map_err(|e| SessionError::Run(e.to_string()))?;
+        Ok(format!(
+            "# A spacewarp-modeler session: `spacewarp apply` on this file replays it.\n# {} gestures; start and adaptive surface below.\n{text}",
+            self.entries.len()
+        ))
+    }
+
+    /// Writes the session, atomically.
+    ///
+    /// # Errors
+    /// The file cannot be written (named).
+    pub fn save(&mut self, path: &Path) -> Result<(), SessionError> {
+        let text = self.to_toml(path.parent())?;
+        spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))?;
+        self.saved = Some(self.entries.len());
+        Ok(())
+    }
+
+    /// Writes the session to a recovery file (absolute paths), atomically.
+    ///
+    /// # Errors
+    /// The file cannot be written (named).
+    pub fn autosave(&self, path: &Path) -> Result<(), SessionError> {
+        let text = self.to_toml(None)?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| SessionError::File(format!("{}: {e}", dir.display())))?;
+        }
+        spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))
+    }
+
+    /// Whether there is work since the last save.
+    #[must_use]
+    pub fn unsaved(&self) -> bool {
+        self.saved != Some(self.entries.len()) && !(self.saved.is_none() && self.entries.is_empty())
+    }
+
+    /// Writes the current mesh in the format its extension names, atomically.
+    ///
+    /// # Errors
+    /// The file cannot be written, or the format is unknown (named).
+    pub fn export(&self, path: &Path) -> Result<(), SessionError> {
+        spacewarp_mesh::io::write(&self.mesh, path, Default::default()).map_err(|e| SessionError::File(e.to_string()))
+    }
+}
+
+/// An `[adaptive]` table with L_max = `edge_max` and the other parameters at
+/// their defaults.
+#[must_use]
+pub fn detail_spec(edge_max: f64) -> AdaptiveSpec {
+    AdaptiveSpec { edge_max, edge_min: None, angle_max_deg: 20.0, angle_min_deg: 5.0 }
+}
+
+impl Session {
+    /// An icosphere session without the adaptive surface (it cannot fail).
+    #[must_use]
+    pub fn plain_sphere(level: u32) -> Self {
+        let level = level.min(StartSpec::MAX_LEVEL);
+        let mut mesh = spacewarp_mesh::primitives::icosphere(1.0, level);
+        if mesh.normals().is_none() {
+            mesh.recompute_normals();
+        }
+        Self {
+            start: StartSpec::Icosphere { radius: 1.0, level },
+            start_dir: PathBuf::from("."),
+            start_volume: measure::volume(&mesh),
+            adaptive: None,
+            runner: Runner::new(mesh.clone(), None),
+            mesh,
+            entries: Vec::new(),
+            undo: Vec::new(),
+            redo: Vec::new(),
+            live: None,
+            saved: None,
+        }
+    }
+}

@@ -1,0 +1,412 @@
+//! The 3D viewport on wgpu: the smooth-shaded surface with the
+//! deformation's normals (eq. 2), a wireframe overlay, axes and a ground
+//! grid, depth-tested.
+//!
+//! The scene is rendered into a texture of the viewport's size, which egui
+//! then shows as an image: the scene gets its own depth buffer whatever
+//! egui's render pass has, and the same code draws in the window, in the
+//! browser and in the test harness's offscreen renderer.
+
+use eframe::egui;
+use eframe::egui_wgpu::{self, wgpu};
+use glam::{DMat4, DVec3};
+use spacewarp_mesh::Mesh;
+use wgpu::util::DeviceExt;
+
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Vertex {
+    pos: [f32; 3],
+    normal: [f32; 3],
+}
+
+/// A vertex of a line: position and colour (linear RGBA).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LineVertex {
+    /// Position.
+    pub pos: [f32; 3],
+    /// Colour.
+    pub color: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Uniforms {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    /// x: orthographic (1) or not; y: the wireframe's depth offset.
+    flags: [f32; 4],
+}
+
+const SHADER: &str = r"
+struct U { view_proj: mat4x4<f32>, eye: vec4<f32>, flags: vec4<f32> };
+@group(0) @binding(0) var<uniform> u: U;
+
+struct MeshOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f32>, @location(1) world: vec3<f32> };
+
+@vertex fn vs_mesh(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>) -> MeshOut {
+    var o: MeshOut;
+    o.clip = u.view_proj * vec4<f32>(pos, 1.0);
+    o.normal = normal;
+    o.world = pos;
+    return o;
+}
+
+@fragment fn fs_mesh(i: MeshOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    var n = normalize(i.normal);
+    var v = normalize(u.eye.xyz - i.world);
+    if (u.flags.x > 0.5) { v = normalize(u.eye.xyz); }
+    if (!front) { n = -n; }
+    let key = normalize(v + vec3<f32>(0.3, 0.2, 0.6));
+    let fill = normalize(vec3<f32>(-0.5, -0.3, 0.2));
+    let diffuse = max(dot(n, key), 0.0) * 0.75 + max(dot(n, fill), 0.0) * 0.2 + 0.08;
+    let h = normalize(key + v);
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.25;
+    var base = vec3<f32>(0.80, 0.62, 0.48);
+    if (!front) { base = vec3<f32>(0.35, 0.45, 0.75); }
+    return vec4<f32>(base * diffuse + vec3<f32>(spec), 1.0);
+}
+
+struct LineOut { @builtin(position) clip: vec4<f32>, @location(0) color: vec4<f32> };
+
+@vertex fn vs_line(@location(0) pos: vec3<f32>, @location(1) color: vec4<f32>) -> LineOut {
+    var o: LineOut;
+    o.clip = u.view_proj * vec4<f32>(pos, 1.0);
+    o.clip.z = o.clip.z - u.flags.y * o.clip.w;
+    o.color = color;
+    return o;
+}
+
+@fragment fn fs_line(i: LineOut) -> @location(0) vec4<f32> { return i.color; }
+";
+
+struct Target {
+    size: [u32; 2],
+    color: wgpu::Texture,
+    depth_view: wgpu::TextureView,
+    color_view: wgpu::TextureView,
+    id: egui::TextureId,
+}
+
+struct Geometry {
+    vertices: wgpu::Buffer,
+    triangles: wgpu::Buffer,
+    triangle_count: u32,
+    edge_vertices: wgpu::Buffer,
+    edge_count: u32,
+}
+
+/// The viewport's GPU resources.
+pub struct Gpu {
+    mesh_pipeline: wgpu::RenderPipeline,
+    line_pipeline: wgpu::RenderPipeline,
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    target: Option<Target>,
+    geometry: Option<Geometry>,
+}
+
+/// What one frame draws.
+pub struct Scene<'a> {
+    /// World to clip.
+    pub view_proj: DMat4,
+    /// The eye (for orthographic views, the view direction's opposite).
+    pub eye: DVec3,
+    /// Orthographic projection.
+    pub ortho: bool,
+    /// Draw the mesh's edges.
+    pub wireframe: bool,
+    /// Grid, axes and other lines (pairs of vertices).
+    pub lines: &'a [LineVertex],
+}
+
+fn pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    shader: &wgpu::ShaderModule,
+    entry: (&str, &str),
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    topology: wgpu::PrimitiveTopology,
+    blend: bool,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(entry.0),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some(entry.0),
+            compilation_options: Default::default(),
+            buffers,
+        },
+        primitive: wgpu::PrimitiveState { topology, cull_mode: None, ..Default::default() },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(entry.1),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR,
+                blend: blend.then_some(wgpu::BlendState::ALPHA_BLENDING),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+fn f32x3(p: DVec3) -> [f32; 3] {
+    p.as_vec3().to_array()
+}
+
+impl Gpu {
+    /// Creates the pipelines on the app's wgpu device.
+    #[must_use]
+    pub fn new(rs: &egui_wgpu::RenderState) -> Self {
+        let device = &rs.device;
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("spacewarp viewport"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("uniforms"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("viewport"),
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("uniforms"),
+            size: std::mem::size_of::<Uniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("uniforms"),
+            layout: &bgl,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() }],
+        });
+        let mesh_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+        };
+        let line_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<LineVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
+        };
+        let mesh_pipeline = pipeline(
+            device,
+            &layout,
+            &shader,
+            ("vs_mesh", "fs_mesh"),
+            &[Some(mesh_layout)],
+            wgpu::PrimitiveTopology::TriangleList,
+            false,
+        );
+        let line_pipeline = pipeline(
+            device,
+            &layout,
+            &shader,
+            ("vs_line", "fs_line"),
+            &[Some(line_layout)],
+            wgpu::PrimitiveTopology::LineList,
+            true,
+        );
+        Self { mesh_pipeline, line_pipeline, uniforms, bind_group, target: None, geometry: None }
+    }
+
+    /// Uploads a mesh: positions and normals as f32, triangles, and its edges.
+    pub fn upload(&mut self, rs: &egui_wgpu::RenderState, mesh: &Mesh) {
+        let vertices = vertex_buffer(mesh);
+        let device = &rs.device;
+        let triangles: Vec<u32> = mesh.faces().iter().flatten().copied().collect();
+        let mut edges: Vec<LineVertex> = Vec::with_capacity(mesh.faces().len() * 3);
+        let color = [0.1, 0.1, 0.12, 0.55];
+        for f in mesh.faces() {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                // Each edge of a closed mesh is in two faces, once each way: draw it once.
+                if a < b {
+                    edges.push(LineVertex { pos: vertices[a as usize].pos, color });
+                    edges.push(LineVertex { pos: vertices[b as usize].pos, color });
+                }
+            }
+        }
+        let buffer = |label: &str, contents: &[u8], usage| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+        };
+        self.geometry = Some(Geometry {
+            vertices: buffer("vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX),
+            triangles: buffer("triangles", bytemuck::cast_slice(&triangles), wgpu::BufferUsages::INDEX),
+            triangle_count: triangles.len() as u32,
+            edge_vertices: buffer("edges", bytemuck::cast_slice(&edges), wgpu::BufferUsages::VERTEX),
+            edge_count: edges.len() as u32,
+        });
+    }
+
+    /// Renders the scene into a texture of `size` pixels; returns its egui id.
+    pub fn render(&mut self, rs: &egui_wgpu::RenderState, size: [u32; 2], scene: &Scene<'_>) -> egui::TextureId {
+        let device = &rs.device;
+        let size = [size[0].clamp(1, 8192), size[1].clamp(1, 8192)];
+        if self.target.as_ref().is_none_or(|t| t.size != size) {
+            let texture = |format, usage| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("viewport"),
+                    size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage,
+                    view_formats: &[],
+                })
+            };
+            let color = texture(COLOR, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING);
+            let depth = texture(DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT);
+            let color_view = color.create_view(&Default::default());
+            let depth_view = depth.create_view(&Default::default());
+            let mut renderer = rs.renderer.write();
+            let id = match self.target.take() {
+                Some(old) => {
+                    renderer.update_egui_texture_from_wgpu_texture(
+                        device,
+                        &color_view,
+                        wgpu::FilterMode::Linear,
+                        old.id,
+                    );
+                    old.id
+                }
+                None => renderer.register_native_texture(device, &color_view, wgpu::FilterMode::Linear),
+            };
+            self.target = Some(Target { size, color, depth_view, color_view, id });
+        }
+        let Some(target) = &self.target else { return egui::TextureId::default() };
+        let vp = scene.view_proj.as_mat4();
+        let uniforms = Uniforms {
+            view_proj: vp.to_cols_array_2d(),
+            eye: [scene.eye.x as f32, scene.eye.y as f32, scene.eye.z as f32, 1.0],
+            flags: [f32::from(u8::from(scene.ortho)), 0.0, 0.0, 0.0],
+        };
+        rs.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&uniforms));
+        let lines = (!scene.lines.is_empty()).then(|| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("lines"),
+                contents: bytemuck::cast_slice(scene.lines),
+                usage: wgpu::BufferUsages::VERTEX,
+            })
+        });
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("viewport") });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("viewport"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.16, g: 0.17, b: 0.19, a: 1.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &target.depth_view,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            if let Some(g) = &self.geometry {
+                pass.set_pipeline(&self.mesh_pipeline);
+                pass.set_vertex_buffer(0, g.vertices.slice(..));
+                pass.set_index_buffer(g.triangles.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..g.triangle_count, 0, 0..1);
+                if scene.wireframe && g.edge_count > 0 {
+                    pass.set_pipeline(&self.line_pipeline);
+                    pass.set_vertex_buffer(0, g.edge_vertices.slice(..));
+                    pass.draw(0..g.edge_count, 0..1);
+                }
+            }
+            if let Some(lines) = &lines {
+                pass.set_pipeline(&self.line_pipeline);
+                pass.set_vertex_buffer(0, lines.slice(..));
+                pass.draw(0..scene.lines.len() as u32, 0..1);
+            }
+        }
+        rs.queue.submit([encoder.finish()]);
+        let _ = &target.color;
+        target.id
+    }
+}
+
+fn vertex_buffer(mesh: &Mesh) -> Vec<Vertex> {
+    let normals = mesh.normals();
+    mesh.positions()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Vertex {
+            pos: f32x3(*p),
+            normal: f32x3(normals.and_then(|n| n.get(i)).copied().unwrap_or(DVec3::Z)),
+        })
+        .collect()
+}
+
+/// The vertex buffer's bytes for a mesh (what an upload sends): the replay
+/// benchmark times this with the deformation.
+#[must_use]
+pub fn vertex_bytes(mesh: &Mesh) -> Vec<u8> {
+    bytemuck::cast_slice(&vertex_buffer(mesh)).to_vec()
+}
+
+/// The ground grid (the plane z = `z`, `n` lines each way over `half` around
+/// the origin) and the axes, as lines.
+#[must_use]
+pub fn grid_and_axes(half: f64, n: u32, z: f64, grid: bool, axes: bool) -> Vec<LineVertex> {
+    let mut out = Vec::new();
+    let mut line = |a: DVec3, b: DVec3, color: [f32; 4]| {
+        out.push(LineVertex { pos: f32x3(a), color });
+        out.push(LineVertex { pos: f32x3(b), color });
+    };
+    if grid {
+        let n = n.max(1);
+        for i in 0..=n {
+            let t = -half + 2.0 * half * f64::from(i) / f64::from(n);
+            let c = [0.5, 0.5, 0.55, 0.35];
+            line(DVec3::new(t, -half, z), DVec3::new(t, half, z), c);
+            line(DVec3::new(-half, t, z), DVec3::new(half, t, z), c);
+        }
+    }
+    if axes {
+        let l = half;
+        line(DVec3::new(0.0, 0.0, z), DVec3::new(l, 0.0, z), [0.9, 0.2, 0.2, 1.0]);
+        line(DVec3::new(0.0, 0.0, z), DVec3::new(0.0, l, z), [0.2, 0.8, 0.2, 1.0]);
+        line(DVec3::new(0.0, 0.0, z), DVec3::new(0.0, 0.0, z + l), [0.25, 0.4, 1.0, 1.0]);
+    }
+    out
+}

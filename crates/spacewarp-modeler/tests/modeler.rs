@@ -1,0 +1,354 @@
+//! The modeler driven headless through egui_kittest: controls are found by
+//! their AccessKit labels, drags are pointer events on the viewport.
+
+use eframe::egui::{self, Event, Modifiers, PointerButton, Pos2, Vec2};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use glam::DVec3;
+use spacewarp::recipe::Recipe;
+use spacewarp_mesh::adaptive::AdaptiveParams;
+use spacewarp_mesh::{measure, run, Mesh};
+use spacewarp_modeler::{App, Options};
+use std::path::Path;
+
+fn harness(options: Options) -> Harness<'static, App> {
+    Harness::builder().with_size(Vec2::new(1100.0, 720.0)).build_eframe(move |_cc| App::headless(options))
+}
+
+fn sphere_options(level: u32, dir: &Path) -> Options {
+    Options { open: None, recovery: Some(dir.join("recovery.toml")), level }
+}
+
+fn viewport_rect(h: &Harness<'_, App>) -> egui::Rect {
+    h.get_by_label("Viewport").rect()
+}
+
+/// A left-button drag in `steps` frames from `from` by `by` (points), with `modifiers`.
+fn drag(h: &mut Harness<'_, App>, from: Pos2, by: Vec2, steps: usize, modifiers: Modifiers) {
+    h.event(Event::PointerMoved(from));
+    h.step();
+    h.event_modifiers(Event::PointerButton { pos: from, button: PointerButton::Primary, pressed: true, modifiers }, modifiers);
+    h.step();
+    for i in 1..=steps {
+        let p = from + by * (i as f32 / steps as f32);
+        h.event_modifiers(Event::PointerMoved(p), modifiers);
+        h.step();
+    }
+    let end = from + by;
+    h.event_modifiers(Event::PointerButton { pos: end, button: PointerButton::Primary, pressed: false, modifiers }, modifiers);
+    h.step();
+    h.step();
+}
+
+fn centroid(m: &Mesh) -> DVec3 {
+    let (mut sum, mut area) = (DVec3::ZERO, 0.0);
+    for f in 0..m.faces().len() {
+        let [a, b, c] = m.triangle(f);
+        let w = (b - a).cross(c - a).length();
+        sum += (a + b + c) / 3.0 * w;
+        area += w;
+    }
+    sum / area
+}
+
+fn same(a: &Mesh, b: &Mesh) -> bool {
+    a.positions() == b.positions() && a.faces() == b.faces() && a.normals() == b.normals()
+}
+
+fn bits(p: DVec3) -> [u64; 3] {
+    [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+}
+
+/// The mesh the command line makes of a session file: `spacewarp apply`'s own functions.
+fn cli_replay(path: &Path) -> Mesh {
+    let recipe = run::read_recipe(path).unwrap();
+    let start = run::start_mesh(recipe.start.as_ref().unwrap(), path.parent().unwrap()).unwrap();
+    let params = run::adaptive_params(&recipe, &start, false, None).unwrap();
+    run::apply(&start, &recipe, params, || {}).unwrap()
+}
+
+#[test]
+fn a_grab_moves_the_vertices_near_the_pick_and_leaves_far_ones_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let before = h.state().session.mesh().clone();
+    let rect = viewport_rect(&h);
+    let reach = h.state().brush.radius * (1.0 + h.state().brush.strength);
+    drag(&mut h, rect.center(), Vec2::new(0.0, -60.0), 8, Modifiers::NONE);
+    let app = h.state();
+    assert_eq!(app.session.entries().len(), 1, "one gesture, one entry");
+    let after = app.session.mesh().clone();
+    // The pick point is where the viewport's centre ray meets the sphere: the eye side.
+    let eye = app.camera.eye();
+    let pick = eye.normalize();
+    // The surface near the pick moved up the screen (the camera's up vector): the area-weighted
+    // centroid moves along the drag, not across it.
+    let (right, up) = app.camera.right_up();
+    let shift = centroid(&after) - centroid(&before);
+    assert!(shift.dot(up) > 1e-3 && shift.dot(up) > 3.0 * shift.dot(right).abs(), "centroid moved by {shift}");
+    let after_set: std::collections::HashSet<[u64; 3]> = after.positions().iter().map(|p| bits(*p)).collect();
+    let mut far = 0;
+    for p in before.positions() {
+        if (*p - pick).length() > reach + 0.6 {
+            far += 1;
+            assert!(after_set.contains(&bits(*p)), "far vertex {p} moved");
+        }
+    }
+    assert!(far > 100, "{far}");
+}
+
+#[test]
+fn undo_restores_the_mesh_bit_for_bit_and_redo_reapplies_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let start = h.state().session.mesh().clone();
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center(), Vec2::new(40.0, -50.0), 6, Modifiers::NONE);
+    let one = h.state().session.mesh().clone();
+    drag(&mut h, rect.center() + Vec2::new(-30.0, 20.0), Vec2::new(-30.0, 30.0), 6, Modifiers::NONE);
+    let two = h.state().session.mesh().clone();
+    assert!(!same(&start, &one) && !same(&one, &two));
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().session.mesh(), &one), "undo restores the first gesture's mesh");
+    h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
+    h.run();
+    assert!(same(h.state().session.mesh(), &start), "Ctrl-Z restores the sphere");
+    assert_eq!(h.state().session.entries().len(), 0);
+    h.get_by_label("Redo").click();
+    h.run();
+    assert!(same(h.state().session.mesh(), &one));
+    h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, egui::Key::Z);
+    h.run();
+    assert!(same(h.state().session.mesh(), &two), "redo re-applies the second gesture");
+    assert_eq!(h.state().session.entries().len(), 2);
+}
+
+/// The largest distance from a vertex's mirror image (x → −x) to the nearest vertex.
+fn asymmetry(m: &Mesh) -> f64 {
+    let mut worst: f64 = 0.0;
+    for p in m.positions() {
+        let q = DVec3::new(-p.x, p.y, p.z);
+        let d = m.positions().iter().map(|r| (*r - q).length()).fold(f64::INFINITY, f64::min);
+        worst = worst.max(d);
+    }
+    worst
+}
+
+/// Mirror X: the tool's image moves with it (eq. 59–62). On the plain
+/// surface the mesh stays symmetric to 1e-12. The adaptive surface splits
+/// and collapses edges in the order of their indices, which the mirror does
+/// not preserve, so there the shape is symmetric only up to its sampling
+/// (L_max); the map itself is symmetric either way.
+#[test]
+fn mirror_x_gives_a_symmetric_mesh() {
+    for adaptive in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = harness(sphere_options(3, dir.path()));
+        h.run();
+        if !adaptive {
+            h.get_by_label("Adaptive surface").click();
+            h.run();
+        }
+        assert_eq!(h.state().session.adaptive().is_some(), adaptive);
+        h.get_by_label("Mirror X").click();
+        h.run();
+        assert!(h.state().brush.mirror[0]);
+        let rect = viewport_rect(&h);
+        drag(&mut h, rect.center() + Vec2::new(50.0, -20.0), Vec2::new(30.0, -40.0), 6, Modifiers::NONE);
+        drag(&mut h, rect.center() + Vec2::new(-40.0, 30.0), Vec2::new(0.0, 40.0), 6, Modifiers::NONE);
+        let m = h.state().session.mesh().clone();
+        assert_eq!(h.state().session.entries().len(), 2);
+        let sphere = spacewarp_mesh::primitives::icosphere(1.0, 3);
+        assert!((measure::volume(&m) - measure::volume(&sphere)).abs() > 1e-3, "the gestures changed the shape");
+        let worst = asymmetry(&m);
+        match h.state().session.adaptive() {
+            None => assert!(worst <= 1e-12, "the mirror image of some vertex is {worst} from the nearest vertex"),
+            Some(a) => assert!(worst <= a.edge_max, "asymmetry {worst} beyond the sampling {}", a.edge_max),
+        }
+    }
+}
+
+#[test]
+fn a_saved_session_replays_identically_through_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let rect = viewport_rect(&h);
+    for (i, tool) in ["Grab (G)", "Rotate (R)", "Scale (S)", "Pull (P)"].into_iter().enumerate() {
+        h.get_by_label(tool).click();
+        h.run();
+        let off = Vec2::new(25.0 * i as f32 - 40.0, 15.0 - 10.0 * i as f32);
+        drag(&mut h, rect.center() + off, Vec2::new(35.0, -25.0), 5, Modifiers::NONE);
+    }
+    // Grab along the normal, with Ctrl.
+    h.get_by_label("Grab (G)").click();
+    h.run();
+    drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::CTRL);
+    assert_eq!(h.state().session.entries().len(), 5);
+    // Save through the menu and the in-app file browser.
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Save session as…").click();
+    h.run();
+    let path = dir.path().join("session.toml");
+    h.get_by_label("File name").focus();
+    h.run();
+    h.key_press_modifiers(Modifiers::COMMAND, egui::Key::A);
+    h.get_by_label("File name").type_text(path.to_str().unwrap());
+    h.run();
+    h.get_by_label("Save").click();
+    h.run();
+    assert!(path.exists(), "saved: {:?}", h.state().error);
+    assert!(!h.state().session.unsaved());
+    let replayed = cli_replay(&path);
+    let shown = h.state().session.mesh();
+    assert_eq!(replayed.positions(), shown.positions(), "vertex arrays");
+    assert_eq!(replayed.faces(), shown.faces(), "face arrays");
+    // Opening the session replays it too.
+    let reopened = spacewarp_modeler::Session::open_session(&path).unwrap();
+    assert_eq!(reopened.mesh().positions(), shown.positions());
+}
+
+#[test]
+fn a_bad_file_shows_its_error_and_keeps_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.obj");
+    std::fs::write(&bad, "v 0 0 0\nv 1 0 0\nv 0 1 nope\nf 1 2 3\n").unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center(), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
+    let before = h.state().session.mesh().clone();
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Open…").click();
+    h.run();
+    h.get_by_label("File name").focus();
+    h.run();
+    h.get_by_label("File name").type_text(bad.to_str().unwrap());
+    h.run();
+    h.get_by_label("Open").click();
+    h.run();
+    let error = h.state().error.clone().expect("an error is shown");
+    assert!(error.contains("bad.obj") && error.contains('3'), "names the file and the line: {error}");
+    assert!(h.query_by_label_contains("bad.obj").is_some(), "the error is in the window");
+    assert!(same(h.state().session.mesh(), &before), "the current mesh is kept");
+    assert_eq!(h.state().session.entries().len(), 1, "and its gesture");
+}
+
+#[test]
+fn an_invalid_recipe_in_the_panel_shows_its_field_path_and_a_valid_one_applies() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Recipe panel").click();
+    h.run();
+    h.state_mut().recipe_text = "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 1.0], radius = -0.2 }\nmotion = { translate = [0.0, 0.0, 0.5] }\n".into();
+    h.run();
+    assert!(h.query_by_label_contains("deform[0].tool.radius").is_some(), "field path shown: {:?}", h.state().recipe_problem());
+    // Broken syntax: a line and column, no crash; typing into it keeps the app alive.
+    h.get_by_label("Recipe TOML").focus();
+    h.get_by_label("Recipe TOML").type_text("[[[ nonsense");
+    h.run();
+    assert!(h.state().recipe_problem().is_some_and(|p| p.contains("line")));
+    h.state_mut().recipe_text = spacewarp_modeler::app::EXAMPLE_RECIPE.into();
+    h.run();
+    let before = h.state().session.mesh().clone();
+    h.get_by_label("Apply recipe").click();
+    h.run();
+    assert_eq!(h.state().session.entries().len(), 1);
+    assert!(!same(&before, h.state().session.mesh()));
+}
+
+#[test]
+fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
+    let dir = tempfile::tempdir().unwrap();
+    // A long scripted session, replayed by the real program, which autosaves after every gesture; killed mid-way.
+    let session = dir.path().join("long.toml");
+    spacewarp_modeler::replay::scripted(4, 40, 12, false, 7).unwrap().save(&session).unwrap();
+    let recovery = dir.path().join("recovery.toml");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_spacewarp-modeler"))
+        .arg("--replay")
+        .arg(&session)
+        .arg("--recovery")
+        .arg(&recovery)
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let full = Recipe::from_toml(&std::fs::read_to_string(&session).unwrap()).unwrap();
+    loop {
+        let n = std::fs::read_to_string(&recovery).ok().and_then(|t| Recipe::from_toml(&t).ok()).map_or(0, |r| r.deform.len());
+        if n >= 3 || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    let saved = Recipe::from_toml(&std::fs::read_to_string(&recovery).unwrap()).unwrap();
+    let k = saved.deform.len();
+    assert!(k >= 3, "{k}");
+    assert!(k < full.deform.len() || status.success(), "killed mid-way: {k} of {}", full.deform.len());
+    assert_eq!(saved.deform[..], full.deform[..k], "every gesture before the kill, as it was");
+    // The next start offers to restore it; restoring gives the mesh of those gestures.
+    let mut h = harness(Options { open: None, recovery: Some(recovery.clone()), level: 3 });
+    h.run();
+    assert!(h.state().offers_restore());
+    h.get_by_label("Restore").click();
+    h.run();
+    assert_eq!(h.state().session.entries().len(), k);
+    let expected = cli_replay(&recovery);
+    assert_eq!(h.state().session.mesh().positions(), expected.positions());
+}
+
+/// The session of the README: 50 gestures made by scripted drags through the
+/// harness, each tool in turn, saved, replayed by the command line, free of
+/// self-intersections; and 50 pulls, which keep the volume.
+#[test]
+fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
+    for pull_only in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = harness(sphere_options(4, dir.path()));
+        h.run();
+        h.state_mut().brush.radius = 0.18;
+        let rect = viewport_rect(&h);
+        let tools = ["Grab (G)", "Rotate (R)", "Scale (S)", "Pull (P)"];
+        let mut rng = spacewarp_modeler::replay::Rng::new(11);
+        let r = rect.height() * 0.25;
+        for g in 0..50 {
+            let tool = if pull_only { "Pull (P)" } else { tools[g % 4] };
+            h.get_by_label(tool).click();
+            h.run();
+            let a = std::f32::consts::TAU * rng.next() as f32;
+            let from = rect.center() + Vec2::new(a.cos(), a.sin()) * r * rng.next() as f32;
+            let by = Vec2::new(a.cos(), a.sin()) * 24.0;
+            drag(&mut h, from, by, 4, Modifiers::NONE);
+            // Turn the shape now and then, so that the gestures go all around it.
+            if g % 5 == 4 {
+                h.state_mut().camera.yaw += 1.3;
+                h.state_mut().camera.pitch = 0.8 * (rng.next() - 0.5);
+                h.run();
+            }
+        }
+        assert_eq!(h.state().session.entries().len(), 50, "every drag made a gesture");
+        let path = dir.path().join("fifty.toml");
+        h.state_mut().save_session(&path);
+        let shown = h.state().session.mesh().clone();
+        let replayed = cli_replay(&path);
+        assert_eq!(replayed.positions(), shown.positions());
+        assert_eq!(replayed.faces(), shown.faces());
+        assert_eq!(measure::self_intersections(&shown), 0, "no self-intersection (pull only: {pull_only})");
+        if pull_only {
+            let v = h.state().session.relative_volume();
+            assert!((v - 1.0).abs() <= 1e-3, "volume {v}");
+        }
+        if std::env::var_os("SPACEWARP_KEEP_SESSION").is_some() {
+            let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join(if pull_only { "fifty_pulls.toml" } else { "fifty.toml" });
+            std::fs::copy(&path, keep).unwrap();
+        }
+        let _ = AdaptiveParams::new(1.0);
+    }
+}
