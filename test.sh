@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Every test of the project: the Rust workspace's, then the Python package's
+# Every test of the project: the Rust workspace's (with the modeler's viewport
+# rendering tests where a Vulkan driver is installed), then the Python package's
 # (built once as an abi3 wheel, tested under numpy 2.x and numpy 1.26, the
 # one Blender ships), then the Blender extension's under bpy 5.0.1 (Blender as
 # a Python module, headless). Python environments go to .venv-np2, .venv-np1
@@ -9,6 +10,20 @@ cd "$(dirname "$0")"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-auto}"
 
 cargo test --workspace --locked
+# The modeler's viewport rendering tests need a wgpu adapter: a GPU, or Mesa's
+# software Vulkan driver (Debian's mesa-vulkan-drivers). On by default where a
+# Vulkan driver is installed; SPACEWARP_GPU_TESTS=1 forces them, =0 turns them off.
+gpu="${SPACEWARP_GPU_TESTS:-auto}"
+if [ "$gpu" = auto ]; then
+    gpu=0
+    if ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then gpu=1; fi
+fi
+if [ "$gpu" = 1 ]; then
+    echo "== viewport rendering tests (wgpu)"
+    cargo test --locked -p spacewarp-modeler --features gpu-tests --test render
+else
+    echo "== viewport rendering tests: NOT RUN (no Vulkan driver here; apt-get install mesa-vulkan-drivers, or SPACEWARP_GPU_TESTS=1)"
+fi
 cargo build --release --locked --bin spacewarp
 
 PYTHON="${PYTHON:-python3}"

@@ -437,3 +437,46 @@ fn every_kind_is_documented_and_drawn() {
         assert!(info.section.starts_with('§') && !info.summary.is_empty() && !info.params().is_empty(), "{k}");
     }
 }
+
+/// A modeler session names its start shape in `[start]`: `apply` then needs
+/// no input, and gives what the library's runner gives, bit for bit.
+#[test]
+fn a_session_with_a_start_table_applies_without_an_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session.toml");
+    let text = format!(
+        "[start.icosphere]\nlevel = 3\n\n[adaptive]\nedge_max = 0.25\n\n{}",
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes/compose.toml"))
+            .unwrap()
+    );
+    std::fs::write(&session, &text).unwrap();
+    let out = dir.path().join("out.obj");
+    sw().arg("apply").arg(&session).arg("-o").arg(&out).assert().success();
+    let written = spacewarp_mesh::io::read(&out).unwrap();
+    let recipe = spacewarp::recipe::Recipe::from_toml(&text).unwrap();
+    let start = spacewarp_mesh::primitives::icosphere(1.0, 3);
+    let params = spacewarp_mesh::run::adaptive_params(&recipe, &start, false, None).unwrap();
+    let expected = spacewarp_mesh::run::apply(&start, &recipe, params, || {}).unwrap();
+    assert_eq!(written.positions(), expected.positions());
+    assert_eq!(written.faces(), expected.faces());
+    assert!(written.vertex_count() > start.vertex_count(), "the adaptive surface refined the pulled top");
+
+    // Without [start] and without an input: a usage error naming the recipe.
+    let plain = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes/twist.toml");
+    sw().arg("apply")
+        .arg(&plain)
+        .arg("-o")
+        .arg(dir.path().join("x.obj"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("twist.toml").and(predicate::str::contains("[start]")));
+    // A start out of range names its field.
+    std::fs::write(&session, "[start.icosphere]\nlevel = 40\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 10.0\n").unwrap();
+    sw().arg("apply")
+        .arg(&session)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("start.icosphere.level"));
+}

@@ -22,6 +22,9 @@ pub struct Options {
     pub recovery: Option<PathBuf>,
     /// The icosphere level of a new sphere.
     pub level: u32,
+    /// Orbit the camera for this many frames, print the frame rate as JSON
+    /// and close (the viewport's benchmark).
+    pub orbit_frames: Option<u32>,
 }
 
 /// The default recovery file: `$XDG_STATE_HOME/spacewarp-modeler/recovery.toml`
@@ -94,6 +97,7 @@ pub struct App {
     frame_ms: f64,
     f_key: Option<(Pos2, bool, bool)>,
     quit_ok: bool,
+    orbit: Option<(u32, u32, Option<web_time::Instant>)>,
 }
 
 impl App {
@@ -154,6 +158,7 @@ impl App {
             frame_ms: 0.0,
             f_key: None,
             quit_ok: false,
+            orbit: options.orbit_frames.map(|n| (n, 0, None)),
         };
         app.frame_all();
         app.fit_brush();
@@ -814,6 +819,34 @@ impl App {
         self.message = format!("{}: reading…", f.path().display());
     }
 
+    /// The orbit benchmark: turn the camera every frame; after the frames,
+    /// print the rate and close.
+    fn orbit_bench(&mut self, ctx: &egui::Context) {
+        let Some((total, done, start)) = &mut self.orbit else { return };
+        // The first frames open the window and upload the mesh: time from the third.
+        if *done == 2 {
+            *start = Some(web_time::Instant::now());
+        }
+        *done += 1;
+        self.camera.orbit(DVec2::new(6.0, 0.0));
+        if *done >= *total + 2 {
+            let secs = start.map_or(0.0, |s| s.elapsed().as_secs_f64());
+            let m = self.session.mesh();
+            println!(
+                "{{\"frames\": {total}, \"seconds\": {secs:.3}, \"fps\": {:.1}, \"vertices\": {}, \"faces\": {}, \"gpu\": {}}}",
+                f64::from(*total) / secs.max(1e-9),
+                m.vertex_count(),
+                m.faces().len(),
+                self.gpu.is_some()
+            );
+            self.orbit = None;
+            self.quit_ok = true;
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        } else {
+            ctx.request_repaint();
+        }
+    }
+
     /// Whether quitting now would lose work (the window then asks first).
     #[must_use]
     pub fn asking_to_quit(&self) -> bool {
@@ -854,6 +887,7 @@ impl eframe::App for App {
         if self.session.dragging() || self.f_key.is_some() {
             ctx.request_repaint();
         }
+        self.orbit_bench(ctx);
         self.frame_ms = t0.elapsed().as_secs_f64() * 1e3;
     }
 

@@ -41,13 +41,18 @@ mod native {
         /// With --replay: write the replayed mesh here.
         #[arg(short, long, requires = "replay")]
         output: Option<PathBuf>,
-        /// Write a scripted session (gestures on a sphere at --level, each tool in
-        /// turn, about 5 % of the surface under the tool) to this file, then exit.
+        /// Write a scripted session (gestures on a unit sphere: the icosphere at
+        /// --level, or FILE; each tool in turn, about 5 % of the surface under the
+        /// tool) to this file, then exit.
         #[arg(long, value_name = "SESSION")]
         script: Option<PathBuf>,
         /// With --script: the number of gestures.
         #[arg(long, default_value_t = 50)]
         gestures: usize,
+        /// Orbit the camera for this many frames in the window, print the frame rate
+        /// as JSON and close (the viewport's benchmark; open a large mesh with it).
+        #[arg(long, value_name = "FRAMES")]
+        orbit_bench: Option<u32>,
         /// The recovery file, written after every gesture (default: under
         /// $XDG_STATE_HOME or ~/.local/state, or $SPACEWARP_MODELER_RECOVERY).
         #[arg(long)]
@@ -57,7 +62,12 @@ mod native {
     pub fn main() -> ExitCode {
         let cli = Cli::parse();
         if let Some(path) = &cli.script {
-            return match replay::scripted(cli.level, cli.gestures, 12, false, 1).and_then(|mut s| s.save(path)) {
+            let start = match &cli.file {
+                Some(mesh) => spacewarp_modeler::Session::open_mesh(mesh, true),
+                None => spacewarp_modeler::Session::sphere(cli.level, true),
+            };
+            let scripted = start.and_then(|s| replay::scripted_on(s, cli.gestures, 12, false, 1));
+            return match scripted.and_then(|mut s| s.save(path)) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => fail(&e.to_string()),
             };
@@ -87,7 +97,12 @@ mod native {
                 Err(e) => fail(&e.to_string()),
             };
         }
-        let options = Options { open: cli.file, recovery: cli.recovery.or_else(app::default_recovery), level: cli.level };
+        let options = Options {
+            open: cli.file,
+            recovery: cli.recovery.or_else(app::default_recovery),
+            level: cli.level,
+            orbit_frames: cli.orbit_bench,
+        };
         let native = eframe::NativeOptions {
             viewport: eframe::egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("spacewarp-modeler"),
             ..Default::default()

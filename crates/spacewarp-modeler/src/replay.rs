@@ -124,9 +124,24 @@ impl Rng {
 /// # Errors
 /// A gesture the library refuses (a bug).
 pub fn scripted(level: u32, gestures: usize, frames: usize, pull_only: bool, seed: u64) -> Result<Session, SessionError> {
-    let mut session = Session::sphere(level, true)?;
+    scripted_on(Session::sphere(level, true)?, gestures, frames, pull_only, seed)
+}
+
+/// [`scripted`] gestures on a given session's shape (a unit sphere of any
+/// sampling): the tool's radius is 0.2 and its influence reaches 0.45, the
+/// cap of (1 − cos 0.45)/2 ≈ 5 % of the sphere.
+///
+/// # Errors
+/// A gesture the library refuses (a bug).
+pub fn scripted_on(
+    mut session: Session,
+    gestures: usize,
+    frames: usize,
+    pull_only: bool,
+    seed: u64,
+) -> Result<Session, SessionError> {
     let mut rng = Rng::new(seed);
-    let mut brush = Brush { radius: 0.2, strength: 1.0, ..Brush::default() };
+    let mut brush = Brush { radius: 0.2, strength: 1.25, ..Brush::default() };
     for g in 0..gestures {
         brush.kind = if pull_only { ToolKind::Pull } else { ToolKind::ALL[g % 4] };
         let dir = rng.direction();

@@ -16,7 +16,7 @@ fn harness(options: Options) -> Harness<'static, App> {
 }
 
 fn sphere_options(level: u32, dir: &Path) -> Options {
-    Options { open: None, recovery: Some(dir.join("recovery.toml")), level }
+    Options { open: None, recovery: Some(dir.join("recovery.toml")), level, orbit_frames: None }
 }
 
 fn viewport_rect(h: &Harness<'_, App>) -> egui::Rect {
@@ -294,7 +294,7 @@ fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
     assert!(k < full.deform.len() || status.success(), "killed mid-way: {k} of {}", full.deform.len());
     assert_eq!(saved.deform[..], full.deform[..k], "every gesture before the kill, as it was");
     // The next start offers to restore it; restoring gives the mesh of those gestures.
-    let mut h = harness(Options { open: None, recovery: Some(recovery.clone()), level: 3 });
+    let mut h = harness(Options { open: None, recovery: Some(recovery.clone()), level: 3, orbit_frames: None });
     h.run();
     assert!(h.state().offers_restore());
     h.get_by_label("Restore").click();

@@ -639,6 +639,42 @@ impl KindSpec for ComposeSpec {
     }
 }
 
+#[cfg(test)]
+mod compose_tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// A compose entry is eq. 1: its children applied in order, as if they
+    /// were entries of their own; and its steps are the children's, so the
+    /// adaptive surface splits between them.
+    #[test]
+    fn compose_is_its_children_in_order() {
+        let text = |wrap: bool| {
+            let twist = r#"{ kind = "twist", range = [-1.0, 1.0], angle_deg = 40.0 }"#;
+            let bend = r#"{ kind = "bend", range = [0.0, 1.0], angle_deg = 30.0 }"#;
+            if wrap {
+                format!("[[deform]]\nkind = \"compose\"\nchildren = [{twist}, {bend}]\n")
+            } else {
+                format!("deform = [{twist}, {bend}]\n")
+            }
+        };
+        let one = Recipe::from_toml(&text(true)).unwrap().build().unwrap();
+        let two = Recipe::from_toml(&text(false)).unwrap().build().unwrap();
+        for p in [DVec3::new(0.3, -0.2, 0.7), DVec3::new(-0.5, 0.4, -0.1)] {
+            assert_eq!(one.apply(p), two.apply(p));
+        }
+        let f = &one.parts()[0];
+        assert_eq!(f.as_stepped().map(crate::Stepped::step_count), Some(2));
+        let empty = Recipe::from_toml("[[deform]]\nkind = \"compose\"\nchildren = []\n").unwrap();
+        assert!(empty.build().unwrap_err().to_string().contains("deform[0].children"));
+        let surface = Recipe::from_toml(
+            "[[deform]]\nkind = \"compose\"\nchildren = [{ kind = \"sfd\", field = { type = \"offset\", tool = { shape = \"ball\", center = [0.0, 0.0, 0.0], radius = 1.0 }, offset = 0.1 } }]\n",
+        )
+        .unwrap();
+        assert!(surface.build().unwrap_err().to_string().contains("deform[0].children[0]"));
+    }
+}
+
 fn weight(w: &WeightSpec) -> Result<Box<dyn WeightField>, ParamError> {
     match w {
         WeightSpec::Constant(v) => Ok(Box::new(ConstantWeight(finite("", *v)?))),
@@ -739,6 +775,14 @@ mod tests {
         children = [
             { kind = "twist", angle_deg = 30.0 },
             { kind = "shear", offset = 1.0 },
+        ]
+
+        [[deform]]
+        kind = "compose"
+        label = "grab"
+        children = [
+            { kind = "twist", angle_deg = 10.0 },
+            { kind = "sweeper", tool = { shape = "ball", center = [0.0, 0.0, 1.0], radius = 0.2 }, motion = { translate = [0.0, 0.1, 0.0] } },
         ]
 
         [[deform]]

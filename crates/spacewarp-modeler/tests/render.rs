@@ -1,0 +1,78 @@
+//! Rendering tests of the viewport: they need a wgpu adapter (a GPU, or
+//! Mesa's lavapipe on a machine without one), so they run with
+//! `--features gpu-tests`, which `.ci/run` turns on after installing
+//! Debian's `mesa-vulkan-drivers`. Without the feature this file is empty;
+//! with it and no adapter, the tests fail rather than skip.
+#![cfg(feature = "gpu-tests")]
+
+use eframe::egui::Vec2;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use glam::DVec2;
+use spacewarp_modeler::{App, Options};
+
+fn harness(dir: &std::path::Path) -> Harness<'static, App> {
+    let options = Options { open: None, recovery: Some(dir.join("recovery.toml")), level: 4, orbit_frames: None };
+    Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options))
+}
+
+fn pixel(img: &image::RgbaImage, x: f32, y: f32, ppp: f32) -> [u8; 4] {
+    img.get_pixel((x * ppp) as u32, (y * ppp) as u32).0
+}
+
+fn differs(a: [u8; 4], b: [u8; 4]) -> bool {
+    a.iter().zip(b).any(|(x, y)| x.abs_diff(y) > 12)
+}
+
+#[test]
+fn the_viewport_draws_the_shaded_sphere_where_the_camera_projects_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    h.run();
+    let rect = h.get_by_label("Viewport").rect();
+    let img = h.render().expect("a wgpu adapter renders the window (install mesa-vulkan-drivers)");
+    let ppp = img.width() as f32 / 900.0;
+    let background = pixel(&img, rect.min.x + 4.0, rect.max.y - 4.0, ppp);
+    let center = pixel(&img, rect.center().x, rect.center().y, ppp);
+    assert!(differs(center, background), "the sphere covers the centre: {center:?} vs {background:?}");
+    // The silhouette along the horizontal line through the centre spans the projected sphere.
+    let app = h.state();
+    let size = DVec2::new(f64::from(rect.width()), f64::from(rect.height()));
+    let (right, _) = app.camera.right_up();
+    let c = app.camera.project(glam::DVec3::ZERO, size).unwrap();
+    // The silhouette's half-width: the sphere's tangent cone seen from the eye.
+    let d = app.camera.eye().length();
+    let tangent = app.camera.eye().normalize() / d + right * (1.0 - 1.0 / (d * d)).sqrt();
+    let half = app.camera.project(tangent, size).unwrap().x - c.x;
+    let y = rect.min.y + c.y as f32;
+    let mut covered = 0.0;
+    let mut x = rect.min.x + 1.0;
+    while x < rect.max.x - 1.0 {
+        if differs(pixel(&img, x, y, ppp), background) {
+            covered += 1.0;
+        }
+        x += 1.0;
+    }
+    let expected = 2.0 * half;
+    assert!((covered - expected).abs() < 0.06 * expected + 6.0, "silhouette {covered} px, expected {expected:.1}");
+    // Lit from the eye's side: the centre is brighter than near the rim.
+    let rim = pixel(&img, rect.min.x + (c.x - 0.93 * half) as f32, y, ppp);
+    let lum = |p: [u8; 4]| u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
+    assert!(lum(center) > lum(rim), "centre {center:?} rim {rim:?}");
+    // The wireframe overlay changes the picture.
+    h.state_mut().wireframe = true;
+    h.run();
+    let wired = h.render().unwrap();
+    assert_ne!(wired.as_raw(), img.as_raw());
+    if let Some(path) = std::env::var_os("SPACEWARP_SCREENSHOT") {
+        wired.save(path).unwrap();
+    }
+}
+
+#[test]
+fn snapshot_of_the_modeler_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    h.run();
+    h.snapshot("modeler_sphere");
+}
