@@ -471,7 +471,8 @@ fn a_session_with_a_start_table_applies_without_an_input() {
         .code(2)
         .stderr(predicate::str::contains("twist.toml").and(predicate::str::contains("[start]")));
     // A start out of range names its field.
-    std::fs::write(&session, "[start.icosphere]\nlevel = 40\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 10.0\n").unwrap();
+    std::fs::write(&session, "[start.icosphere]\nlevel = 40\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 10.0\n")
+        .unwrap();
     sw().arg("apply")
         .arg(&session)
         .arg("-o")

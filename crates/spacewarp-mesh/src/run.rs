@@ -223,7 +223,7 @@ pub struct Stroke(StrokeState);
 #[derive(Clone, Debug)]
 enum StrokeState {
     Plain(Mesh),
-    Adaptive(AdaptiveMesh),
+    Adaptive(Box<AdaptiveMesh>),
 }
 
 impl Stroke {
@@ -282,7 +282,7 @@ impl Runner {
     /// The adaptive surface cannot take the mesh (not closed or not manifold).
     pub fn stroke(&self) -> Result<Stroke, RunError> {
         Ok(Stroke(match self.adaptive {
-            Some(params) => StrokeState::Adaptive(AdaptiveMesh::new(&self.mesh, params)?),
+            Some(params) => StrokeState::Adaptive(Box::new(AdaptiveMesh::new(&self.mesh, params)?)),
             None => StrokeState::Plain(self.mesh.clone()),
         }))
     }

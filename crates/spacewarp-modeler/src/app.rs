@@ -54,7 +54,10 @@ enum Drag {
 enum Dialog {
     None,
     /// A recovery file was found at start.
-    Restore { path: PathBuf, gestures: usize },
+    Restore {
+        path: PathBuf,
+        gestures: usize,
+    },
     /// Quitting with unsaved work.
     Quit,
 }
@@ -335,7 +338,12 @@ impl App {
             if i.modifiers.command {
                 return;
             }
-            for (key, kind) in [(Key::G, ToolKind::Grab), (Key::R, ToolKind::Rotate), (Key::S, ToolKind::Scale), (Key::P, ToolKind::Pull)] {
+            for (key, kind) in [
+                (Key::G, ToolKind::Grab),
+                (Key::R, ToolKind::Rotate),
+                (Key::S, ToolKind::Scale),
+                (Key::P, ToolKind::Pull),
+            ] {
                 if i.key_pressed(key) {
                     self.brush.kind = kind;
                 }
@@ -411,7 +419,9 @@ impl App {
             ui.add(egui::Slider::new(&mut self.brush.flatten, 0.2..=3.0).text("Flatten"));
         }
         let scale = self.session.mesh().bounding_box().map_or(1.0, |b| b.size().max_element().max(1e-9));
-        ui.add(egui::Slider::new(&mut self.brush.radius, scale * 0.01..=scale).logarithmic(true).text("Radius (F, [ ])"));
+        ui.add(
+            egui::Slider::new(&mut self.brush.radius, scale * 0.01..=scale).logarithmic(true).text("Radius (F, [ ])"),
+        );
         ui.add(egui::Slider::new(&mut self.brush.strength, 0.1..=4.0).logarithmic(true).text("Strength λ (Shift-F)"));
         ui.horizontal(|ui| {
             ui.label("Mirror");
@@ -552,7 +562,8 @@ impl App {
         response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "Viewport"));
         let vsize = DVec2::new(f64::from(rect.width()), f64::from(rect.height()));
         let local = |p: Pos2| DVec2::new(f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y));
-        let (modifiers, scroll, zoom, pointer) = ui.input(|i| (i.modifiers, i.smooth_scroll_delta, i.zoom_delta(), i.pointer.clone()));
+        let (modifiers, scroll, zoom, pointer) =
+            ui.input(|i| (i.modifiers, i.smooth_scroll_delta, i.zoom_delta(), i.pointer.clone()));
         // Zoom: wheel, pinch, ctrl-scroll.
         if response.hovered() {
             if scroll.y != 0.0 {
@@ -679,9 +690,7 @@ impl App {
 
     fn overlays(&self, painter: &egui::Painter, rect: Rect, vsize: DVec2) {
         let to_screen = |p: DVec3| {
-            self.camera
-                .project(p, vsize)
-                .map(|q| Pos2::new(rect.min.x + q.x as f32, rect.min.y + q.y as f32))
+            self.camera.project(p, vsize).map(|q| Pos2::new(rect.min.x + q.x as f32, rect.min.y + q.y as f32))
         };
         // The tool where the cursor meets the surface (or where the drag has it), and its mirror images.
         let center = self.session.tool_center().or(self.hover.map(|h| h.point));
@@ -693,7 +702,11 @@ impl App {
                     let r = (b - a).length();
                     let stroke = Stroke::new(if i == 0 { 2.0 } else { 1.0 }, color);
                     painter.circle_stroke(a, r, stroke);
-                    painter.circle_stroke(a, r * (1.0 + self.brush.strength as f32), Stroke::new(1.0, color.gamma_multiply(0.4)));
+                    painter.circle_stroke(
+                        a,
+                        r * (1.0 + self.brush.strength as f32),
+                        Stroke::new(1.0, color.gamma_multiply(0.4)),
+                    );
                 }
             }
         }
@@ -712,10 +725,20 @@ impl App {
                     to_screen(p)
                 };
                 let pts: Option<Vec<Pos2>> =
-                    [corner(lo[u], lo[v]), corner(hi[u], lo[v]), corner(hi[u], hi[v]), corner(lo[u], hi[v])].into_iter().collect();
+                    [corner(lo[u], lo[v]), corner(hi[u], lo[v]), corner(hi[u], hi[v]), corner(lo[u], hi[v])]
+                        .into_iter()
+                        .collect();
                 if let Some(pts) = pts {
-                    let color = [Color32::from_rgb(230, 80, 80), Color32::from_rgb(80, 200, 80), Color32::from_rgb(90, 120, 255)][axis];
-                    painter.add(egui::Shape::convex_polygon(pts.clone(), color.gamma_multiply(0.12), Stroke::new(1.0, color)));
+                    let color = [
+                        Color32::from_rgb(230, 80, 80),
+                        Color32::from_rgb(80, 200, 80),
+                        Color32::from_rgb(90, 120, 255),
+                    ][axis];
+                    painter.add(egui::Shape::convex_polygon(
+                        pts.clone(),
+                        color.gamma_multiply(0.12),
+                        Stroke::new(1.0, color),
+                    ));
                 }
             }
         }

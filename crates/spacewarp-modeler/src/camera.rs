@@ -87,10 +87,13 @@ impl Camera {
         let (right, up) = self.right_up();
         let h = self.half_height();
         if self.ortho {
-            let origin = self.eye() - self.forward() * self.distance * 50.0 + right * (ndc.x * h * aspect) + up * (ndc.y * h);
+            let origin =
+                self.eye() - self.forward() * self.distance * 50.0 + right * (ndc.x * h * aspect) + up * (ndc.y * h);
             Ray { origin, dir: self.forward() }
         } else {
-            let d = self.forward() + right * (ndc.x * aspect * (self.fov_y * 0.5).tan()) + up * (ndc.y * (self.fov_y * 0.5).tan());
+            let d = self.forward()
+                + right * (ndc.x * aspect * (self.fov_y * 0.5).tan())
+                + up * (ndc.y * (self.fov_y * 0.5).tan());
             Ray { origin: self.eye(), dir: d.normalize() }
         }
     }

@@ -39,7 +39,9 @@ impl FileBrowser {
             .unwrap_or_else(|| PathBuf::from("."));
         let name = match purpose {
             Purpose::Open => String::new(),
-            Purpose::SaveSession => near.and_then(Path::file_name).map_or("session.toml".into(), |n| n.to_string_lossy().into_owned()),
+            Purpose::SaveSession => {
+                near.and_then(Path::file_name).map_or("session.toml".into(), |n| n.to_string_lossy().into_owned())
+            }
             Purpose::Export => "model.obj".into(),
         };
         let mut b = Self { purpose, dir, name, entries: Vec::new(), problem: None };
@@ -58,8 +60,7 @@ impl FileBrowser {
                     }
                     let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
                     let ext = Path::new(&name).extension().map(|x| x.to_string_lossy().to_ascii_lowercase());
-                    let shown = is_dir
-                        || ext.as_deref().is_some_and(|x| x == "toml" || MESH_EXTENSIONS.contains(&x));
+                    let shown = is_dir || ext.as_deref().is_some_and(|x| x == "toml" || MESH_EXTENSIONS.contains(&x));
                     if shown {
                         self.entries.push((name, is_dir));
                     }

@@ -104,7 +104,9 @@ mod native {
             orbit_frames: cli.orbit_bench,
         };
         let native = eframe::NativeOptions {
-            viewport: eframe::egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("spacewarp-modeler"),
+            viewport: eframe::egui::ViewportBuilder::default()
+                .with_inner_size([1280.0, 800.0])
+                .with_title("spacewarp-modeler"),
             ..Default::default()
         };
         match eframe::run_native("spacewarp-modeler", native, Box::new(|cc| Ok(Box::new(App::new(cc, options))))) {

@@ -101,7 +101,7 @@ impl Rng {
         Self(seed)
     }
     /// Uniform in [0, 1).
-    pub fn next(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> f64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -110,8 +110,8 @@ impl Rng {
     }
     /// A unit vector, uniform on the sphere.
     pub fn direction(&mut self) -> DVec3 {
-        let z = 2.0 * self.next() - 1.0;
-        let a = std::f64::consts::TAU * self.next();
+        let z = 2.0 * self.uniform() - 1.0;
+        let a = std::f64::consts::TAU * self.uniform();
         let r = (1.0 - z * z).max(0.0).sqrt();
         DVec3::new(r * a.cos(), r * a.sin(), z)
     }
@@ -123,7 +123,13 @@ impl Rng {
 ///
 /// # Errors
 /// A gesture the library refuses (a bug).
-pub fn scripted(level: u32, gestures: usize, frames: usize, pull_only: bool, seed: u64) -> Result<Session, SessionError> {
+pub fn scripted(
+    level: u32,
+    gestures: usize,
+    frames: usize,
+    pull_only: bool,
+    seed: u64,
+) -> Result<Session, SessionError> {
     scripted_on(Session::sphere(level, true)?, gestures, frames, pull_only, seed)
 }
 

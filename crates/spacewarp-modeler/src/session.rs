@@ -143,7 +143,10 @@ impl Session {
     pub fn open_mesh(path: &Path, adaptive: bool) -> Result<Self, SessionError> {
         let mesh = spacewarp_mesh::io::read(path).map_err(|e| SessionError::File(e.to_string()))?;
         if mesh.faces().is_empty() {
-            return Err(SessionError::File(format!("{}: a point set; the modeler needs a triangle mesh", path.display())));
+            return Err(SessionError::File(format!(
+                "{}: a point set; the modeler needs a triangle mesh",
+                path.display()
+            )));
         }
         let file = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let closed = mesh.topology().is_closed() && mesh.topology().is_manifold(&mesh);
@@ -248,7 +251,10 @@ impl Session {
         let mut built = Vec::with_capacity(specs.len());
         for s in &specs {
             if s.is_surface() {
-                return Err(SessionError::Run(format!("`{}` moves a surface, not space: it cannot be a frame", s.kind())));
+                return Err(SessionError::Run(format!(
+                    "`{}` moves a surface, not space: it cannot be a frame",
+                    s.kind()
+                )));
             }
             built.push(s.build().map_err(|e| SessionError::Run(e.to_string()))?);
         }

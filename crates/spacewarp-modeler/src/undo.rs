@@ -33,11 +33,8 @@ fn encode<T: Copy + Eq + Hash>(target: &[T], base: &[T]) -> Vec<Op<T>> {
     let mut m = 0usize;
     let mut k = 0usize;
     while k < target.len() {
-        let from = if m < base.len() && base[m] == target[k] {
-            Some(m)
-        } else {
-            at.get(&target[k]).map(|&i| i as usize)
-        };
+        let from =
+            if m < base.len() && base[m] == target[k] { Some(m) } else { at.get(&target[k]).map(|&i| i as usize) };
         match from {
             Some(from) => {
                 let mut len = 0;
@@ -191,8 +188,7 @@ mod tests {
     fn renumbered_vertices_are_matched_by_value() {
         let base = icosphere(1.0, 2);
         // Drop vertex 0 (and its faces): every later index shifts by one.
-        let keep: Vec<[u32; 3]> =
-            base.faces().iter().filter(|f| !f.contains(&0)).map(|f| f.map(|v| v - 1)).collect();
+        let keep: Vec<[u32; 3]> = base.faces().iter().filter(|f| !f.contains(&0)).map(|f| f.map(|v| v - 1)).collect();
         let mut target = Mesh::new(base.positions()[1..].to_vec(), keep).unwrap();
         if let Some(n) = base.normals() {
             target = target.with_normals(n[1..].to_vec()).unwrap();

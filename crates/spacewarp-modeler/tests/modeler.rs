@@ -27,7 +27,10 @@ fn viewport_rect(h: &Harness<'_, App>) -> egui::Rect {
 fn drag(h: &mut Harness<'_, App>, from: Pos2, by: Vec2, steps: usize, modifiers: Modifiers) {
     h.event(Event::PointerMoved(from));
     h.step();
-    h.event_modifiers(Event::PointerButton { pos: from, button: PointerButton::Primary, pressed: true, modifiers }, modifiers);
+    h.event_modifiers(
+        Event::PointerButton { pos: from, button: PointerButton::Primary, pressed: true, modifiers },
+        modifiers,
+    );
     h.step();
     for i in 1..=steps {
         let p = from + by * (i as f32 / steps as f32);
@@ -35,7 +38,10 @@ fn drag(h: &mut Harness<'_, App>, from: Pos2, by: Vec2, steps: usize, modifiers:
         h.step();
     }
     let end = from + by;
-    h.event_modifiers(Event::PointerButton { pos: end, button: PointerButton::Primary, pressed: false, modifiers }, modifiers);
+    h.event_modifiers(
+        Event::PointerButton { pos: end, button: PointerButton::Primary, pressed: false, modifiers },
+        modifiers,
+    );
     h.step();
     h.step();
 }
@@ -248,7 +254,11 @@ fn an_invalid_recipe_in_the_panel_shows_its_field_path_and_a_valid_one_applies()
     h.run();
     h.state_mut().recipe_text = "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 1.0], radius = -0.2 }\nmotion = { translate = [0.0, 0.0, 0.5] }\n".into();
     h.run();
-    assert!(h.query_by_label_contains("deform[0].tool.radius").is_some(), "field path shown: {:?}", h.state().recipe_problem());
+    assert!(
+        h.query_by_label_contains("deform[0].tool.radius").is_some(),
+        "field path shown: {:?}",
+        h.state().recipe_problem()
+    );
     // Broken syntax: a line and column, no crash; typing into it keeps the app alive.
     h.get_by_label("Recipe TOML").focus();
     h.get_by_label("Recipe TOML").type_text("[[[ nonsense");
@@ -280,7 +290,10 @@ fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
     let t0 = std::time::Instant::now();
     let full = Recipe::from_toml(&std::fs::read_to_string(&session).unwrap()).unwrap();
     loop {
-        let n = std::fs::read_to_string(&recovery).ok().and_then(|t| Recipe::from_toml(&t).ok()).map_or(0, |r| r.deform.len());
+        let n = std::fs::read_to_string(&recovery)
+            .ok()
+            .and_then(|t| Recipe::from_toml(&t).ok())
+            .map_or(0, |r| r.deform.len());
         if n >= 3 || t0.elapsed().as_secs() > 120 {
             break;
         }
@@ -322,14 +335,14 @@ fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
             let tool = if pull_only { "Pull (P)" } else { tools[g % 4] };
             h.get_by_label(tool).click();
             h.run();
-            let a = std::f32::consts::TAU * rng.next() as f32;
-            let from = rect.center() + Vec2::new(a.cos(), a.sin()) * r * rng.next() as f32;
+            let a = std::f32::consts::TAU * rng.uniform() as f32;
+            let from = rect.center() + Vec2::new(a.cos(), a.sin()) * r * rng.uniform() as f32;
             let by = Vec2::new(a.cos(), a.sin()) * 24.0;
             drag(&mut h, from, by, 4, Modifiers::NONE);
             // Turn the shape now and then, so that the gestures go all around it.
             if g % 5 == 4 {
                 h.state_mut().camera.yaw += 1.3;
-                h.state_mut().camera.pitch = 0.8 * (rng.next() - 0.5);
+                h.state_mut().camera.pitch = 0.8 * (rng.uniform() - 0.5);
                 h.run();
             }
         }
@@ -346,7 +359,8 @@ fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
             assert!((v - 1.0).abs() <= 1e-3, "volume {v}");
         }
         if std::env::var_os("SPACEWARP_KEEP_SESSION").is_some() {
-            let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join(if pull_only { "fifty_pulls.toml" } else { "fifty.toml" });
+            let keep =
+                Path::new(env!("CARGO_TARGET_TMPDIR")).join(if pull_only { "fifty_pulls.toml" } else { "fifty.toml" });
             std::fs::copy(&path, keep).unwrap();
         }
         let _ = AdaptiveParams::new(1.0);

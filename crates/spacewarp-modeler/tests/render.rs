@@ -5,7 +5,7 @@
 //! with it and no adapter, the tests fail rather than skip.
 #![cfg(feature = "gpu-tests")]
 
-use eframe::egui::Vec2;
+use eframe::egui::{self, Vec2};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::DVec2;
@@ -64,9 +64,27 @@ fn the_viewport_draws_the_shaded_sphere_where_the_camera_projects_it() {
     h.run();
     let wired = h.render().unwrap();
     assert_ne!(wired.as_raw(), img.as_raw());
-    if let Some(path) = std::env::var_os("SPACEWARP_SCREENSHOT") {
-        wired.save(path).unwrap();
-    }
+}
+
+/// The README's screenshot: `SPACEWARP_SCREENSHOT=docs/modeler.png
+/// SPACEWARP_SESSION=fifty.toml cargo test -p spacewarp-modeler --features
+/// gpu-tests --test render -- --ignored`.
+#[test]
+#[ignore = "writes the README's screenshot; run by hand"]
+fn screenshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let open = std::env::var_os("SPACEWARP_SESSION").map(std::path::PathBuf::from);
+    let options = Options { open, recovery: Some(dir.path().join("recovery.toml")), level: 5, orbit_frames: None };
+    let mut h =
+        Harness::builder().with_size(Vec2::new(1280.0, 760.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    h.run();
+    h.state_mut().brush.mirror[0] = true;
+    h.state_mut().recipe_panel = true;
+    let rect = h.get_by_label("Viewport").rect();
+    h.hover_at(rect.center() + Vec2::new(40.0, -60.0));
+    h.run();
+    let img = h.render().unwrap();
+    img.save(std::env::var_os("SPACEWARP_SCREENSHOT").expect("SPACEWARP_SCREENSHOT names the PNG")).unwrap();
 }
 
 #[test]
@@ -74,5 +92,7 @@ fn snapshot_of_the_modeler_window() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(dir.path());
     h.run();
+    // The status bar shows the last frame's time, which varies: masked.
+    h.mask(egui::Rect::from_min_max(egui::pos2(0.0, 570.0), egui::pos2(900.0, 600.0)));
     h.snapshot("modeler_sphere");
 }

@@ -96,7 +96,10 @@ impl StartSpec {
         match self {
             Self::Icosphere { radius, level } => {
                 if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(ParamError::invalid("start.icosphere.radius", format!("must be finite and > 0, got {radius}")));
+                    return Err(ParamError::invalid(
+                        "start.icosphere.radius",
+                        format!("must be finite and > 0, got {radius}"),
+                    ));
                 }
                 if *level > Self::MAX_LEVEL {
                     return Err(ParamError::invalid(
@@ -934,12 +937,11 @@ mod tests {
         let stages = r.stages().unwrap();
         assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_)]));
         assert!(r.build().unwrap_err().field().ends_with("kind"));
-        let space_only =
-            Recipe {
-                deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
-                adaptive: None,
-                start: None,
-            };
+        let space_only = Recipe {
+            deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
+            adaptive: None,
+            start: None,
+        };
         let f = space_only.build().unwrap();
         let p = f.apply(DVec3::new(0.2, 0.3, 0.4));
         assert!(p.is_finite());

@@ -83,8 +83,7 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         e @ RunError::Param(_) => in_recipe(&e),
         e => Failure::Internal(e.to_string()),
     })?;
-    run::check_finite(&mesh).map_err(|e| {
-        Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display()))
-    })?;
+    run::check_finite(&mesh)
+        .map_err(|e| Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display())))?;
     io::write(&mesh, &a.output, a.write.into()).map_err(input)
 }
