@@ -238,6 +238,44 @@ fn angle(a: DVec3, b: DVec3) -> f64 {
     a.dot(b).clamp(-1.0, 1.0).acos()
 }
 
+/// Whether the faces around every vertex form one fan: walking from a face
+/// across the edge before the vertex's corner (to its twin) comes back after
+/// visiting every face at the vertex.
+fn single_fans(faces: &[[u32; 3]], twin: &[u32], vertices: usize) -> bool {
+    let mut corners = vec![0u32; vertices];
+    let mut first = vec![NONE; vertices];
+    for (f, t) in faces.iter().enumerate() {
+        for (k, &v) in t.iter().enumerate() {
+            corners[v as usize] += 1;
+            if first[v as usize] == NONE {
+                first[v as usize] = (3 * f + k) as u32;
+            }
+        }
+    }
+    (0..vertices).all(|v| {
+        let start = first[v];
+        if start == NONE {
+            return true;
+        }
+        let mut c = start;
+        let mut seen = 0u32;
+        loop {
+            seen += 1;
+            if seen > corners[v] {
+                return false;
+            }
+            // The edge into v in this face is the corner before c; its twin runs out of v in the next face.
+            let (f, k) = (c / 3, c % 3);
+            let into = 3 * f + (k + 2) % 3;
+            c = twin[into as usize];
+            if c == start {
+                break;
+            }
+        }
+        seen == corners[v]
+    })
+}
+
 /// The fictitious vertex c(½) of eq. 72–74 (with the normals restored).
 #[inline]
 #[must_use]
@@ -254,14 +292,20 @@ impl AdaptiveMesh {
     /// Invalid parameters, or a mesh with a boundary or non-manifold edges.
     pub fn new(mesh: &Mesh, params: AdaptiveParams) -> Result<Self, AdaptiveError> {
         params.validate()?;
-        let topo = mesh.topology();
-        if mesh.faces().is_empty() || !topo.is_closed() || !topo.is_manifold(mesh) {
-            return Err(AdaptiveError::NotClosed(format!(
-                "{} faces, closed: {}, manifold: {}",
-                mesh.faces().len(),
-                topo.is_closed(),
-                topo.is_manifold(mesh)
-            )));
+        let not_closed = || {
+            let topo = mesh.topology();
+            let (closed, manifold) = (topo.is_closed(), topo.is_manifold(mesh));
+            if closed && manifold && !mesh.faces().is_empty() {
+                AdaptiveError::NotClosed("faces are not consistently oriented".into())
+            } else {
+                AdaptiveError::NotClosed(format!(
+                    "{} faces, closed: {closed}, manifold: {manifold}",
+                    mesh.faces().len()
+                ))
+            }
+        };
+        if mesh.faces().is_empty() {
+            return Err(not_closed());
         }
         let mut m = mesh.clone();
         if m.normals().is_none() {
@@ -270,20 +314,30 @@ impl AdaptiveMesh {
         let pos = m.positions().to_vec();
         let nrm = m.normals().map(<[DVec3]>::to_vec).unwrap_or_default();
         let faces = m.faces().to_vec();
+        // Closed, manifold and consistently oriented, checked on the half-edges
+        // (one pass, no per-edge lists): every directed edge once, each with
+        // its reverse, and the faces around every vertex one fan.
         let mut corner_of: FxHashMap<(u32, u32), u32> = FxHashMap::default();
+        corner_of.reserve(3 * faces.len());
         for (f, t) in faces.iter().enumerate() {
             for k in 0..3 {
-                corner_of.insert((t[k], t[(k + 1) % 3]), (3 * f + k) as u32);
+                if corner_of.insert((t[k], t[(k + 1) % 3]), (3 * f + k) as u32).is_some() {
+                    return Err(not_closed());
+                }
             }
         }
         let mut twin = vec![NONE; 3 * faces.len()];
         for (f, t) in faces.iter().enumerate() {
             for k in 0..3 {
-                twin[3 * f + k] = corner_of.get(&(t[(k + 1) % 3], t[k])).copied().unwrap_or(NONE);
+                match corner_of.get(&(t[(k + 1) % 3], t[k])) {
+                    Some(&c) => twin[3 * f + k] = c,
+                    None => return Err(not_closed()),
+                }
             }
         }
-        if twin.contains(&NONE) {
-            return Err(AdaptiveError::NotClosed("faces are not consistently oriented".into()));
+        drop(corner_of);
+        if !single_fans(&faces, &twin, pos.len()) {
+            return Err(not_closed());
         }
         let mut vertex_face = vec![NONE; pos.len()];
         for (f, t) in faces.iter().enumerate() {
@@ -849,6 +903,49 @@ impl AdaptiveMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn tetrahedron(offset: f64, first: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
+        let p = vec![
+            DVec3::new(offset, 0.0, 0.0),
+            DVec3::new(offset + 1.0, 0.0, 0.0),
+            DVec3::new(offset, 1.0, 0.0),
+            DVec3::new(offset, 0.0, 1.0),
+        ];
+        let f = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]].map(|t: [u32; 3]| t.map(|v| v + first));
+        (p, f.to_vec())
+    }
+
+    /// Only closed, manifold, consistently oriented meshes are taken; the
+    /// half-edge checks agree with the mesh's topology.
+    #[test]
+    fn open_bowtie_and_misoriented_meshes_are_refused() {
+        let params = AdaptiveParams::new(0.5);
+        let (p, f) = tetrahedron(0.0, 0);
+        let tet = Mesh::new(p.clone(), f.clone()).unwrap();
+        assert!(AdaptiveMesh::new(&tet, params).is_ok());
+        let open = Mesh::new(p.clone(), f[..3].to_vec()).unwrap();
+        assert!(
+            matches!(AdaptiveMesh::new(&open, params), Err(AdaptiveError::NotClosed(m)) if m.contains("closed: false"))
+        );
+        let mut flipped = f.clone();
+        flipped[3] = [1, 3, 2];
+        let flipped = Mesh::new(p.clone(), flipped).unwrap();
+        assert!(AdaptiveMesh::new(&flipped, params).is_err());
+        // Two tetrahedra sharing one vertex: closed, every edge in two faces, but the vertex has two fans.
+        // The second is the first's point reflection through vertex 0 (at the origin), faces reversed.
+        let mut all = p.clone();
+        all.extend(p[1..].iter().map(|v| -*v));
+        let mut faces = f.clone();
+        faces.extend(f.iter().map(|t| {
+            let m = t.map(|v| if v == 0 { 0 } else { v + 3 });
+            [m[0], m[2], m[1]]
+        }));
+        let bowtie = Mesh::new(all, faces).unwrap();
+        assert!(bowtie.topology().is_closed() && !bowtie.topology().is_manifold(&bowtie));
+        assert!(
+            matches!(AdaptiveMesh::new(&bowtie, params), Err(AdaptiveError::NotClosed(m)) if m.contains("manifold: false"))
+        );
+    }
     use crate::{measure, primitives};
     use proptest::prelude::*;
     use spacewarp::blend::Sweeper;

@@ -84,6 +84,9 @@ pub struct App {
     pub recipe_text: String,
     /// Show the recipe panel.
     pub recipe_panel: bool,
+    /// The tool's radius in screen pixels (converted to world units where the
+    /// cursor meets the surface), instead of world units.
+    pub screen_radius: Option<f64>,
     /// The last error, shown until the next action.
     pub error: Option<String>,
     /// The last message.
@@ -148,6 +151,7 @@ impl App {
             level,
             recipe_text: EXAMPLE_RECIPE.to_string(),
             recipe_panel: false,
+            screen_radius: None,
             error,
             message: String::new(),
             session_path,
@@ -359,11 +363,13 @@ impl App {
             if i.key_pressed(Key::O) {
                 self.camera.ortho = !self.camera.ortho;
             }
-            if i.key_pressed(Key::OpenBracket) {
-                self.brush.radius /= 1.15;
-            }
-            if i.key_pressed(Key::CloseBracket) {
-                self.brush.radius *= 1.15;
+            for (key, k) in [(Key::OpenBracket, 1.0 / 1.15), (Key::CloseBracket, 1.15)] {
+                if i.key_pressed(key) {
+                    match &mut self.screen_radius {
+                        Some(px) => *px *= k,
+                        None => self.brush.radius *= k,
+                    }
+                }
             }
         });
         // F: tapped, frame all; held while the mouse moves, the radius (Shift: the strength).
@@ -385,6 +391,8 @@ impl App {
                 let k = (f64::from(dx) * 0.01).exp();
                 if *strength {
                     self.brush.strength = (self.brush.strength * k).clamp(0.05, 8.0);
+                } else if let Some(px) = &mut self.screen_radius {
+                    *px = (*px * k).clamp(2.0, 2000.0);
                 } else {
                     self.brush.radius *= k;
                 }
@@ -562,12 +570,42 @@ impl App {
         response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "Viewport"));
         let vsize = DVec2::new(f64::from(rect.width()), f64::from(rect.height()));
         let local = |p: Pos2| DVec2::new(f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y));
-        let (modifiers, scroll, zoom, pointer) =
-            ui.input(|i| (i.modifiers, i.smooth_scroll_delta, i.zoom_delta(), i.pointer.clone()));
-        // Zoom: wheel, pinch, ctrl-scroll.
-        if response.hovered() {
-            if scroll.y != 0.0 {
-                self.camera.zoom((f64::from(scroll.y) * 0.002).exp());
+        let (modifiers, zoom, pointer, wheels) = ui.input(|i| {
+            let wheels: Vec<(bool, Vec2)> = i
+                .events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::MouseWheel { unit, delta, modifiers, source, .. }
+                        if !modifiers.ctrl && !modifiers.command =>
+                    {
+                        // Fingers on a trackpad (or, when the platform does not say, scrolling by points).
+                        let fingers = match source {
+                            egui::MouseWheelSource::Trackpad | egui::MouseWheelSource::Momentum => true,
+                            egui::MouseWheelSource::Wheel => false,
+                            egui::MouseWheelSource::Unknown => *unit == egui::MouseWheelUnit::Point,
+                        };
+                        let points = match unit {
+                            egui::MouseWheelUnit::Point => 1.0,
+                            egui::MouseWheelUnit::Line => 40.0,
+                            egui::MouseWheelUnit::Page => 400.0,
+                        };
+                        Some((fingers, *delta * points))
+                    }
+                    _ => None,
+                })
+                .collect();
+            (i.modifiers, i.zoom_delta(), i.pointer.clone(), wheels)
+        });
+        if response.contains_pointer() {
+            // A mouse wheel zooms; a trackpad's two fingers orbit (with Shift, pan);
+            // a pinch or Ctrl-wheel zooms.
+            for (fingers, delta) in wheels {
+                let d = DVec2::new(f64::from(delta.x), f64::from(delta.y));
+                match fingers {
+                    true if modifiers.shift => self.camera.pan(-d, vsize.y),
+                    true => self.camera.orbit(-d),
+                    false => self.camera.zoom((d.y * 0.0025).exp()),
+                }
             }
             if zoom != 1.0 {
                 self.camera.zoom(f64::from(zoom));
@@ -578,6 +616,9 @@ impl App {
             (Drag::None | Drag::Tool { .. }, Some(p)) => pick(self.session.mesh(), &self.camera.ray(local(p), vsize)),
             _ => None,
         };
+        if let (Some(px), Some(h), false) = (self.screen_radius, self.hover, self.session.dragging()) {
+            self.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
+        }
         if response.drag_started() {
             let press = pointer.press_origin().unwrap_or(rect.center());
             let primary = pointer.button_down(egui::PointerButton::Primary);
@@ -586,6 +627,9 @@ impl App {
             self.drag = if middle || (!primary && modifiers.shift) {
                 Drag::Pan
             } else if primary {
+                if let (Some(px), Some(h)) = (self.screen_radius, hit) {
+                    self.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
+                }
                 match hit {
                     Some(h) if !modifiers.alt => match self.session.begin(&self.brush, h.point) {
                         Ok(()) => Drag::Tool { last: press, normal: h.normal },

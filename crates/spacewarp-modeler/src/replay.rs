@@ -25,8 +25,19 @@ pub struct Report {
     pub p95_ms: f64,
     /// Slowest frame.
     pub max_ms: f64,
+    /// Pressing the button: the adaptive surface made from the mesh (median, max).
+    pub press_ms: [f64; 2],
+    /// Releasing it: the gesture recorded, the undo step computed (median, max).
+    pub release_ms: [f64; 2],
+    /// The undo history's memory per step, in bytes (mean).
+    pub undo_bytes_per_step: usize,
     /// Threads the deformations ran on.
     pub threads: usize,
+}
+
+fn median_max(mut v: Vec<f64>) -> [f64; 2] {
+    v.sort_by(f64::total_cmp);
+    [percentile(&v, 0.5), v.last().copied().unwrap_or(0.0)]
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -51,18 +62,23 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
     let mut session = Session::new(start, dir, recipe.adaptive.clone())?;
     let first = session.mesh().vertex_count();
     let mut times = Vec::new();
+    let (mut press, mut release) = (Vec::new(), Vec::new());
     let mut sink = 0usize;
     for (i, spec) in recipe.deform.iter().enumerate() {
         match spec {
             Spec::Compose(c) => {
+                let t0 = web_time::Instant::now();
                 session.begin_labelled(c.label.as_deref().unwrap_or("gesture"))?;
+                press.push(t0.elapsed().as_secs_f64() * 1e3);
                 for child in &c.children {
                     let t0 = web_time::Instant::now();
                     session.frame(vec![child.clone()]).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
                     sink ^= crate::viewport::vertex_bytes(session.mesh()).len();
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
+                let t0 = web_time::Instant::now();
                 session.end();
+                release.push(t0.elapsed().as_secs_f64() * 1e3);
             }
             other => {
                 let t0 = web_time::Instant::now();
@@ -84,6 +100,9 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
         p50_ms: percentile(&sorted, 0.5),
         p95_ms: percentile(&sorted, 0.95),
         max_ms: sorted.last().copied().unwrap_or(0.0),
+        press_ms: median_max(press),
+        release_ms: median_max(release),
+        undo_bytes_per_step: session.history_bytes() / session.history().0.max(1),
         threads: rayon::current_num_threads(),
     };
     Ok((session, report))

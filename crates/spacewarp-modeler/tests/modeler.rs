@@ -366,3 +366,81 @@ fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
         let _ = AdaptiveParams::new(1.0);
     }
 }
+
+#[test]
+fn the_wheel_zooms_a_right_drag_orbits_and_a_trackpad_orbits() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(2, dir.path()));
+    h.run();
+    let c = viewport_rect(&h).center();
+    h.event(Event::PointerMoved(c));
+    let d0 = h.state().camera.distance;
+    let wheel = |source| Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Line,
+        delta: Vec2::new(0.0, 3.0),
+        phase: egui::TouchPhase::Move,
+        source,
+        modifiers: Modifiers::NONE,
+    };
+    h.event(wheel(egui::MouseWheelSource::Wheel));
+    h.run();
+    assert!(h.state().camera.distance < d0, "wheel up zooms in");
+    let yaw = h.state().camera.yaw;
+    h.event(Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: Vec2::new(30.0, 0.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Trackpad,
+        modifiers: Modifiers::NONE,
+    });
+    h.run();
+    assert!(h.state().camera.yaw != yaw, "two fingers orbit");
+    let yaw = h.state().camera.yaw;
+    h.event(Event::PointerButton {
+        pos: c,
+        button: PointerButton::Secondary,
+        pressed: true,
+        modifiers: Modifiers::NONE,
+    });
+    h.step();
+    for i in 1..=5 {
+        h.event(Event::PointerMoved(c + Vec2::new(12.0 * i as f32, 0.0)));
+        h.step();
+    }
+    h.event(Event::PointerButton {
+        pos: c + Vec2::new(60.0, 0.0),
+        button: PointerButton::Secondary,
+        pressed: false,
+        modifiers: Modifiers::NONE,
+    });
+    h.run();
+    assert!(h.state().camera.yaw != yaw, "a right-drag orbits");
+    assert_eq!(h.state().session.entries().len(), 0, "and does not model");
+    // F frames all: the sphere's box again.
+    h.state_mut().camera.distance = 50.0;
+    h.key_press(egui::Key::F);
+    h.run();
+    assert!((h.state().camera.distance - d0).abs() < 1e-9, "framed again: {} vs {d0}", h.state().camera.distance);
+}
+
+#[test]
+fn quitting_with_unsaved_work_asks_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(2, dir.path()));
+    h.run();
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::NONE);
+    assert!(h.state().session.unsaved());
+    assert!(dir.path().join("recovery.toml").exists(), "autosaved after the gesture");
+    h.input_mut().viewports.entry(egui::ViewportId::ROOT).or_default().events.push(egui::ViewportEvent::Close);
+    h.run();
+    assert!(h.state().asking_to_quit());
+    h.get_by_label("Cancel").click();
+    h.run();
+    assert!(!h.state().asking_to_quit(), "cancel keeps the window");
+    h.input_mut().viewports.entry(egui::ViewportId::ROOT).or_default().events.push(egui::ViewportEvent::Close);
+    h.run();
+    h.get_by_label("Quit without saving").click();
+    h.run();
+    assert!(!dir.path().join("recovery.toml").exists(), "work knowingly dropped leaves no recovery file");
+}
