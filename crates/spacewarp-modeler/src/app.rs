@@ -427,9 +427,19 @@ impl App {
             ui.add(egui::Slider::new(&mut self.brush.flatten, 0.2..=3.0).text("Flatten"));
         }
         let scale = self.session.mesh().bounding_box().map_or(1.0, |b| b.size().max_element().max(1e-9));
-        ui.add(
-            egui::Slider::new(&mut self.brush.radius, scale * 0.01..=scale).logarithmic(true).text("Radius (F, [ ])"),
-        );
+        match &mut self.screen_radius {
+            Some(px) => {
+                ui.add(egui::Slider::new(px, 4.0..=400.0).logarithmic(true).suffix(" px").text("Radius (F, [ ])"));
+            }
+            None => {
+                let slider = egui::Slider::new(&mut self.brush.radius, scale * 0.01..=scale).logarithmic(true);
+                ui.add(slider.text("Radius (F, [ ])"));
+            }
+        }
+        let mut screen = self.screen_radius.is_some();
+        if ui.checkbox(&mut screen, "Radius in screen pixels").changed() {
+            self.screen_radius = screen.then_some(40.0);
+        }
         ui.add(egui::Slider::new(&mut self.brush.strength, 0.1..=4.0).logarithmic(true).text("Strength λ (Shift-F)"));
         ui.horizontal(|ui| {
             ui.label("Mirror");
@@ -491,12 +501,13 @@ impl App {
         ui.heading("Recipe");
         ui.label("Any recipe, applied to the current mesh (Apply), as one step of the history.");
         let problem = self.recipe_problem();
+        let label = ui.label("Recipe TOML").id;
         egui::ScrollArea::vertical().max_height(ui.available_height() - 90.0).show(ui, |ui| {
             let edit = egui::TextEdit::multiline(&mut self.recipe_text)
                 .code_editor()
                 .desired_width(f32::INFINITY)
                 .desired_rows(20);
-            ui.add(edit).labelled_by(ui.label("Recipe TOML").id);
+            ui.add(edit).labelled_by(label);
         });
         match &problem {
             Some(p) => {

@@ -444,3 +444,27 @@ fn quitting_with_unsaved_work_asks_first() {
     h.run();
     assert!(!dir.path().join("recovery.toml").exists(), "work knowingly dropped leaves no recovery file");
 }
+
+#[test]
+fn a_radius_in_screen_pixels_becomes_world_units_where_the_cursor_meets_the_surface() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Radius in screen pixels").click();
+    h.run();
+    let rect = viewport_rect(&h);
+    h.hover_at(rect.center());
+    h.run();
+    let px = h.state().screen_radius.expect("screen radius on");
+    let app = h.state();
+    let hit_depth = app.camera.eye().length() - 1.0;
+    let per_px = app.camera.world_per_pixel(app.camera.eye().normalize(), f64::from(rect.height()));
+    assert!(hit_depth > 0.0);
+    assert!((app.brush.radius - px * per_px).abs() < 0.02 * app.brush.radius, "{} vs {}", app.brush.radius, px * per_px);
+    // Zooming in makes the same pixels fewer world units.
+    let r0 = app.brush.radius;
+    h.state_mut().camera.distance *= 0.5;
+    h.hover_at(rect.center() + Vec2::new(1.0, 0.0));
+    h.run();
+    assert!(h.state().brush.radius < 0.8 * r0);
+}

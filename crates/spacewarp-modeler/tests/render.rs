@@ -80,8 +80,9 @@ fn screenshot() {
     h.run();
     h.state_mut().brush.mirror[0] = true;
     h.state_mut().recipe_panel = true;
+    h.run();
     let rect = h.get_by_label("Viewport").rect();
-    h.hover_at(rect.center() + Vec2::new(40.0, -60.0));
+    h.hover_at(rect.center() + Vec2::new(60.0, -70.0));
     h.run();
     let img = h.render().unwrap();
     img.save(std::env::var_os("SPACEWARP_SCREENSHOT").expect("SPACEWARP_SCREENSHOT names the PNG")).unwrap();
