@@ -453,6 +453,25 @@ pub fn detail_spec(edge_max: f64) -> AdaptiveSpec {
 }
 
 impl Session {
+    /// A copy of the session without its history (for benchmarks: the
+    /// history is not needed to model on).
+    #[must_use]
+    pub fn clone_for_bench(&self) -> Self {
+        Self {
+            start: self.start.clone(),
+            start_dir: self.start_dir.clone(),
+            start_volume: self.start_volume,
+            adaptive: self.adaptive.clone(),
+            runner: self.runner.clone(),
+            mesh: self.mesh.clone(),
+            entries: self.entries.clone(),
+            undo: Vec::new(),
+            redo: Vec::new(),
+            live: self.live.clone(),
+            saved: self.saved,
+        }
+    }
+
     /// An icosphere session without the adaptive surface (it cannot fail).
     #[must_use]
     pub fn plain_sphere(level: u32) -> Self {

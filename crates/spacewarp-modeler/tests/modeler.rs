@@ -460,7 +460,12 @@ fn a_radius_in_screen_pixels_becomes_world_units_where_the_cursor_meets_the_surf
     let hit_depth = app.camera.eye().length() - 1.0;
     let per_px = app.camera.world_per_pixel(app.camera.eye().normalize(), f64::from(rect.height()));
     assert!(hit_depth > 0.0);
-    assert!((app.brush.radius - px * per_px).abs() < 0.02 * app.brush.radius, "{} vs {}", app.brush.radius, px * per_px);
+    assert!(
+        (app.brush.radius - px * per_px).abs() < 0.02 * app.brush.radius,
+        "{} vs {}",
+        app.brush.radius,
+        px * per_px
+    );
     // Zooming in makes the same pixels fewer world units.
     let r0 = app.brush.radius;
     h.state_mut().camera.distance *= 0.5;
