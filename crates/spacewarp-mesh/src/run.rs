@@ -67,9 +67,17 @@ pub fn read_recipe(path: &std::path::Path) -> Result<Recipe, String> {
         }
     }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let mut recipe =
-        Recipe::from_toml(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    recipe_from_text(&text, dir).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Parses recipe text and reads the mesh tools and PyGeM `.prm` files it
+/// names, relative to `dir` (the recipe's folder).
+///
+/// # Errors
+/// Not a valid recipe (with its line or field), or a named file that cannot be read.
+pub fn recipe_from_text(text: &str, dir: &std::path::Path) -> Result<Recipe, String> {
+    let mut recipe = Recipe::from_toml(text).map_err(|e| e.to_string().trim_end().to_string())?;
     recipe
         .load_files(
             |file| {
@@ -78,7 +86,7 @@ pub fn read_recipe(path: &std::path::Path) -> Result<Recipe, String> {
             },
             |file| std::fs::read_to_string(dir.join(file)).map_err(|e| format!("{file}: cannot read: {e}")),
         )
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| e.to_string())?;
     Ok(recipe)
 }
 

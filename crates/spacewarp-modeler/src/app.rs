@@ -82,6 +82,9 @@ pub struct App {
     pub level: u32,
     /// The recipe panel's text.
     pub recipe_text: String,
+    /// The folder the recipe panel's files are named relative to.
+    pub recipe_dir: PathBuf,
+    recipe_cache: std::cell::RefCell<Option<(String, PathBuf, Result<Recipe, String>)>>,
     /// Show the recipe panel.
     pub recipe_panel: bool,
     /// The tool's radius in screen pixels (converted to world units where the
@@ -150,6 +153,8 @@ impl App {
             detail: 1.0,
             level,
             recipe_text: EXAMPLE_RECIPE.to_string(),
+            recipe_dir: PathBuf::from("."),
+            recipe_cache: std::cell::RefCell::new(None),
             recipe_panel: false,
             screen_radius: None,
             error,
@@ -197,6 +202,17 @@ impl App {
 
     /// Opens a mesh or a session; on error, the current one is kept and the error shown.
     pub fn open(&mut self, path: &Path) {
+        // A recipe without [start] is no session: it goes to the recipe panel.
+        if is_session(path) {
+            if let Ok(text) = std::fs::read_to_string(path) {
+                if let Ok(r) = Recipe::from_toml(&text) {
+                    if r.start.is_none() {
+                        self.load_recipe(path);
+                        return;
+                    }
+                }
+            }
+        }
         match open(path, self.adaptive) {
             Ok(s) => {
                 self.message = format!("opened {}", path.display());
@@ -255,10 +271,7 @@ impl App {
 
     /// Applies the recipe panel's text to the mesh.
     pub fn apply_recipe_text(&mut self) {
-        match Recipe::from_toml(&self.recipe_text).map_err(|e| e.to_string()).and_then(|r| {
-            r.build().map_err(|e| e.to_string())?;
-            self.session.apply_recipe(&r).map_err(|e| e.to_string())
-        }) {
+        match self.parsed_recipe().and_then(|r| self.session.apply_recipe(&r).map_err(|e| e.to_string())) {
             Ok(()) => {
                 self.error = None;
                 self.message = "recipe applied".into();
@@ -271,9 +284,37 @@ impl App {
     /// The recipe panel's problem, if its text is not a valid recipe.
     #[must_use]
     pub fn recipe_problem(&self) -> Option<String> {
-        match Recipe::from_toml(&self.recipe_text) {
-            Err(e) => Some(e.to_string()),
-            Ok(r) => r.build().err().map(|e| e.to_string()),
+        self.parsed_recipe().err()
+    }
+
+    /// The recipe panel's text as a recipe, its files read from the folder
+    /// it was opened from, validated; kept until the text changes.
+    ///
+    /// # Errors
+    /// The text's problem: its line and column, or the field path of a bad parameter.
+    pub fn parsed_recipe(&self) -> Result<Recipe, String> {
+        let mut cache = self.recipe_cache.borrow_mut();
+        if let Some((text, dir, result)) = cache.as_ref() {
+            if *text == self.recipe_text && *dir == self.recipe_dir {
+                return result.clone();
+            }
+        }
+        let result = spacewarp_mesh::run::recipe_from_text(&self.recipe_text, &self.recipe_dir)
+            .and_then(|r| r.stages().map(|_| r).map_err(|e| e.to_string()));
+        *cache = Some((self.recipe_text.clone(), self.recipe_dir.clone(), result.clone()));
+        result
+    }
+
+    /// Loads a recipe file into the recipe panel (its files are named relative to it).
+    pub fn load_recipe(&mut self, path: &Path) {
+        match std::fs::read_to_string(path) {
+            Ok(text) => {
+                self.recipe_text = text;
+                self.recipe_dir = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+                self.recipe_panel = true;
+                self.message = format!("{}: in the recipe panel; Apply recipe applies it", path.display());
+            }
+            Err(e) => self.error = Some(format!("{}: cannot read: {e}", path.display())),
         }
     }
 
@@ -799,7 +840,7 @@ impl App {
         }
         // The recipe panel's handles, from the library.
         if self.recipe_panel {
-            if let Ok(r) = Recipe::from_toml(&self.recipe_text) {
+            if let Ok(r) = self.parsed_recipe() {
                 for h in r.handles() {
                     for [a, b] in h.segments() {
                         if let (Some(a), Some(b)) = (to_screen(a), to_screen(b)) {

@@ -473,3 +473,87 @@ fn a_radius_in_screen_pixels_becomes_world_units_where_the_cursor_meets_the_surf
     h.run();
     assert!(h.state().brush.radius < 0.8 * r0);
 }
+
+#[test]
+fn a_recipe_file_opens_in_the_recipe_panel_with_its_files_and_applies() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes/sweeper_mesh.toml");
+    h.state_mut().open(&recipe);
+    h.run();
+    assert!(h.state().recipe_panel, "shown in the recipe panel");
+    assert_eq!(h.state().recipe_problem(), None, "its mesh tool is read relative to the recipe");
+    assert!(h.query_by_label("valid recipe").is_some());
+    let before = h.state().session.mesh().clone();
+    h.get_by_label("Apply recipe").click();
+    h.run();
+    assert_eq!(h.state().session.entries().len(), 1);
+    assert!(!same(&before, h.state().session.mesh()));
+    // The session stays replayable: the mesh tool is inline in the saved session.
+    let path = dir.path().join("s.toml");
+    h.state_mut().save_session(&path);
+    assert_eq!(cli_replay(&path).positions(), h.state().session.mesh().positions());
+}
+
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+#[test]
+fn a_dropped_mesh_opens_and_a_dropped_bad_file_keeps_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let cube = dir.path().join("cube.off");
+    std::fs::write(
+        &cube,
+        "OFF\n8 12 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n\
+         3 0 2 1\n3 0 3 2\n3 4 5 6\n3 4 6 7\n3 0 1 5\n3 0 5 4\n3 1 2 6\n3 1 6 5\n3 2 3 7\n3 2 7 6\n3 3 0 4\n3 3 4 7\n",
+    )
+    .unwrap();
+    let mut h = harness(sphere_options(2, dir.path()));
+    h.run();
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(cube.clone())));
+    h.run();
+    assert_eq!(h.state().session.mesh().vertex_count(), 8, "{:?}", h.state().error);
+    let bad = dir.path().join("bad.stl");
+    std::fs::write(&bad, "solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 zero\n").unwrap();
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(bad)));
+    h.run();
+    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("bad.stl")), "{:?}", h.state().error);
+    assert_eq!(h.state().session.mesh().vertex_count(), 8, "the cube stays");
+}
+
+/// More than 100 steps of history, each restored bit for bit.
+#[test]
+fn a_hundred_and_five_undos_return_to_the_sphere_bit_for_bit() {
+    use spacewarp_modeler::gesture::{Brush, FrameMotion};
+    let mut s = spacewarp_modeler::Session::sphere(2, true).unwrap();
+    let mut meshes = vec![s.mesh().clone()];
+    let brush = Brush { radius: 0.3, ..Brush::default() };
+    let mut rng = spacewarp_modeler::replay::Rng::new(5);
+    for _ in 0..105 {
+        let d = rng.direction();
+        s.begin(&brush, d).unwrap();
+        s.drag(&brush, FrameMotion::Translate(d.any_orthonormal_vector() * 0.03 + d * 0.02)).unwrap();
+        s.end();
+        meshes.push(s.mesh().clone());
+    }
+    assert_eq!(s.history().0, 105);
+    for m in meshes.iter().rev().skip(1) {
+        assert!(s.undo());
+        assert!(same(s.mesh(), m));
+    }
+    assert!(!s.undo());
+    for m in meshes.iter().skip(1) {
+        assert!(s.redo());
+        assert!(same(s.mesh(), m));
+    }
+}
