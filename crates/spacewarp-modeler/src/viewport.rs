@@ -15,6 +15,9 @@ use wgpu::util::DeviceExt;
 
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Lines are pulled this far towards the eye (in normalised depth) so that
+/// the wireframe wins over the faces it lies on.
+const WIRE_DEPTH_OFFSET: f32 = 2e-4;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -309,7 +312,7 @@ impl Gpu {
         let uniforms = Uniforms {
             view_proj: vp.to_cols_array_2d(),
             eye: [scene.eye.x as f32, scene.eye.y as f32, scene.eye.z as f32, 1.0],
-            flags: [f32::from(u8::from(scene.ortho)), 0.0, 0.0, 0.0],
+            flags: [f32::from(u8::from(scene.ortho)), WIRE_DEPTH_OFFSET, 0.0, 0.0],
         };
         rs.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&uniforms));
         let lines = (!scene.lines.is_empty()).then(|| {

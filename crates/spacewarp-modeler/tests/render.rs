@@ -66,6 +66,31 @@ fn the_viewport_draws_the_shaded_sphere_where_the_camera_projects_it() {
     assert_ne!(wired.as_raw(), img.as_raw());
 }
 
+#[test]
+fn snapshot_of_an_orthographic_wireframe_view_of_a_gesture() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    h.run();
+    {
+        use glam::DVec3;
+        use spacewarp_modeler::gesture::{Brush, FrameMotion};
+        let app = h.state_mut();
+        let brush = Brush { radius: 0.3, ..Brush::default() };
+        app.session.begin(&brush, DVec3::new(0.0, 0.0, 1.0)).unwrap();
+        for _ in 0..6 {
+            app.session.drag(&brush, FrameMotion::Translate(DVec3::new(0.03, 0.0, 0.06))).unwrap();
+        }
+        app.session.end();
+        app.wireframe = true;
+        app.camera.ortho = true;
+        app.camera.yaw = 0.3;
+        app.camera.pitch = 0.2;
+    }
+    h.run();
+    h.mask(egui::Rect::from_min_max(egui::pos2(0.0, 570.0), egui::pos2(900.0, 600.0)));
+    h.snapshot("modeler_ortho_wireframe");
+}
+
 /// The README's screenshot: `SPACEWARP_SCREENSHOT=docs/modeler.png
 /// SPACEWARP_SESSION=fifty.toml cargo test -p spacewarp-modeler --features
 /// gpu-tests --test render -- --ignored`.
