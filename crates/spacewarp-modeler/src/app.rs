@@ -106,6 +106,7 @@ pub struct App {
     frame_ms: f64,
     f_key: Option<(Pos2, bool, bool)>,
     quit_ok: bool,
+    title: String,
     orbit: Option<(u32, u32, Option<web_time::Instant>)>,
 }
 
@@ -170,6 +171,7 @@ impl App {
             frame_ms: 0.0,
             f_key: None,
             quit_ok: false,
+            title: String::new(),
             orbit: options.orbit_frames.map(|n| (n, 0, None)),
         };
         app.frame_all();
@@ -665,7 +667,8 @@ impl App {
         }
         let hover_pos = pointer.hover_pos().filter(|p| rect.contains(*p));
         self.hover = match (self.drag, hover_pos) {
-            (Drag::None | Drag::Tool { .. }, Some(p)) => pick(self.session.mesh(), &self.camera.ray(local(p), vsize)),
+            // During a drag the tool is where the session has it: no pick.
+            (Drag::None, Some(p)) => pick(self.session.mesh(), &self.camera.ray(local(p), vsize)),
             _ => None,
         };
         if let (Some(px), Some(h), false) = (self.screen_radius, self.hover, self.session.dragging()) {
@@ -1007,6 +1010,15 @@ impl eframe::App for App {
             ctx.request_repaint();
         }
         self.orbit_bench(ctx);
+        let title = format!(
+            "spacewarp-modeler — {}{}",
+            self.session_path.as_deref().and_then(Path::file_name).map_or("untitled".into(), |n| n.to_string_lossy()),
+            if self.session.unsaved() { " *" } else { "" }
+        );
+        if self.title != title {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = title;
+        }
         self.frame_ms = t0.elapsed().as_secs_f64() * 1e3;
     }
 
