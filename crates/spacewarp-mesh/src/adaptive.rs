@@ -711,6 +711,13 @@ impl AdaptiveMesh {
             ];
             let candidates = std::iter::once(on_curve).chain(ends.into_iter().filter(|_| tiny));
             let Some((pre, pre_n, post, post_n)) = candidates.into_iter().find(|s| self.can_collapse(c, s.2)) else {
+                // A vertex of valence 3 beside a tiny edge breaks the link
+                // condition; once it is gone the edge can go.
+                if tiny && self.clear_valence3(c) {
+                    collapses += 1;
+                    self.for_each_outgoing(a, |e| queue.push(e));
+                    self.for_each_outgoing(b, |e| queue.push(e));
+                }
                 continue;
             };
             self.collapse(c, pre, pre_n, post, post_n);
@@ -721,6 +728,35 @@ impl AdaptiveMesh {
             self.for_each_outgoing(a, |e| queue.push(e));
         }
         collapses
+    }
+
+    /// Collapses a vertex of valence 3 opposite the edge of corner `c` into
+    /// one of its neighbours (which keeps its place): its three faces become
+    /// one. Returns whether one was removed.
+    fn clear_valence3(&mut self, c: u32) -> bool {
+        let (f, k) = ((c / 3) as usize, (c % 3) as usize);
+        let g = self.twin[c as usize];
+        let opposite = [self.faces[f][(k + 2) % 3], self.faces[(g / 3) as usize][(g % 3 + 2) as usize % 3]];
+        for v in opposite {
+            let ring = self.ring(v);
+            if ring.len() != 3 {
+                continue;
+            }
+            for n in ring {
+                let mut corner = None;
+                self.for_each_outgoing(n, |e| {
+                    if self.edge(e).1 == v {
+                        corner = Some(e);
+                    }
+                });
+                let i = n as usize;
+                if let Some(e) = corner.filter(|&e| self.can_collapse(e, self.pos[i])) {
+                    self.collapse(e, self.prev_pos[i], self.prev_nrm[i], self.pos[i], self.nrm[i]);
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Whether collapsing the edge of corner `c` into one vertex at `at` keeps
@@ -913,6 +949,43 @@ mod tests {
         ];
         let f = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]].map(|t: [u32; 3]| t.map(|v| v + first));
         (p, f.to_vec())
+    }
+
+    /// A tiny edge (below L_min/20) beside a vertex of valence 3 breaks the
+    /// link condition; the vertex is collapsed into a neighbour first, and
+    /// then the edge goes (found by the soak test, level 4, gesture 44).
+    #[test]
+    fn a_tiny_edge_beside_a_valence_3_vertex_is_still_collapsed() {
+        #[derive(Debug)]
+        struct Still(Aabb);
+        impl Deformation for Still {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                p
+            }
+            fn support(&self) -> Option<Aabb> {
+                Some(self.0)
+            }
+        }
+        let sphere = primitives::icosphere(1.0, 2);
+        let mut pos = sphere.positions().to_vec();
+        let mut faces = sphere.faces().to_vec();
+        let [a, b, c] = faces[0];
+        pos[b as usize] = pos[a as usize] + (pos[b as usize] - pos[a as usize]) * 0.01;
+        let v = pos.len() as u32;
+        pos.push((pos[a as usize] + pos[b as usize] + pos[c as usize]) / 3.0);
+        faces[0] = [a, b, v];
+        faces.push([b, c, v]);
+        faces.push([c, a, v]);
+        let mut mesh = Mesh::new(pos, faces).unwrap();
+        mesh.recompute_normals();
+        let params = AdaptiveParams::new(0.5);
+        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        let short = |s: &AdaptiveMesh| s.edge_lengths(None).into_iter().fold(f64::INFINITY, f64::min);
+        assert!(short(&surface) < params.edge_min / 20.0);
+        surface.step(&Still(Aabb::cube(DVec3::ZERO, 2.0)));
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
     }
 
     /// Only closed, manifold, consistently oriented meshes are taken; the
