@@ -244,7 +244,12 @@ mod tests {
                 let (g, _) = tool.gauge(p - c);
                 let (g2, _) = tool.gauge(f.apply(p) - c);
                 prop_assert!((g2.powi(3) - g.powi(3) - 1.0).abs() < 1e-9 * (1.0 + g.powi(3)));
-                if !matches!(tool, Tool::Box { .. }) {
+                // A superellipsoid's gauge has terms |u_i|^(2/e) with 2/e < 2 for e > 1:
+                // C¹ but not C² on the planes u_i = 0, where a central difference over
+                // h ≈ 1e-6 is not accurate to 1e-6. Those points are left to the others.
+                let on_plane = (p - c).abs().min_element() < 1e-3;
+                let rough = matches!(tool, Tool::Superellipsoid { .. }) && on_plane;
+                if !matches!(tool, Tool::Box { .. }) && !rough {
                     check_jacobian(&f, p, 1e-6).map_err(TestCaseError::fail)?;
                     check_normal(&f, p, DVec3::new(0.3, 0.2, 1.0), 1e-4).map_err(TestCaseError::fail)?;
                 }
