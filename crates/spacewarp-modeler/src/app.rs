@@ -40,6 +40,9 @@ pub fn default_recovery() -> Option<PathBuf> {
     Some(state.join("spacewarp-modeler").join("recovery.toml"))
 }
 
+/// The recipe panel's text and folder, and what they gave.
+type RecipeCheck = (String, PathBuf, Result<Recipe, String>);
+
 /// What the mouse is doing in the viewport.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Drag {
@@ -84,7 +87,7 @@ pub struct App {
     pub recipe_text: String,
     /// The folder the recipe panel's files are named relative to.
     pub recipe_dir: PathBuf,
-    recipe_cache: std::cell::RefCell<Option<(String, PathBuf, Result<Recipe, String>)>>,
+    recipe_cache: std::cell::RefCell<Option<RecipeCheck>>,
     /// Show the recipe panel.
     pub recipe_panel: bool,
     /// The tool's radius in screen pixels (converted to world units where the
