@@ -237,13 +237,8 @@ impl App {
                 None => Err(format!("{name}: unknown mesh format (.obj .ply .stl .off .glb)")),
             }
         };
-        match result.and_then(|mesh| {
-            let dir = std::env::temp_dir().join("spacewarp-modeler");
-            let _ = std::fs::create_dir_all(&dir);
-            let path = dir.join(name.rsplit(['/', '\\']).next().unwrap_or("dropped.obj"));
-            spacewarp_mesh::io::write(&mesh, &path, Default::default()).map_err(|e| e.to_string())?;
-            Session::open_mesh(&path, self.adaptive).map_err(|e| e.to_string())
-        }) {
+        let file = name.rsplit(['/', '\\']).next().unwrap_or(name);
+        match result.and_then(|mesh| Session::from_mesh(mesh, file, self.adaptive).map_err(|e| e.to_string())) {
             Ok(s) => self.replace(s, None),
             Err(e) => self.error = Some(e),
         }

@@ -142,16 +142,23 @@ impl Session {
     /// The file cannot be read (the message names it and the line).
     pub fn open_mesh(path: &Path, adaptive: bool) -> Result<Self, SessionError> {
         let mesh = spacewarp_mesh::io::read(path).map_err(|e| SessionError::File(e.to_string()))?;
-        if mesh.faces().is_empty() {
-            return Err(SessionError::File(format!(
-                "{}: a point set; the modeler needs a triangle mesh",
-                path.display()
-            )));
-        }
         let file = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        Self::from_mesh(mesh, &file.display().to_string(), adaptive)
+    }
+
+    /// A session on a mesh already read (a file dropped in a browser, say),
+    /// whose `[start]` names it `file`: a saved session expects the mesh
+    /// there, relative to the session file.
+    ///
+    /// # Errors
+    /// A point set (the modeler needs faces), named by `file`.
+    pub fn from_mesh(mesh: Mesh, file: &str, adaptive: bool) -> Result<Self, SessionError> {
+        if mesh.faces().is_empty() {
+            return Err(SessionError::File(format!("{file}: a point set; the modeler needs a triangle mesh")));
+        }
         let closed = mesh.topology().is_closed() && mesh.topology().is_manifold(&mesh);
         let spec = (adaptive && closed).then(|| detail_spec(default_detail(&mesh)));
-        Self::with_mesh(StartSpec::File(file.display().to_string()), Path::new("."), mesh, spec)
+        Self::with_mesh(StartSpec::File(file.to_string()), Path::new("."), mesh, spec)
     }
 
     /// A saved session (a recipe with a `[start]`), replayed.

@@ -529,6 +529,14 @@ fn a_dropped_mesh_opens_and_a_dropped_bad_file_keeps_the_mesh() {
     h.run();
     assert!(h.state().error.as_deref().is_some_and(|e| e.contains("bad.stl")), "{:?}", h.state().error);
     assert_eq!(h.state().session.mesh().vertex_count(), 8, "the cube stays");
+    // As the browser gives them: a name and bytes, no path.
+    h.state_mut().new_sphere();
+    let bytes = std::fs::read(&cube).unwrap();
+    h.state_mut().open_bytes("cube.off", &bytes);
+    assert_eq!(h.state().session.mesh().vertex_count(), 8, "{:?}", h.state().error);
+    h.state_mut().open_bytes("cube.off", b"OFF\n8 12 0\n0 0 0\n");
+    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("cube.off")), "{:?}", h.state().error);
+    assert_eq!(h.state().session.mesh().vertex_count(), 8);
 }
 
 /// More than 100 steps of history, each restored bit for bit.
