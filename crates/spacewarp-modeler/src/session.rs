@@ -54,8 +54,10 @@ pub struct Session {
     undo: Vec<Step>,
     redo: Vec<Step>,
     live: Option<Live>,
-    /// The number of entries when the session was last saved (None: never).
-    saved: Option<usize>,
+    /// Counts the changes to the entries (gestures, recipes, undos, redos).
+    revision: u64,
+    /// The revision last saved (None: never).
+    saved: Option<u64>,
 }
 
 /// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
@@ -111,6 +113,7 @@ impl Session {
             undo: Vec::new(),
             redo: Vec::new(),
             live: None,
+            revision: 0,
             saved: None,
         })
     }
@@ -179,7 +182,7 @@ impl Session {
             .map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
         s.replay(&recipe).map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
         s.undo.clear();
-        s.saved = Some(s.entries.len());
+        s.saved = Some(s.revision);
         Ok(s)
     }
 
@@ -212,6 +215,7 @@ impl Session {
 
     /// Records a step: `before` is the mesh before it, the runner's the one after.
     fn commit(&mut self, before: &Mesh, entries: Vec<Spec>) {
+        self.revision += 1;
         self.mesh = self.runner.mesh().clone();
         self.undo.push(Step { mesh: MeshDelta::new(before, &self.mesh), entries: entries.clone() });
         self.entries.extend(entries);
@@ -324,6 +328,7 @@ impl Session {
         let after = std::mem::replace(&mut self.mesh, before);
         let n = self.entries.len() - step.entries.len();
         self.entries.truncate(n);
+        self.revision += 1;
         self.redo.push(Step { mesh: MeshDelta::new(&after, &self.mesh), entries: step.entries });
         self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
         true
@@ -337,6 +342,7 @@ impl Session {
         let before = std::mem::replace(&mut self.mesh, after);
         self.undo.push(Step { mesh: MeshDelta::new(&before, &self.mesh), entries: step.entries.clone() });
         self.entries.extend(step.entries);
+        self.revision += 1;
         self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
         true
     }
@@ -421,7 +427,7 @@ impl Session {
     pub fn save(&mut self, path: &Path) -> Result<(), SessionError> {
         let text = self.to_toml(path.parent())?;
         spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))?;
-        self.saved = Some(self.entries.len());
+        self.saved = Some(self.revision);
         Ok(())
     }
 
@@ -440,7 +446,7 @@ impl Session {
     /// Whether there is work since the last save.
     #[must_use]
     pub fn unsaved(&self) -> bool {
-        self.saved != Some(self.entries.len()) && !(self.saved.is_none() && self.entries.is_empty())
+        self.saved != Some(self.revision) && !(self.saved.is_none() && self.entries.is_empty())
     }
 
     /// Writes the current mesh in the format its extension names, atomically.
@@ -475,6 +481,7 @@ impl Session {
             undo: Vec::new(),
             redo: Vec::new(),
             live: self.live.clone(),
+            revision: self.revision,
             saved: self.saved,
         }
     }
@@ -498,6 +505,7 @@ impl Session {
             undo: Vec::new(),
             redo: Vec::new(),
             live: None,
+            revision: 0,
             saved: None,
         }
     }

@@ -565,3 +565,26 @@ fn a_hundred_and_five_undos_return_to_the_sphere_bit_for_bit() {
         assert!(same(s.mesh(), m));
     }
 }
+
+/// Saved, then undone and modeled again to as many gestures: that is unsaved work.
+#[test]
+fn work_after_an_undo_past_the_save_counts_as_unsaved() {
+    use spacewarp_modeler::gesture::{Brush, FrameMotion};
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = spacewarp_modeler::Session::sphere(2, true).unwrap();
+    let brush = Brush::default();
+    let gesture = |s: &mut spacewarp_modeler::Session, d: DVec3| {
+        s.begin(&brush, d).unwrap();
+        s.drag(&brush, FrameMotion::Translate(d * 0.1)).unwrap();
+        s.end();
+    };
+    assert!(!s.unsaved(), "a new sphere has nothing to lose");
+    gesture(&mut s, DVec3::Z);
+    assert!(s.unsaved());
+    s.save(&dir.path().join("s.toml")).unwrap();
+    assert!(!s.unsaved());
+    assert!(s.undo());
+    gesture(&mut s, DVec3::X);
+    assert_eq!(s.entries().len(), 1);
+    assert!(s.unsaved(), "another gesture than the saved one");
+}
