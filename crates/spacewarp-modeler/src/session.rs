@@ -82,7 +82,7 @@ impl Session {
     fn with_mesh(
         start: StartSpec,
         dir: &Path,
-        mut mesh: Mesh,
+        mesh: Mesh,
         adaptive: Option<AdaptiveSpec>,
     ) -> Result<Self, SessionError> {
         let params = match &adaptive {
@@ -98,14 +98,24 @@ impl Session {
             }
             None => None,
         };
+        Ok(Self::assemble(start, dir, mesh, adaptive, params))
+    }
+
+    /// A session with no gestures yet, its parameters checked by the caller.
+    fn assemble(
+        start: StartSpec,
+        dir: &Path,
+        mut mesh: Mesh,
+        adaptive: Option<AdaptiveSpec>,
+        params: Option<AdaptiveParams>,
+    ) -> Self {
         if mesh.normals().is_none() {
             mesh.recompute_normals();
         }
-        let start_volume = measure::volume(&mesh);
-        Ok(Self {
+        Self {
             start,
             start_dir: dir.to_path_buf(),
-            start_volume,
+            start_volume: measure::volume(&mesh),
             adaptive,
             runner: Runner::new(mesh.clone(), params),
             mesh,
@@ -115,7 +125,7 @@ impl Session {
             live: None,
             revision: 0,
             saved: None,
-        })
+        }
     }
 
     /// A session on an icosphere of radius 1 at `level`, adaptive with the
@@ -490,23 +500,7 @@ impl Session {
     #[must_use]
     pub fn plain_sphere(level: u32) -> Self {
         let level = level.min(StartSpec::MAX_LEVEL);
-        let mut mesh = spacewarp_mesh::primitives::icosphere(1.0, level);
-        if mesh.normals().is_none() {
-            mesh.recompute_normals();
-        }
-        Self {
-            start: StartSpec::Icosphere { radius: 1.0, level },
-            start_dir: PathBuf::from("."),
-            start_volume: measure::volume(&mesh),
-            adaptive: None,
-            runner: Runner::new(mesh.clone(), None),
-            mesh,
-            entries: Vec::new(),
-            undo: Vec::new(),
-            redo: Vec::new(),
-            live: None,
-            revision: 0,
-            saved: None,
-        }
+        let mesh = spacewarp_mesh::primitives::icosphere(1.0, level);
+        Self::assemble(StartSpec::Icosphere { radius: 1.0, level }, Path::new("."), mesh, None, None)
     }
 }
