@@ -169,7 +169,8 @@ impl Session {
         if mesh.faces().is_empty() {
             return Err(SessionError::File(format!("{file}: a point set; the modeler needs a triangle mesh")));
         }
-        let closed = mesh.topology().is_closed() && mesh.topology().is_manifold(&mesh);
+        let topology = mesh.topology();
+        let closed = topology.is_closed() && topology.is_manifold(&mesh);
         let spec = (adaptive && closed).then(|| detail_spec(default_detail(&mesh)));
         Self::with_mesh(StartSpec::File(file.to_string()), Path::new("."), mesh, spec)
     }
