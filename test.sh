@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust workspace's (with the modeler's viewport
-# rendering tests where a Vulkan driver is installed), then the Python package's
+# rendering tests where a Vulkan driver is installed), the browser modeler's
+# (where Node and Chromium are installed), then the Python package's
 # (built once as an abi3 wheel, tested under numpy 2.x and numpy 1.26, the
 # one Blender ships), then the Blender extension's under bpy 5.0.1 (Blender as
 # a Python module, headless). Python environments go to .venv-np2, .venv-np1
@@ -25,6 +26,24 @@ else
     echo "== viewport rendering tests: NOT RUN (no Vulkan driver here; apt-get install mesa-vulkan-drivers, or SPACEWARP_GPU_TESTS=1)"
 fi
 cargo build --release --locked --bin spacewarp
+
+# The browser modeler (web/): built for wasm32 into web/dist, then driven in
+# headless Chromium by playwright-core, its mesh checked against the native
+# replay. On by default where Node and Chromium are installed (Debian's
+# chromium; .ci/run installs it); SPACEWARP_WEB_TESTS=1 forces it, =0 turns it off.
+web="${SPACEWARP_WEB_TESTS:-auto}"
+if [ "$web" = auto ]; then
+    web=0
+    if command -v node >/dev/null && [ -x "${CHROMIUM:-/usr/bin/chromium}" ]; then web=1; fi
+fi
+if [ "$web" = 1 ]; then
+    echo "== browser modeler (wasm32, headless Chromium)"
+    web/build.sh
+    (cd web/test && npm ci --silent --no-audit --no-fund)
+    SPACEWARP_BIN="$PWD/target/release/spacewarp" node web/test/e2e.mjs
+else
+    echo "== browser modeler test: NOT RUN (needs node and chromium: apt-get install chromium nodejs npm, or SPACEWARP_WEB_TESTS=1)"
+fi
 
 PYTHON="${PYTHON:-python3}"
 "$PYTHON" -c 'import sys; assert sys.version_info >= (3, 11), "the Python package needs CPython >= 3.11"'

@@ -40,7 +40,7 @@ enum Command {
         #[command(subcommand)]
         shape: cmd::primitive::PrimitiveKind,
     },
-    /// Print counts, bounding box, area, volume, edge lengths, manifoldness and self-intersections.
+    /// Print counts, bounding box, area, volume, edge lengths, manifoldness, self-intersections and a bit-for-bit fingerprint.
     Info {
         /// The mesh.
         mesh: PathBuf,

@@ -1,4 +1,5 @@
-//! Measures of a mesh: area, enclosed volume, edge lengths, self-intersections.
+//! Measures of a mesh: area, enclosed volume, edge lengths, self-intersections,
+//! and a fingerprint that tells meshes equal bit for bit.
 
 use crate::Mesh;
 use glam::DVec3;
@@ -58,6 +59,33 @@ pub fn edge_length_list(mesh: &Mesh) -> Vec<f64> {
     edges.dedup();
     let p = mesh.positions();
     edges.par_iter().map(|&(a, b)| (p[a as usize] - p[b as usize]).length()).collect()
+}
+
+/// A 64-bit FNV-1a hash of the vertex positions' bits (x y z per vertex,
+/// little-endian) and the triangles' indices: meshes with different
+/// fingerprints differ; equal fingerprints mean the same mesh bit for bit,
+/// but for a collision (one in 2⁶⁴). The browser modeler's test compares the
+/// page's mesh with the native replay by it.
+#[must_use]
+pub fn fingerprint(mesh: &Mesh) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ u64::from(b)).wrapping_mul(PRIME);
+        }
+    };
+    for p in mesh.positions() {
+        for c in p.to_array() {
+            eat(&c.to_bits().to_le_bytes());
+        }
+    }
+    for f in mesh.faces() {
+        for i in f {
+            eat(&i.to_le_bytes());
+        }
+    }
+    h
 }
 
 struct Tri {
@@ -205,6 +233,23 @@ fn coplanar_intersect(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_fingerprint_is_fnv_1a_and_sees_one_bit() {
+        use crate::Mesh;
+        // FNV-1a 64 of no bytes is its offset basis; of the eight zero bytes of
+        // 0.0, the basis multiplied by the prime eight times (xor with 0 is a no-op).
+        let empty = Mesh::new(Vec::new(), Vec::new()).unwrap();
+        assert_eq!(super::fingerprint(&empty), 0xcbf2_9ce4_8422_2325);
+        let zero = Mesh::new(vec![glam::DVec3::ZERO], Vec::new()).unwrap();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for _ in 0..24 {
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        assert_eq!(super::fingerprint(&zero), h);
+        let next = Mesh::new(vec![glam::DVec3::new(f64::from_bits(1), 0.0, 0.0)], Vec::new()).unwrap();
+        assert_ne!(super::fingerprint(&next), h);
+    }
+
     use super::*;
     use crate::primitives;
 

@@ -111,6 +111,10 @@ pub struct App {
     quit_ok: bool,
     title: String,
     orbit: Option<(u32, u32, Option<web_time::Instant>)>,
+    /// The viewport's rectangle in the window (points), as last drawn.
+    pub view_rect: Rect,
+    /// The graphics adapter that draws the viewport: its backend and name.
+    pub renderer: String,
 }
 
 impl App {
@@ -119,6 +123,12 @@ impl App {
     pub fn new(cc: &eframe::CreationContext<'_>, options: Options) -> Self {
         let mut app = Self::headless(options);
         app.gpu = cc.wgpu_render_state.as_ref().map(Gpu::new);
+        if let Some(rs) = &cc.wgpu_render_state {
+            let info = rs.adapter.get_info();
+            app.renderer = format!("{:?} ({})", info.backend, info.name);
+        }
+        #[cfg(target_arch = "wasm32")]
+        crate::web::install(&cc.egui_ctx);
         app
     }
 
@@ -176,6 +186,8 @@ impl App {
             quit_ok: false,
             title: String::new(),
             orbit: options.orbit_frames.map(|n| (n, 0, None)),
+            view_rect: Rect::NOTHING,
+            renderer: "none".into(),
         };
         app.frame_all();
         app.fit_brush();
@@ -229,9 +241,11 @@ impl App {
 
     /// Opens a dropped file given by its bytes (the browser gives no path).
     pub fn open_bytes(&mut self, name: &str, bytes: &[u8]) {
-        let result = if name.ends_with(".toml") {
-            Err(format!("{name}: open a session from a file path (its start mesh is named relative to it)"))
-        } else {
+        if is_session(Path::new(name)) {
+            self.open_text(name, bytes);
+            return;
+        }
+        let result = {
             match spacewarp_mesh::io::Format::from_path(Path::new(name)) {
                 Some(format) => spacewarp_mesh::io::from_bytes(bytes, format, name).map_err(|e| e.to_string()),
                 None => Err(format!("{name}: unknown mesh format (.obj .ply .stl .off .glb)")),
@@ -241,6 +255,102 @@ impl App {
         match result.and_then(|mesh| Session::from_mesh(mesh, file, self.adaptive).map_err(|e| e.to_string())) {
             Ok(s) => self.replace(s, None),
             Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// Opens a session or a recipe given as bytes: a recipe without `[start]`
+    /// goes to the recipe panel; a session's start mesh file, if it names
+    /// one, is read relative to the working folder.
+    fn open_text(&mut self, name: &str, bytes: &[u8]) {
+        let text = match std::str::from_utf8(bytes) {
+            Ok(t) => t,
+            Err(e) => {
+                self.error = Some(format!("{name}: not UTF-8 text: {e}"));
+                return;
+            }
+        };
+        if let Ok(r) = Recipe::from_toml(text) {
+            if r.start.is_none() {
+                self.recipe_text = text.to_string();
+                self.recipe_dir = PathBuf::from(".");
+                self.recipe_panel = true;
+                self.message = format!("{name}: in the recipe panel; Apply recipe applies it");
+                return;
+            }
+        }
+        match Session::open_session_text(text, name, Path::new(".")) {
+            Ok(s) => {
+                self.message = format!("opened {name}");
+                self.replace(s, Some(PathBuf::from(name)));
+            }
+            Err(e) => self.error = Some(e.to_string()),
+        }
+    }
+
+    /// Asks for a mesh, session or recipe to open: the file browser, or in
+    /// a web page the browser's file chooser.
+    pub fn ask_open(&mut self) {
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            self.files = Some(FileBrowser::new(Purpose::Open, self.session_path.as_deref()));
+        }
+        #[cfg(target_arch = "wasm32")]
+        crate::web::pick_file();
+    }
+
+    /// Saves the session: to its file (asking for one first if it has none,
+    /// or `as_new`); in a web page, as a download.
+    pub fn ask_save(&mut self, as_new: bool) {
+        #[cfg(not(target_arch = "wasm32"))]
+        match self.session_path.clone() {
+            Some(p) if !as_new => self.save_session(&p),
+            _ => self.files = Some(FileBrowser::new(Purpose::SaveSession, self.session_path.as_deref())),
+        }
+        #[cfg(target_arch = "wasm32")]
+        {
+            let _ = as_new;
+            let name = self
+                .session_path
+                .as_deref()
+                .and_then(Path::file_name)
+                .map_or_else(|| "session.toml".to_string(), |n| n.to_string_lossy().into_owned());
+            let sent = self
+                .session
+                .to_toml(None)
+                .map_err(|e| e.to_string())
+                .and_then(|text| crate::web::download(&name, text.as_bytes(), "application/toml"));
+            match sent {
+                Ok(()) => {
+                    self.session.mark_saved();
+                    self.message = format!("downloaded {name}");
+                }
+                Err(e) => self.error = Some(e),
+            }
+        }
+    }
+
+    /// Exports the mesh: asks for a file (whose extension names the
+    /// format); in a web page, downloads it in `format`.
+    pub fn ask_export(&mut self, format: spacewarp_mesh::io::Format) {
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            let _ = format;
+            self.files = Some(FileBrowser::new(Purpose::Export, None));
+        }
+        #[cfg(target_arch = "wasm32")]
+        {
+            let stem = self
+                .session_path
+                .as_deref()
+                .and_then(Path::file_stem)
+                .map_or_else(|| "mesh".to_string(), |n| n.to_string_lossy().into_owned());
+            let name = format!("{stem}.{}", format.extension());
+            let sent = spacewarp_mesh::io::to_bytes(self.session.mesh(), format, Default::default())
+                .and_then(|bytes| crate::web::download(&name, &bytes, "application/octet-stream"));
+            match sent {
+                Ok(()) => self.message = format!("downloaded {name}"),
+                Err(e) => self.error = Some(e),
+            }
         }
     }
 
@@ -374,10 +484,7 @@ impl App {
             self.undo();
         }
         if ctx.input_mut(|i| i.consume_shortcut(&cmd_s)) {
-            match self.session_path.clone() {
-                Some(p) => self.save_session(&p),
-                None => self.files = Some(FileBrowser::new(Purpose::SaveSession, self.session_path.as_deref())),
-            }
+            self.ask_save(false);
         }
         ctx.input(|i| {
             if i.modifiers.command {
@@ -586,23 +693,34 @@ impl App {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
                 if ui.button("Open…").clicked() {
-                    self.files = Some(FileBrowser::new(Purpose::Open, self.session_path.as_deref()));
+                    self.ask_open();
                 }
                 if ui.button("Save session").clicked() {
-                    match self.session_path.clone() {
-                        Some(p) => self.save_session(&p),
-                        None => self.files = Some(FileBrowser::new(Purpose::SaveSession, None)),
+                    self.ask_save(false);
+                }
+                #[cfg(not(target_arch = "wasm32"))]
+                {
+                    if ui.button("Save session as…").clicked() {
+                        self.ask_save(true);
+                    }
+                    if ui.button("Export mesh…").clicked() {
+                        self.ask_export(spacewarp_mesh::io::Format::Obj);
+                    }
+                    if ui.button("Quit").clicked() {
+                        ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
                     }
                 }
-                if ui.button("Save session as…").clicked() {
-                    self.files = Some(FileBrowser::new(Purpose::SaveSession, self.session_path.as_deref()));
-                }
-                if ui.button("Export mesh…").clicked() {
-                    self.files = Some(FileBrowser::new(Purpose::Export, None));
-                }
-                if ui.button("Quit").clicked() {
-                    ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
-                }
+                #[cfg(target_arch = "wasm32")]
+                ui.menu_button("Export mesh", |ui| {
+                    use spacewarp_mesh::io::Format;
+                    for (format, label) in
+                        [(Format::Obj, "OBJ"), (Format::Ply, "PLY"), (Format::Stl, "STL"), (Format::Glb, "glTF (.glb)")]
+                    {
+                        if ui.button(label).clicked() {
+                            self.ask_export(format);
+                        }
+                    }
+                });
             });
             ui.menu_button("View", |ui| {
                 ui.checkbox(&mut self.wireframe, "Wireframe (W)");
@@ -619,6 +737,7 @@ impl App {
     fn viewport(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
         let size = ui.available_size().max(Vec2::splat(16.0));
         let (rect, response) = ui.allocate_exact_size(size, Sense::click_and_drag());
+        self.view_rect = rect;
         response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "Viewport"));
         let vsize = DVec2::new(f64::from(rect.width()), f64::from(rect.height()));
         let local = |p: Pos2| DVec2::new(f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y));
@@ -885,7 +1004,7 @@ impl App {
                                         self.quit_ok = true;
                                     }
                                 }
-                                None => self.files = Some(FileBrowser::new(Purpose::SaveSession, None)),
+                                None => self.ask_save(true),
                             }
                             self.dialog = Dialog::None;
                         }
@@ -920,7 +1039,7 @@ impl App {
 
     /// Opens a file dropped on the window.
     #[cfg(not(target_arch = "wasm32"))]
-    fn dropped(&mut self, f: &dyn egui::DroppedFile) {
+    fn dropped(&mut self, f: std::sync::Arc<dyn egui::DroppedFile>) {
         let path = f.path().to_path_buf();
         if path.is_file() {
             self.open(&path);
@@ -932,11 +1051,36 @@ impl App {
         }
     }
 
-    /// Files dropped in the browser arrive asynchronously; the browser
-    /// front end reads them and calls [`App::open_bytes`].
+    /// Files dropped in the browser arrive asynchronously: they are read
+    /// into the page's inbox, which the next frames open.
     #[cfg(target_arch = "wasm32")]
-    fn dropped(&mut self, f: &dyn egui::DroppedFile) {
+    fn dropped(&mut self, f: std::sync::Arc<dyn egui::DroppedFile>) {
         self.message = format!("{}: reading…", f.path().display());
+        crate::web::read_dropped(f);
+    }
+
+    /// Opens the files the page has read, and runs the commands its scripts sent.
+    #[cfg(target_arch = "wasm32")]
+    fn web_inbox(&mut self) {
+        use spacewarp_mesh::io::Format;
+        for (name, bytes) in crate::web::take_inbox() {
+            match bytes {
+                Ok(bytes) => self.open_bytes(&name, &bytes),
+                Err(e) => self.error = Some(e),
+            }
+        }
+        for command in crate::web::take_commands() {
+            match command.as_str() {
+                "save" => self.ask_save(false),
+                "undo" => self.undo(),
+                "redo" => self.redo(),
+                "frame" => self.frame_all(),
+                c => match c.strip_prefix("export:").and_then(|e| Format::from_path(Path::new(&format!("m.{e}")))) {
+                    Some(format) => self.ask_export(format),
+                    None => self.error = Some(format!("unknown command {c:?} (save, undo, redo, frame, export:EXT)")),
+                },
+            }
+        }
     }
 
     /// The orbit benchmark: turn the camera every frame; after the frames,
@@ -991,8 +1135,10 @@ impl eframe::App for App {
         }
         let dropped = ctx.input(|i| i.raw.dropped_files.clone());
         for f in dropped {
-            self.dropped(f.as_ref());
+            self.dropped(f);
         }
+        #[cfg(target_arch = "wasm32")]
+        self.web_inbox();
         self.keys(ctx);
         egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
@@ -1018,6 +1164,8 @@ impl eframe::App for App {
             self.title = title;
         }
         self.frame_ms = t0.elapsed().as_secs_f64() * 1e3;
+        #[cfg(target_arch = "wasm32")]
+        crate::web::publish(self, self.frame_ms);
     }
 
     fn on_exit(&mut self) {

@@ -10,7 +10,8 @@
 //! Layers: [`session`], [`gesture`], [`undo`], [`camera`] and [`pick`] know
 //! nothing of the window; [`app`] turns mouse and keys into their calls and
 //! [`viewport`] draws on wgpu. [`replay`] runs a session's frames without a
-//! window, for the benchmark. Written by hand here: the gesture mapping, the
+//! window, for the benchmark; [`web`] (on `wasm32` only) is the browser's
+//! front end. Written by hand here: the gesture mapping, the
 //! undo differences and the turntable camera (what the modeler is about);
 //! everything else is egui, eframe and wgpu.
 
@@ -23,6 +24,8 @@ pub mod replay;
 pub mod session;
 pub mod undo;
 pub mod viewport;
+#[cfg(target_arch = "wasm32")]
+pub mod web;
 
 pub use app::{App, Options};
 pub use session::Session;

@@ -6,8 +6,11 @@ fn main() -> std::process::ExitCode {
     native::main()
 }
 
+/// In a web page: the modeler on the page's canvas (`web/build.sh` builds it).
 #[cfg(target_arch = "wasm32")]
-fn main() {}
+fn main() {
+    spacewarp_modeler::web::start();
+}
 
 #[cfg(not(target_arch = "wasm32"))]
 mod native {

@@ -182,16 +182,31 @@ impl Session {
     /// entry cannot be applied; the message names the file.
     pub fn open_session(path: &Path) -> Result<Self, SessionError> {
         let recipe = spacewarp_mesh::run::read_recipe(path).map_err(SessionError::File)?;
+        Self::from_recipe(&recipe, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// A session from its text (`name` is what messages call it; files it
+    /// names are read relative to `dir`), replayed.
+    ///
+    /// # Errors
+    /// The text is no valid recipe, has no `[start]`, or an entry cannot be
+    /// applied; the message begins with `name`.
+    pub fn open_session_text(text: &str, name: &str, dir: &Path) -> Result<Self, SessionError> {
+        let recipe =
+            spacewarp_mesh::run::recipe_from_text(text, dir).map_err(|e| SessionError::File(format!("{name}: {e}")))?;
+        Self::from_recipe(&recipe, name, dir)
+    }
+
+    fn from_recipe(recipe: &Recipe, name: &str, dir: &Path) -> Result<Self, SessionError> {
+        let named = |e: String| SessionError::File(format!("{name}: {e}"));
         let Some(start) = recipe.start.clone() else {
-            return Err(SessionError::File(format!(
-                "{}: no [start] table: this is a recipe, not a session (open a mesh, then apply it from the recipe panel)",
-                path.display()
-            )));
+            return Err(named(
+                "no [start] table: this is a recipe, not a session (open a mesh, then apply it from the recipe panel)"
+                    .into(),
+            ));
         };
-        let dir = path.parent().unwrap_or(Path::new("."));
-        let mut s = Self::new(start, dir, recipe.adaptive.clone())
-            .map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
-        s.replay(&recipe).map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
+        let mut s = Self::new(start, dir, recipe.adaptive.clone()).map_err(|e| named(e.to_string()))?;
+        s.replay(recipe).map_err(|e| named(e.to_string()))?;
         s.undo.clear();
         s.saved = Some(s.revision);
         Ok(s)
@@ -452,6 +467,17 @@ impl Session {
             std::fs::create_dir_all(dir).map_err(|e| SessionError::File(format!("{}: {e}", dir.display())))?;
         }
         spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))
+    }
+
+    /// Counts the changes to the session's entries (gestures, recipes, undos, redos).
+    #[must_use]
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    /// Marks the session saved: it was handed over elsewhere (a browser download).
+    pub fn mark_saved(&mut self) {
+        self.saved = Some(self.revision);
     }
 
     /// Whether there is work since the last save.

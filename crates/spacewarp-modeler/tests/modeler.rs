@@ -539,6 +539,35 @@ fn a_dropped_mesh_opens_and_a_dropped_bad_file_keeps_the_mesh() {
     assert_eq!(h.state().session.mesh().vertex_count(), 8);
 }
 
+#[test]
+fn a_session_and_a_recipe_given_as_bytes_open_as_from_their_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center(), Vec2::new(30.0, -20.0), 4, Modifiers::NONE);
+    let path = dir.path().join("s.toml");
+    h.state_mut().save_session(&path);
+    let modeled = h.state().session.mesh().clone();
+    // A session's bytes (the browser's file input gives no path) replay to the same mesh.
+    h.state_mut().new_sphere();
+    h.state_mut().open_bytes("s.toml", &std::fs::read(&path).unwrap());
+    assert_eq!(h.state().session.mesh().positions(), modeled.positions(), "{:?}", h.state().error);
+    assert_eq!(h.state().session.entries().len(), 1);
+    assert!(!h.state().session.unsaved(), "a session just opened is saved");
+    // A recipe without [start] goes to the recipe panel; the mesh stays.
+    h.state_mut().open_bytes("twist.toml", spacewarp_modeler::app::EXAMPLE_RECIPE.replace("60.0", "45.0").as_bytes());
+    assert!(h.state().recipe_text.contains("45.0") && h.state().recipe_panel);
+    assert_eq!(h.state().session.mesh().positions(), modeled.positions());
+    // A bad session names itself and its line; the mesh stays.
+    h.state_mut().open_bytes("broken.toml", b"deform = []\n[start.icosphere]\nlevel = 3\nradius = -1.0\n");
+    let e = h.state().error.clone().unwrap_or_default();
+    assert!(e.contains("broken.toml") && e.contains("radius"), "{e}");
+    assert_eq!(h.state().session.mesh().positions(), modeled.positions());
+    h.state_mut().open_bytes("latin1.toml", b"# caf\xe9\n");
+    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("latin1.toml") && e.contains("UTF-8")));
+}
+
 /// More than 100 steps of history, each restored bit for bit.
 #[test]
 fn a_hundred_and_five_undos_return_to_the_sphere_bit_for_bit() {

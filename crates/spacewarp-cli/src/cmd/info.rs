@@ -1,4 +1,5 @@
-//! `spacewarp info`: counts, measures, manifoldness and self-intersections of a mesh.
+//! `spacewarp info`: counts, measures, manifoldness, self-intersections and
+//! the bit-for-bit fingerprint of a mesh.
 
 use super::{input, Outcome};
 use crate::out;
@@ -30,6 +31,7 @@ pub fn run(path: &Path, json: bool) -> Outcome {
         "euler_characteristic": mesh.vertex_count() as i64 - topo.edge_count() as i64 + mesh.faces().len() as i64,
         "self_intersections": measure::self_intersections(&mesh),
         "edge_length_histogram": histogram(&measure::edge_length_list(&mesh), 10),
+        "fingerprint": format!("{:016x}", measure::fingerprint(&mesh)),
     });
     if json {
         out!("{report}");
@@ -54,6 +56,7 @@ pub fn run(path: &Path, json: bool) -> Outcome {
     out!("manifold            {manifold}");
     out!("euler               {}", report["euler_characteristic"]);
     out!("self-intersections  {}", report["self_intersections"]);
+    out!("fingerprint         {:016x}", measure::fingerprint(&mesh));
     Ok(())
 }
 

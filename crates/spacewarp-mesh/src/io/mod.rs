@@ -54,6 +54,19 @@ impl Format {
         })
     }
 
+    /// The format's usual extension, without the dot.
+    #[must_use]
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Obj => "obj",
+            Self::Ply => "ply",
+            Self::Stl => "stl",
+            Self::Off => "off",
+            Self::Glb => "glb",
+            Self::Xyz => "xyz",
+        }
+    }
+
     /// The extensions, for messages.
     pub const EXTENSIONS: &'static str = ".obj, .ply, .stl, .off, .glb, .xyz, .csv, .txt, .pts";
 }
