@@ -1,5 +1,7 @@
 //! The `spacewarp` command: deform meshes and point sets with recipes, make
 //! primitives, measure and render meshes, build the gallery, benchmark kernels.
+// Tests compare with the platform's own libm: an independent reference.
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
 
 mod cmd;
 mod gallery;

@@ -7,6 +7,7 @@
 
 use glam::{DVec3, Vec3};
 use image::{Rgb, RgbImage};
+use spacewarp::math::real::{cos, powi, sin, tan};
 use spacewarp::Aabb;
 use spacewarp_mesh::Mesh;
 
@@ -50,10 +51,10 @@ impl Camera {
         let c = bbox.center();
         let r = (0.5 * bbox.size().length()).max(1e-9);
         let (az, el) = (view.azimuth_deg.to_radians(), view.elevation_deg.to_radians().clamp(-1.5, 1.5));
-        let dir = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
-        let half = (FOV_DEG.to_radians() / 2.0).tan();
+        let dir = DVec3::new(cos(el) * cos(az), cos(el) * sin(az), sin(el));
+        let half = tan(FOV_DEG.to_radians() / 2.0);
         let focal = 0.5 * f64::from(width.min(height)) / half;
-        let dist = 1.08 * r / (FOV_DEG.to_radians() / 2.0).sin();
+        let dist = 1.08 * r / sin(FOV_DEG.to_radians() / 2.0);
         let eye = c + dir * dist;
         let forward = -dir;
         let right = forward.cross(DVec3::Z).try_normalize().unwrap_or(DVec3::X);
@@ -280,7 +281,7 @@ fn draw_line(t: &mut Target, cam: &Camera, a: DVec3, b: DVec3, color: Vec3, alph
     let (Some(pa), Some(pb)) = (cam.project(a), cam.project(b)) else {
         return;
     };
-    let len = ((pb.0 - pa.0).powi(2) + (pb.1 - pa.1).powi(2)).sqrt();
+    let len = (powi(pb.0 - pa.0, 2) + powi(pb.1 - pa.1, 2)).sqrt();
     let steps = (len.ceil() as usize).clamp(1, 100_000);
     let half = width * f64::from(SUPERSAMPLE) / 2.0;
     let r = half.ceil() as i64;

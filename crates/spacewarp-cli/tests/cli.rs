@@ -1,4 +1,5 @@
 //! End-to-end tests of the `spacewarp` command.
+#![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 
 use assert_cmd::Command;
 use predicates::prelude::*;

@@ -40,6 +40,7 @@ use crate::Mesh;
 use glam::DVec3;
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap, FxHashSet};
+use spacewarp::math::real::acos;
 use spacewarp::{Aabb, Deformation};
 
 const NONE: u32 = u32::MAX;
@@ -235,7 +236,7 @@ pub struct AdaptiveMesh {
 }
 
 fn angle(a: DVec3, b: DVec3) -> f64 {
-    a.dot(b).clamp(-1.0, 1.0).acos()
+    acos(a.dot(b).clamp(-1.0, 1.0))
 }
 
 /// Whether the faces around every vertex form one fan: walking from a face

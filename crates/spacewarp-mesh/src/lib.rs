@@ -33,6 +33,8 @@
 //! predicates come from `robust`.
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+// Tests compare with the platform's own libm: an independent reference.
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
 
 pub mod adaptive;
 #[doc(hidden)]

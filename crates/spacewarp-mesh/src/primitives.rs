@@ -4,12 +4,13 @@
 
 use crate::Mesh;
 use glam::DVec3;
+use spacewarp::math::real::{powf, sin_cos};
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// sign(c)·|c|^e, the signed power of Barr's superquadrics.
 fn spow(c: f64, e: f64) -> f64 {
-    c.signum() * c.abs().powf(e)
+    c.signum() * powf(c.abs(), e)
 }
 
 /// Barr's superellipsoid with semi-axes `radii` and exponents `[e1, e2]`
@@ -25,8 +26,8 @@ pub fn superellipsoid(radii: [f64; 3], exponents: [f64; 2], segments: u32, rings
     let segments = segments.max(3);
     let rings = rings.max(2);
     let point = |eta: f64, omega: f64| {
-        let (se, ce) = eta.sin_cos();
-        let (so, co) = omega.sin_cos();
+        let (se, ce) = sin_cos(eta);
+        let (so, co) = sin_cos(omega);
         let p = DVec3::new(a * spow(ce, e1) * spow(co, e2), b * spow(ce, e1) * spow(so, e2), c * spow(se, e1));
         let n = DVec3::new(
             spow(ce, 2.0 - e1) * spow(co, 2.0 - e2) / a,

@@ -1,6 +1,7 @@
 //! Twenty swirling-sweeper pulls on an icosphere of 40 962 vertices: the split
 //! method keeps the enclosed volume within ±0.05%, the mesh stays free of
 //! self-intersections; the summed method (eq. 65) drifts more.
+#![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 
 use glam::DVec3;
 use spacewarp::blend::{SwirlMethod, SwirlingSweeper};

@@ -10,6 +10,7 @@ use crate::session::{default_detail, detail_spec, Session};
 use crate::viewport::{grid_and_axes, Gpu, Scene};
 use eframe::egui::{self, Color32, Key, Modifiers, Pos2, Rect, Sense, Stroke, Vec2};
 use glam::{DVec2, DVec3};
+use spacewarp::math::real::exp;
 use spacewarp::recipe::Recipe;
 use std::path::{Path, PathBuf};
 
@@ -536,7 +537,7 @@ impl App {
         if let Some((start, strength, moved)) = &mut self.f_key {
             if f_down && dx != 0.0 {
                 *moved = true;
-                let k = (f64::from(dx) * 0.01).exp();
+                let k = exp(f64::from(dx) * 0.01);
                 if *strength {
                     self.brush.strength = (self.brush.strength * k).clamp(0.05, 8.0);
                 } else if let Some(px) = &mut self.screen_radius {
@@ -775,7 +776,7 @@ impl App {
                 match fingers {
                     true if modifiers.shift => self.camera.pan(-d, vsize.y),
                     true => self.camera.orbit(-d),
-                    false => self.camera.zoom((d.y * 0.0025).exp()),
+                    false => self.camera.zoom(exp(d.y * 0.0025)),
                 }
             }
             if zoom != 1.0 {
@@ -898,7 +899,7 @@ impl App {
             }
             ToolKind::Rotate => FrameMotion::Rotate { axis: -self.camera.forward(), angle_deg: -dx * 0.5 },
             ToolKind::Scale => {
-                let k = (-dy * 0.004).exp();
+                let k = exp(-dy * 0.004);
                 FrameMotion::Scale(if modifiers.ctrl { 1.0 / k } else { k })
             }
         }

@@ -2,6 +2,7 @@
 //! perspective or orthographic. Z is up, as in the survey's figures.
 
 use glam::{DMat4, DVec2, DVec3, DVec4};
+use spacewarp::math::real::{sin, sin_cos, tan};
 use spacewarp::Aabb;
 
 /// A turntable camera.
@@ -46,8 +47,8 @@ impl Camera {
     /// The unit view direction.
     #[must_use]
     pub fn forward(&self) -> DVec3 {
-        let (sy, cy) = self.yaw.sin_cos();
-        let (sp, cp) = self.pitch.sin_cos();
+        let (sy, cy) = sin_cos(self.yaw);
+        let (sp, cp) = sin_cos(self.pitch);
         -DVec3::new(cp * cy, cp * sy, sp)
     }
 
@@ -75,7 +76,7 @@ impl Camera {
     }
 
     fn half_height(&self) -> f64 {
-        self.distance * (self.fov_y * 0.5).tan()
+        self.distance * tan(self.fov_y * 0.5)
     }
 
     /// The ray through a point of the viewport, given in pixels from its
@@ -92,8 +93,8 @@ impl Camera {
             Ray { origin, dir: self.forward() }
         } else {
             let d = self.forward()
-                + right * (ndc.x * aspect * (self.fov_y * 0.5).tan())
-                + up * (ndc.y * (self.fov_y * 0.5).tan());
+                + right * (ndc.x * aspect * tan(self.fov_y * 0.5))
+                + up * (ndc.y * tan(self.fov_y * 0.5));
             Ray { origin: self.eye(), dir: d.normalize() }
         }
     }
@@ -114,7 +115,7 @@ impl Camera {
     #[must_use]
     pub fn world_per_pixel(&self, at: DVec3, height_px: f64) -> f64 {
         let depth = if self.ortho { self.distance } else { (at - self.eye()).dot(self.forward()).max(1e-6) };
-        2.0 * depth * (self.fov_y * 0.5).tan() / height_px.max(1.0)
+        2.0 * depth * tan(self.fov_y * 0.5) / height_px.max(1.0)
     }
 
     /// Orbits by a mouse motion in pixels.
@@ -141,7 +142,7 @@ impl Camera {
     pub fn frame(&mut self, b: &Aabb) {
         self.target = b.center();
         let r = (b.size().length() * 0.5).max(1e-3);
-        self.distance = r / (self.fov_y * 0.5).sin() * 1.1;
+        self.distance = r / sin(self.fov_y * 0.5) * 1.1;
     }
 }
 

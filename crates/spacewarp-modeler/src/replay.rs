@@ -7,6 +7,7 @@ use crate::gesture::{Brush, FrameMotion, ToolKind};
 use crate::session::{Session, SessionError};
 use glam::DVec3;
 use serde::Serialize;
+use spacewarp::math::real::{cos, sin};
 use spacewarp::recipe::{Recipe, Spec};
 use std::path::Path;
 
@@ -132,7 +133,7 @@ impl Rng {
         let z = 2.0 * self.uniform() - 1.0;
         let a = std::f64::consts::TAU * self.uniform();
         let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * a.cos(), r * a.sin(), z)
+        DVec3::new(r * cos(a), r * sin(a), z)
     }
 }
 

@@ -4,6 +4,7 @@
 //! reaches most points, as a global RBF does) and 0.3 (local edits). Then 10
 //! wires on 10⁵ points of the unit sphere; DFFD with 100 control points on
 //! 10⁵ points, C0 and C1, the Voronoi cells' construction apart.
+#![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};

@@ -4,6 +4,7 @@
 //! skeleton-driven lattice's frame map;
 //! the skeleton simulation per frame; SOFFD with a driver of about 500
 //! patches, registration and deformation apart, on 10⁵ points.
+#![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};

@@ -2,6 +2,7 @@
 //! B-spline, on 10⁶ points all inside the box, one thread and all threads,
 //! beside the `gmac_rs` crate's FFD on the same points and the same moved
 //! control points.
+#![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};

@@ -8,6 +8,7 @@
 //! gallery, the modeler and the Python package all draw from this one
 //! description, never from a recipe's own rows.
 
+use crate::math::real::{cos, sin};
 use crate::Aabb;
 use glam::DVec3;
 
@@ -232,7 +233,7 @@ pub fn polyline(points: &[DVec3]) -> Vec<[DVec3; 2]> {
 fn circle(c: DVec3, a: DVec3, b: DVec3) -> Vec<[DVec3; 2]> {
     let at = |k: usize| {
         let t = std::f64::consts::TAU * k as f64 / CIRCLE_SEGMENTS as f64;
-        c + t.cos() * a + t.sin() * b
+        c + cos(t) * a + sin(t) * b
     };
     (0..CIRCLE_SEGMENTS).map(|k| [at(k), at(k + 1)]).collect()
 }

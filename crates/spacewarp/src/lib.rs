@@ -103,6 +103,8 @@
 //! by side on groups of 8 points.
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+// Tests compare with the platform's own libm: an independent reference.
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
 
 mod aabb;
 pub mod blend;

@@ -51,6 +51,7 @@
 //! C1 away from the control points).
 
 use crate::math::polytope::{Cell, Polytope};
+use crate::math::real::powi;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rstar::{primitives::GeomWithData, RTree};
@@ -457,7 +458,7 @@ fn estimate_gradient(i: usize, points: &[DVec3], vectors: &[DVec3], cell: &Cell)
         r += crate::combine::outer(dv, d * w);
     }
     // G M = R; faces of one neighbour counted once each side alike.
-    if m.determinant().abs() > 1e-12 * m.to_cols_array().iter().map(|x| x.abs()).fold(0.0, f64::max).powi(3) {
+    if m.determinant().abs() > 1e-12 * powi(m.to_cols_array().iter().map(|x| x.abs()).fold(0.0, f64::max), 3) {
         r * m.inverse()
     } else {
         DMat3::ZERO

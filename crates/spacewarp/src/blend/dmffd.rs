@@ -17,6 +17,7 @@
 //! for animation, with the time basis of eq. 38.
 
 use crate::lattice::ffd::{in_unit_cube, Ffd};
+use crate::math::real::powi;
 use crate::ParamError;
 use glam::DVec3;
 
@@ -156,7 +157,7 @@ fn monomial_row(template: &Ffd, p: DVec3, field: &str) -> Result<Vec<(usize, f64
     for a in 0..nx {
         for b in 0..ny {
             for c in 0..nz {
-                row.push((template.index(a, b, c), u.x.powi(a as i32) * u.y.powi(b as i32) * u.z.powi(c as i32)));
+                row.push((template.index(a, b, c), powi(u.x, a as i32) * powi(u.y, b as i32) * powi(u.z, c as i32)));
             }
         }
     }
@@ -273,7 +274,7 @@ impl SpaceTime {
     }
 
     fn term(t0: f64, tf: f64, k: usize, t: f64) -> f64 {
-        (t - t0) * (t - tf) * t.powi(k as i32)
+        (t - t0) * (t - tf) * powi(t, k as i32)
     }
 
     /// The FFD at time `t`: vectors Σ_k T_k(t) X_k.

@@ -19,6 +19,7 @@
 //! weighted mean) and no closed-form inverse.
 
 use crate::combine::outer;
+use crate::math::real::powf;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -71,19 +72,19 @@ impl Idw {
         match self.weights {
             IdwWeights::Shepard => {
                 let d2 = u.length_squared();
-                let w = d2.powf(-0.5 * p);
+                let w = powf(d2, -0.5 * p);
                 (w, u * (-p * w / d2))
             }
             IdwWeights::Minkowski => {
                 let a = u.abs();
-                let s = a.x.powf(p) + a.y.powf(p) + a.z.powf(p);
-                let norm = s.powf(1.0 / p);
+                let s = powf(a.x, p) + powf(a.y, p) + powf(a.z, p);
+                let norm = powf(s, 1.0 / p);
                 // ∂‖u‖_p/∂u_c = sign(u_c) |u_c|^(p−1) / ‖u‖_p^(p−1).
                 let g = DVec3::new(
-                    u.x.signum() * a.x.powf(p - 1.0),
-                    u.y.signum() * a.y.powf(p - 1.0),
-                    u.z.signum() * a.z.powf(p - 1.0),
-                ) / norm.powf(p - 1.0);
+                    u.x.signum() * powf(a.x, p - 1.0),
+                    u.y.signum() * powf(a.y, p - 1.0),
+                    u.z.signum() * powf(a.z, p - 1.0),
+                ) / powf(norm, p - 1.0);
                 (1.0 / norm, -g / (norm * norm))
             }
         }

@@ -25,6 +25,7 @@
 //! (`extra_parameter`). The Jacobian is analytic: J = Σ_i W_i ∇φ_iᵀ + Qᵀ.
 
 use crate::combine::outer;
+use crate::math::real::{exp, ln, powf, powi};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -61,7 +62,7 @@ impl RbfKernel {
     pub fn eval(self, d: f64, r: f64) -> (f64, f64) {
         match self {
             Self::Gaussian => {
-                let v = (-(d * d) / (r * r)).exp();
+                let v = exp(-(d * d) / (r * r));
                 (v, -2.0 * d / (r * r) * v)
             }
             Self::MultiQuadratic => {
@@ -87,7 +88,7 @@ impl RbfKernel {
             Self::Polyharmonic { k } => {
                 let a = d / r;
                 if k % 2 == 1 {
-                    let p = a.powi(k as i32 - 1);
+                    let p = powi(a, k as i32 - 1);
                     (p * a, f64::from(k) * p / r)
                 } else {
                     log_power(a, f64::from(k), r)
@@ -132,7 +133,7 @@ impl RbfKernel {
             Self::Polyharmonic { k } if k % 2 == 1 => {
                 for (p, &d) in phi.iter_mut().zip(d2) {
                     let a = d.sqrt() / r;
-                    *p = a.powi(k as i32);
+                    *p = powi(a, k as i32);
                 }
             }
             Self::ThinPlate { .. } | Self::Polyharmonic { .. } => {
@@ -174,8 +175,8 @@ fn log_power(a: f64, k: f64, r: f64) -> (f64, f64) {
     if a <= 0.0 {
         return (0.0, 0.0);
     }
-    let p = a.powf(k - 1.0);
-    let l = a.ln();
+    let p = powf(a, k - 1.0);
+    let l = ln(a);
     (p * a * l, p * (k * l + 1.0) / r)
 }
 

@@ -40,6 +40,7 @@
 
 use crate::combine::stepped_deformation;
 use crate::math::falloff::mu;
+use crate::math::real::{cos, sin};
 use crate::math::screw::AffineLog;
 use crate::math::swirl::Swirl;
 use crate::{Aabb, Deformation, ParamError};
@@ -274,7 +275,7 @@ impl SwirlingSweeper {
             let mut logs = Vec::with_capacity(n as usize);
             for i in 0..n {
                 let a = std::f64::consts::TAU * f64::from(i) / f64::from(n);
-                let radial = e1 * a.cos() + e2 * a.sin();
+                let radial = e1 * cos(a) + e2 * sin(a);
                 let c = hk + r * radial;
                 let v = dir.cross(radial);
                 swirls.push(Swirl::new(c, v, theta * half, lambda)?);

@@ -56,6 +56,7 @@
 
 use crate::curve::Curve;
 use crate::math::falloff::mu;
+use crate::math::real::powf;
 use crate::{Aabb, Deformation, ParamError};
 use glam::DVec3;
 
@@ -288,18 +289,18 @@ impl Deformation for Wires {
         let (sum, total) = match self.blending {
             WireBlending::Displacement { m } => each.fold((DVec3::ZERO, 0.0), |(s, t), (d, _)| {
                 let l = d.length();
-                let w = if l == 0.0 && m <= 0.0 { 0.0 } else { l.powf(m) };
+                let w = if l == 0.0 && m <= 0.0 { 0.0 } else { powf(l, m) };
                 (s + d * w, t + w)
             }),
             WireBlending::Influence { m } => each.fold((DVec3::ZERO, 0.0), |(s, t), (d, f)| {
-                let w = f.powf(m);
+                let w = powf(f, m);
                 (s + d * w, t + w)
             }),
             WireBlending::Product { m } => {
                 // Over the wires that reach p only, each fading with its F (see the module docs).
                 let all: Vec<(DVec3, f64)> = each.filter(|e| e.1 > 0.0).collect();
                 let scale = all.iter().map(|(d, _)| d.length()).fold(0.0, f64::max);
-                let powers: Vec<f64> = all.iter().map(|(d, f)| (d.length() + (1.0 - f) * scale).powf(-m)).collect();
+                let powers: Vec<f64> = all.iter().map(|(d, f)| powf(d.length() + (1.0 - f) * scale, -m)).collect();
                 (0..all.len()).fold((DVec3::ZERO, 0.0), |(s, t), i| {
                     let others: f64 = powers.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).product();
                     let w = all[i].1 * others;

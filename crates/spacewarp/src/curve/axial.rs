@@ -37,6 +37,7 @@
 
 use crate::curve::Curve;
 use crate::math::falloff::mu;
+use crate::math::real::atan2;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -84,7 +85,7 @@ pub fn minimal_rotation(a: DVec3, b: DVec3) -> DMat3 {
     if s < 1e-15 {
         return DMat3::IDENTITY;
     }
-    crate::math::rotation::about_axis(axis / s, s.atan2(c))
+    crate::math::rotation::about_axis(axis / s, atan2(s, c))
 }
 
 /// Eq. 15 exactly as printed, for the test that shows it is the transpose.

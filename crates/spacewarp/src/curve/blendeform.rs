@@ -32,6 +32,7 @@
 
 use crate::curve::Curve;
 use crate::math::falloff::mu;
+use crate::math::real::{atan2, cos, hypot, sin};
 use crate::{Aabb, Deformation, ParamError};
 use glam::DVec3;
 use std::sync::Arc;
@@ -153,7 +154,7 @@ impl Amplitude {
             Self::Points(p) => p
                 .iter()
                 .map(|h| {
-                    let d = (a - h.center[0]).hypot(b - h.center[1]);
+                    let d = hypot(a - h.center[0], b - h.center[1]);
                     h.height * mu(d / h.radius)
                 })
                 .sum(),
@@ -286,9 +287,9 @@ impl Blendeform {
         match self.streamlines {
             Streamlines::Parallel => (p.z, self.z0, self.length, self.amplitude.eval(p.x, p.y)),
             Streamlines::Cylindrical { from, to } => {
-                let r = p.x.hypot(p.y);
+                let r = hypot(p.x, p.y);
                 // θ in [from, from + 2π).
-                let theta = from + (p.y.atan2(p.x) - from).rem_euclid(std::f64::consts::TAU);
+                let theta = from + (atan2(p.y, p.x) - from).rem_euclid(std::f64::consts::TAU);
                 (theta, from, to - from, self.amplitude.eval(r, p.z))
             }
         }
@@ -298,8 +299,8 @@ impl Blendeform {
         match self.streamlines {
             Streamlines::Parallel => DVec3::new(p.x, p.y, s),
             Streamlines::Cylindrical { .. } => {
-                let r = p.x.hypot(p.y);
-                DVec3::new(r * s.cos(), r * s.sin(), p.z)
+                let r = hypot(p.x, p.y);
+                DVec3::new(r * cos(s), r * sin(s), p.z)
             }
         }
     }

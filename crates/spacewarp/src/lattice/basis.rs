@@ -16,6 +16,7 @@
 //! non-negative combination of the differences of consecutive coefficients,
 //! which the foldover test of [`super::foldover`] relies on.
 
+use crate::math::real::powi;
 use crate::ParamError;
 
 /// The largest number of basis functions non-zero at a point (degree + 1).
@@ -209,7 +210,7 @@ impl AxisBasis {
         }
         // Vandermonde system A·M = V at σ_m = m / degree, solved by LU.
         let sigma = |m: usize| m as f64 / self.degree as f64;
-        let a = nalgebra::DMatrix::from_fn(k, k, |m, e| sigma(m).powi(e as i32));
+        let a = nalgebra::DMatrix::from_fn(k, k, |m, e| powi(sigma(m), e as i32));
         let v = nalgebra::DMatrix::from_fn(k, k, |m, f| {
             let w = self.eval((s as f64 + sigma(m)) * h);
             // At the span's right end eval may report the next span: align by index.

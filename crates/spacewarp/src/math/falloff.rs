@@ -11,6 +11,8 @@
 //! is the polynomial above; it is C² at both ends, and we define it as 1 for
 //! x ≤ 0 (inside a tool), as the survey's text requires.
 
+use crate::math::real::{cos, powf, powi, sin};
+
 /// A falloff of the normalised distance x = d/r.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Falloff {
@@ -62,7 +64,7 @@ impl Falloff {
             Self::Cos2 => cos2(x),
             Self::Poly { exponent } => poly(x, exponent),
             Self::Smooth => mu(x),
-            Self::InversePower { exponent } => 1.0 / (1.0 + x.abs().powf(exponent)),
+            Self::InversePower { exponent } => 1.0 / (1.0 + powf(x.abs(), exponent)),
         }
     }
 
@@ -79,8 +81,8 @@ impl Falloff {
                 if a == 0.0 {
                     return 0.0;
                 }
-                let xl = a.powf(exponent);
-                -exponent * xl / a / (1.0 + xl).powi(2) * x.signum()
+                let xl = powf(a, exponent);
+                -exponent * xl / a / powi(1.0 + xl, 2) * x.signum()
             }
         }
     }
@@ -93,7 +95,7 @@ pub fn cos2(x: f64) -> f64 {
     if x.abs() >= 1.0 {
         0.0
     } else {
-        let c = (std::f64::consts::FRAC_PI_2 * x).cos();
+        let c = cos(std::f64::consts::FRAC_PI_2 * x);
         c * c
     }
 }
@@ -105,7 +107,7 @@ pub fn cos2_derivative(x: f64) -> f64 {
     if x.abs() >= 1.0 {
         0.0
     } else {
-        -std::f64::consts::FRAC_PI_2 * (std::f64::consts::PI * x).sin()
+        -std::f64::consts::FRAC_PI_2 * sin(std::f64::consts::PI * x)
     }
 }
 
@@ -113,9 +115,9 @@ pub fn cos2_derivative(x: f64) -> f64 {
 #[inline]
 fn pow(s: f64, k: f64) -> f64 {
     if k.fract() == 0.0 && (0.0..=16.0).contains(&k) {
-        s.powi(k as i32)
+        powi(s, k as i32)
     } else {
-        s.powf(k)
+        powf(s, k)
     }
 }
 

@@ -3,6 +3,7 @@
 //! here because the stiffness, turned into the bones' frames, changes every
 //! step and is applied cell by cell instead of assembled.
 
+use crate::math::real::powi;
 use glam::DVec3;
 
 /// The 24×24 stiffness of a cube of side h, nodes ordered by (i, j, k) bits (x fastest).
@@ -27,7 +28,7 @@ pub(crate) fn cube_stiffness(h: f64, e: f64, nu: f64) -> Box<[[f64; 24]; 24]> {
                 *slot = v * 2.0 / h;
             }
         }
-        let weight = (h / 2.0).powi(3);
+        let weight = powi(h / 2.0, 3);
         // K_{(m,a),(n,b)} = λ ∂_a N_m ∂_b N_n + μ (∂_b N_m ∂_a N_n + δ_ab ∇N_m·∇N_n).
         for m in 0..8 {
             for n in 0..8 {

@@ -6,6 +6,7 @@ pub mod falloff;
 pub(crate) mod fem;
 pub(crate) mod polytope;
 pub mod profile;
+pub mod real;
 pub mod rotation;
 pub mod screw;
 pub(crate) mod sincos;

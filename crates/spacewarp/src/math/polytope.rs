@@ -4,6 +4,7 @@
 //! maintained Delaunay crates are planar; see [`crate::blend::Dffd`] for how
 //! the cells are used and why no predicates are needed.
 
+use crate::math::real::atan2;
 use crate::Aabb;
 use glam::DVec3;
 
@@ -72,7 +73,7 @@ impl Polytope {
             let centre = cut.iter().copied().sum::<DVec3>() / cut.len() as f64;
             let e1 = n.any_orthonormal_vector();
             let e2 = n.cross(e1);
-            let angle = |p: &DVec3| (*p - centre).dot(e2).atan2((*p - centre).dot(e1));
+            let angle = |p: &DVec3| atan2((*p - centre).dot(e2), (*p - centre).dot(e1));
             cut.sort_by(|a, b| angle(a).total_cmp(&angle(b)));
             if vector_area(&cut).length() > eps * eps {
                 faces.push((cut, Some(label)));

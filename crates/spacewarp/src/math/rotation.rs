@@ -1,12 +1,13 @@
 //! Rotations about an axis (Rodrigues' formula) and their derivative.
 
+use crate::math::real::{atan2, sin_cos};
 use glam::{DMat3, DVec3};
 
 /// The rotation by `angle` (radians, right-handed) about the unit axis `n`.
 #[inline]
 #[must_use]
 pub fn about_axis(n: DVec3, angle: f64) -> DMat3 {
-    let (s, c) = angle.sin_cos();
+    let (s, c) = sin_cos(angle);
     let t = 1.0 - c;
     DMat3::from_cols(
         DVec3::new(t * n.x * n.x + c, t * n.x * n.y + s * n.z, t * n.x * n.z - s * n.y),
@@ -28,7 +29,7 @@ pub fn z_onto(w: DVec3) -> DMat3 {
             DMat3::from_diagonal(DVec3::new(1.0, -1.0, -1.0))
         }
     } else {
-        about_axis(axis / s, s.atan2(c))
+        about_axis(axis / s, atan2(s, c))
     }
 }
 

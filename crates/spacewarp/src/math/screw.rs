@@ -16,6 +16,7 @@
 //!   scaling-and-squaring Taylor series gives exp L to 1e-15. Only mixed
 //!   simultaneous tools reach it.
 
+use crate::math::real::{cos, exp, exp_m1, ln, sin};
 use glam::{DMat3, DVec3};
 use std::ops::{Add, Mul};
 
@@ -93,8 +94,8 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64) {
         let t2 = theta * theta;
         (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
     } else {
-        let s = theta.sin();
-        let half = (0.5 * theta).sin();
+        let s = sin(theta);
+        let half = sin(0.5 * theta);
         (s / theta, 2.0 * half * half / (theta * theta), (theta - s) / (theta * theta * theta))
     }
 }
@@ -120,7 +121,7 @@ impl AffineLog {
     /// The log of the scaling by `factors` (> 0) along the world axes about `center`.
     #[must_use]
     pub fn scaling(center: DVec3, factors: DVec3) -> Self {
-        let delta = DVec3::new(factors.x.ln(), factors.y.ln(), factors.z.ln());
+        let delta = DVec3::new(ln(factors.x), ln(factors.y), ln(factors.z));
         Self { omega: DVec3::ZERO, delta, b: -delta * center }
     }
 
@@ -143,7 +144,7 @@ impl AffineLog {
         let omega = angle * axis;
         let o = skew(omega);
         // V⁻¹ = I − Ω/2 + (1/θ²)(1 − θ sin θ / (2(1 − cos θ))) Ω².
-        let k = (1.0 - angle * angle.sin() / (2.0 * (1.0 - angle.cos()))) / (angle * angle);
+        let k = (1.0 - angle * sin(angle) / (2.0 * (1.0 - cos(angle)))) / (angle * angle);
         let v_inv = DMat3::IDENTITY - o * 0.5 + o * o * k;
         Some(Self { omega, delta: DVec3::ZERO, b: v_inv * t })
     }
@@ -151,7 +152,7 @@ impl AffineLog {
     /// The log of the scaling p ↦ diag(σ) p + t, σ > 0.
     #[must_use]
     pub fn from_scaling(factors: DVec3, t: DVec3) -> Self {
-        let delta = DVec3::new(factors.x.ln(), factors.y.ln(), factors.z.ln());
+        let delta = DVec3::new(ln(factors.x), ln(factors.y), ln(factors.z));
         let k = |d: f64, s: f64| if d.abs() < 1e-12 { 1.0 } else { d / (s - 1.0) };
         Self {
             omega: DVec3::ZERO,
@@ -215,11 +216,11 @@ impl AffineLog {
                 if x.abs() < 1e-300 {
                     1.0
                 } else {
-                    x.exp_m1() / x
+                    exp_m1(x) / x
                 }
             };
             return Affine {
-                linear: DMat3::from_diagonal(DVec3::new(d.x.exp(), d.y.exp(), d.z.exp())),
+                linear: DMat3::from_diagonal(DVec3::new(exp(d.x), exp(d.y), exp(d.z))),
                 translation: self.b * DVec3::new(k(d.x), k(d.y), k(d.z)),
             };
         }

@@ -8,6 +8,8 @@
 //! through `f64::sin_cos`. They are written here because the standard library's
 //! `sin_cos` is a scalar call that the compiler cannot vectorise.
 
+use crate::math::real;
+
 /// Points per block of the batch kernels that use [`sin_cos_block`].
 pub(crate) const BLOCK: usize = 64;
 
@@ -48,7 +50,7 @@ pub(crate) fn sin_cos_block(theta: &[f64], s: &mut [f64], c: &mut [f64]) {
     }
     for ((&x, so), co) in theta.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
         if x.is_nan() || x.abs() >= 1e6 {
-            (*so, *co) = x.sin_cos();
+            (*so, *co) = real::sin_cos(x);
         }
     }
 }

@@ -22,6 +22,7 @@
 //! ```
 
 use crate::math::falloff::Falloff;
+use crate::math::real;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -127,7 +128,7 @@ fn sin_cos(a: f64) -> (f64, f64) {
         let c = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (1.0 - a2 / 90.0))));
         (s, c)
     } else {
-        a.sin_cos()
+        real::sin_cos(a)
     }
 }
 

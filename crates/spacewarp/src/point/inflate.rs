@@ -27,6 +27,7 @@
 //! ```
 
 use crate::error::{finite, positive};
+use crate::math::real::{cbrt, powf};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
@@ -121,15 +122,15 @@ impl Tool {
                 let r = DVec3::from_array(radii);
                 let v = (u / r).abs();
                 let (px, pz) = (2.0 / e2, 2.0 / e1);
-                let a = v.x.powf(px) + v.y.powf(px);
-                let f = a.powf(e2 / e1) + v.z.powf(pz);
+                let a = powf(v.x, px) + powf(v.y, px);
+                let f = powf(a, e2 / e1) + powf(v.z, pz);
                 if f == 0.0 {
                     return (0.0, DVec3::ZERO);
                 }
-                let g = f.powf(0.5 * e1);
+                let g = powf(f, 0.5 * e1);
                 // dF/dv_x = (2/e1) A^{e2/e1 − 1} v_x^{2/e2 − 1}; dF/dv_z = (2/e1) v_z^{2/e1 − 1}.
-                let pow_or_zero = |x: f64, p: f64| if x > 0.0 { x.powf(p) } else { 0.0 };
-                let ca = if a > 0.0 { (2.0 / e1) * a.powf(e2 / e1 - 1.0) } else { 0.0 };
+                let pow_or_zero = |x: f64, p: f64| if x > 0.0 { powf(x, p) } else { 0.0 };
+                let ca = if a > 0.0 { (2.0 / e1) * powf(a, e2 / e1 - 1.0) } else { 0.0 };
                 let df = DVec3::new(
                     ca * pow_or_zero(v.x, px - 1.0),
                     ca * pow_or_zero(v.y, px - 1.0),
@@ -184,7 +185,7 @@ impl Inflate {
             return None;
         }
         let t = 1.0 + self.sigma / (g * g * g);
-        (t > 0.0).then(|| (t.cbrt(), g, grad))
+        (t > 0.0).then(|| (cbrt(t), g, grad))
     }
 }
 

@@ -19,6 +19,7 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::math::real::{atan2, sin_cos};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -51,7 +52,7 @@ impl Mold {
     /// The factor k(φ) and dk/dφ: m and m′, or 1/m and −m′/m² for the inverse.
     #[inline]
     fn factor(&self, phi: f64) -> (f64, f64) {
-        let (s, c) = (self.lobes * (phi - self.phase)).sin_cos();
+        let (s, c) = sin_cos(self.lobes * (phi - self.phase));
         let m = 1.0 + self.amplitude * c;
         let dm = -self.amplitude * self.lobes * s;
         if self.inverted {
@@ -64,13 +65,13 @@ impl Mold {
 
 impl Deformation for Mold {
     fn apply(&self, p: DVec3) -> DVec3 {
-        let (k, _) = self.factor(p.y.atan2(p.x));
+        let (k, _) = self.factor(atan2(p.y, p.x));
         DVec3::new(k * p.x, k * p.y, p.z)
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
         let rho2 = p.x * p.x + p.y * p.y;
-        let (k, dk) = self.factor(p.y.atan2(p.x));
+        let (k, dk) = self.factor(atan2(p.y, p.x));
         if rho2 == 0.0 {
             return DMat3::from_diagonal(DVec3::new(k, k, 1.0));
         }

@@ -6,6 +6,7 @@ use crate::error::{direction, finite, finite3, interval};
 use crate::handle::{samples, Handle, Role, Shape};
 use crate::kind::KindSpec;
 use crate::math::profile::Shape as ProfileShape;
+use crate::math::real::{cos, sin};
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::point::deflector::{
     discontinuous::DiscontinuousDeflector, rotate::RotateDeflector, scale::ScaleDeflector,
@@ -385,7 +386,7 @@ impl KindSpec for InflateSpec {
         let loops = [(DVec3::X, DVec3::Y), (DVec3::Y, DVec3::Z), (DVec3::Z, DVec3::X)].map(|(a, b)| {
             let pts = samples(96, |t| {
                 let t = std::f64::consts::TAU * t;
-                let dir = t.cos() * a + t.sin() * b;
+                let dir = cos(t) * a + sin(t) * b;
                 let (g, _) = self.tool.gauge(dir);
                 c + dir / g.max(1e-12)
             });

@@ -38,6 +38,7 @@
 
 use crate::combine::outer;
 use crate::math::falloff::{cos2, cos2_derivative};
+use crate::math::real::tan;
 use crate::math::rotation::about_axis;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DQuat, DVec3};
@@ -102,7 +103,7 @@ impl WeightedTwist {
         }
         let slide = axis.dot(delta);
         // Eq. 11's a, with the sign of its cross product corrected (see the module doc).
-        let point = 0.5 * (o + o2 - slide * axis) + axis.cross(o2 - o) / (2.0 * (0.5 * alpha).tan());
+        let point = 0.5 * (o + o2 - slide * axis) + axis.cross(o2 - o) / (2.0 * tan(0.5 * alpha));
         Ok(Self { origin: o, target: o2, radius, axis, point, alpha, slide, translation: slide * axis })
     }
 

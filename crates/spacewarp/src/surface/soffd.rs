@@ -25,6 +25,7 @@
 //! [`Deformation`] of space (any point, no registration), the full sum is
 //! used, which is continuous.
 
+use crate::math::real::powf;
 use crate::tool::mesh::closest_on_triangle;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
@@ -171,7 +172,7 @@ impl Soffd {
         out.clear();
         out.extend((0..self.reference.faces.len()).map(|i| {
             let d = (closest_on_triangle(p, self.reference.triangle(i)).0 - p).length() * self.inv_radius;
-            1.0 / (1.0 + d.powf(self.exponent))
+            1.0 / (1.0 + powf(d, self.exponent))
         }));
     }
 
