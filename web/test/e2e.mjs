@@ -5,7 +5,8 @@
 // fingerprint of `spacewarp apply SESSION -o out.ply`'s mesh). Then: undo, a bad
 // dropped file (error shown, mesh kept), a good dropped mesh, the session
 // reopened through the file input, a mesh export, and a screenshot that must
-// show the mesh. Prints the load time and the drag's frame times as JSON.
+// show the mesh; last, every example recipe applied in the page against its
+// native replay. Prints the load time and the drag's frame times as JSON.
 //
 // Environment: SPACEWARP_BIN (the native `spacewarp` command; required), CHROMIUM
 // (default /usr/bin/chromium), SPACEWARP_WEB_SCREENSHOT (also write the
@@ -13,7 +14,7 @@
 
 import { chromium } from "playwright-core";
 import { execFileSync } from "node:child_process";
-import { mkdtempSync, readFileSync, copyFileSync } from "node:fs";
+import { mkdtempSync, readFileSync, readdirSync, writeFileSync, copyFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
@@ -84,6 +85,10 @@ const browser = await chromium.launch({
   ],
 });
 const context = await browser.newContext({ viewport: { width: 1280, height: 800 }, deviceScaleFactor: 1, acceptDownloads: true });
+// Whole stacks in the page's errors: a panic's trace shows where it came from.
+await context.addInitScript(() => {
+  Error.stackTraceLimit = 100;
+});
 const page = await context.newPage();
 const pageErrors = [];
 page.on("pageerror", (e) => pageErrors.push(String(e)));
@@ -253,6 +258,40 @@ const pixels = await page.evaluate(
   [readFileSync(shot).toString("base64"), s.viewport],
 );
 check(pixels.mesh > 0.5 * pixels.total, "the screenshot shows the mesh at the centre", `${pixels.mesh} of ${pixels.total} pixels in the mesh's colour`);
+
+// Every example recipe, applied in the page to a level-3 sphere, against the
+// native replay of the page's session: every kind gives the same bits in
+// WebAssembly as natively. (The drag above checks the adaptive surface; here
+// it is off, as some example lattices cut the sphere.)
+await page.evaluate(() => window.spacewarp.command("adaptive:off"));
+const recipes = join(here, "..", "..", "examples", "recipes");
+const sweep = { same: [], differ: [], files: [] };
+const t1 = Date.now();
+for (const file of readdirSync(recipes).filter((f) => f.endsWith(".toml")).sort()) {
+  const text = readFileSync(join(recipes, file), "utf8");
+  let before = (await state()).publication;
+  await page.evaluate(() => window.spacewarp.command("new:3"));
+  s = await until(`a new sphere before ${file}`, (s) => s.publication > before);
+  before = s.publication;
+  await page.evaluate((t) => window.spacewarp.command(`recipe:${t}`), text);
+  s = await until(`${file} to apply`, (s) => s.publication > before || s.error !== "", 120000);
+  if (s.error !== "") {
+    // A recipe that names a mesh or .prm file: the page has no folder to read it from.
+    (/^\s*(file|mesh|prm)\s*=|\b(file|mesh|prm)\s*=\s*"/m.test(text) ? sweep.files : sweep.differ).push(`${file}: ${s.error}`);
+    continue;
+  }
+  const path = join(work, `recipe-${file}`);
+  writeFileSync(path, await page.evaluate(() => window.spacewarp.session()));
+  const r = replayNatively(path);
+  (r.hash === s.hash && r.vertices === s.vertices ? sweep.same : sweep.differ).push(
+    r.hash === s.hash ? file : `${file}: page ${s.hash} (${s.vertices} v), native ${r.hash} (${r.vertices} v)`,
+  );
+}
+check(
+  sweep.differ.length === 0 && sweep.same.length > 40,
+  "every example recipe gives the native replay's bits in the page",
+  `${sweep.same.length} same, ${sweep.files.length} name files the page cannot read${sweep.differ.length ? `; DIFFER: ${sweep.differ.join(" | ")}` : ""}`,
+);
 check(pageErrors.length === 0, "no errors on the page", pageErrors.join(" | "));
 
 const report = {
@@ -262,6 +301,9 @@ const report = {
   drag_frame_interval_ms: quantiles(rafIntervals),
   idle_frame_interval_ms: quantiles(idle),
   vertices_after_drag: replay.vertices,
+  recipes_same_bits: sweep.same.length,
+  recipes_naming_files: sweep.files.map((f) => f.split(":")[0]),
+  recipe_sweep_s: Math.round((Date.now() - t1) / 100) / 10,
   renderer: s.renderer,
 };
 console.log(JSON.stringify(report));

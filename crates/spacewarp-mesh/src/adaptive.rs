@@ -588,6 +588,18 @@ impl AdaptiveMesh {
         near(opposite(c)) || (t != NONE && near(opposite(t)))
     }
 
+    /// Whether the edge (a, b), split at the image `at` of its middle, lies
+    /// across a discontinuity of the map (an FFD lattice that cuts the
+    /// shape): its middle lands next to one of its ends. For a continuous map each half of an edge has about half its
+    /// image's length; across a jump one half keeps all of it, and splitting
+    /// again would never end (the image stays long, however short the edge
+    /// before the step; this step or the next ones would split it without end).
+    fn straddles_a_jump(&self, a: usize, b: usize, at: DVec3) -> bool {
+        let after = (self.pos[a] - self.pos[b]).length();
+        let longer_half = (self.pos[a] - at).length().max((self.pos[b] - at).length());
+        longer_half > 0.9 * after
+    }
+
     /// Whether the edge of corner `c` lies on a face with a vertex in the
     /// step's support: refinement may split it. (An edge with an end in the
     /// support is not enough: a face with one vertex inside could then never
@@ -629,7 +641,7 @@ impl AdaptiveMesh {
                 continue;
             }
             let (pre, pre_n, post, post_n) = self.new_vertex(f, a as usize, b as usize);
-            if self.would_be_tiny(c, post) {
+            if self.would_be_tiny(c, post) || self.straddles_a_jump(a as usize, b as usize, post) {
                 continue;
             }
             let m = self.push_vertex(pre, pre_n, post, post_n);
@@ -1205,6 +1217,33 @@ mod tests {
         assert!(faces1 > faces0 * 3 / 2, "the first punch refines its dent: {faces0} → {faces1} faces");
         assert!(faces2 * 2 < faces1, "the second punch coarsens it: {faces1} → {faces2} faces");
         assert!(shortest2 > shortest1 * 2.0, "shortest edge {shortest1} → {shortest2}");
+    }
+
+    /// An FFD lattice narrower than the sphere moves the part inside and leaves
+    /// the rest: the map jumps at the lattice's sides. An edge across the jump
+    /// whose middle lands at one of its ends is left long (no refinement can
+    /// close a gap) instead of being split without end (36 865 splits, the
+    /// step's cap, and 8 GB before).
+    #[test]
+    fn a_lattice_that_cuts_the_sphere_refines_a_little_and_stops() {
+        let recipe = spacewarp::recipe::Recipe::from_toml(include_str!("../../../examples/recipes/ffd.toml")).unwrap();
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.2)).unwrap();
+        let stats = am.deform(&recipe.build().unwrap());
+        // The surface stays closed and of genus 0; it may cross itself, as the
+        // jump makes it do without the adaptive surface too.
+        let m = am.to_mesh();
+        let t = m.topology();
+        assert!(t.is_closed() && t.is_manifold(&m));
+        assert_eq!(m.vertex_count() as i64 - t.edge_count() as i64 + m.faces().len() as i64, 2);
+        let n = m.vertex_count();
+        assert!(stats.splits > 0, "the lattice's inside is refined");
+        assert!(
+            n < 4 * sphere.vertex_count(),
+            "{} → {n} vertices after {} splits",
+            sphere.vertex_count(),
+            stats.splits
+        );
     }
 
     /// Survey §3.2, figure 35: the U-shape twisted in 18 steps of 10° keeps a

@@ -116,6 +116,8 @@ pub struct App {
     pub view_rect: Rect,
     /// The graphics adapter that draws the viewport: its backend and name.
     pub renderer: String,
+    /// Counts the sessions replaced (a file opened, a new sphere).
+    pub generation: u64,
 }
 
 impl App {
@@ -189,6 +191,7 @@ impl App {
             orbit: options.orbit_frames.map(|n| (n, 0, None)),
             view_rect: Rect::NOTHING,
             renderer: "none".into(),
+            generation: 0,
         };
         app.frame_all();
         app.fit_brush();
@@ -211,6 +214,7 @@ impl App {
     /// Replaces the session (after a file was opened or a sphere made).
     fn replace(&mut self, session: Session, path: Option<PathBuf>) {
         self.session = session;
+        self.generation += 1;
         self.session_path = path;
         self.error = None;
         self.frame_all();
@@ -1071,15 +1075,32 @@ impl App {
             }
         }
         for command in crate::web::take_commands() {
-            match command.as_str() {
+            let (verb, arg) = command.split_once(':').unwrap_or((command.as_str(), ""));
+            match verb {
                 "save" => self.ask_save(false),
                 "undo" => self.undo(),
                 "redo" => self.redo(),
                 "frame" => self.frame_all(),
-                c => match c.strip_prefix("export:").and_then(|e| Format::from_path(Path::new(&format!("m.{e}")))) {
+                "new" => {
+                    if let Ok(level) = arg.parse::<u32>() {
+                        self.level = level.clamp(1, 7);
+                    }
+                    self.new_sphere();
+                }
+                "adaptive" => self.adaptive = arg != "off",
+                "recipe" => {
+                    self.recipe_text = arg.to_string();
+                    self.recipe_dir = PathBuf::from(".");
+                    self.apply_recipe_text();
+                }
+                "export" => match Format::from_path(Path::new(&format!("m.{arg}"))) {
                     Some(format) => self.ask_export(format),
-                    None => self.error = Some(format!("unknown command {c:?} (save, undo, redo, frame, export:EXT)")),
+                    None => self.error = Some(format!("export:{arg}: unknown mesh format")),
                 },
+                _ => {
+                    self.error =
+                        Some(format!("unknown command {verb:?} (save, undo, redo, frame, adaptive:on|off, new[:LEVEL], recipe:TEXT, export:EXT)"));
+                }
             }
         }
     }

@@ -27,7 +27,9 @@ type Delivery = (String, Result<Vec<u8>, String>);
 #[derive(Default)]
 struct Published {
     ready: bool,
-    revision: Option<(u64, usize, usize)>,
+    revision: Option<(u64, u64)>,
+    /// Counts the publications of a changed session.
+    publications: u64,
     positions: Vec<f64>,
     faces: Vec<u32>,
     hash: String,
@@ -165,8 +167,10 @@ fn repaint() {
 }
 
 /// Queues a command for the next frame: `save` (the session, downloaded),
-/// `undo`, `redo`, `frame` (frame all) or `export:EXT` (the mesh, downloaded
-/// as `obj`, `ply`, `stl`, `off` or `glb`).
+/// `undo`, `redo`, `frame` (frame all), `adaptive:on` or `adaptive:off` (for
+/// the next new sphere), `new` or `new:LEVEL` (a new sphere),
+/// `recipe:TEXT` (applies the recipe TEXT as the recipe panel does) or
+/// `export:EXT` (the mesh, downloaded as `obj`, `ply`, `stl`, `off` or `glb`).
 #[wasm_bindgen]
 pub fn sw_command(command: &str) {
     COMMANDS.with(|c| c.borrow_mut().push(command.to_string()));
@@ -240,16 +244,17 @@ pub(crate) fn publish(app: &App, frame_ms: f64) {
         s.error = app.error.clone().unwrap_or_default();
         s.message.clone_from(&app.message);
         s.unsaved = app.session.unsaved();
-        let mesh = app.session.mesh();
-        // A new session starts its revisions again: the mesh's identity tells them apart.
-        let revision = Some((app.session.revision(), mesh.vertex_count(), mesh.positions().as_ptr() as usize));
+        // A new session starts its revisions again: the generation tells them apart.
+        let revision = Some((app.generation, app.session.revision()));
         if !dragging && s.revision != revision {
+            let mesh = app.session.mesh();
             s.positions = mesh.positions().iter().flat_map(|p| p.to_array()).collect();
             s.faces = mesh.faces().iter().flatten().copied().collect();
             s.hash = format!("{:016x}", spacewarp_mesh::measure::fingerprint(mesh));
             s.session = app.session.to_toml(None).unwrap_or_else(|e| format!("# {e}"));
             s.gestures = app.session.entries().len();
             s.revision = revision;
+            s.publications += 1;
         }
     });
 }
@@ -266,6 +271,7 @@ pub fn sw_state() -> String {
             "faces": s.faces.len() / 3,
             "hash": s.hash,
             "gestures": s.gestures,
+            "publication": s.publications,
             "unsaved": s.unsaved,
             "error": s.error,
             "message": s.message,
