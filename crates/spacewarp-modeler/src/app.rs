@@ -276,10 +276,7 @@ impl App {
         };
         if let Ok(r) = Recipe::from_toml(text) {
             if r.start.is_none() {
-                self.recipe_text = text.to_string();
-                self.recipe_dir = PathBuf::from(".");
-                self.recipe_panel = true;
-                self.message = format!("{name}: in the recipe panel; Apply recipe applies it");
+                self.show_recipe(text.to_string(), PathBuf::from("."), name);
                 return;
             }
         }
@@ -424,13 +421,19 @@ impl App {
     pub fn load_recipe(&mut self, path: &Path) {
         match std::fs::read_to_string(path) {
             Ok(text) => {
-                self.recipe_text = text;
-                self.recipe_dir = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-                self.recipe_panel = true;
-                self.message = format!("{}: in the recipe panel; Apply recipe applies it", path.display());
+                let dir = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+                self.show_recipe(text, dir, &path.display().to_string());
             }
             Err(e) => self.error = Some(format!("{}: cannot read: {e}", path.display())),
         }
+    }
+
+    /// Puts a recipe's text in the recipe panel (its files named relative to `dir`).
+    fn show_recipe(&mut self, text: String, dir: PathBuf, name: &str) {
+        self.recipe_text = text;
+        self.recipe_dir = dir;
+        self.recipe_panel = true;
+        self.message = format!("{name}: in the recipe panel; Apply recipe applies it");
     }
 
     /// Undoes the last step.
