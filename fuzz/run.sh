@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fuzzes every target for SECONDS each (default 600): the mesh readers, the
-# recipe parser and builder, and PyGeM .prm files. Installs cargo-fuzz from
+# LAS reader, the chunked point-file streamer, the recipe parser and builder,
+# and PyGeM .prm files. Installs cargo-fuzz from
 # crates.io if it is missing, and runs on the nightly toolchain when rustup
 # has one, else on stable with RUSTC_BOOTSTRAP=1 (the sanitizer flags need it).
 # New findings land in fuzz/artifacts/<target>/; fix them, then copy the input
@@ -16,17 +17,36 @@ if rustup toolchain list 2>/dev/null | grep -q nightly; then
 else
     export RUSTC_BOOTSTRAP=1
 fi
-targets=(obj ply stl off glb xyz recipe prm)
+targets=(obj ply stl off glb xyz las recipe prm)
 # A recipe may legitimately simulate: the skeleton example's 13 frames take
 # 0.8 s natively and several seconds under the sanitizers, twice (its handles
 # show the simulated bones): 20 s is the recipe target's hang limit, 1 s every
 # other's.
 limit() { if [ "$1" = recipe ]; then echo 20; else echo 1; fi; }
+# libFuzzer's limit is wall time: on a loaded machine a 10 ms input can pass
+# 1 s. So the run goes on past a timeout (-fork=1 -ignore_timeouts=1; crashes
+# and memory over 2 GB still stop it), and each timeout's input is timed again
+# alone at the end: only those still over the limit count.
+printf '%-8s %8s %12s %6s %9s %6s %s\n' target seconds executions ooms timeouts crashes "timeouts confirmed alone"
 for t in "${targets[@]}"; do
-    mkdir -p "runs/$t"
-    echo "== $t, ${SECONDS_EACH} s"
-    # -rss_limit_mb: memory over 2 GB is a finding; -timeout: a run over 1 s is one.
+    mkdir -p "runs/$t" "artifacts/$t"
+    rm -f artifacts/"$t"/timeout-*
     cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
+        -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0 \
         -max_total_time="$SECONDS_EACH" -timeout="$(limit "$t")" -rss_limit_mb=2048 -max_len=262144 \
-        -print_final_stats=1 2>&1 | tee "runs/$t.log" | grep -E "^(#[0-9]+.*DONE|stat::|==|SUMMARY)" || true
+        > "runs/$t.log" 2>&1 || true
+    last=$(grep -E '^#[0-9]+:.*oom/timeout/crash' "runs/$t.log" | tail -1 || true)
+    execs=$(sed -E 's/^#([0-9]+):.*/\1/' <<<"$last")
+    read -r ooms timeouts crashes < <(sed -E 's|.*oom/timeout/crash: ([0-9]+)/([0-9]+)/([0-9]+).*|\1 \2 \3|' <<<"$last") || true
+    confirmed=0
+    for f in artifacts/"$t"/timeout-*; do
+        [ -e "$f" ] || continue
+        start=$(date +%s%N)
+        timeout 60 "target/x86_64-unknown-linux-gnu/release/$t" "$f" >/dev/null 2>&1 || true
+        ms=$(( ($(date +%s%N) - start) / 1000000 ))
+        if [ "$ms" -gt $(( $(limit "$t") * 1000 )) ]; then confirmed=$((confirmed + 1)); echo "  $f: ${ms} ms alone"; fi
+    done
+    crash_files=$(find artifacts/"$t" -name 'crash-*' -o -name 'oom-*' | wc -l)
+    printf '%-8s %8s %12s %6s %9s %6s %s\n' "$t" "$SECONDS_EACH" "${execs:-?}" "${ooms:-?}" "${timeouts:-?}" "${crashes:-?}" "$confirmed"
+    [ "$crash_files" -eq 0 ] || echo "  findings in fuzz/artifacts/$t/: $(ls artifacts/"$t" | grep -v '^timeout-' | tr '\n' ' ')"
 done

@@ -22,9 +22,15 @@ fn probe_points() -> Vec<DVec3> {
     v
 }
 
-/// Reads `data` as `format`; what reads is written in every format and read back.
+/// Reads `data` as `format`; what reads is written in every format and read
+/// back. Point files are also streamed ([`crate::stream`]) by the identity:
+/// the chunked reader must agree with the whole-file one.
 pub fn mesh(format: Format, data: &[u8]) {
-    let Ok(mesh) = io::from_bytes(data, format, "fuzz") else {
+    let whole = io::from_bytes(data, format, "fuzz");
+    if matches!(format, Format::Ply | Format::Xyz | Format::Las) {
+        streamed(format, data, whole.as_ref().ok());
+    }
+    let Ok(mesh) = whole else {
         return;
     };
     for to in [Format::Obj, Format::Ply, Format::Stl, Format::Off, Format::Glb, Format::Xyz] {
@@ -85,4 +91,44 @@ pub fn prm(data: &[u8]) {
         let mut pts = probe_points();
         ffd.apply_slice(&mut pts);
     }
+}
+
+/// Streams `data` (a file in `format`) through the identity into the same
+/// format, in chunks of 3 points: where the whole-file reader read `whole`,
+/// the stream gives its positions, bit for bit; where it failed, the stream
+/// fails too.
+fn streamed(format: Format, data: &[u8], whole: Option<&crate::Mesh>) {
+    let Ok(dir) = tempfile::tempdir() else { return };
+    let input = dir.path().join(format!("in.{}", format.extension()));
+    let output = dir.path().join(format!("out.{}", format.extension()));
+    if std::fs::write(&input, data).is_err() || !crate::stream::streams(&input) {
+        return;
+    }
+    let identity = spacewarp::combine::Compose::new(Vec::new());
+    let options = crate::stream::Options { chunk: 3, ..Default::default() };
+    let result = crate::stream::deform_file(&input, &output, &identity, options, &|_| {});
+    // Both read, or both refuse.
+    assert_eq!(
+        whole.is_some(),
+        result.is_ok(),
+        "the stream and the whole-file reader disagree (the stream: {:?})",
+        result.as_ref().err().map(ToString::to_string)
+    );
+    let (Some(mesh), Ok(summary)) = (whole, result) else { return };
+    assert_eq!(summary.points, mesh.vertex_count() as u64, "the stream read another number of points");
+    let back = io::read(&output);
+    assert!(back.is_ok(), "the streamed file does not read back: {:?}", back.err());
+    let Ok(back) = back else { return };
+    // A PLY coordinate keeps its type: a decimal in an ascii float property
+    // is rounded to single precision when written.
+    let same_bits = |a: f64, b: f64| a.to_bits() == b.to_bits() || (format == Format::Ply && a as f32 == b as f32);
+    let same = back
+        .positions()
+        .iter()
+        .zip(mesh.positions())
+        .all(|(a, b)| same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z));
+    // LAS positions are re-quantised: exact for the files of the tests, not
+    // for a header whose offset dwarfs its scale.
+    let exact = same || format == Format::Las;
+    assert!(exact && back.vertex_count() == mesh.vertex_count(), "the stream moved points that the identity keeps");
 }

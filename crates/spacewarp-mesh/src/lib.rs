@@ -8,7 +8,9 @@
 //!   U-shape of figure 35, watertight and consistently oriented.
 //! * [`measure`] — area, volume, edge lengths, closed and manifold tests and the
 //!   count of self-intersecting face pairs (an R-tree and exact predicates).
-//! * [`io`] — OBJ, PLY, STL, OFF, GLB and XYZ, read and written.
+//! * [`io`] — OBJ, PLY, STL, OFF, GLB and XYZ, read and written; LAS and LAZ read.
+//! * [`stream`] — point files (XYZ, PLY, LAS, LAZ) deformed a chunk at a time,
+//!   in bounded memory whatever their size.
 //! * [`adaptive`] — the surface that splits and collapses its edges between the
 //!   steps of a deformation (survey §3.2).
 //!
@@ -44,5 +46,6 @@ pub mod measure;
 mod mesh;
 pub mod primitives;
 pub mod run;
+pub mod stream;
 
 pub use mesh::{DeformStats, Mesh, MeshError, Surface, Topology};

@@ -29,6 +29,7 @@ fn mesh_readers_survive_their_corpora() {
         ("off", Format::Off),
         ("glb", Format::Glb),
         ("xyz", Format::Xyz),
+        ("las", Format::Las),
     ] {
         each(target, |d| spacewarp_mesh::fuzz::mesh(format, d));
     }

@@ -5,14 +5,17 @@ use crate::Failure;
 use clap::Args;
 use spacewarp_mesh::io;
 use spacewarp_mesh::run::{self, RunError};
-use std::path::PathBuf;
+use spacewarp_mesh::stream;
+use std::path::{Path, PathBuf};
 
 /// The arguments of `spacewarp apply`.
 #[derive(Args, Debug)]
 pub struct ApplyArgs {
     /// The recipe.
     recipe: PathBuf,
-    /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv); never modified.
+    /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv .las .laz); never
+    /// modified. Point files (XYZ/CSV, PLY without faces, LAS/LAZ) written to .ply, .xyz or
+    /// .las/.laz are deformed a chunk at a time, in bounded memory whatever their size.
     /// Default: the recipe's [start] (a modeling session names its start shape there).
     input: Option<PathBuf>,
     /// Where to write the result; its extension picks the format. Written atomically.
@@ -53,6 +56,9 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     } else {
         recipe.stages().map_err(|e| in_recipe(&e))?;
     }
+    if let Some(input) = a.input.as_deref().filter(|i| streamed(a, &recipe, i)) {
+        return stream(a, &recipe, input);
+    }
     let (mesh, input_name) = match (&a.input, &recipe.start) {
         (Some(path), _) => (io::read(path).map_err(input)?, path.display().to_string()),
         (None, Some(start)) => {
@@ -86,4 +92,41 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     run::check_finite(&mesh)
         .map_err(|e| Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display())))?;
     io::write(&mesh, &a.output, a.write.into()).map_err(input)
+}
+
+/// Whether `input` goes through [`stream`]: a point file, into a point
+/// format, by space deformations only, without the adaptive surface (which
+/// needs a mesh).
+fn streamed(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> bool {
+    let into_points =
+        matches!(io::Format::from_path(&a.output), Some(io::Format::Ply | io::Format::Xyz | io::Format::Las));
+    into_points
+        && !a.adaptive
+        && a.edge_max.is_none()
+        && recipe.adaptive.is_none()
+        && !recipe.needs_surface()
+        && stream::streams(input)
+}
+
+/// Deforms a point file a chunk at a time, with a progress bar in bytes.
+fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Outcome {
+    let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
+    let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
+    let size = std::fs::metadata(input).map_or(0, |m| m.len());
+    let bar = progress(size, "deforming");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:30}] {bytes}/{total_bytes} {binary_bytes_per_sec} {elapsed}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    let options = stream::Options { write: a.write.into(), ..stream::Options::default() };
+    let result = stream::deform_file(input, &a.output, &f, options, &|done| bar.set_position(done));
+    bar.finish_and_clear();
+    match result {
+        Ok(_) => Ok(()),
+        Err(e @ stream::StreamError::NonFinite { .. }) => {
+            Err(Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display())))
+        }
+        Err(e) => Err(super::input(e)),
+    }
 }

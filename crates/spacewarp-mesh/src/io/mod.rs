@@ -1,5 +1,7 @@
 //! Mesh and point-set files: OBJ, PLY (ascii, binary little and big endian),
-//! STL (ascii and binary), OFF, glTF binary (GLB) and XYZ/CSV point lists.
+//! STL (ascii and binary), OFF, glTF binary (GLB), XYZ/CSV point lists and
+//! LAS/LAZ point clouds (read here; written by [`crate::stream`], which keeps a
+//! LAS input's attributes).
 //!
 //! The format follows the file extension. Readers reject NaN and infinite
 //! coordinates and out-of-range indices, and every error names the file and the
@@ -10,11 +12,13 @@
 //! a temporary file in the same folder, renamed over the target when complete.
 
 mod glb;
+#[cfg(feature = "las")]
+pub(crate) mod las;
 mod obj;
 mod off;
-mod ply;
+pub(crate) mod ply;
 mod stl;
-mod xyz;
+pub(crate) mod xyz;
 
 use crate::{Mesh, MeshError};
 use std::fmt;
@@ -36,6 +40,8 @@ pub enum Format {
     Glb,
     /// One point per line: 3 numbers, or 6 with a normal.
     Xyz,
+    /// ASPRS LAS point cloud (`.las`), or LAZ compressed (`.laz`).
+    Las,
 }
 
 impl Format {
@@ -50,6 +56,7 @@ impl Format {
             "off" => Self::Off,
             "glb" => Self::Glb,
             "xyz" | "csv" | "txt" | "pts" => Self::Xyz,
+            "las" | "laz" => Self::Las,
             _ => return None,
         })
     }
@@ -64,11 +71,12 @@ impl Format {
             Self::Off => "off",
             Self::Glb => "glb",
             Self::Xyz => "xyz",
+            Self::Las => "las",
         }
     }
 
     /// The extensions, for messages.
-    pub const EXTENSIONS: &'static str = ".obj, .ply, .stl, .off, .glb, .xyz, .csv, .txt, .pts";
+    pub const EXTENSIONS: &'static str = ".obj, .ply, .stl, .off, .glb, .xyz, .csv, .txt, .pts, .las, .laz";
 }
 
 /// Where in a file an error lies.
@@ -193,6 +201,10 @@ pub(crate) fn read_bytes(bytes: &[u8], format: Format) -> Result<Mesh, Fault> {
         Format::Ply => ply::read(bytes),
         Format::Stl => stl::read(bytes),
         Format::Glb => glb::read(bytes),
+        #[cfg(feature = "las")]
+        Format::Las => las::read(bytes),
+        #[cfg(not(feature = "las"))]
+        Format::Las => Err(Fault::file("this build reads no LAS files")),
     }
 }
 
@@ -217,13 +229,27 @@ pub fn write(mesh: &Mesh, path: &Path, options: WriteOptions) -> Result<(), Writ
 /// An I/O failure, naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let fail = |m: String| WriteError { path: path.display().to_string(), message: m };
+    let mut tmp = temp_beside(path)?;
+    tmp.write_all(bytes).map_err(|e| fail(format!("cannot write: {e}")))?;
+    persist(tmp, path)
+}
+
+/// A new temporary file in `path`'s folder, to be [persisted](persist) over it.
+pub(crate) fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile, WriteError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir)
-        .map_err(|e| fail(format!("cannot create a file in {}: {e}", dir.display())))?;
-    tmp.write_all(bytes).and_then(|()| tmp.as_file().sync_all()).map_err(|e| fail(format!("cannot write: {e}")))?;
+    tempfile::NamedTempFile::new_in(&dir).map_err(|e| WriteError {
+        path: path.display().to_string(),
+        message: format!("cannot create a file in {}: {e}", dir.display()),
+    })
+}
+
+/// Syncs a complete temporary file and renames it over `path`.
+pub(crate) fn persist(tmp: tempfile::NamedTempFile, path: &Path) -> Result<(), WriteError> {
+    let fail = |m: String| WriteError { path: path.display().to_string(), message: m };
+    tmp.as_file().sync_all().map_err(|e| fail(format!("cannot write: {e}")))?;
     // Temporary files are private; the result gets the permissions of the file
     // it replaces, or those of an ordinary new file.
     #[cfg(unix)]
@@ -254,6 +280,11 @@ pub fn to_bytes(mesh: &Mesh, format: Format, options: WriteOptions) -> Result<Ve
             stl::write(mesh, options.ascii)
         }
         Format::Glb => glb::write(mesh)?,
+        Format::Las => {
+            return Err("LAS files are written from LAS inputs only, whose scale, offset and attributes they keep \
+                        (`spacewarp apply` on a .las or .laz file); write .ply or .xyz"
+                .into())
+        }
     })
 }
 

@@ -8,7 +8,7 @@ use glam::DVec3;
 use std::fmt::Write;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Scalar {
+pub(crate) enum Scalar {
     I8,
     U8,
     I16,
@@ -20,7 +20,7 @@ enum Scalar {
 }
 
 impl Scalar {
-    fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "char" | "int8" => Self::I8,
             "uchar" | "uint8" => Self::U8,
@@ -33,7 +33,7 @@ impl Scalar {
             _ => return None,
         })
     }
-    fn size(self) -> usize {
+    pub(crate) fn size(self) -> usize {
         match self {
             Self::I8 | Self::U8 => 1,
             Self::I16 | Self::U16 => 2,
@@ -41,29 +41,126 @@ impl Scalar {
             Self::F64 => 8,
         }
     }
+
+    /// The value in the first `size()` bytes of `b`, big- or little-endian.
+    pub(crate) fn decode(self, b: &[u8], big: bool) -> f64 {
+        let n = self.size();
+        let mut a = [0u8; 8];
+        a[..n].copy_from_slice(&b[..n]);
+        if big {
+            a[..n].reverse();
+        }
+        match self {
+            Self::I8 => f64::from(a[0] as i8),
+            Self::U8 => f64::from(a[0]),
+            Self::I16 => f64::from(i16::from_le_bytes([a[0], a[1]])),
+            Self::U16 => f64::from(u16::from_le_bytes([a[0], a[1]])),
+            Self::I32 => f64::from(i32::from_le_bytes([a[0], a[1], a[2], a[3]])),
+            Self::U32 => f64::from(u32::from_le_bytes([a[0], a[1], a[2], a[3]])),
+            Self::F32 => f64::from(f32::from_le_bytes([a[0], a[1], a[2], a[3]])),
+            Self::F64 => f64::from_le_bytes(a),
+        }
+    }
+
+    /// Whether `v` is a value of this type: any finite number for the
+    /// floating types (a float rounds it), a whole number in range for the
+    /// integer types.
+    pub(crate) fn holds(self, v: f64) -> bool {
+        let (lo, hi) = match self {
+            Self::I8 => (f64::from(i8::MIN), f64::from(i8::MAX)),
+            Self::U8 => (0.0, f64::from(u8::MAX)),
+            Self::I16 => (f64::from(i16::MIN), f64::from(i16::MAX)),
+            Self::U16 => (0.0, f64::from(u16::MAX)),
+            Self::I32 => (f64::from(i32::MIN), f64::from(i32::MAX)),
+            Self::U32 => (0.0, f64::from(u32::MAX)),
+            Self::F32 => return v.is_finite() && v.abs() <= f64::from(f32::MAX),
+            Self::F64 => return v.is_finite(),
+        };
+        v >= lo && v <= hi && v.fract() == 0.0
+    }
+
+    /// Appends `v` (a value this type [holds](Self::holds)) in binary.
+    pub(crate) fn encode(self, v: f64, big: bool, out: &mut Vec<u8>) {
+        macro_rules! put {
+            ($x:expr) => {{
+                let x = $x;
+                out.extend_from_slice(&if big { x.to_be_bytes() } else { x.to_le_bytes() })
+            }};
+        }
+        match self {
+            Self::I8 => put!(v as i8),
+            Self::U8 => put!(v as u8),
+            Self::I16 => put!(v as i16),
+            Self::U16 => put!(v as u16),
+            Self::I32 => put!(v as i32),
+            Self::U32 => put!(v as u32),
+            Self::F32 => put!(v as f32),
+            Self::F64 => put!(v),
+        }
+    }
+
+    /// Appends `v` (a value this type [holds](Self::holds)) as text that reads
+    /// back to the same value: integers as integers, floats as the shortest
+    /// decimal of their own precision.
+    pub(crate) fn print(self, v: f64, out: &mut String) {
+        use std::fmt::Write as _;
+        let _ = match self {
+            Self::F32 => write!(out, "{}", v as f32),
+            Self::F64 => write!(out, "{v}"),
+            _ => write!(out, "{}", v as i64),
+        };
+    }
+
+    /// The type's name in a header.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Self::I8 => "char",
+            Self::U8 => "uchar",
+            Self::I16 => "short",
+            Self::U16 => "ushort",
+            Self::I32 => "int",
+            Self::U32 => "uint",
+            Self::F32 => "float",
+            Self::F64 => "double",
+        }
+    }
 }
 
 #[derive(Debug)]
-enum Property {
+pub(crate) enum Property {
     Scalar(Scalar, String),
     List(Scalar, Scalar, String),
 }
 
 #[derive(Debug)]
-struct Element {
-    name: String,
-    count: usize,
-    props: Vec<Property>,
+pub(crate) struct Element {
+    pub name: String,
+    pub count: usize,
+    pub props: Vec<Property>,
 }
 
-#[derive(Clone, Copy, PartialEq)]
-enum Encoding {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Encoding {
     Ascii,
     Little,
     Big,
 }
 
-pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
+/// A PLY header: what its body holds and where the body starts.
+#[derive(Debug)]
+pub(crate) struct Header {
+    pub encoding: Encoding,
+    pub elements: Vec<Element>,
+    /// The byte offset of the body.
+    pub body_start: usize,
+    /// The number of lines of the header.
+    pub lines: usize,
+    /// Its `comment` and `obj_info` lines, as written.
+    pub comments: Vec<String>,
+}
+
+/// Parses the header at the start of `bytes` (the body may follow, or not).
+pub(crate) fn parse_header(bytes: &[u8]) -> Result<Header, Fault> {
     // The header is text up to "end_header\n".
     let end = find(bytes, b"end_header").ok_or_else(|| Fault::file("no `end_header` line: not a PLY file"))?;
     let body_start = bytes[end..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |p| end + p + 1);
@@ -71,6 +168,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
         .map_err(|e| Fault::byte(e.valid_up_to(), "the header is not text"))?;
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
+    let mut comments = Vec::new();
     let header_lines = header.lines().count();
     for (i, raw) in header.lines().enumerate() {
         let line = i + 1;
@@ -114,11 +212,17 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
                     el.props.push(Property::Scalar(Scalar::parse(ty).ok_or_else(bad)?, (*name).to_string()));
                 }
             }
-            Some("comment" | "obj_info" | "end_header") | None => {}
+            Some("comment" | "obj_info") => comments.push(raw.trim_end_matches('\r').to_string()),
+            Some("end_header") | None => {}
             Some(other) => return Err(Fault::line(line, format!("unexpected header line starting with `{other}`"))),
         }
     }
     let encoding = encoding.ok_or_else(|| Fault::file("the header has no `format` line"))?;
+    Ok(Header { encoding, elements, body_start, lines: header_lines, comments })
+}
+
+pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
+    let Header { encoding, elements, body_start, lines: header_lines, .. } = parse_header(bytes)?;
     let vertex = elements.iter().find(|e| e.name == "vertex").ok_or_else(|| Fault::file("no `vertex` element"))?;
     let col = |n: &str| vertex.props.iter().position(|p| matches!(p, Property::Scalar(_, m) if m == n));
     let (Some(xi), Some(yi), Some(zi)) = (col("x"), col("y"), col("z")) else {
@@ -254,29 +358,21 @@ impl<'a> Reader<'a> {
                 let tok =
                     self.tokens.get(self.next).ok_or_else(|| self.fault(format!("{name} {k} has too few values")))?;
                 self.next += 1;
-                tok.parse::<f64>().map_err(|_| self.fault(format!("expected a number in {name} {k}, found `{tok}`")))?
+                let v = tok
+                    .parse::<f64>()
+                    .map_err(|_| self.fault(format!("expected a number in {name} {k}, found `{tok}`")))?;
+                if v.is_finite() && !s.holds(v) {
+                    return Err(self.fault(format!("expected a {} in {name} {k}, found `{tok}`", s.name())));
+                }
+                v
             }
             Encoding::Little | Encoding::Big => {
                 let n = s.size();
                 let Some(b) = self.bytes.get(self.pos..self.pos + n) else {
                     return Err(Fault::byte(self.pos, format!("the file is truncated inside {name} {k}")));
                 };
-                let mut a = [0u8; 8];
-                a[..n].copy_from_slice(b);
-                if self.encoding == Encoding::Big {
-                    a[..n].reverse();
-                }
                 self.pos += n;
-                match s {
-                    Scalar::I8 => f64::from(a[0] as i8),
-                    Scalar::U8 => f64::from(a[0]),
-                    Scalar::I16 => f64::from(i16::from_le_bytes([a[0], a[1]])),
-                    Scalar::U16 => f64::from(u16::from_le_bytes([a[0], a[1]])),
-                    Scalar::I32 => f64::from(i32::from_le_bytes([a[0], a[1], a[2], a[3]])),
-                    Scalar::U32 => f64::from(u32::from_le_bytes([a[0], a[1], a[2], a[3]])),
-                    Scalar::F32 => f64::from(f32::from_le_bytes([a[0], a[1], a[2], a[3]])),
-                    Scalar::F64 => f64::from_le_bytes(a),
-                }
+                s.decode(b, self.encoding == Encoding::Big)
             }
         };
         if v.is_finite() {
