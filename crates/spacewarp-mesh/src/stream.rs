@@ -44,6 +44,9 @@ use std::sync::mpsc::sync_channel;
 /// Points per chunk by default: 2¹⁸, a few megabytes per stage.
 pub const CHUNK: usize = 1 << 18;
 
+/// Input bytes between two syncs of the output while it is written.
+const SYNC_EVERY: u64 = 128 << 20;
+
 /// Bytes of a PLY header read at most.
 const MAX_HEADER: usize = 1 << 20;
 
@@ -119,6 +122,7 @@ pub fn deform_file(
     let mut source = Source::open(input)?;
     let tmp = io::temp_beside(output)?;
     let mut sink = Sink::create(&tmp, output, &source, options.write)?;
+    let sync_file = tmp.as_file().try_clone().map_err(|e| write_error(output, format!("cannot write: {e}")))?;
     // The reader stays on this thread (a LAS reader cannot move between
     // threads); the deformer and the writer get their own.
     let (points, sink) = std::thread::scope(|s| -> Result<(u64, Sink), StreamError> {
@@ -135,11 +139,24 @@ pub fn deform_file(
             }
             Ok(points)
         });
+        // The disk writes what is written while the next chunks are computed,
+        // rather than all of it at the final sync.
+        let (to_sync, syncable) = sync_channel::<()>(1);
+        s.spawn(move || {
+            for () in syncable {
+                let _ = sync_file.sync_data();
+            }
+        });
         let writer = s.spawn(move || -> Result<Sink, WriteError> {
+            let mut synced = 0;
             for c in writable {
                 let consumed = c.consumed;
                 sink.write(c)?;
                 progress(consumed);
+                if consumed - synced >= SYNC_EVERY {
+                    synced = consumed;
+                    let _ = to_sync.try_send(());
+                }
             }
             Ok(sink)
         });
@@ -233,6 +250,18 @@ struct PlyLayout {
 impl PlyLayout {
     fn stride(&self) -> usize {
         self.props.iter().map(|(s, _)| s.size()).sum()
+    }
+
+    /// The byte offset of each property in a binary vertex.
+    fn offsets(&self) -> Vec<usize> {
+        self.props
+            .iter()
+            .scan(0, |at, (s, _)| {
+                let here = *at;
+                *at += s.size();
+                Some(here)
+            })
+            .collect()
     }
 }
 
@@ -447,29 +476,38 @@ impl Source {
                             };
                             return Err(fail(path, Fault::byte(at, message)));
                         }
-                        for (k, rec) in bytes.chunks_exact(stride).enumerate() {
-                            let mut off = 0;
-                            for (s, _) in &layout.props {
-                                let v = s.decode(&rec[off..], big);
-                                if !v.is_finite() {
+                        // Column by column: the type is matched once per column.
+                        let offsets = layout.offsets();
+                        for ((s, _), &off) in layout.props.iter().zip(&offsets) {
+                            if matches!(s, Scalar::F32 | Scalar::F64) {
+                                if let Some(k) =
+                                    column(&bytes, stride, off, *s, big).iter().position(|v| !v.is_finite())
+                                {
                                     let at = *consumed as usize + k * stride + off;
                                     let index = *read + k as u64;
-                                    return Err(fail(
-                                        path,
-                                        Fault::byte(at, format!("vertex {index} has a value that is not finite")),
-                                    ));
+                                    let m = format!("vertex {index} has a value that is not finite");
+                                    return Err(fail(path, Fault::byte(at, m)));
                                 }
-                                c.values.push(v);
-                                off += s.size();
                             }
                         }
+                        let triples = |cols: [usize; 3]| -> Vec<DVec3> {
+                            let types = cols.map(|i| layout.props[i].0);
+                            triple(&bytes, stride, cols.map(|i| offsets[i]), types, big)
+                        };
+                        c.positions = triples(layout.xyz);
+                        if let Some(cols) = layout.normals {
+                            c.normals = triples(cols);
+                        }
                         *consumed += bytes.len() as u64;
+                        c.raw = bytes;
                     }
                 }
-                let [x, y, z] = layout.xyz;
-                c.positions = c.values.chunks_exact(width).map(|r| DVec3::new(r[x], r[y], r[z])).collect();
-                if let Some([a, b, d]) = layout.normals {
-                    c.normals = c.values.chunks_exact(width).map(|r| DVec3::new(r[a], r[b], r[d])).collect();
+                if layout.encoding == Encoding::Ascii {
+                    let [x, y, z] = layout.xyz;
+                    c.positions = c.values.chunks_exact(width).map(|r| DVec3::new(r[x], r[y], r[z])).collect();
+                    if let Some([a, b, d]) = layout.normals {
+                        c.normals = c.values.chunks_exact(width).map(|r| DVec3::new(r[a], r[b], r[d])).collect();
+                    }
                 }
                 *read += n as u64;
                 c.consumed = *consumed;
@@ -659,77 +697,102 @@ impl Sink {
                 self.write(c)
             }
             Self::Ply { out, path, layout, encoding, normals, bytes, text, .. } => {
-                let (props, values): (Vec<(Scalar, String)>, Vec<f64>) = match layout {
-                    Some(l) => {
-                        let width = l.props.len();
-                        let mut values = std::mem::take(&mut c.values);
-                        for (i, row) in values.chunks_exact_mut(width).enumerate() {
-                            let p = c.positions[i].to_array();
-                            for (k, &col) in l.xyz.iter().enumerate() {
-                                row[col] = fit(l.props[col].0, p[k]).ok_or_else(|| {
-                                    write_error(
-                                        path,
-                                        format!(
-                                            "point {} (from 0): {} = {} does not fit the property's type {}",
-                                            c.first + i as u64,
-                                            l.props[col].1,
-                                            p[k],
-                                            l.props[col].0.name()
-                                        ),
-                                    )
-                                })?;
-                            }
-                            if let (Some(cols), Some(n)) = (l.normals, c.normals.get(i)) {
-                                let n = n.to_array();
-                                for (k, &col) in cols.iter().enumerate() {
-                                    // A unit normal fits every float; an integer normal is rounded.
-                                    row[col] = fit(l.props[col].0, n[k]).unwrap_or(row[col]);
-                                }
-                            }
-                        }
-                        (l.props.clone(), values)
-                    }
-                    None => {
-                        let with_normals = normals.unwrap_or(false);
-                        let mut values = Vec::with_capacity(c.positions.len() * 6);
-                        for (i, p) in c.positions.iter().enumerate() {
-                            values.extend_from_slice(&p.to_array());
-                            if with_normals {
-                                let n = c.normals.get(i).copied().unwrap_or(DVec3::ZERO);
-                                values.extend_from_slice(&n.to_array());
-                            }
-                        }
-                        let n = if with_normals { 6 } else { 3 };
-                        (vec![(Scalar::F64, String::new()); n], values)
-                    }
-                };
-                let width = props.len();
-                match encoding {
-                    Encoding::Ascii => {
+                let fail = |e: std::io::Error| write_error(path, format!("cannot write: {e}"));
+                let big = *encoding == Encoding::Big;
+                let Some(l) = layout else {
+                    // Positions (and normals) as doubles.
+                    let with_normals = normals.unwrap_or(false);
+                    let props = if with_normals { 6 } else { 3 };
+                    let rows = c.positions.iter().enumerate().map(|(i, p)| {
+                        let n = c.normals.get(i).copied().unwrap_or(DVec3::ZERO);
+                        [p.x, p.y, p.z, n.x, n.y, n.z]
+                    });
+                    if *encoding == Encoding::Ascii {
                         text.clear();
-                        for row in values.chunks_exact(width) {
-                            for (k, (&v, (s, _))) in row.iter().zip(&props).enumerate() {
+                        for row in rows {
+                            for (k, v) in row[..props].iter().enumerate() {
                                 if k > 0 {
                                     text.push(' ');
                                 }
-                                s.print(v, text);
+                                Scalar::F64.print(*v, text);
                             }
                             text.push('\n');
                         }
-                        out.write_all(text.as_bytes())
+                        return out.write_all(text.as_bytes()).map_err(fail);
                     }
-                    Encoding::Little | Encoding::Big => {
-                        let big = *encoding == Encoding::Big;
-                        bytes.clear();
-                        for row in values.chunks_exact(width) {
-                            for (&v, (s, _)) in row.iter().zip(&props) {
-                                s.encode(v, big, bytes);
+                    bytes.clear();
+                    for row in rows {
+                        for v in &row[..props] {
+                            Scalar::F64.encode(*v, big, bytes);
+                        }
+                    }
+                    return out.write_all(bytes).map_err(fail);
+                };
+                // The input's layout: x, y, z (and normals) fitted to their
+                // types (a double holds every finite value: nothing to check).
+                let triples = [Some((l.xyz, &c.positions)), l.normals.zip(Some(&c.normals))];
+                let mut columns: Vec<(usize, &[DVec3], usize)> = Vec::with_capacity(6);
+                for (cols, points) in triples.into_iter().flatten() {
+                    for (k, &col) in cols.iter().enumerate() {
+                        let (s, name) = &l.props[col];
+                        if *s != Scalar::F64 {
+                            if let Some((i, v)) =
+                                points.iter().map(|p| p.to_array()[k]).enumerate().find(|(_, v)| fit(*s, *v).is_none())
+                            {
+                                let i = c.first + i as u64;
+                                let m = format!("point {i} (from 0): {name} = {v} does not fit its type {}", s.name());
+                                return Err(write_error(path, m));
                             }
                         }
-                        out.write_all(bytes)
+                        columns.push((col, points.as_slice(), k));
                     }
                 }
-                .map_err(|e| write_error(path, format!("cannot write: {e}")))
+                let stride = l.stride();
+                let offsets = l.offsets();
+                if l.encoding != Encoding::Ascii && l.encoding == *encoding {
+                    // The records as they came, with their coordinates replaced.
+                    let mut raw = std::mem::take(&mut c.raw);
+                    for (col, points, k) in columns {
+                        let s = l.props[col].0;
+                        put_column(&mut raw, stride, offsets[col], s, big, fitted(s, points, k));
+                    }
+                    return out.write_all(&raw).map_err(fail);
+                }
+                // Another encoding: every value, row by row.
+                let width = l.props.len();
+                let mut values = if l.encoding == Encoding::Ascii {
+                    std::mem::take(&mut c.values)
+                } else {
+                    let in_big = l.encoding == Encoding::Big;
+                    let columns: Vec<Vec<f64>> =
+                        (0..width).map(|i| column(&c.raw, stride, offsets[i], l.props[i].0, in_big)).collect();
+                    (0..c.positions.len()).flat_map(|r| columns.iter().map(move |col| col[r])).collect()
+                };
+                for (col, points, k) in columns {
+                    for (row, v) in values.chunks_exact_mut(width).zip(fitted(l.props[col].0, points, k)) {
+                        row[col] = v;
+                    }
+                }
+                if *encoding == Encoding::Ascii {
+                    text.clear();
+                    for row in values.chunks_exact(width) {
+                        for (k, (&v, (s, _))) in row.iter().zip(&l.props).enumerate() {
+                            if k > 0 {
+                                text.push(' ');
+                            }
+                            s.print(v, text);
+                        }
+                        text.push('\n');
+                    }
+                    return out.write_all(text.as_bytes()).map_err(fail);
+                }
+                bytes.clear();
+                for row in values.chunks_exact(width) {
+                    for (&v, (s, _)) in row.iter().zip(&l.props) {
+                        s.encode(v, big, bytes);
+                    }
+                }
+                out.write_all(bytes).map_err(fail)
             }
             #[cfg(feature = "las")]
             Self::Las { writer, path, quantum, header } => {
@@ -779,6 +842,87 @@ impl Sink {
             }
         }
     }
+}
+
+/// The values of one property of binary records `raw` (`stride` bytes each,
+/// the property at `off`).
+fn column(raw: &[u8], stride: usize, off: usize, s: Scalar, big: bool) -> Vec<f64> {
+    macro_rules! col {
+        ($t:ty) => {{
+            const N: usize = std::mem::size_of::<$t>();
+            raw.chunks_exact(stride)
+                .map(|r| {
+                    let b: [u8; N] = r[off..off + N].try_into().unwrap_or([0; N]);
+                    f64::from(if big { <$t>::from_be_bytes(b) } else { <$t>::from_le_bytes(b) })
+                })
+                .collect()
+        }};
+    }
+    match s {
+        Scalar::I8 => col!(i8),
+        Scalar::U8 => col!(u8),
+        Scalar::I16 => col!(i16),
+        Scalar::U16 => col!(u16),
+        Scalar::I32 => col!(i32),
+        Scalar::U32 => col!(u32),
+        Scalar::F32 => col!(f32),
+        Scalar::F64 => col!(f64),
+    }
+}
+
+/// Three properties of binary records as points: in one pass where they
+/// share a floating type (x, y, z almost always do), else column by column.
+fn triple(raw: &[u8], stride: usize, off: [usize; 3], types: [Scalar; 3], big: bool) -> Vec<DVec3> {
+    macro_rules! tri {
+        ($t:ty) => {{
+            const N: usize = std::mem::size_of::<$t>();
+            let get = |r: &[u8], o: usize| {
+                let b: [u8; N] = r[o..o + N].try_into().unwrap_or([0; N]);
+                f64::from(if big { <$t>::from_be_bytes(b) } else { <$t>::from_le_bytes(b) })
+            };
+            raw.chunks_exact(stride).map(|r| DVec3::new(get(r, off[0]), get(r, off[1]), get(r, off[2]))).collect()
+        }};
+    }
+    match types {
+        [Scalar::F64, Scalar::F64, Scalar::F64] => tri!(f64),
+        [Scalar::F32, Scalar::F32, Scalar::F32] => tri!(f32),
+        _ => {
+            let [a, b, d] = [0, 1, 2].map(|k| column(raw, stride, off[k], types[k], big));
+            a.iter().zip(&b).zip(&d).map(|((&a, &b), &d)| DVec3::new(a, b, d)).collect()
+        }
+    }
+}
+
+/// Stores `values` (which type `s` holds) as one property of binary records
+/// `raw`, as [`column`] reads them.
+fn put_column(raw: &mut [u8], stride: usize, off: usize, s: Scalar, big: bool, values: impl Iterator<Item = f64>) {
+    macro_rules! put {
+        ($t:ty) => {{
+            const N: usize = std::mem::size_of::<$t>();
+            for (r, v) in raw.chunks_exact_mut(stride).zip(values) {
+                let v = v as $t;
+                r[off..off + N].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() });
+            }
+        }};
+    }
+    match s {
+        Scalar::I8 => put!(i8),
+        Scalar::U8 => put!(u8),
+        Scalar::I16 => put!(i16),
+        Scalar::U16 => put!(u16),
+        Scalar::I32 => put!(i32),
+        Scalar::U32 => put!(u32),
+        Scalar::F32 => put!(f32),
+        Scalar::F64 => put!(f64),
+    }
+}
+
+/// Coordinate `k` of `points`, fitted to type `s` (checked before).
+fn fitted(s: Scalar, points: &[DVec3], k: usize) -> impl Iterator<Item = f64> + '_ {
+    points.iter().map(move |p| {
+        let v = p.to_array()[k];
+        fit(s, v).unwrap_or(v)
+    })
 }
 
 /// `v` as the nearest value of type `s`, if it has one.
