@@ -71,18 +71,24 @@ enum Command {
     },
     /// Print the JSON Schema of recipes.
     Schema,
-    /// Measure the points per second of each deformation kernel on this machine.
+    /// Measure the points per second of each deformation kernel (or of a recipe) on this machine, beside a plain copy.
     Bench {
         /// Only this recipe kind (see `spacewarp kinds`), timed on an example recipe that uses it.
         #[arg(long)]
         kind: Option<String>,
-        /// Number of points.
+        /// Time this recipe (its mesh tools and .prm files are read relative to it).
+        #[arg(long, conflicts_with = "kind")]
+        recipe: Option<PathBuf>,
+        /// Time the points of this file instead of the built-in cloud in [-1, 1]³.
+        #[arg(long, conflicts_with = "points")]
+        input: Option<PathBuf>,
+        /// Number of points of the built-in cloud.
         #[arg(long, default_value_t = 1_000_000)]
         points: usize,
         /// Number of threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Print one JSON object per kind.
+        /// Print one JSON object per recipe, with the copy baseline (`copy_seconds`, `ratio_to_copy`).
         #[arg(long)]
         json: bool,
     },
@@ -105,7 +111,14 @@ fn main() -> ExitCode {
         Command::Gallery { dir, size, only } => cmd::gallery::run(&dir, size, only.as_deref()),
         Command::Kinds { kind } => cmd::kinds::run(kind.as_deref()),
         Command::Schema => cmd::kinds::schema(),
-        Command::Bench { kind, points, threads, json } => cmd::bench::run(kind.as_deref(), points, threads, json),
+        Command::Bench { kind, recipe, input, points, threads, json } => cmd::bench::run(&cmd::bench::BenchArgs {
+            kind: kind.as_deref(),
+            recipe: recipe.as_deref(),
+            input: input.as_deref(),
+            points,
+            threads,
+            json,
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -295,6 +295,29 @@ fn gallery_kinds_schema_bench() {
     assert!(all.status.success(), "{}", String::from_utf8_lossy(&all.stderr));
     assert!(String::from_utf8_lossy(&all.stdout).lines().count() > 30);
     sw().args(["bench", "--kind", "sfd"]).assert().code(2).stderr(predicate::str::contains("deforms a surface"));
+
+    // Any recipe, on a file's points, beside a copy of them.
+    let recipes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes");
+    let cloud = dir.path().join("cloud.xyz");
+    std::fs::write(&cloud, "0 0 0\n0.5 0.1 0.2\n-0.3 0.4 0.9\n").unwrap();
+    let bench = sw()
+        .args(["bench", "--threads", "1", "--json", "--recipe"])
+        .arg(recipes.join("ffd_pygem.toml"))
+        .arg("--input")
+        .arg(&cloud)
+        .output()
+        .unwrap();
+    assert!(bench.status.success(), "{}", String::from_utf8_lossy(&bench.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&bench.stdout).unwrap();
+    assert_eq!(j["points"], 3);
+    assert_eq!(j["kind"], "ffd");
+    assert!(j["recipe"].as_str().unwrap().ends_with("ffd_pygem.toml"));
+    let (copy, secs, ratio) =
+        (j["copy_seconds"].as_f64().unwrap(), j["seconds"].as_f64().unwrap(), j["ratio_to_copy"].as_f64().unwrap());
+    assert!(copy > 0.0 && (ratio - secs / copy).abs() <= 1e-9 * ratio);
+    sw().arg("bench").arg("--recipe").arg(recipes.join("sfd.toml")).assert().code(2);
+    sw().arg("bench").arg("--recipe").arg(dir.path().join("missing.toml")).assert().code(2);
+    sw().arg("bench").arg("--recipe").arg(recipes.join("twist.toml")).args(["--kind", "twist"]).assert().code(2);
 }
 
 #[test]
@@ -481,4 +504,47 @@ fn a_session_with_a_start_table_applies_without_an_input() {
         .assert()
         .code(2)
         .stderr(predicate::str::contains("start.icosphere.level"));
+}
+
+#[test]
+fn point_files_stream_to_the_same_bits_as_the_whole_file_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes/twist.toml");
+    let cloud = spacewarp::testing::cloud(5000, glam::DVec3::ZERO, 1.0);
+    let input = dir.path().join("cloud.ply");
+    spacewarp_mesh::io::write(
+        &spacewarp_mesh::Mesh::points(cloud).unwrap(),
+        &input,
+        spacewarp_mesh::io::WriteOptions::default(),
+    )
+    .unwrap();
+    let before = std::fs::read(&input).unwrap();
+    // Into PLY the points stream; into OBJ they load whole.
+    for out in ["streamed.ply", "whole.obj", "streamed.xyz"] {
+        sw().arg("apply").arg(&recipe).arg(&input).arg("-o").arg(dir.path().join(out)).assert().success();
+    }
+    let read = |n: &str| spacewarp_mesh::io::read(&dir.path().join(n)).unwrap().positions().to_vec();
+    assert_eq!(read("streamed.ply"), read("whole.obj"));
+    assert_eq!(read("streamed.xyz"), read("whole.obj"));
+    assert_eq!(std::fs::read(&input).unwrap(), before, "the input changed");
+    // A LAS output needs a LAS input; a bad point file names its line.
+    sw().arg("apply")
+        .arg(&recipe)
+        .arg(dir.path().join("streamed.xyz"))
+        .arg("-o")
+        .arg(dir.path().join("o.las"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("from LAS inputs only"));
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "x,y,z\n1,2,3\n1,2\n").unwrap();
+    sw().arg("apply")
+        .arg(&recipe)
+        .arg(&bad)
+        .arg("-o")
+        .arg(dir.path().join("o.ply"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("bad.csv:3"));
+    assert!(!dir.path().join("o.ply").exists());
 }

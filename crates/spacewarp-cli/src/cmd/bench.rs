@@ -1,27 +1,67 @@
-//! `spacewarp bench`: the points per second of the deformation kernels on this machine.
+//! `spacewarp bench`: the points per second of the deformation kernels on
+//! this machine, beside a plain copy of the same array (the memory's limit).
 
-use super::Outcome;
+use super::{read_recipe, Outcome};
 use crate::{gallery, out, Failure};
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
 use spacewarp::Deformation;
+use std::path::Path;
 use std::time::Instant;
 
-/// Times every example recipe, or the first one that uses `kind`.
-pub fn run(kind: Option<&str>, points: usize, threads: Option<usize>, json: bool) -> Outcome {
-    if points == 0 {
+/// What `spacewarp bench` times.
+#[derive(Debug)]
+pub struct BenchArgs<'a> {
+    /// One recipe kind, timed on the first example recipe that uses it.
+    pub kind: Option<&'a str>,
+    /// A recipe file.
+    pub recipe: Option<&'a Path>,
+    /// A point file whose points are timed instead of the built-in cloud.
+    pub input: Option<&'a Path>,
+    /// Points of the built-in cloud in [−1, 1]³.
+    pub points: usize,
+    pub threads: Option<usize>,
+    pub json: bool,
+}
+
+/// The median of a few runs of `run` (at least 3, more within about a second).
+fn median_seconds(mut run: impl FnMut() -> f64) -> f64 {
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 3 || (times.len() < 15 && start.elapsed().as_secs_f64() < 1.0) {
+        times.push(run());
+    }
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+/// Times the recipe file, the example of a kind, or every example recipe.
+pub fn run(a: &BenchArgs) -> Outcome {
+    if a.points == 0 {
         return Err(Failure::Input("--points must be at least 1".into()));
     }
-    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     if threads == 0 {
         return Err(Failure::Input("--threads must be at least 1".into()));
     }
     let pool =
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| Failure::Internal(e.to_string()))?;
-    // Every gallery entry, or, for a kind, the first example recipe that uses it.
-    let entries: Vec<&gallery::Entry> = match kind {
-        None => gallery::ENTRIES.iter().collect(),
-        Some(k) => {
+    // (name shown, recipe, the kind reported)
+    let mut jobs: Vec<(String, Recipe, Option<String>)> = Vec::new();
+    match (a.recipe, a.kind) {
+        (Some(_), Some(_)) => return Err(Failure::Input("give --recipe or --kind, not both".into())),
+        (Some(path), None) => {
+            let recipe = read_recipe(path)?;
+            if let Some(s) = recipe.deform.iter().find(|s| s.is_surface()) {
+                return Err(Failure::Input(format!(
+                    "{}: `{}` deforms a surface, not points: time it with `spacewarp apply` on a mesh",
+                    path.display(),
+                    s.kind()
+                )));
+            }
+            jobs.push((path.display().to_string(), recipe, None));
+        }
+        (None, Some(k)) => {
             if spacewarp::recipe::kind_info(k).is_none() {
                 return Err(Failure::Input(format!(
                     "unknown kind `{k}`: choose one of {}",
@@ -33,47 +73,65 @@ pub fn run(kind: Option<&str>, points: usize, threads: Option<usize>, json: bool
             let e = gallery::ENTRIES.iter().find(uses).ok_or_else(|| {
                 Failure::Internal(format!("no example recipe uses `{k}` (the gallery misses a kind)"))
             })?;
-            if Recipe::from_toml(e.recipe).is_ok_and(|r| r.needs_surface()) {
+            let recipe = Recipe::from_toml(e.recipe).map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
+            if recipe.needs_surface() {
                 return Err(Failure::Input(format!(
                     "`{k}` deforms a surface, not points: time it with `spacewarp apply` on a mesh"
                 )));
             }
-            vec![e]
+            jobs.push((e.id.to_string(), recipe, Some(k.to_string())));
         }
-    };
-    // A deterministic cloud in [-1, 1]³, the same as the criterion benchmarks'.
-    let src = spacewarp::testing::cloud(points, DVec3::ZERO, 1.0);
-    if !json {
-        out!("{:<26} {:>10} {:>8} {:>12} {:>16}", "recipe", "points", "threads", "seconds", "points/second");
+        (None, None) => {
+            for e in gallery::ENTRIES {
+                let recipe =
+                    Recipe::from_toml(e.recipe).map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
+                // Surface deformations (SFD) move a mesh's vertices, not points: not timed here.
+                if !recipe.needs_surface() {
+                    jobs.push((e.id.to_string(), recipe, None));
+                }
+            }
+        }
     }
-    for e in entries {
-        let recipe = Recipe::from_toml(e.recipe).map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
-        // Surface deformations (SFD) move a mesh's vertices, not points: not timed here.
-        if recipe.needs_surface() {
-            continue;
-        }
-        let f = recipe.build().map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
-        // The kind timed: the one asked for, else the recipe's first.
-        let name = kind.or_else(|| recipe.deform.first().map(spacewarp::recipe::Spec::kind)).unwrap_or("");
-        let mut times = Vec::new();
-        let mut work = src.clone();
-        let start = Instant::now();
-        while times.len() < 3 || (times.len() < 15 && start.elapsed().as_secs_f64() < 1.0) {
+    let src = match a.input {
+        Some(path) => spacewarp_mesh::io::read(path).map_err(super::input)?.into_parts().0,
+        // A deterministic cloud in [-1, 1]³, the same as the criterion benchmarks'.
+        None => spacewarp::testing::cloud(a.points, DVec3::ZERO, 1.0),
+    };
+    let points = src.len();
+    let mut work = src.clone();
+    // The memory's limit: a plain copy of the same array, in the same run.
+    let copy = median_seconds(|| {
+        let t = Instant::now();
+        work.copy_from_slice(std::hint::black_box(&src));
+        std::hint::black_box(&work);
+        t.elapsed().as_secs_f64()
+    });
+    if !a.json {
+        out!("{points} points, {threads} threads; a plain copy of them takes {copy:.6} s");
+        out!("{:<26} {:>12} {:>16} {:>10}", "recipe", "seconds", "points/second", "× copy");
+    }
+    for (id, recipe, kind) in jobs {
+        let f = recipe.build().map_err(|err| Failure::Input(format!("{id}: {err}")))?;
+        // The kind reported: the one asked for, else the recipe's first.
+        let name = kind.or_else(|| recipe.deform.first().map(|s| s.kind().to_string())).unwrap_or_default();
+        let median = median_seconds(|| {
             work.copy_from_slice(&src);
             let t = Instant::now();
             pool.install(|| f.apply_slice(&mut work));
-            times.push(t.elapsed().as_secs_f64());
-        }
-        times.sort_by(f64::total_cmp);
-        let median = times[times.len() / 2];
+            t.elapsed().as_secs_f64()
+        });
         let rate = points as f64 / median;
-        if json {
+        let ratio = median / copy;
+        if a.json {
             out!(
                 "{}",
-                serde_json::json!({ "kind": name, "recipe": e.id, "points": points, "threads": threads, "seconds": median, "points_per_second": rate })
+                serde_json::json!({
+                    "kind": name, "recipe": id, "points": points, "threads": threads, "seconds": median,
+                    "points_per_second": rate, "copy_seconds": copy, "ratio_to_copy": ratio,
+                })
             );
         } else {
-            out!("{:<26} {:>10} {:>8} {:>12.6} {:>16.0}", e.id, points, threads, median, rate);
+            out!("{:<26} {:>12.6} {:>16.0} {:>10.2}", id, median, rate, ratio);
         }
     }
     Ok(())
