@@ -228,7 +228,7 @@ impl PowerTable {
     }
 
     /// Displacements (box units) of up to 8 points of one span.
-    #[inline]
+    #[inline(always)]
     fn eval8(&self, span: usize, s: &[f64; 8], t: &[f64; 8], r: &[f64; 8]) -> [[f64; 8]; 3] {
         let c = &self.coefficients[span * 192..span * 192 + 192];
         let mut out = [[0.0; 8]; 3];
@@ -544,6 +544,20 @@ impl Deformation for Ffd {
         if table.coefficients.len() > 192 {
             inside.sort_unstable_by_key(|e| e.0);
         }
+        crate::math::simd::dispatch(PowerSpans { table, lattice: &self.lattice, inside: &inside, points });
+    }
+}
+
+crate::math::simd::kernel!(
+    /// The batch FFD: the points inside, grouped by span (span, index, span
+    /// parameters), moved by the power-basis table 8 at a time, compiled for
+    /// the CPU.
+    PowerSpans<'a> {
+        table: &'a PowerTable,
+        lattice: &'a LatticeBox,
+        inside: &'a [(u32, u32, DVec3)],
+        points: &'a mut [DVec3],
+    } => {
         for run in inside.chunk_by(|x, y| x.0 == y.0) {
             for block in run.chunks(8) {
                 let (mut s, mut t, mut r) = ([0.0; 8], [0.0; 8], [0.0; 8]);
@@ -553,18 +567,26 @@ impl Deformation for Ffd {
                 let d = table.eval8(block[0].0 as usize, &s, &t, &r);
                 for (k, e) in block.iter().enumerate() {
                     let p = &mut points[e.1 as usize];
-                    *p += self.lattice.vector_to_world(DVec3::new(d[0][k], d[1][k], d[2][k]));
+                    *p += lattice.vector_to_world(DVec3::new(d[0][k], d[1][k], d[2][k]));
                 }
             }
         }
     }
-}
+);
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::testing::{check_batch, check_identity_outside, check_jacobian, cloud};
     use proptest::prelude::*;
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        for basis in [Basis::Bernstein, Basis::BSpline { degree: 3 }] {
+            let f = Ffd::from_local(lattice(), basis.axes([4, 4, 4]).unwrap(), random_mu(64, 5, 0.2)).unwrap();
+            crate::math::simd::check_same_bits(&f, &cloud(4099, DVec3::ZERO, 1.0));
+        }
+    }
 
     fn lattice() -> LatticeBox {
         LatticeBox::from_degrees(DVec3::new(-0.6, -0.5, -0.7), DVec3::new(1.2, 1.1, 1.5), [20.0, -35.0, 50.0]).unwrap()

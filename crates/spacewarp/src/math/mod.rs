@@ -9,6 +9,7 @@ pub mod profile;
 pub mod real;
 pub mod rotation;
 pub mod screw;
+pub mod simd;
 pub(crate) mod sincos;
 pub mod solve;
 pub mod swirl;

@@ -35,7 +35,7 @@ impl Profile {
     }
 
     /// v(z).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn value(&self, z: f64) -> f64 {
         let t = ((z - self.z0) * self.inv_len).clamp(0.0, 1.0);

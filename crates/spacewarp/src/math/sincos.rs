@@ -14,7 +14,7 @@ use crate::math::real;
 pub(crate) const BLOCK: usize = 64;
 
 /// sin and cos of every entry of `theta`, written into `s` and `c`.
-#[inline]
+#[inline(always)]
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 pub(crate) fn sin_cos_block(theta: &[f64], s: &mut [f64], c: &mut [f64]) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;

@@ -56,7 +56,7 @@ impl Bend {
 }
 
 /// The bend of one point, given θ and its sine and cosine.
-#[inline]
+#[inline(always)]
 pub(crate) fn bend_point(p: DVec3, z0: f64, z1: f64, rho: f64, _theta: f64, s: f64, c: f64) -> DVec3 {
     let e = p.z - p.z.clamp(z0, z1);
     // 1 − cos θ without cancellation for small θ.
@@ -88,12 +88,18 @@ impl Deformation for Bend {
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
         if !self.rho.is_infinite() {
-            bend_chunk(self.z0, self.z1, self.rho, points);
+            crate::math::simd::dispatch(BendChunk { z: (self.z0, self.z1), rho: self.rho, points });
         }
     }
 }
 
+crate::math::simd::kernel!(
+    /// [`bend_chunk`], compiled for the CPU.
+    BendChunk<'a> { z: (f64, f64), rho: f64, points: &'a mut [DVec3] } => bend_chunk(z.0, z.1, rho, points)
+);
+
 /// Bends a chunk of points (see the module docs); `rho` the signed radius.
+#[inline(always)]
 fn bend_chunk(z0: f64, z1: f64, rho: f64, points: &mut [DVec3]) {
     let mut t = [0.0; crate::math::sincos::BLOCK];
     let mut s = [0.0; crate::math::sincos::BLOCK];
@@ -116,6 +122,13 @@ mod tests {
     use super::*;
     use crate::testing::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        for angle in [1.3, -2.0] {
+            crate::math::simd::check_same_bits(&Bend::new(-0.5, 0.8, angle).unwrap(), &cloud(4099, DVec3::ZERO, 1.5));
+        }
+    }
 
     proptest! {
         #[test]

@@ -92,6 +92,15 @@ impl Deformation for Taper {
         // The linear profile inlined so that the loop vectorises.
         let (z0, inv, v0, dv) = self.r.coefficients();
         let ky = if self.both { 1.0 } else { 0.0 };
+        crate::math::simd::dispatch(LinearTaper { coefficients: [z0, inv, v0, dv, ky], points });
+    }
+}
+
+crate::math::simd::kernel!(
+    /// The linear taper of a chunk: k(z) = v0 + dv·clamp((z − z0)·inv), x·k
+    /// and y·(1 + ky·(k − 1)), compiled for the CPU.
+    LinearTaper<'a> { coefficients: [f64; 5], points: &'a mut [DVec3] } => {
+        let [z0, inv, v0, dv, ky] = coefficients;
         for p in points {
             let t = ((p.z - z0) * inv).clamp(0.0, 1.0);
             let k = v0 + dv * t;
@@ -99,13 +108,19 @@ impl Deformation for Taper {
             p.y *= 1.0 + ky * (k - 1.0);
         }
     }
-}
+);
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::testing::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        let t = Taper::new(-0.7, 0.9, 0.4, 1.7, Shape::Linear).unwrap();
+        crate::math::simd::check_same_bits(&t, &cloud(4099, DVec3::ZERO, 1.5));
+    }
 
     proptest! {
         #[test]

@@ -68,11 +68,17 @@ impl Deformation for Twist {
     }
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        twist_chunk(&self.theta, points);
+        crate::math::simd::dispatch(TwistChunk { theta: &self.theta, points });
     }
 }
 
+crate::math::simd::kernel!(
+    /// [`twist_chunk`], compiled for the CPU.
+    TwistChunk<'a> { theta: &'a crate::math::profile::Profile, points: &'a mut [DVec3] } => twist_chunk(theta, points)
+);
+
 /// Twists a chunk of points by the angle profile `theta` (eq. of figure 2).
+#[inline(always)]
 fn twist_chunk(theta: &crate::math::profile::Profile, points: &mut [DVec3]) {
     let mut t = [0.0; crate::math::sincos::BLOCK];
     let mut s = [0.0; crate::math::sincos::BLOCK];
@@ -97,6 +103,13 @@ mod tests {
 
     fn twist(angle: f64, shape: bool) -> Twist {
         Twist::new(-0.5, 1.0, angle, if shape { Shape::Smooth } else { Shape::Linear }).unwrap()
+    }
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        for shape in [false, true] {
+            crate::math::simd::check_same_bits(&twist(2.5, shape), &cloud(4099, DVec3::ZERO, 1.5));
+        }
     }
 
     proptest! {
