@@ -18,6 +18,8 @@ else
     export RUSTC_BOOTSTRAP=1
 fi
 targets=(obj ply stl off glb xyz las recipe prm)
+# Some targets only: fuzz/run.sh SECONDS ply stl
+if [ $# -gt 1 ]; then targets=("${@:2}"); fi
 # A recipe may legitimately simulate: the skeleton example's 13 frames take
 # 0.8 s natively and several seconds under the sanitizers, twice (its handles
 # show the simulated bones): 20 s is the recipe target's hang limit, 1 s every
@@ -41,9 +43,14 @@ for t in "${targets[@]}"; do
     confirmed=0
     for f in artifacts/"$t"/timeout-*; do
         [ -e "$f" ] || continue
-        start=$(date +%s%N)
-        timeout 60 "target/x86_64-unknown-linux-gnu/release/$t" "$f" >/dev/null 2>&1 || true
-        ms=$(( ($(date +%s%N) - start) / 1000000 ))
+        # The fastest of three runs: the others may have shared the CPU too.
+        ms=999999
+        for _ in 1 2 3; do
+            start=$(date +%s%N)
+            timeout 60 "target/x86_64-unknown-linux-gnu/release/$t" "$f" >/dev/null 2>&1 || true
+            run=$(( ($(date +%s%N) - start) / 1000000 ))
+            [ "$run" -lt "$ms" ] && ms=$run
+        done
         if [ "$ms" -gt $(( $(limit "$t") * 1000 )) ]; then confirmed=$((confirmed + 1)); echo "  $f: ${ms} ms alone"; fi
     done
     crash_files=$(find artifacts/"$t" -name 'crash-*' -o -name 'oom-*' | wc -l)

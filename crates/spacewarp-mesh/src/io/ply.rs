@@ -161,9 +161,18 @@ pub(crate) struct Header {
 
 /// Parses the header at the start of `bytes` (the body may follow, or not).
 pub(crate) fn parse_header(bytes: &[u8]) -> Result<Header, Fault> {
-    // The header is text up to "end_header\n".
-    let end = find(bytes, b"end_header").ok_or_else(|| Fault::file("no `end_header` line: not a PLY file"))?;
-    let body_start = bytes[end..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |p| end + p + 1);
+    // The header is text up to the line `end_header` (a comment may hold
+    // those words: only the whole line ends the header).
+    let mut body_start = None;
+    let mut at = 0;
+    for line in bytes.split_inclusive(|&b| b == b'\n') {
+        at += line.len();
+        if line.trim_ascii() == b"end_header" {
+            body_start = Some(at);
+            break;
+        }
+    }
+    let body_start = body_start.ok_or_else(|| Fault::file("no `end_header` line: not a PLY file"))?;
     let header = std::str::from_utf8(&bytes[..body_start])
         .map_err(|e| Fault::byte(e.valid_up_to(), "the header is not text"))?;
     let mut encoding = None;
@@ -305,10 +314,6 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
         return mesh.with_normals(normals).map_err(|e| Fault::file(e.to_string()));
     }
     Ok(mesh)
-}
-
-fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
-    hay.windows(needle.len()).position(|w| w == needle)
 }
 
 struct Reader<'a> {
