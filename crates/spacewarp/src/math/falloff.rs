@@ -57,7 +57,7 @@ impl Falloff {
     }
 
     /// The value at x.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn value(&self, x: f64) -> f64 {
         match *self {
@@ -112,7 +112,7 @@ pub fn cos2_derivative(x: f64) -> f64 {
 }
 
 /// s^k, by multiplications when k is a small integer.
-#[inline]
+#[inline(always)]
 fn pow(s: f64, k: f64) -> f64 {
     if k.fract() == 0.0 && (0.0..=16.0).contains(&k) {
         powi(s, k as i32)
@@ -122,7 +122,7 @@ fn pow(s: f64, k: f64) -> f64 {
 }
 
 /// (1 − x²)^k for |x| < 1, 0 beyond (eq. 7–9).
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn poly(x: f64, k: f64) -> f64 {
     let s = 1.0 - x * x;

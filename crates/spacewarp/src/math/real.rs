@@ -133,7 +133,7 @@ pub fn powf(x: f64, y: f64) -> f64 {
 /// xⁿ by repeated squaring: the same products in the same order on every
 /// target (the standard library's `powi` is an LLVM intrinsic whose expansion
 /// is the backend's choice).
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn powi(x: f64, n: i32) -> f64 {
     let mut base = x;

@@ -92,8 +92,18 @@ impl Swirl {
         (self.theta * self.falloff.value(x), k)
     }
 
+    /// The angle a at c + u alone (what [`Swirl::angle`] gives first).
+    #[inline(always)]
+    fn angle_only(&self, u: DVec3) -> f64 {
+        let d2 = u.length_squared();
+        if d2 >= self.radius * self.radius && self.falloff.is_compact() {
+            return 0.0;
+        }
+        self.theta * self.falloff.value(d2.sqrt() / self.radius)
+    }
+
     /// R(a) u by Rodrigues' formula, given sin a and cos a.
-    #[inline]
+    #[inline(always)]
     fn rotate(&self, u: DVec3, s: f64, c: f64) -> DVec3 {
         let v = self.axis;
         u * c + v.cross(u) * s + v * (v.dot(u) * (1.0 - c))
@@ -137,7 +147,7 @@ impl Deformation for Swirl {
     #[inline]
     fn apply(&self, p: DVec3) -> DVec3 {
         let u = p - self.center;
-        let (a, _) = self.angle(u);
+        let a = self.angle_only(u);
         if a == 0.0 {
             return p;
         }
@@ -159,6 +169,13 @@ impl Deformation for Swirl {
 
     fn support(&self) -> Option<Aabb> {
         self.falloff.is_compact().then(|| Aabb::cube(self.center, self.radius))
+    }
+
+    /// A block at a time: the angles, then their sines and cosines together
+    /// (`sin_cos_block`, which vectorises), then the rotations; compiled for
+    /// the CPU.
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        crate::math::simd::dispatch(SwirlChunk { swirl: self, points });
     }
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
@@ -195,3 +212,23 @@ mod tests {
         }
     }
 }
+
+crate::math::simd::kernel!(
+    /// [`Swirl::apply_chunk`]'s body.
+    SwirlChunk<'a> { swirl: &'a Swirl, points: &'a mut [DVec3] } => {
+        use crate::math::sincos::{sin_cos_block, BLOCK};
+        let (mut a, mut s, mut c) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+        for block in points.chunks_mut(BLOCK) {
+            let n = block.len();
+            for (ai, p) in a.iter_mut().zip(block.iter()) {
+                *ai = swirl.angle_only(*p - swirl.center);
+            }
+            sin_cos_block(&a[..n], &mut s[..n], &mut c[..n]);
+            for (((p, &ai), &si), &ci) in block.iter_mut().zip(&a).zip(&s).zip(&c) {
+                if ai != 0.0 {
+                    *p = swirl.center + swirl.rotate(*p - swirl.center, si, ci);
+                }
+            }
+        }
+    }
+);

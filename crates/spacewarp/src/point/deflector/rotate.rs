@@ -60,6 +60,10 @@ impl Deformation for RotateDeflector {
         self.swirl.jacobian(p)
     }
 
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        self.swirl.apply_chunk(points);
+    }
+
     fn support(&self) -> Option<Aabb> {
         self.swirl.support()
     }
@@ -74,6 +78,12 @@ mod tests {
     use super::*;
     use crate::testing::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        let d = RotateDeflector::new([0.1, 0.0, -0.2], 0.9, [1.0, 2.0, 2.0], 2.1).unwrap();
+        crate::math::simd::check_same_bits(&d, &cloud(4099, DVec3::ZERO, 1.2));
+    }
 
     proptest! {
         #[test]
