@@ -33,9 +33,15 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
     check_accessor_indices(bytes)?;
     // The gltf crate's validation can panic on inconsistent documents (an index
     // into an empty accessor list, found by fuzzing): such a file is invalid.
-    let imported = std::panic::catch_unwind(|| gltf::import_slice(bytes))
-        .map_err(|_| Fault::file("invalid glTF: the document refers to parts it does not have"))?;
-    let (doc, buffers, _) = imported.map_err(|e| Fault::file(format!("invalid glTF: {e}")))?;
+    // Only the document and its buffers: images are not read (the crate's
+    // image import unwraps fields a hostile file leaves out, found by fuzzing).
+    let imported = std::panic::catch_unwind(|| {
+        let gltf = gltf::Gltf::from_slice(bytes)?;
+        let buffers = gltf::import_buffers(&gltf.document, None, gltf.blob)?;
+        Ok::<_, gltf::Error>((gltf.document, buffers))
+    })
+    .map_err(|_| Fault::file("invalid glTF: the document refers to parts it does not have"))?;
+    let (doc, buffers) = imported.map_err(|e| Fault::file(format!("invalid glTF: {e}")))?;
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     let mut all_normals = true;

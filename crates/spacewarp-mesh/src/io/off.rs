@@ -59,7 +59,7 @@ pub(crate) fn read(text: &str) -> Result<Mesh, Fault> {
             .first()
             .and_then(|x| x.parse().ok())
             .ok_or_else(|| Fault::line(l, "a face starts with its vertex count"))?;
-        if n < 3 || t.len() < n + 1 {
+        if n < 3 || n >= t.len() {
             return Err(Fault::line(l, format!("a face needs at least 3 vertex indices, and its count ({n}) of them")));
         }
         let idx = t[1..=n]

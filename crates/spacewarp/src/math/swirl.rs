@@ -22,7 +22,6 @@
 //! ```
 
 use crate::math::falloff::Falloff;
-use crate::math::real;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 
@@ -128,18 +127,11 @@ impl Swirl {
     }
 }
 
-/// sin and cos, by their Taylor series for the small angles of a swirl's steps
-/// (|a| < 0.1: the first omitted terms are below 1e-18), else the library's.
-#[inline]
+/// sin and cos by the arithmetic of the batch kernel's `sin_cos_block`, so
+/// that one point and a block of points move alike, bit for bit.
+#[inline(always)]
 fn sin_cos(a: f64) -> (f64, f64) {
-    if a.abs() < 0.1 {
-        let a2 = a * a;
-        let s = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0))));
-        let c = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (1.0 - a2 / 90.0))));
-        (s, c)
-    } else {
-        real::sin_cos(a)
-    }
+    crate::math::sincos::sin_cos(a)
 }
 
 impl Deformation for Swirl {
@@ -190,7 +182,7 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
-    fn series_sin_cos_matches_the_library() {
+    fn sin_cos_matches_the_library() {
         for i in -1000..=1000 {
             let a = f64::from(i) * 1e-4;
             let (s, c) = sin_cos(a);
