@@ -247,48 +247,76 @@ pub(crate) fn support_steps<D: Deformation>(steps: &[D]) -> Option<Aabb> {
     it.try_fold(first, |a, b| b.map(|b| a.union(&b)))
 }
 
-/// Implements [`Deformation`] and [`Stepped`] for a type with a `steps` vector.
-macro_rules! stepped_deformation {
-    ($ty:ty) => {
-        impl $crate::Deformation for $ty {
-            fn apply(&self, p: glam::DVec3) -> glam::DVec3 {
-                $crate::combine::apply_steps(&self.steps, p)
-            }
-            fn jacobian(&self, p: glam::DVec3) -> glam::DMat3 {
-                $crate::combine::jacobian_steps(&self.steps, p)
-            }
-            fn support(&self) -> Option<$crate::Aabb> {
-                $crate::combine::support_steps(&self.steps)
-            }
-            fn as_stepped(&self) -> Option<&dyn $crate::Stepped> {
-                Some(self)
-            }
-            fn apply_with_normal(&self, p: glam::DVec3, n: glam::DVec3) -> (glam::DVec3, glam::DVec3) {
-                self.steps.iter().fold((p, n), |(q, m), f| f.apply_with_normal(q, m))
-            }
-            fn apply_chunk(&self, points: &mut [glam::DVec3]) {
-                for f in &self.steps {
-                    f.apply_chunk(points);
-                }
-            }
-            fn apply_chunk_with_normals(&self, points: &mut [glam::DVec3], normals: &mut [glam::DVec3]) {
-                for f in &self.steps {
-                    f.apply_chunk_with_normals(points, normals);
-                }
-            }
-        }
-
-        impl $crate::Stepped for $ty {
-            fn step_count(&self) -> usize {
-                self.steps.len()
-            }
-            fn step(&self, k: usize) -> Option<&dyn $crate::Deformation> {
-                self.steps.get(k).map(|s| s as &dyn $crate::Deformation)
-            }
-        }
-    };
+/// Small steps applied in order, as one deformation (eq. 1 with many small
+/// f_k, eq. 48): the one home of every stepped technique. A sweeper, a
+/// sweeper of several tools, a swirling-sweeper and a DMFFD repair are each a
+/// `Steps` of their own step type ([`crate::blend::Sweeper`] is
+/// `Steps<SweeperStep, f64>`), with `meta` what the technique keeps beside
+/// its steps (a sweeper's bound of eq. 49).
+///
+/// A generic struct rather than a blanket impl over a "has steps" trait: that
+/// impl would overlap `impl Deformation for Box<D>` (`Box` is
+/// `#[fundamental]`, so another crate could give its boxes the trait).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Steps<D, M = ()> {
+    steps: Vec<D>,
+    meta: M,
 }
-pub(crate) use stepped_deformation;
+
+impl<D, M> Steps<D, M> {
+    /// The steps, in order, and what the technique keeps beside them.
+    pub(crate) fn from_parts(steps: Vec<D>, meta: M) -> Self {
+        Self { steps, meta }
+    }
+
+    /// The steps, in order.
+    #[must_use]
+    pub fn steps(&self) -> &[D] {
+        &self.steps
+    }
+
+    /// What the technique keeps beside its steps.
+    pub(crate) fn meta(&self) -> &M {
+        &self.meta
+    }
+}
+
+impl<D: Deformation, M: Send + Sync + std::fmt::Debug> Deformation for Steps<D, M> {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        apply_steps(&self.steps, p)
+    }
+    fn jacobian(&self, p: DVec3) -> DMat3 {
+        jacobian_steps(&self.steps, p)
+    }
+    fn support(&self) -> Option<Aabb> {
+        support_steps(&self.steps)
+    }
+    fn as_stepped(&self) -> Option<&dyn Stepped> {
+        Some(self)
+    }
+    fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
+        self.steps.iter().fold((p, n), |(q, m), f| f.apply_with_normal(q, m))
+    }
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        for f in &self.steps {
+            f.apply_chunk(points);
+        }
+    }
+    fn apply_chunk_with_normals(&self, points: &mut [DVec3], normals: &mut [DVec3]) {
+        for f in &self.steps {
+            f.apply_chunk_with_normals(points, normals);
+        }
+    }
+}
+
+impl<D: Deformation, M: Send + Sync> Stepped for Steps<D, M> {
+    fn step_count(&self) -> usize {
+        self.steps.len()
+    }
+    fn step(&self, k: usize) -> Option<&dyn Deformation> {
+        self.steps.get(k).map(|s| s as &dyn Deformation)
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -10,7 +10,8 @@
 //!   batch evaluation of points and of (point, normal) pairs in parallel; normals
 //!   follow the co-matrix of the Jacobian (eq. 2, [`comatrix`]).
 //! * [`combine::Compose`] (eq. 1) and [`combine::Blend`] (eq. 3) combine any
-//!   deformations; [`placement`] puts one written in its canonical frame (axis
+//!   deformations; [`combine::Steps`] is every stepped technique (sweepers,
+//!   swirling-sweepers, the DMFFD repair: many small steps, eq. 48); [`placement`] puts one written in its canonical frame (axis
 //!   e_z, unit cube) anywhere.
 //! * [`point`] — §2.1: Barr's twist, taper and bend; Blanc's pinch, mold and
 //!   shear; Decaudin's inflation; Kurzion–Yagel's ray deflectors; Twister.

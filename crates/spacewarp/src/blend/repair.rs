@@ -32,20 +32,7 @@ pub const MAX_DEPTH: usize = 12;
 
 /// A foldover-free sequence of FFDs whose composition meets the constraints
 /// of a direct-manipulation FFD: a stepped deformation.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Repaired {
-    steps: Vec<Ffd>,
-}
-
-crate::combine::stepped_deformation!(Repaired);
-
-impl Repaired {
-    /// The steps, in order.
-    #[must_use]
-    pub fn steps(&self) -> &[Ffd] {
-        &self.steps
-    }
-}
+pub type Repaired = crate::combine::Steps<Ffd>;
 
 /// Fits the constraints (p_i, v_i) on `template`'s lattice (the
 /// direct-manipulation FFD of [`dmffd::fit`]) and, where the result may fold,
@@ -70,7 +57,7 @@ pub fn repair_with(
 ) -> Result<Repaired, RepairError> {
     let mut steps = Vec::new();
     split(template, constraints, 0, test, unknowns, &mut steps)?;
-    Ok(Repaired { steps })
+    Ok(Repaired::from_parts(steps, ()))
 }
 
 /// Fits, and halves the constraints again where the fit may fold.

@@ -150,12 +150,9 @@ pub fn choose_steps(bound: f64, forced: Option<usize>, allow_foldover: bool) -> 
     }
 }
 
-/// A validated single sweeper: its steps, in order.
-#[derive(Clone, Debug)]
-pub struct Sweeper {
-    steps: Vec<SweeperStep>,
-    bound: f64,
-}
+/// A validated single sweeper: its steps, in order, and the bound of eq. 49
+/// they were counted from.
+pub type Sweeper = crate::combine::Steps<SweeperStep, f64>;
 
 impl Sweeper {
     /// The sweeper of `field` and motion `log` (= log M), in the number of steps
@@ -170,25 +167,15 @@ impl Sweeper {
         }
         let bound = step_bound(&field, &log);
         let s = choose_steps(bound, steps, allow_foldover)?;
-        Ok(Self { steps: (0..s).map(|k| SweeperStep::new(field.clone(), &log, k, s)).collect(), bound })
+        Ok(Self::from_parts((0..s).map(|k| SweeperStep::new(field.clone(), &log, k, s)).collect(), bound))
     }
 
     /// The lower bound of eq. 49 for this gesture.
     #[must_use]
     pub fn bound(&self) -> f64 {
-        self.bound
-    }
-
-    /// The steps.
-    #[must_use]
-    pub fn steps(&self) -> &[SweeperStep] {
-        &self.steps
+        *self.meta()
     }
 }
-
-use crate::combine::stepped_deformation;
-
-stepped_deformation!(Sweeper);
 
 #[cfg(test)]
 mod tests {

@@ -26,7 +26,6 @@
 //! ```
 
 use crate::blend::sweeper::{choose_steps, step_bound};
-use crate::combine::stepped_deformation;
 use crate::math::screw::{Affine, AffineLog};
 use crate::tool::Field;
 use crate::{Aabb, Deformation, ParamError};
@@ -123,12 +122,9 @@ impl Deformation for SweepersStep {
     }
 }
 
-/// Validated simultaneous sweepers.
-#[derive(Clone, Debug)]
-pub struct Sweepers {
-    steps: Vec<SweepersStep>,
-    bound: f64,
-}
+/// Validated simultaneous sweepers: their steps, in order, and the bound of
+/// eq. 62 they were counted from.
+pub type Sweepers = crate::combine::Steps<SweepersStep, f64>;
 
 impl Sweepers {
     /// Tools with their motions (log M_j), an optional mirror plane, the blending,
@@ -178,17 +174,15 @@ impl Sweepers {
                 SweepersStep { tools: carried, blending, support }
             })
             .collect();
-        Ok(Self { steps, bound })
+        Ok(Self::from_parts(steps, bound))
     }
 
     /// The lower bound of eq. 62 for this gesture.
     #[must_use]
     pub fn bound(&self) -> f64 {
-        self.bound
+        *self.meta()
     }
 }
-
-stepped_deformation!(Sweepers);
 
 #[cfg(test)]
 mod tests {

@@ -38,7 +38,6 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::combine::stepped_deformation;
 use crate::math::falloff::mu;
 use crate::math::real::{cos, sin};
 use crate::math::screw::AffineLog;
@@ -206,10 +205,7 @@ impl Deformation for SwirlRing {
 }
 
 /// A validated swirling-sweeper: its rings of swirls, one per step.
-#[derive(Clone, Debug)]
-pub struct SwirlingSweeper {
-    steps: Vec<SwirlRing>,
-}
+pub type SwirlingSweeper = crate::combine::Steps<SwirlRing>;
 
 impl SwirlingSweeper {
     /// The pull of `h` by `t` with `n` swirls on a circle of radius `r`, in
@@ -250,7 +246,7 @@ impl SwirlingSweeper {
             return Err(ParamError::out_of_range("translate", len, "the pull is too long for the radius"));
         }
         if len == 0.0 {
-            return Ok(Self { steps: Vec::new() });
+            return Ok(Self::from_parts(Vec::new(), ()));
         }
         let dir = t / len;
         let (e1, e2) = dir.any_orthonormal_pair();
@@ -284,11 +280,9 @@ impl SwirlingSweeper {
             let support = Aabb::cube(hk, r + lambda);
             rings.push(SwirlRing { swirls, logs, lambda, method, support });
         }
-        Ok(Self { steps: rings })
+        Ok(Self::from_parts(rings, ()))
     }
 }
-
-stepped_deformation!(SwirlingSweeper);
 
 #[cfg(test)]
 mod tests {
