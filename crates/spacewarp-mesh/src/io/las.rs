@@ -17,6 +17,10 @@ use std::io::{Read, Seek};
 /// Points read at a time.
 const CHUNK: u64 = 1 << 16;
 
+/// Bytes of point records read at a time at most (a record can claim 65 535
+/// bytes).
+const CHUNK_BYTES: usize = 8 << 20;
+
 /// The scale and offset of each axis, as the header gives them.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Quantum([las::Transform; 3]);
@@ -98,7 +102,10 @@ impl Points {
     /// their positions, appended to `positions`. Returns how many were read:
     /// 0 at the end.
     pub(crate) fn next(&mut self, max: u64, raw: &mut Vec<u8>, positions: &mut Vec<DVec3>) -> Result<u64, Fault> {
-        let want = max.min(self.count - self.read);
+        // At most CHUNK_BYTES of records at a time, whatever the header claims
+        // a record's length and the count to be.
+        let per_chunk = (CHUNK_BYTES / self.data.record_len().max(1)).max(1) as u64;
+        let want = max.min(per_chunk).min(self.count - self.read);
         if want == 0 {
             return Ok(0);
         }
