@@ -12,7 +12,7 @@
 use super::{Fault, Location};
 use crate::Mesh;
 use glam::DVec3;
-use std::io::{Read, Seek};
+use std::io::{Read, Seek, SeekFrom};
 
 /// Points read at a time.
 const CHUNK: u64 = 1 << 16;
@@ -73,7 +73,8 @@ pub(crate) struct Points {
 }
 
 impl Points {
-    pub(crate) fn new<R: Read + Seek + Send + Sync + 'static>(source: R) -> Result<Self, Fault> {
+    pub(crate) fn new<R: Read + Seek + Send + Sync + 'static>(mut source: R) -> Result<Self, Fault> {
+        check_chunk_table(&mut source)?;
         let reader = las::Reader::new(source).map_err(|e| Fault::file(format!("not a readable LAS file: {e}")))?;
         let header = reader.header();
         let quantum = Quantum::of(header);
@@ -130,6 +131,43 @@ impl Points {
 
     fn fault(&self, message: String) -> Fault {
         Fault { location: Location::File, message: format!("at point {}: {message}", self.read) }
+    }
+}
+
+/// Refuses a LAZ file whose chunk table claims more chunks than the file has
+/// bytes: the `laz` crate allocates the table by the count it reads (a
+/// 492-byte file asked for 21 GB; found by fuzzing). Anything else is left
+/// to the readers.
+fn check_chunk_table<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
+    fn read<R: Read + Seek, const N: usize>(source: &mut R, at: SeekFrom) -> Option<[u8; N]> {
+        let mut b = [0u8; N];
+        source.seek(at).ok()?;
+        source.read_exact(&mut b).ok()?;
+        Some(b)
+    }
+    let claimed = (|| {
+        let len = source.seek(SeekFrom::End(0)).ok()?;
+        // The point format's two high bits mark compression (LAS 1.0–1.4, byte 104).
+        let [format] = read::<R, 1>(source, SeekFrom::Start(104))?;
+        if format & 0xC0 == 0 {
+            return None;
+        }
+        let data = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(96))?));
+        let mut table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::Start(data))?);
+        if table == -1 {
+            // Written at the end of the file when the writer could not seek back.
+            table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::End(-8))?);
+        }
+        let table = u64::try_from(table).ok()?;
+        let count = u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(table.checked_add(4)?))?);
+        (u64::from(count) > len).then_some((count, len))
+    })();
+    source.seek(SeekFrom::Start(0)).map_err(|e| Fault::file(format!("cannot read: {e}")))?;
+    match claimed {
+        Some((count, len)) => {
+            Err(Fault::file(format!("the LAZ chunk table claims {count} chunks in a file of {len} bytes")))
+        }
+        None => Ok(()),
     }
 }
 
