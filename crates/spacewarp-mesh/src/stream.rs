@@ -570,7 +570,10 @@ enum Sink {
     },
     #[cfg(feature = "las")]
     Las {
-        writer: Box<las::Writer<BufWriter<File>>>,
+        /// Never dropped unclosed: the `las` writer's `Drop` closes it and
+        /// panics if that fails (a header the crate refuses at close, found by
+        /// fuzzing). On an error it is leaked; the temporary file goes anyway.
+        writer: std::mem::ManuallyDrop<Box<las::Writer<BufWriter<File>>>>,
         path: PathBuf,
         quantum: io::las::Quantum,
         header: las::Header,
@@ -633,7 +636,12 @@ impl Sink {
                 let header = builder.into_header().map_err(|e| fail(format!("cannot write this LAS header: {e}")))?;
                 let writer = las::Writer::new(out, header.clone())
                     .map_err(|e| fail(format!("cannot write this LAS header: {e}")))?;
-                Ok(Self::Las { writer: Box::new(writer), path: path_buf, quantum: points.quantum(), header })
+                Ok(Self::Las {
+                    writer: std::mem::ManuallyDrop::new(Box::new(writer)),
+                    path: path_buf,
+                    quantum: points.quantum(),
+                    header,
+                })
             }
             Some(other) => Err(fail(format!(
                 "a point file streams into .ply, .xyz (.csv .txt .pts) or .las/.laz, not .{}",
@@ -837,7 +845,8 @@ impl Sink {
             Self::Las { mut writer, path, .. } => {
                 let fail = |e: las::Error| write_error(&path, format!("cannot write: {e}"));
                 writer.close().map_err(fail)?;
-                let mut out = writer.into_inner().map_err(fail)?;
+                // Closed: dropping it now is safe.
+                let mut out = std::mem::ManuallyDrop::into_inner(writer).into_inner().map_err(fail)?;
                 out.flush().map_err(|e| write_error(&path, format!("cannot write: {e}")))
             }
         }
