@@ -25,6 +25,10 @@ if [ $# -gt 1 ]; then targets=("${@:2}"); fi
 # show the simulated bones): 20 s is the recipe target's hang limit, 1 s every
 # other's.
 limit() { if [ "$1" = recipe ]; then echo 20; else echo 1; fi; }
+# The las crate's writer closes itself in Drop and panics when that fails, so
+# spacewarp_mesh::stream leaks it on an error path (by design, one writer per
+# failed file): LeakSanitizer would report each such input.
+leaks() { if [ "$1" = las ]; then echo 0; else echo 1; fi; }
 # libFuzzer's limit is wall time: on a loaded machine a 10 ms input can pass
 # 1 s. So the run goes on past a timeout (-fork=1 -ignore_timeouts=1; crashes
 # and memory over 2 GB still stop it), and each timeout's input is timed again
@@ -34,7 +38,7 @@ for t in "${targets[@]}"; do
     mkdir -p "runs/$t" "artifacts/$t"
     rm -f artifacts/"$t"/timeout-*
     cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
-        -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0 \
+        -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0 -detect_leaks="$(leaks "$t")" \
         -max_total_time="$SECONDS_EACH" -timeout="$(limit "$t")" -rss_limit_mb=2048 -max_len=262144 \
         > "runs/$t.log" 2>&1 || true
     last=$(grep -E '^#[0-9]+:.*oom/timeout/crash' "runs/$t.log" | tail -1 || true)
