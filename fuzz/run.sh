@@ -37,7 +37,7 @@ printf '%-8s %8s %12s %6s %9s %6s %s\n' target seconds executions ooms timeouts 
 for t in "${targets[@]}"; do
     mkdir -p "runs/$t" "artifacts/$t"
     rm -f artifacts/"$t"/timeout-*
-    cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
+    ASAN_OPTIONS="detect_leaks=$(leaks "$t")" cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
         -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0 -detect_leaks="$(leaks "$t")" \
         -max_total_time="$SECONDS_EACH" -timeout="$(limit "$t")" -rss_limit_mb=2048 -max_len=262144 \
         > "runs/$t.log" 2>&1 || true
