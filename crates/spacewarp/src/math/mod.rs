@@ -13,3 +13,4 @@ pub mod simd;
 pub(crate) mod sincos;
 pub mod solve;
 pub mod swirl;
+pub(crate) mod triangles;

@@ -17,15 +17,15 @@
 //! barycentric weights, so the map is continuous across the mesh's edges
 //! (face frames would crease there), and it is exact for rigid motions and
 //! uniform scalings of D (each Q_i is then that motion's linear part). The
-//! closest point comes from an R-tree of the triangles (rstar); it jumps across
-//! the medial axis of R, as the curve version's does.
+//! closest point comes from an octree listing, per cell, the triangles that
+//! can be nearest there ([`crate::math::triangles::NearestIndex`]); it jumps
+//! across the medial axis of R, as the curve version's does.
 
 use crate::math::falloff::mu;
+use crate::math::triangles::NearestIndex;
 use crate::surface::soffd::ControlSurface;
-use crate::tool::mesh::{closest_on_triangle, Tri};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
-use rstar::RTree;
 
 /// A validated surface-axial deformation.
 #[derive(Debug)]
@@ -33,7 +33,7 @@ pub struct SurfaceAxial {
     reference: ControlSurface,
     deformed: Vec<DVec3>,
     maps: Vec<DMat3>,
-    tree: RTree<Tri>,
+    index: NearestIndex,
     radius: Option<f64>,
     support: Option<Aabb>,
 }
@@ -84,17 +84,11 @@ impl SurfaceAxial {
             }
             maps.push(*dd * r.inverse());
         }
-        let tree = RTree::bulk_load(
-            reference
-                .faces()
-                .iter()
-                .enumerate()
-                .map(|(i, f)| Tri { id: i as u32, p: f.map(|k| reference.vertices()[k as usize]) })
-                .collect(),
-        );
         let support =
             radius.and_then(|r| Aabb::from_points(reference.vertices().iter().copied()).map(|b| b.expanded(r)));
-        Ok(Self { deformed: d.vertices().to_vec(), reference, maps, tree, radius, support })
+        let triangles = reference.faces().iter().map(|f| f.map(|k| reference.vertices()[k as usize])).collect();
+        let index = NearestIndex::new(triangles, support);
+        Ok(Self { deformed: d.vertices().to_vec(), reference, maps, index, radius, support })
     }
 }
 
@@ -114,17 +108,16 @@ impl Deformation for SurfaceAxial {
         if self.support.is_some_and(|s| !s.contains(p)) {
             return p;
         }
-        let Some(tri) = self.tree.nearest_neighbor(&p.to_array()) else {
+        let Some((id, q, _)) = self.index.nearest(p) else {
             return p;
         };
-        let (q, _) = closest_on_triangle(p, tri.p);
         let dist = (p - q).length();
         let fall = self.radius.map_or(1.0, |r| mu(dist / r));
         if fall == 0.0 {
             return p;
         }
-        let beta = barycentric(q, tri.p);
-        let f = self.reference.faces()[tri.id as usize];
+        let f = self.reference.faces()[id as usize];
+        let beta = barycentric(q, f.map(|k| self.reference.vertices()[k as usize]));
         let moved_q: DVec3 = (0..3).map(|k| self.deformed[f[k] as usize] * beta[k]).sum();
         let map: DMat3 = (0..3).map(|k| self.maps[f[k] as usize] * beta[k]).fold(DMat3::ZERO, |a, b| a + b);
         let moved = moved_q + map * (p - q);

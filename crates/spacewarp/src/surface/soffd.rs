@@ -24,9 +24,17 @@
 //! dropped weight bounds the difference with the full sum of eq. 21. As a
 //! [`Deformation`] of space (any point, no registration), the full sum is
 //! used, which is continuous.
+//!
+//! **Speed.** Every point weighs every patch, so the distances from a point
+//! to all the patches come from one branch-free kernel over the triangles
+//! ([`crate::math::triangles::Triangles`]), and eq. 21 is summed as
+//! p′ = (Σ w_i A_i p + Σ w_i t_i) / Σ w_i with the affine maps
+//! A_i x + t_i = M_{D,i} M_{R,i}⁻¹ x formed once per pose. The weights use
+//! the squared distance, (d/ρ)^l = (d²/ρ²)^(l/2), with no square root, and
+//! by products when l/2 is a small integer.
 
-use crate::math::real::powf;
-use crate::tool::mesh::closest_on_triangle;
+use crate::math::real::{powf, powi};
+use crate::math::triangles::Triangles;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
@@ -123,9 +131,99 @@ pub struct Soffd {
     /// M_{R,i}: origin and the inverse of the linear part.
     reference_inv: Vec<(DVec3, DMat3)>,
     driver: Vec<(DVec3, DMat3)>,
+    /// The reference's triangles, for the distances.
+    patches: Triangles,
+    /// A_i (by rows, 9 arrays) and t_i (3), each over the patches.
+    affine: [Vec<f64>; 12],
     exponent: f64,
-    inv_radius: f64,
+    /// l/2 where it is an integer of 1 to 16.
+    half_power: Option<i32>,
+    inv_radius_squared: f64,
 }
+
+/// The maps A_i x + t_i = M_{D,i} M_{R,i}⁻¹ x as 12 arrays over the patches.
+fn affine_maps(reference_inv: &[(DVec3, DMat3)], driver: &[(DVec3, DMat3)]) -> [Vec<f64>; 12] {
+    let mut out: [Vec<f64>; 12] = Default::default();
+    for ((o, inv), (od, md)) in reference_inv.iter().zip(driver) {
+        let a = *md * *inv;
+        let t = *od - a * *o;
+        let rows = a.transpose();
+        for (k, v) in [rows.x_axis, rows.y_axis, rows.z_axis, t].iter().flat_map(|r| r.to_array()).enumerate() {
+            out[k].push(v);
+        }
+    }
+    out
+}
+
+/// Σ a_i over four lanes, whatever the vector width, so that every build
+/// gives the same bits.
+#[inline(always)]
+fn sum(a: &[f64]) -> f64 {
+    let mut lanes = [0.0; 4];
+    let mut chunks = a.chunks_exact(4);
+    for x in &mut chunks {
+        for k in 0..4 {
+            lanes[k] += x[k];
+        }
+    }
+    for (k, x) in chunks.remainder().iter().enumerate() {
+        lanes[k] += x;
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+}
+
+/// Σ a_i b_i over four lanes, as [`sum`].
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut lanes = [0.0; 4];
+    let mut chunks = a.chunks_exact(4).zip(b.chunks_exact(4));
+    for (x, y) in &mut chunks {
+        for k in 0..4 {
+            lanes[k] += x[k] * y[k];
+        }
+    }
+    let tail = n - n % 4;
+    for (k, (x, y)) in a[tail..].iter().zip(&b[tail..]).enumerate() {
+        lanes[k] += x * y;
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+}
+
+crate::math::simd::kernel!(
+    /// The weights w_i = 1/(1 + (d_i²/ρ²)^(l/2)) of eq. 20 at `p`, compiled for the CPU.
+    Weights<'a> { soffd: &'a Soffd, p: DVec3, out: &'a mut [f64] } => {
+        crate::math::triangles::distances_kernel(&soffd.patches, p, out);
+        let s = soffd.inv_radius_squared;
+        match soffd.half_power {
+            Some(1) => out.iter_mut().for_each(|w| *w = 1.0 / (1.0 + *w * s)),
+            Some(2) => out.iter_mut().for_each(|w| {
+                let x = *w * s;
+                *w = 1.0 / (1.0 + x * x);
+            }),
+            Some(k) => out.iter_mut().for_each(|w| *w = 1.0 / (1.0 + powi(*w * s, k))),
+            None => out.iter_mut().for_each(|w| *w = 1.0 / (1.0 + powf(*w * s, 0.5 * soffd.exponent))),
+        }
+    }
+);
+
+crate::math::simd::kernel!(
+    /// Eq. 21 with every patch at one point from its weights, compiled for the CPU.
+    FullSum<'a> { affine: &'a [Vec<f64>; 12], w: &'a [f64], p: DVec3, out: &'a mut DVec3 } => {
+        let total = sum(w);
+        let m: [f64; 12] = std::array::from_fn(|k| dot(w, &affine[k]));
+        *out = if total.is_nan() || total <= 0.0 {
+            p
+        } else {
+            DVec3::new(
+                m[0] * p.x + m[1] * p.y + m[2] * p.z + m[9],
+                m[3] * p.x + m[4] * p.y + m[5] * p.z + m[10],
+                m[6] * p.x + m[7] * p.y + m[8] * p.z + m[11],
+            ) / total
+        };
+    }
+);
 
 /// One point's registration: (patch, u_i, q_i).
 type Entry = (u32, f64, DVec3);
@@ -148,8 +246,20 @@ impl Soffd {
         crate::error::positive("exponent", exponent)?;
         crate::error::positive("radius", radius)?;
         let frames = reference.frames();
-        let reference_inv = frames.iter().map(|(o, m)| (*o, m.inverse())).collect();
-        Ok(Self { reference, reference_inv, driver: frames, exponent, inv_radius: 1.0 / radius })
+        let reference_inv: Vec<(DVec3, DMat3)> = frames.iter().map(|(o, m)| (*o, m.inverse())).collect();
+        let patches = Triangles::new((0..reference.faces.len()).map(|i| reference.triangle(i)));
+        let half = 0.5 * exponent;
+        let half_power = (half.fract() == 0.0 && (1.0..=16.0).contains(&half)).then_some(half as i32);
+        Ok(Self {
+            affine: affine_maps(&reference_inv, &frames),
+            reference,
+            reference_inv,
+            driver: frames,
+            patches,
+            exponent,
+            half_power,
+            inv_radius_squared: 1.0 / (radius * radius),
+        })
     }
 
     /// This SOFFD with the driver surface D posed at `vertices` (the reference's topology).
@@ -158,7 +268,8 @@ impl Soffd {
     /// As [`ControlSurface::with_vertices`] (`driver.…`).
     pub fn with_driver(&self, vertices: Vec<DVec3>) -> Result<Self, ParamError> {
         let d = self.reference.with_vertices(vertices).map_err(|e| e.at("driver"))?;
-        Ok(Self { driver: d.frames(), ..self.clone() })
+        let driver = d.frames();
+        Ok(Self { affine: affine_maps(&self.reference_inv, &driver), driver, ..self.clone() })
     }
 
     /// The reference surface.
@@ -169,11 +280,16 @@ impl Soffd {
 
     /// w_i = 1/(1 + (d_i/ρ)^l) for every patch.
     fn weights_into(&self, p: DVec3, out: &mut Vec<f64>) {
-        out.clear();
-        out.extend((0..self.reference.faces.len()).map(|i| {
-            let d = (closest_on_triangle(p, self.reference.triangle(i)).0 - p).length() * self.inv_radius;
-            1.0 / (1.0 + powf(d, self.exponent))
-        }));
+        out.resize(self.patches.len(), 0.0);
+        crate::math::simd::dispatch(Weights { soffd: self, p, out });
+    }
+
+    /// Eq. 20–21 with every patch, `w` the work space of the weights.
+    fn full_sum(&self, p: DVec3, w: &mut Vec<f64>) -> DVec3 {
+        self.weights_into(p, w);
+        let mut out = p;
+        crate::math::simd::dispatch(FullSum { affine: &self.affine, w, p, out: &mut out });
+        out
     }
 
     /// Registers `points` (eq. 20), keeping for each the patches of largest
@@ -199,13 +315,18 @@ impl Soffd {
                 || (Vec::new(), Vec::new()),
                 |(w, order): &mut (Vec<f64>, Vec<usize>), &p| {
                     self.weights_into(p, w);
-                    let total: f64 = w.iter().sum();
+                    let total = sum(w);
                     order.clear();
                     order.extend(0..w.len());
-                    order.sort_unstable_by(|&a, &b| w[b].total_cmp(&w[a]));
+                    // Only the `max_patches` heaviest can be kept: sort those alone.
+                    let top = max_patches.min(order.len());
+                    if top < order.len() {
+                        order.select_nth_unstable_by(top - 1, |&a, &b| w[b].total_cmp(&w[a]));
+                    }
+                    order[..top].sort_unstable_by(|&a, &b| w[b].total_cmp(&w[a]));
                     let mut kept = Vec::new();
                     let mut sum = 0.0;
-                    for &i in order.iter() {
+                    for &i in &order[..top] {
                         if kept.len() >= max_patches || (sum >= (1.0 - tolerance) * total && !kept.is_empty()) {
                             break;
                         }
@@ -271,17 +392,14 @@ impl Registered {
 impl Deformation for Soffd {
     /// Eq. 20–21 with every patch (no registration kept).
     fn apply(&self, p: DVec3) -> DVec3 {
+        self.full_sum(p, &mut Vec::new())
+    }
+
+    fn apply_chunk(&self, points: &mut [DVec3]) {
         let mut w = Vec::new();
-        self.weights_into(p, &mut w);
-        let total: f64 = w.iter().sum();
-        if total.is_nan() || total <= 0.0 {
-            return p;
+        for p in points {
+            *p = self.full_sum(*p, &mut w);
         }
-        w.iter()
-            .zip(&self.reference_inv)
-            .zip(&self.driver)
-            .map(|((wi, (o, inv)), (od, md))| (*od + *md * (*inv * (p - *o))) * (wi / total))
-            .sum()
     }
 }
 
@@ -326,6 +444,36 @@ mod tests {
             }
         }
         ControlSurface::new(vertices, faces).unwrap()
+    }
+
+    #[test]
+    fn the_wide_kernels_give_the_baselines_bits_and_the_full_sum_is_eq_21() {
+        let f = Soffd::new(box_surface(3), 4.0, 0.5).unwrap();
+        let posed =
+            f.with_driver(f.reference().vertices().iter().map(|v| *v + DVec3::Z * v.x.max(0.0)).collect()).unwrap();
+        let pts = cloud(1003, DVec3::ZERO, 1.4);
+        crate::math::simd::check_same_bits(&posed, &pts);
+        // Against eq. 20-21 written out term by term, with the exact distances, for odd exponents too.
+        for l in [4.0, 3.0, 2.5, 6.0] {
+            let g = Soffd::new(box_surface(2), l, 0.7).unwrap();
+            let g = g
+                .with_driver(g.reference().vertices().iter().map(|v| *v * 1.2 + DVec3::X * v.z * v.z).collect())
+                .unwrap();
+            for p in cloud(200, DVec3::ZERO, 1.6) {
+                let mut num = DVec3::ZERO;
+                let mut den = 0.0;
+                for i in 0..g.reference.faces.len() {
+                    let d = (crate::tool::mesh::closest_on_triangle(p, g.reference.triangle(i)).0 - p).length() / 0.7;
+                    let w = 1.0 / (1.0 + powf(d, l));
+                    let (o, inv) = g.reference_inv[i];
+                    let (od, md) = g.driver[i];
+                    num += (od + md * (inv * (p - o))) * w;
+                    den += w;
+                }
+                let want = num / den;
+                assert!((g.apply(p) - want).length() < 1e-12 * (1.0 + want.length()), "l = {l}, {p}");
+            }
+        }
     }
 
     #[test]
