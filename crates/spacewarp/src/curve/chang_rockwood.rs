@@ -29,6 +29,17 @@
 //! centre of curvature: Barr's circular arc). Eq. 14 only approximates the
 //! last two, its handles being polynomial in t. Beyond [z0, z1] space follows
 //! the end maps along the axis's end tangent, as Barr's bend does.
+//!
+//! **Speed of the rigid recursion.** Its map A_0^n depends on t alone, and
+//! each point needs n(n + 1)/2 screw logarithms and exponentials of it. So
+//! the columns that a point uses, A_0^n(t) applied to e_x, e_y and the
+//! origin, are tabulated when the deformation is built: piecewise Chebyshev
+//! series of degree [`DEGREE`] on 2^k equal intervals of [0, 1], k the least
+//! for which the series agree with the recursion to 10⁻¹³ of the frames'
+//! size at 6 points between the nodes of every interval (the map is analytic
+//! in t: the screws avoid half turns). A point then costs one series
+//! evaluation. Where no k ≤ 12 reaches the tolerance the recursion itself is
+//! evaluated per point ([`ChangRockwood::is_tabulated`]).
 
 use crate::math::screw::Affine;
 use crate::{Deformation, ParamError};
@@ -66,6 +77,9 @@ impl KnotFrame {
     }
 }
 
+/// The degree of the rigid recursion's Chebyshev series.
+pub const DEGREE: usize = 12;
+
 /// A validated Chang–Rockwood deformation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChangRockwood {
@@ -74,6 +88,83 @@ pub struct ChangRockwood {
     /// Eq. 14's M_0 … M_{n−1}, or the rigid recursion's N_0 … N_n.
     maps: Vec<Affine>,
     recursion: Recursion,
+    /// The rigid recursion's A_0^n(t) e_x, A_0^n(t) e_y and A_0^n(t) 0 as Chebyshev series.
+    table: Option<Table>,
+}
+
+/// Piecewise Chebyshev series of degree [`DEGREE`] of 9 functions of t on
+/// equal intervals of [0, 1].
+#[derive(Clone, Debug, PartialEq)]
+struct Table {
+    intervals: usize,
+    /// Per interval, DEGREE + 1 coefficients of the 9 functions.
+    coefficients: Vec<[[f64; 9]; DEGREE + 1]>,
+}
+
+impl Table {
+    /// The series of `f` on 2^k intervals for the least k ≤ 12 at which
+    /// they agree with `f` to `tolerance` between the nodes; `None` beyond.
+    fn fit(f: impl Fn(f64) -> [f64; 9] + Sync, tolerance: f64) -> Option<Self> {
+        use rayon::prelude::*;
+        let m = DEGREE + 1;
+        let nodes: Vec<f64> =
+            (0..m).map(|k| crate::math::real::cos(std::f64::consts::PI * (k as f64 + 0.5) / m as f64)).collect();
+        for k in 2..=12 {
+            let intervals = 1usize << k;
+            let fitted: Option<Vec<[[f64; 9]; DEGREE + 1]>> = (0..intervals)
+                .into_par_iter()
+                .map(|i| {
+                    let at = |x: f64| (i as f64 + 0.5 * (x + 1.0)) / intervals as f64;
+                    let values: Vec<[f64; 9]> = nodes.iter().map(|&x| f(at(x))).collect();
+                    let mut c = [[0.0; 9]; DEGREE + 1];
+                    for (j, cj) in c.iter_mut().enumerate() {
+                        for (k, v) in values.iter().enumerate() {
+                            let w =
+                                crate::math::real::cos(std::f64::consts::PI * j as f64 * (k as f64 + 0.5) / m as f64);
+                            for (slot, vi) in cj.iter_mut().zip(v) {
+                                *slot += w * vi;
+                            }
+                        }
+                        let scale = if j == 0 { 1.0 / m as f64 } else { 2.0 / m as f64 };
+                        cj.iter_mut().for_each(|x| *x *= scale);
+                    }
+                    let ok = (0..6).all(|q| {
+                        let x = -1.0 + (2.0 * q as f64 + 1.0) / 6.0;
+                        let (want, got) = (f(at(x)), clenshaw(&c, x));
+                        want.iter().zip(&got).all(|(a, b)| (a - b).abs() <= tolerance)
+                    });
+                    ok.then_some(c)
+                })
+                .collect();
+            if let Some(coefficients) = fitted {
+                return Some(Self { intervals, coefficients });
+            }
+        }
+        None
+    }
+
+    /// The 9 functions at t ∈ [0, 1].
+    #[inline]
+    fn eval(&self, t: f64) -> [f64; 9] {
+        let u = t * self.intervals as f64;
+        let i = (u as usize).min(self.intervals - 1);
+        clenshaw(&self.coefficients[i], 2.0 * (u - i as f64) - 1.0)
+    }
+}
+
+/// Σ c_j T_j(x) for the 9 functions, by Clenshaw's recurrence.
+#[inline]
+fn clenshaw(c: &[[f64; 9]; DEGREE + 1], x: f64) -> [f64; 9] {
+    let (mut b1, mut b2) = ([0.0; 9], [0.0; 9]);
+    for cj in c[1..].iter().rev() {
+        let mut b = [0.0; 9];
+        for k in 0..9 {
+            b[k] = 2.0 * x * b1[k] - b2[k] + cj[k];
+        }
+        b2 = b1;
+        b1 = b;
+    }
+    std::array::from_fn(|k| x * b1[k] - b2[k] + c[0][k])
 }
 
 impl ChangRockwood {
@@ -136,7 +227,48 @@ impl ChangRockwood {
                 }
             }
         }
-        Ok(Self { z0, length: z1 - z0, maps, recursion })
+        let mut f = Self { z0, length: z1 - z0, maps, recursion, table: None };
+        if recursion == Recursion::RigidMaps {
+            let columns = |t: f64| {
+                let a = f.rigid_map(t);
+                let (u, v, c) = (a.linear.x_axis, a.linear.y_axis, a.translation);
+                [u.x, u.y, u.z, v.x, v.y, v.z, c.x, c.y, c.z]
+            };
+            f.table = Table::fit(columns, 1e-13 * scale);
+        }
+        Ok(f)
+    }
+
+    /// Whether the rigid recursion is evaluated from its tables (see the module's doc).
+    #[must_use]
+    pub fn is_tabulated(&self) -> bool {
+        self.table.is_some()
+    }
+
+    /// The rigid recursion's A_0^n at t ∈ [0, 1], by the recursion itself.
+    fn rigid_map(&self, t: f64) -> Affine {
+        let mut level = self.maps.clone();
+        let n = level.len();
+        for j in 1..n {
+            for i in 0..n - j {
+                level[i] = match level[i].screw_toward(&level[i + 1], t) {
+                    Some(m) => m,
+                    // Only a numerical half turn gets here: blend the maps linearly.
+                    None => Affine {
+                        linear: level[i].linear * (1.0 - t) + level[i + 1].linear * t,
+                        translation: level[i].translation * (1.0 - t) + level[i + 1].translation * t,
+                    },
+                };
+            }
+        }
+        level[0]
+    }
+
+    /// The rigid recursion's image of (x, y) at t by the recursion itself,
+    /// not the tables: the reference the tables are checked against.
+    #[must_use]
+    pub fn rigid_exact(&self, x: f64, y: f64, t: f64) -> DVec3 {
+        self.rigid_map(t.clamp(0.0, 1.0)).apply(DVec3::new(x, y, 0.0))
     }
 
     /// The deformation with n + 1 rest frames: the identity.
@@ -166,23 +298,13 @@ impl ChangRockwood {
                 }
                 level[0]
             }
-            Recursion::RigidMaps => {
-                let mut level = self.maps.clone();
-                let n = level.len();
-                for j in 1..n {
-                    for i in 0..n - j {
-                        level[i] = match level[i].screw_toward(&level[i + 1], t) {
-                            Some(m) => m,
-                            // Only a numerical half turn gets here: blend the maps linearly.
-                            None => Affine {
-                                linear: level[i].linear * (1.0 - t) + level[i + 1].linear * t,
-                                translation: level[i].translation * (1.0 - t) + level[i + 1].translation * t,
-                            },
-                        };
-                    }
+            Recursion::RigidMaps => match &self.table {
+                Some(table) => {
+                    let c = table.eval(t);
+                    DVec3::new(c[0], c[1], c[2]) * x + DVec3::new(c[3], c[4], c[5]) * y + DVec3::new(c[6], c[7], c[8])
                 }
-                level[0].apply(DVec3::new(x, y, 0.0))
-            }
+                None => self.rigid_map(t).apply(DVec3::new(x, y, 0.0)),
+            },
         }
     }
 }
@@ -309,6 +431,25 @@ mod tests {
                     f.apply(p),
                     barr.apply(p)
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_tables_agree_with_the_recursion() {
+        // The example's frames (twist and bend at once), and 6 knots turning fast.
+        let turned = |i: usize, n: usize| {
+            let a = i as f64 / n as f64;
+            let r = about_axis(DVec3::new(0.3, -1.0, 0.4 * a).normalize(), 1.4 * a);
+            KnotFrame { center: DVec3::new(0.6 * a * a, -0.3 * a, 2.0 * a), u: r * DVec3::X, v: r * DVec3::Y }
+        };
+        for n in [2, 5, 8] {
+            let frames: Vec<KnotFrame> = (0..=n).map(|i| turned(i, n)).collect();
+            let f = ChangRockwood::new(0.0, 2.0, &frames, Recursion::RigidMaps).unwrap();
+            assert!(f.is_tabulated(), "{n} knots");
+            for p in cloud(3000, DVec3::new(0.0, 0.0, 1.0), 1.0) {
+                let exact = f.rigid_exact(p.x, p.y, p.z / 2.0);
+                assert!((f.apply(p) - exact).length() < 1e-11, "{n} knots, {p}: {} vs {exact}", f.apply(p));
             }
         }
     }
