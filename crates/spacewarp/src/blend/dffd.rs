@@ -105,6 +105,12 @@ pub struct Dffd {
     displacements: Vec<DVec3>,
     gradients: Vec<DMat3>,
     cells: Vec<Cell>,
+    /// Per cell, the distance from its control point to its farthest vertex.
+    reach: Vec<f64>,
+    /// Per cell and face, the face's area vector A (the fan's cross products
+    /// from its first vertex o) and A·o: a face wholly on x's side adds
+    /// (A·o − A·r)/6 to the stolen volume without being clipped.
+    areas: Vec<Vec<(DVec3, f64)>>,
     tree: RTree<GeomWithData<[f64; 3], usize>>,
     frame: Aabb,
     continuity: Continuity,
@@ -226,11 +232,36 @@ impl Dffd {
                 g
             }
         };
+        let reach = cells
+            .iter()
+            .zip(&all)
+            .map(|(c, p)| c.vertices.iter().map(|v| (*v - *p).length()).fold(0.0, f64::max))
+            .collect();
+        let areas = cells
+            .iter()
+            .map(|c| {
+                c.faces
+                    .iter()
+                    .map(|f| {
+                        let o = f.vertices.first().map_or(DVec3::ZERO, |&k| c.vertices[k as usize]);
+                        let a: DVec3 = f
+                            .vertices
+                            .windows(2)
+                            .skip(1)
+                            .map(|w| (c.vertices[w[0] as usize] - o).cross(c.vertices[w[1] as usize] - o))
+                            .sum();
+                        (a, a.dot(o))
+                    })
+                    .collect()
+            })
+            .collect();
         Ok(Self {
             points: all,
             displacements: vectors,
             gradients,
             cells,
+            reach,
+            areas,
             tree,
             frame,
             continuity,
@@ -357,6 +388,10 @@ impl Dffd {
     fn stolen(&self, v: usize, x: DVec3, dist: &mut Vec<f64>) -> f64 {
         let cell = &self.cells[v];
         let pv = self.points[v];
+        // The bisector is |p_v − x|/2 from p_v: beyond the cell's farthest vertex, nothing is stolen.
+        if 0.5 * (pv - x).length() >= self.reach[v] {
+            return 0.0;
+        }
         // Keep n·y ≤ d: the points nearer to x than to p_v.
         let n = pv - x;
         let d = 0.5 * (pv.length_squared() - x.length_squared());
@@ -373,8 +408,21 @@ impl Dffd {
         // Cones from r, a point of the cut plane: the cut face adds nothing.
         let r = 0.5 * (pv + x);
         let mut volume = 0.0;
-        for f in &cell.faces {
+        for (f, &(area, ao)) in cell.faces.iter().zip(&self.areas[v]) {
             let k = f.vertices.len();
+            let (mut inside, mut outside) = (true, true);
+            for &i in &f.vertices {
+                let si = dist[i as usize];
+                inside &= si <= 0.0;
+                outside &= si >= 0.0;
+            }
+            if inside {
+                volume += (ao - area.dot(r)) / 6.0;
+                continue;
+            }
+            if outside {
+                continue;
+            }
             let mut first: Option<DVec3> = None;
             let mut prev = DVec3::ZERO;
             let mut area = DVec3::ZERO;
