@@ -42,8 +42,11 @@ pub struct Curve {
     /// Per segment, a box that holds it (its Bézier control points' box).
     boxes: Vec<crate::Aabb>,
     /// Per segment, its Bézier control points over its local parameter [0, 1].
-    hulls: Vec<Vec<DVec3>>,
+    hulls: Vec<Poly>,
 }
+
+/// A Bézier control polygon, inline up to a cubic's 4 points.
+type Poly = smallvec::SmallVec<[DVec3; 4]>;
 
 /// The most halvings of a segment in the closest-point subdivision.
 const DEPTH: u32 = 10;
@@ -71,10 +74,10 @@ impl Curve {
             .map(|i| {
                 let (p0, p1, p2, p3) = c.neighbours(i);
                 match kind {
-                    CurveKind::Polyline => vec![p1, p2],
+                    CurveKind::Polyline => smallvec::smallvec![p1, p2],
                     // The segment as a cubic Bézier: p1, p1 + (p2 − p0)/6, p2 − (p3 − p1)/6, p2.
-                    CurveKind::CatmullRom => vec![p1, p1 + (p2 - p0) / 6.0, p2 - (p3 - p1) / 6.0, p2],
-                    CurveKind::BSpline => vec![
+                    CurveKind::CatmullRom => smallvec::smallvec![p1, p1 + (p2 - p0) / 6.0, p2 - (p3 - p1) / 6.0, p2],
+                    CurveKind::BSpline => smallvec::smallvec![
                         (p0 + 4.0 * p1 + p2) / 6.0,
                         (2.0 * p1 + p2) / 3.0,
                         (p1 + 2.0 * p2) / 3.0,
@@ -213,14 +216,21 @@ impl Curve {
     }
 
     /// As [`Curve::closest`], but only looking within `limit` of `p`: the
-    /// parameter and the distance, or `None` when the curve is farther.
+    /// parameter and the distance, or `None` when the curve is farther. The
+    /// search starts with `limit` as the best distance, so the pieces
+    /// farther than it are skipped from the start (the answer within the
+    /// limit is the same: such a piece cannot hold it).
     #[must_use]
     pub fn closest_within(&self, p: DVec3, limit: f64) -> Option<(f64, f64)> {
         let pts = &self.points;
         let mut order: Vec<(f64, usize)> =
             (0..pts.len() - 1).map(|i| (self.box_distance(i, p), i)).filter(|e| e.0 <= limit).collect();
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-        let mut best = (f64::INFINITY, 0.0);
+        // (squared distance, parameter): the parameter stays NaN until a point within the limit is found.
+        let cap = limit * limit;
+        let mut best = (if cap.is_finite() { cap * (1.0 + 1e-12) } else { f64::INFINITY }, f64::NAN);
+        let mut stack = Vec::new();
+        let mut flat: Vec<(f64, f64, f64)> = Vec::new();
         for (lower, i) in order {
             if lower * lower > best.0 {
                 break;
@@ -239,8 +249,9 @@ impl Curve {
                     // pieces whose box is farther than the best point found, down to flat pieces; the point of
                     // a flat piece nearest to p is near its chord's. The flat pieces that may still hold the
                     // minimum are refined by Newton at the end.
-                    let mut stack = vec![(self.hulls[i].clone(), 0.0_f64, 1.0_f64, 0_u32)];
-                    let mut flat: Vec<(f64, f64, f64)> = Vec::new();
+                    stack.clear();
+                    stack.push((self.hulls[i].clone(), 0.0_f64, 1.0_f64, 0_u32));
+                    flat.clear();
                     while let Some((ctrl, t0, t1, depth)) = stack.pop() {
                         if box_distance2(&ctrl, p) > best.0 {
                             continue;
@@ -275,7 +286,7 @@ impl Curve {
                         stack.push((far.0, far.1, far.2, depth + 1));
                         stack.push((near.0, near.1, near.2, depth + 1));
                     }
-                    for (lower, lo, hi) in flat {
+                    for &(lower, lo, hi) in &flat {
                         if lower <= best.0 {
                             let (d, u) = self.newton(p, lo, hi);
                             if d < best.0 {
@@ -286,7 +297,7 @@ impl Curve {
                 }
             }
         }
-        (best.0.sqrt() <= limit).then(|| (best.1, best.0.sqrt()))
+        (!best.1.is_nan() && best.0.sqrt() <= limit).then(|| (best.1, best.0.sqrt()))
     }
 
     /// The squared distance to the closest point of the curve over [lo, hi]
@@ -297,12 +308,12 @@ impl Curve {
         let dist = |u: f64| (self.eval(u).0 - p).length_squared();
         let mut best = if dist(lo) <= dist(hi) { (dist(lo), lo) } else { (dist(hi), hi) };
         let mut u = 0.5 * (lo + hi);
+        // [lo, hi] lies in one segment, whose Bézier polygon gives C, C′ and C″ at once.
+        let (i, _) = self.segment(u);
+        let hull = &self.hulls[i];
         for _ in 0..8 {
-            // g = (C − p)·C′, g′ = C′·C′ + (C − p)·C″ (C″ by a central difference of C′).
-            let (c, d) = self.eval(u);
-            let h = 1e-6 * (hi - lo).max(1e-3);
-            let (a, b) = ((u - h).max(lo), (u + h).min(hi));
-            let dd = (self.eval(b).1 - self.eval(a).1) / (b - a);
+            // g = (C − p)·C′, g′ = C′·C′ + (C − p)·C″.
+            let (c, d, dd) = bezier_derivatives(hull, u - i as f64);
             let (g, g1) = ((c - p).dot(d), d.dot(d) + (c - p).dot(dd));
             if g1 <= 0.0 {
                 break;
@@ -344,12 +355,34 @@ fn box_distance2(points: &[DVec3], p: DVec3) -> f64 {
     (lo - p).max(p - hi).max(DVec3::ZERO).length_squared()
 }
 
+/// C(t), C′(t) and C″(t) of a Bézier control polygon, by de Casteljau's
+/// algorithm down to its last three points.
+fn bezier_derivatives(ctrl: &[DVec3], t: f64) -> (DVec3, DVec3, DVec3) {
+    let n = ctrl.len() - 1;
+    if n == 0 {
+        return (ctrl[0], DVec3::ZERO, DVec3::ZERO);
+    }
+    if n == 1 {
+        return (ctrl[0] * (1.0 - t) + ctrl[1] * t, ctrl[1] - ctrl[0], DVec3::ZERO);
+    }
+    let mut level: Poly = ctrl.into();
+    for j in 0..n - 2 {
+        for k in 0..n - j {
+            level[k] = level[k] * (1.0 - t) + level[k + 1] * t;
+        }
+    }
+    let (a, b, c) = (level[0], level[1], level[2]);
+    let (l, r) = (a * (1.0 - t) + b * t, b * (1.0 - t) + c * t);
+    let nf = n as f64;
+    (l * (1.0 - t) + r * t, (r - l) * nf, (a - 2.0 * b + c) * (nf * (nf - 1.0)))
+}
+
 /// De Casteljau's split of a Bézier control polygon at t: the polygons of [0, t] and [t, 1].
-fn split(points: &[DVec3], t: f64) -> (Vec<DVec3>, Vec<DVec3>) {
-    let mut level = points.to_vec();
+fn split(points: &[DVec3], t: f64) -> (Poly, Poly) {
+    let mut level: Poly = points.into();
     let n = level.len();
-    let mut left = Vec::with_capacity(n);
-    let mut right = Vec::with_capacity(n);
+    let mut left = Poly::with_capacity(n);
+    let mut right = Poly::with_capacity(n);
     for j in 0..n {
         left.push(level[0]);
         right.push(level[n - 1 - j]);

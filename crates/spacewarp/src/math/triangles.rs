@@ -111,14 +111,14 @@ pub(crate) fn distances_kernel(t: &Triangles, p: DVec3, out: &mut [f64]) {
         let w = g00[i] * s1 - g01[i] * s0;
         let h = vx * nx[i] + vy * ny[i] + vz * nz[i];
         let plane = h * h;
-        let t0 = (s0 * i00[i]).max(0.0).min(1.0);
+        let t0 = (s0 * i00[i]).clamp(0.0, 1.0);
         let (rx, ry, rz) = (vx - t0 * e0x[i], vy - t0 * e0y[i], vz - t0 * e0z[i]);
         let d0 = rx * rx + ry * ry + rz * rz;
-        let t1 = (s1 * i11[i]).max(0.0).min(1.0);
+        let t1 = (s1 * i11[i]).clamp(0.0, 1.0);
         let (rx, ry, rz) = (vx - t1 * e1x[i], vy - t1 * e1y[i], vz - t1 * e1z[i]);
         let d1 = rx * rx + ry * ry + rz * rz;
         let (bx, by, bz) = (vx - e0x[i], vy - e0y[i], vz - e0z[i]);
-        let t2 = ((bx * e2x[i] + by * e2y[i] + bz * e2z[i]) * i22[i]).max(0.0).min(1.0);
+        let t2 = ((bx * e2x[i] + by * e2y[i] + bz * e2z[i]) * i22[i]).clamp(0.0, 1.0);
         let (rx, ry, rz) = (bx - t2 * e2x[i], by - t2 * e2y[i], bz - t2 * e2z[i]);
         let d2 = rx * rx + ry * ry + rz * rz;
         let edge = d0.min(d1).min(d2);
@@ -140,6 +140,9 @@ struct Node {
     len: u32,
     leaf: bool,
 }
+
+/// A subtree's nodes (its root first) and its leaves' lists.
+type Subtree = (Vec<Node>, Vec<(u32, f64)>);
 
 /// An octree over a box around triangles, each leaf listing the triangles
 /// that can be nearest to a point in it (see the module's doc).
@@ -190,7 +193,7 @@ impl NearestIndex {
     /// The subtree of `cell` choosing among `parent`: its nodes (its root
     /// first, a node's 8 children consecutive) and their lists. The top
     /// levels are built in parallel.
-    fn subtree(&self, cell: Aabb, parent: &[u32], depth: u32) -> (Vec<Node>, Vec<(u32, f64)>) {
+    fn subtree(&self, cell: Aabb, parent: &[u32], depth: u32) -> Subtree {
         use rayon::prelude::*;
         let kept = self.keep(&cell, parent);
         if kept.len() <= LEAF || depth >= DEPTH {
@@ -207,7 +210,7 @@ impl NearestIndex {
             );
             self.subtree(Aabb::new(corner, corner + half), &list, depth + 1)
         };
-        let children: Vec<(Vec<Node>, Vec<(u32, f64)>)> =
+        let children: Vec<Subtree> =
             if depth < 2 { (0..8).into_par_iter().map(child).collect() } else { (0..8).map(child).collect() };
         // [root, the children's roots, then the rest of each child's nodes].
         let mut nodes = Vec::with_capacity(1 + children.iter().map(|c| c.0.len()).sum::<usize>());
@@ -218,12 +221,12 @@ impl NearestIndex {
             let base = nodes.len() as u32;
             let offset = candidates.len() as u32;
             // A child's local index j > 0 lands at base + j − 1; its root at 1 + k.
-            let place = |mut n: Node| {
-                n.first += if n.leaf { offset } else { base - 1 };
-                n
-            };
-            nodes[1 + k] = place(sub[0]);
-            nodes.extend(sub[1..].iter().copied().map(place));
+            let place = |n: &Node| Node { first: n.first + if n.leaf { offset } else { base - 1 }, ..*n };
+            let mut placed = sub.iter().map(place);
+            if let Some(root) = placed.next() {
+                nodes[1 + k] = root;
+            }
+            nodes.extend(placed);
             candidates.extend(lists);
         }
         (nodes, candidates)
