@@ -118,3 +118,22 @@ for continuity in ("c0", "c1"):
         f'[[deform]]\nkind = "dffd"\ncontinuity = "{continuity}"\npoints = {rows(controls)}\n'
         f"displacements = {rows(vectors)}\n",
     )
+
+# scodef: 50 constraints on the unit sphere, radius 1 (every one reaching most points) and 0.3.
+for radius, name in ((1.0, "r1"), (0.3, "r03")):
+    rows_ = []
+    for i in range(50):
+        t = float(i)
+        p = (math.sin(t * 1.3), math.cos(t * 0.7), math.sin(t * 2.1))
+        n = math.sqrt(sum(c * c for c in p))
+        p = tuple(c / n for c in p) if n > 0 else (0.0, 0.0, 1.0)
+        v = (math.cos(t * 0.5) * 0.05, math.sin(t * 1.9) * 0.05, math.cos(t * 0.3) * 0.05)
+        rows_.append(p + v + (radius,))
+    write(
+        f"scodef_50_{name}.toml",
+        f"# scodef (survey §2.5.2, eq. 39-42): 50 constraints on the unit sphere, radius {radius};\n"
+        "# the solve of eq. 42 happens when the recipe is built. Written by generate.py.\n"
+        f'[[deform]]\nkind = "scodef"\nconstraints = [\n'
+        + "".join(f"    {fmt(r)},\n" for r in rows_)
+        + "]\n",
+    )

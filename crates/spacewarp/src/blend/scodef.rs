@@ -144,43 +144,56 @@ impl Deformation for Scodef {
         Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
     }
 
-    /// Blocks of 8 points against every constraint, skipping a constraint
+    /// Blocks of 16 points against every constraint, skipping a constraint
     /// whose sphere holds none of them; φ is evaluated branch-free on clamped
-    /// distances, in a form the compiler vectorises.
+    /// distances, in a form the compiler vectorises, compiled for the CPU
+    /// ([`crate::math::simd`]).
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        const L: usize = 8;
-        for block in points.chunks_mut(L) {
-            let (mut px, mut py, mut pz) = ([0.0; L], [0.0; L], [0.0; L]);
-            for (l, p) in block.iter().enumerate() {
-                (px[l], py[l], pz[l]) = (p.x, p.y, p.z);
+        crate::math::simd::dispatch(ScodefChunk { f: self, points });
+    }
+}
+
+crate::math::simd::kernel!(
+    /// [`scodef_chunk`], compiled for the CPU.
+    ScodefChunk<'a> { f: &'a Scodef, points: &'a mut [DVec3] } => scodef_chunk(f, points)
+);
+
+/// Eq. 40 on a chunk of points, 16 at a time (fewer leave the vector units idle on the
+/// constraint loop's overhead, more spill registers: 16 was fastest here).
+#[inline(always)]
+fn scodef_chunk(f: &Scodef, points: &mut [DVec3]) {
+    const L: usize = 16;
+    for block in points.chunks_mut(L) {
+        let (mut px, mut py, mut pz) = ([0.0; L], [0.0; L], [0.0; L]);
+        for (l, p) in block.iter().enumerate() {
+            (px[l], py[l], pz[l]) = (p.x, p.y, p.z);
+        }
+        let (mut ax, mut ay, mut az) = ([0.0; L], [0.0; L], [0.0; L]);
+        for ((c, inv_r), w) in f.centers.iter().zip(&f.inv_radii).zip(&f.weights) {
+            // u² = 4‖p − p_i‖²/r_i²: φ vanishes from u = 2.
+            let k = 4.0 * inv_r * inv_r;
+            let mut u2 = [0.0; L];
+            let mut any = false;
+            for l in 0..L {
+                let (dx, dy, dz) = (px[l] - c.x, py[l] - c.y, pz[l] - c.z);
+                u2[l] = (dx * dx + dy * dy + dz * dz) * k;
+                any |= u2[l] < 4.0;
             }
-            let (mut ax, mut ay, mut az) = ([0.0; L], [0.0; L], [0.0; L]);
-            for ((c, inv_r), w) in self.centers.iter().zip(&self.inv_radii).zip(&self.weights) {
-                // u² = 4‖p − p_i‖²/r_i²: φ vanishes from u = 2.
-                let k = 4.0 * inv_r * inv_r;
-                let mut u2 = [0.0; L];
-                let mut any = false;
-                for l in 0..L {
-                    let (dx, dy, dz) = (px[l] - c.x, py[l] - c.y, pz[l] - c.z);
-                    u2[l] = (dx * dx + dy * dy + dz * dz) * k;
-                    any |= u2[l] < 4.0;
-                }
-                if !any {
-                    continue;
-                }
-                for l in 0..L {
-                    let u = u2[l].min(4.0).sqrt();
-                    let t = 2.0 - u;
-                    let inner = 1.0 - 1.5 * u * u + 0.75 * u * u * u;
-                    let f = if u < 1.0 { inner } else { 0.25 * t * t * t };
-                    ax[l] += w.x * f;
-                    ay[l] += w.y * f;
-                    az[l] += w.z * f;
-                }
+            if !any {
+                continue;
             }
-            for (l, p) in block.iter_mut().enumerate() {
-                *p += DVec3::new(ax[l], ay[l], az[l]);
+            for l in 0..L {
+                let u = u2[l].min(4.0).sqrt();
+                let t = 2.0 - u;
+                let inner = 1.0 - 1.5 * u * u + 0.75 * u * u * u;
+                let f = if u < 1.0 { inner } else { 0.25 * t * t * t };
+                ax[l] += w.x * f;
+                ay[l] += w.y * f;
+                az[l] += w.z * f;
             }
+        }
+        for (l, p) in block.iter_mut().enumerate() {
+            *p += DVec3::new(ax[l], ay[l], az[l]);
         }
     }
 }
@@ -251,6 +264,12 @@ mod tests {
         let f = Scodef::new(&[(p, a, 0.5), (p, b, 0.5)]).unwrap();
         assert!(f.weights().iter().all(|w| w.is_finite()));
         assert!((f.apply(p) - (p + 0.5 * (a + b))).length() < 1e-12);
+    }
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        let f = Scodef::new(&constraints(20, 0.7)).unwrap();
+        crate::math::simd::check_same_bits(&f, &cloud(4099, DVec3::ZERO, 1.2));
     }
 
     #[test]
