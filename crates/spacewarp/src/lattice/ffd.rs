@@ -525,28 +525,72 @@ impl Deformation for Ffd {
             }
             return;
         };
-        // The points inside, with their span and span parameters, grouped by span.
-        let mut inside: Vec<(u32, u32, DVec3)> = Vec::with_capacity(points.len());
-        for (i, p) in points.iter().enumerate() {
-            if !self.support.contains(*p) {
-                continue;
-            }
-            let u = self.lattice.to_local(*p);
-            if !in_unit_cube(u) {
-                continue;
-            }
-            let (sx, a) = self.bases[0].span_local(u.x);
-            let (sy, b) = self.bases[1].span_local(u.y);
-            let (sz, c) = self.bases[2].span_local(u.z);
-            let span = (sx * table.spans[1] + sy) * table.spans[2] + sz;
-            inside.push((span as u32, i as u32, DVec3::new(a, b, c)));
-        }
+        // Blocks of 8 points all inside one span are moved where they are; the
+        // others' inside points are gathered with their span and parameters.
+        let mut inside: Vec<(u32, u32, DVec3)> = Vec::new();
+        crate::math::simd::dispatch(PowerBlocks { ffd: self, table, inside: &mut inside, points });
         if table.coefficients.len() > 192 {
             inside.sort_unstable_by_key(|e| e.0);
         }
         crate::math::simd::dispatch(PowerSpans { table, lattice: &self.lattice, inside: &inside, points });
     }
 }
+
+impl Ffd {
+    /// The span index and span parameters of `p`, or `None` outside the lattice.
+    #[inline(always)]
+    fn locate(&self, table: &PowerTable, p: DVec3) -> Option<(usize, DVec3)> {
+        if !self.support.contains(p) {
+            return None;
+        }
+        let u = self.lattice.to_local(p);
+        if !in_unit_cube(u) {
+            return None;
+        }
+        let (sx, a) = self.bases[0].span_local(u.x);
+        let (sy, b) = self.bases[1].span_local(u.y);
+        let (sz, c) = self.bases[2].span_local(u.z);
+        Some(((sx * table.spans[1] + sy) * table.spans[2] + sz, DVec3::new(a, b, c)))
+    }
+}
+
+crate::math::simd::kernel!(
+    /// The batch FFD's first pass, compiled for the CPU: each block of 8
+    /// points that lie in one span is moved at once; the inside points of the
+    /// other blocks go to `inside` (span, index, span parameters).
+    PowerBlocks<'a> {
+        ffd: &'a Ffd,
+        table: &'a PowerTable,
+        inside: &'a mut Vec<(u32, u32, DVec3)>,
+        points: &'a mut [DVec3],
+    } => {
+        for (b, block) in points.chunks_mut(8).enumerate() {
+            let mut found = [None; 8];
+            for (slot, p) in found.iter_mut().zip(block.iter()) {
+                *slot = ffd.locate(table, *p);
+            }
+            let first = found[0].map(|f| f.0);
+            if block.len() == 8 && first.is_some() && found.iter().all(|f| f.map(|f| f.0) == first) {
+                let (mut s, mut t, mut r) = ([0.0; 8], [0.0; 8], [0.0; 8]);
+                for (k, f) in found.iter().enumerate() {
+                    if let Some((_, q)) = f {
+                        (s[k], t[k], r[k]) = (q.x, q.y, q.z);
+                    }
+                }
+                let d = table.eval8(first.unwrap_or(0), &s, &t, &r);
+                for (k, p) in block.iter_mut().enumerate() {
+                    *p += ffd.lattice.vector_to_world(DVec3::new(d[0][k], d[1][k], d[2][k]));
+                }
+            } else {
+                for (k, f) in found.iter().enumerate().take(block.len()) {
+                    if let Some((span, q)) = f {
+                        inside.push((*span as u32, (8 * b + k) as u32, *q));
+                    }
+                }
+            }
+        }
+    }
+);
 
 crate::math::simd::kernel!(
     /// The batch FFD: the points inside, grouped by span (span, index, span
