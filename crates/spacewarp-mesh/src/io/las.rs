@@ -74,7 +74,7 @@ pub(crate) struct Points {
 
 impl Points {
     pub(crate) fn new<R: Read + Seek + Send + Sync + 'static>(mut source: R) -> Result<Self, Fault> {
-        check_chunk_table(&mut source)?;
+        check_laz(&mut source)?;
         let reader = las::Reader::new(source).map_err(|e| Fault::file(format!("not a readable LAS file: {e}")))?;
         let header = reader.header();
         let quantum = Quantum::of(header);
@@ -134,10 +134,117 @@ impl Points {
     }
 }
 
+/// Refuses a LAZ file whose claims the `laz` crate would follow before
+/// checking them (each found by fuzzing, its input kept as a regression):
+///
+/// * a chunk table that claims more chunks than the file has bytes (the
+///   crate allocates the table by the count it reads: a 492-byte file asked
+///   for 21 GB);
+/// * a LASzip VLR (user `laszip encoded`, record 22204) whose item list is
+///   empty (the crate panics building a decompressor with no item) or longer
+///   than the VLR holds: by the LASzip format the VLR is 34 bytes then 6 per
+///   item (a 641-byte file claiming 65 535 items in 46 bytes cost 1.8 GB and
+///   3 s before being refused).
+///
+/// Anything else is left to the readers.
+fn check_laz<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
+    let claim = laz_claims(source);
+    source.seek(SeekFrom::Start(0)).map_err(|e| Fault::file(format!("cannot read: {e}")))?;
+    if let Some(claim) = claim {
+        return Err(Fault::file(claim));
+    }
+    check_chunk_table(source)
+}
+
+/// What a compressed LAS file claims that cannot hold, if anything: the
+/// LASzip VLR's item list, and the first chunk's point count and layer
+/// sizes (LAS 1.4's layered compression: after the chunk's first point, a
+/// point count and one byte count per layer, 9 for the base point, 1 for
+/// RGB, 2 for RGB and NIR, 1 for wave packets, one per extra byte). `None`
+/// also where the header cannot be read: the readers say what is wrong then.
+/// Later chunks are not checked (their offsets come from the compressed
+/// chunk table).
+fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
+    let len = source.seek(SeekFrom::End(0)).ok()?;
+    let mut header = [0u8; 255];
+    source.seek(SeekFrom::Start(0)).ok()?;
+    let got = source.read(&mut header).ok()?;
+    if got < 227 || header[104] & 0xC0 == 0 {
+        return None;
+    }
+    let u16_at = |b: &[u8], i: usize| u16::from_le_bytes([b[i], b[i + 1]]);
+    let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    let data = u64::from(u32_at(&header, 96));
+    let record_len = u64::from(u16_at(&header, 105));
+    let legacy = u64::from(u32_at(&header, 107));
+    let points = if header[25] >= 4 && got >= 255 {
+        u64::from_le_bytes(header[247..255].try_into().ok()?).max(legacy)
+    } else {
+        legacy
+    };
+    let mut at = u64::from(u16_at(&header, 94));
+    let mut items = None;
+    for _ in 0..u32_at(&header, 100) {
+        let mut vlr = [0u8; 54];
+        source.seek(SeekFrom::Start(at)).ok()?;
+        source.read_exact(&mut vlr).ok()?;
+        let data_len = usize::from(u16_at(&vlr, 20));
+        let user = vlr[2..18].split(|&b| b == 0).next().unwrap_or_default();
+        if user == b"laszip encoded" && u16_at(&vlr, 18) == 22204 {
+            let mut body = vec![0u8; data_len];
+            source.read_exact(&mut body).ok()?;
+            let n = if data_len >= 34 { usize::from(u16_at(&body, 32)) } else { 0 };
+            if n == 0 || 34 + 6 * n > data_len {
+                return Some(format!(
+                    "the LASzip VLR lists {n} compressed items in {data_len} bytes (it needs 34 + 6 per item, at least one)"
+                ));
+            }
+            // (type, size, version) per item.
+            let list: Vec<(u16, u16, u16)> = (0..n)
+                .map(|k| (u16_at(&body, 34 + 6 * k), u16_at(&body, 36 + 6 * k), u16_at(&body, 38 + 6 * k)))
+                .collect();
+            items = Some(list);
+            break;
+        }
+        at = at.checked_add(54 + data_len as u64).filter(|&a| a < len)?;
+    }
+    let items = items?;
+    // Layered compression only (item version 3, types 10 to 14).
+    if !items.iter().all(|&(t, _, v)| v >= 3 && (10..=14).contains(&t)) {
+        return None;
+    }
+    let layers: u64 = items
+        .iter()
+        .map(|&(t, size, _)| match t {
+            10 => 9,
+            12 => 2,
+            14 => u64::from(size),
+            _ => 1,
+        })
+        .sum();
+    // The chunk table's offset (8 bytes), the first point raw, then the count and the layer sizes.
+    let start = data.checked_add(8)?.checked_add(record_len)?;
+    source.seek(SeekFrom::Start(start)).ok()?;
+    let mut word = [0u8; 4];
+    source.read_exact(&mut word).ok()?;
+    let count = u64::from(u32::from_le_bytes(word));
+    if count > points {
+        return Some(format!("the first LAZ chunk claims {count} points where the header declares {points}"));
+    }
+    for layer in 0..layers {
+        source.read_exact(&mut word).ok()?;
+        let size = u64::from(u32::from_le_bytes(word));
+        if size > len {
+            return Some(format!(
+                "the first LAZ chunk claims {size} bytes for its layer {layer} in a file of {len} bytes"
+            ));
+        }
+    }
+    None
+}
+
 /// Refuses a LAZ file whose chunk table claims more chunks than the file has
-/// bytes: the `laz` crate allocates the table by the count it reads (a
-/// 492-byte file asked for 21 GB; found by fuzzing). Anything else is left
-/// to the readers.
+/// bytes (see [`check_laz`]).
 fn check_chunk_table<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
     fn read<R: Read + Seek, const N: usize>(source: &mut R, at: SeekFrom) -> Option<[u8; N]> {
         let mut b = [0u8; N];

@@ -183,6 +183,27 @@ fn a_ply_keeps_its_other_properties_and_rounds_float_coordinates_to_single_preci
 mod las_files {
     use super::*;
 
+    /// Three LAZ files found by fuzzing, whose claims the `laz` crate would
+    /// follow (1.8 GB, 1 GB, a panic): refused from their headers, by the
+    /// whole-file reader and by the stream alike.
+    #[test]
+    fn hostile_laz_claims_are_refused_before_decoding() {
+        let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/las");
+        let dir = tempfile::tempdir().unwrap();
+        for (file, says) in [
+            ("regression-oom-laz-chunk-point-count", "claims 1852142712 points where the header declares 4"),
+            ("regression-oom-laz-layer-size", "claims 1073741833 bytes for its layer 1"),
+            ("regression-panic-laz-no-items", "lists 0 compressed items"),
+        ] {
+            let path = dir.path().join(format!("{file}.laz"));
+            std::fs::copy(corpus.join(file), &path).unwrap();
+            let whole = io::read(&path).map(|_| ()).unwrap_err().to_string();
+            assert!(whole.contains(says), "{file}: {whole}");
+            let streamed = stream(&path, &dir.path().join("out.laz"), 7, WriteOptions::default()).unwrap_err();
+            assert!(streamed.to_string().contains(says), "{file}: {streamed}");
+        }
+    }
+
     /// A LAS 1.4 file of point format 8 (GPS time, RGB, NIR) with extra
     /// attributes in every field, or its LAZ.
     fn write_las(path: &Path, pts: &[DVec3], compressed: bool) {
