@@ -24,28 +24,7 @@ const N: usize = 1_000_000;
 
 /// A UV sphere of 2·lon·(lat − 1) triangles.
 fn sphere(lat: u32, lon: u32) -> ControlSurface {
-    let mut v = vec![DVec3::Z];
-    for i in 1..lat {
-        let th = std::f64::consts::PI * f64::from(i) / f64::from(lat);
-        for j in 0..lon {
-            let ph = std::f64::consts::TAU * f64::from(j) / f64::from(lon);
-            v.push(DVec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()));
-        }
-    }
-    v.push(-DVec3::Z);
-    let last = (v.len() - 1) as u32;
-    let at = |i: u32, j: u32| 1 + (i - 1) * lon + j % lon;
-    let mut f = Vec::new();
-    for j in 0..lon {
-        f.push([0, at(1, j), at(1, j + 1)]);
-        f.push([last, at(lat - 1, j + 1), at(lat - 1, j)]);
-    }
-    for i in 1..lat - 1 {
-        for j in 0..lon {
-            f.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-            f.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-        }
-    }
+    let (v, f) = spacewarp::testing::uv_sphere(lat, lon);
     ControlSurface::new(v, f).expect("a valid sphere")
 }
 

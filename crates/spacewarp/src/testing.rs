@@ -104,3 +104,35 @@ pub fn cloud(n: usize, center: DVec3, half: f64) -> Vec<DVec3> {
         })
         .collect()
 }
+
+/// A UV sphere of radius 1 about the origin: `lat` bands (≥ 2) of `lon`
+/// (≥ 3) quads split in triangles, fans at the poles, 2·lon·(lat − 1)
+/// triangles, outward. Vertices and faces.
+#[must_use]
+pub fn uv_sphere(lat: u32, lon: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
+    let (lat, lon) = (lat.max(2), lon.max(3));
+    let mut v = vec![DVec3::Z];
+    for i in 1..lat {
+        let th = std::f64::consts::PI * f64::from(i) / f64::from(lat);
+        let (s, c) = crate::math::real::sin_cos(th);
+        for j in 0..lon {
+            let (sp, cp) = crate::math::real::sin_cos(std::f64::consts::TAU * f64::from(j) / f64::from(lon));
+            v.push(DVec3::new(s * cp, s * sp, c));
+        }
+    }
+    v.push(-DVec3::Z);
+    let last = (v.len() - 1) as u32;
+    let at = |i: u32, j: u32| 1 + (i - 1) * lon + j % lon;
+    let mut f = Vec::new();
+    for j in 0..lon {
+        f.push([0, at(1, j), at(1, j + 1)]);
+        f.push([last, at(lat - 1, j + 1), at(lat - 1, j)]);
+    }
+    for i in 1..lat - 1 {
+        for j in 0..lon {
+            f.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+            f.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+        }
+    }
+    (v, f)
+}

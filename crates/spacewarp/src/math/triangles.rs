@@ -308,31 +308,9 @@ mod tests {
     use super::*;
     use crate::testing::cloud;
 
-    /// A UV sphere of `lat` × `lon` quads split in triangles, radius 1.
-    pub(crate) fn sphere(lat: u32, lon: u32) -> Vec<[DVec3; 3]> {
-        let mut v = vec![DVec3::Z];
-        for i in 1..lat {
-            let th = std::f64::consts::PI * f64::from(i) / f64::from(lat);
-            for j in 0..lon {
-                let ph = std::f64::consts::TAU * f64::from(j) / f64::from(lon);
-                let (s, c) = (crate::math::real::sin(th), crate::math::real::cos(th));
-                v.push(DVec3::new(s * crate::math::real::cos(ph), s * crate::math::real::sin(ph), c));
-            }
-        }
-        v.push(-DVec3::Z);
-        let last = (v.len() - 1) as u32;
-        let at = |i: u32, j: u32| 1 + (i - 1) * lon + j % lon;
-        let mut f = Vec::new();
-        for j in 0..lon {
-            f.push([0, at(1, j), at(1, j + 1)]);
-            f.push([last, at(lat - 1, j + 1), at(lat - 1, j)]);
-        }
-        for i in 1..lat - 1 {
-            for j in 0..lon {
-                f.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                f.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+    /// The UV sphere's triangles.
+    fn sphere(lat: u32, lon: u32) -> Vec<[DVec3; 3]> {
+        let (v, f) = crate::testing::uv_sphere(lat, lon);
         f.into_iter().map(|t| t.map(|k| v[k as usize])).collect()
     }
 
