@@ -135,40 +135,46 @@ impl Points {
 }
 
 /// Refuses a LAZ file whose claims the `laz` crate would follow before
-/// checking them (each found by fuzzing, its input kept as a regression):
-///
-/// * a chunk table that claims more chunks than the file has bytes (the
-///   crate allocates the table by the count it reads: a 492-byte file asked
-///   for 21 GB);
-/// * a LASzip VLR (user `laszip encoded`, record 22204) whose item list is
-///   empty (the crate panics building a decompressor with no item) or longer
-///   than the VLR holds: by the LASzip format the VLR is 34 bytes then 6 per
-///   item (a 641-byte file claiming 65 535 items in 46 bytes cost 1.8 GB and
-///   3 s before being refused).
-///
-/// Anything else is left to the readers.
+/// checking them (each found by fuzzing, its input kept as a regression in
+/// `fuzz/corpus/las/`): see [`laz_claims`]. Anything else is left to the
+/// readers.
 fn check_laz<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
     let claim = laz_claims(source);
     source.seek(SeekFrom::Start(0)).map_err(|e| Fault::file(format!("cannot read: {e}")))?;
-    if let Some(claim) = claim {
-        return Err(Fault::file(claim));
-    }
-    check_chunk_table(source)
+    claim.map_or(Ok(()), |c| Err(Fault::file(c)))
 }
 
-/// What a compressed LAS file claims that cannot hold, if anything: the
-/// LASzip VLR's item list, and the first chunk's point count and layer
-/// sizes (LAS 1.4's layered compression: after the chunk's first point, a
-/// point count and one byte count per layer, 9 for the base point, 1 for
-/// RGB, 2 for RGB and NIR, 1 for wave packets, one per extra byte). `None`
-/// also where the header cannot be read: the readers say what is wrong then.
-/// Later chunks are not checked (their offsets come from the compressed
-/// chunk table).
+/// What a compressed LAS file claims that cannot hold, if anything, in one
+/// pass over its header:
+///
+/// * a LASzip VLR (user `laszip encoded`, record 22204) whose item list is
+///   empty (the crate panics building a decompressor with no item) or
+///   longer than the VLR holds (34 bytes, then 6 per item);
+/// * a chunk table that claims more chunks than the file has bytes (the
+///   crate allocates the table by the count it reads: a 492-byte file asked
+///   for 21 GB);
+/// * for LAS 1.4's layered compression, a first chunk whose point count
+///   exceeds the header's or whose layer claims more bytes than the file has
+///   (after the chunk's first point, a point count and one byte count per
+///   layer: 9 for the base point, 1 for RGB, 2 for RGB and NIR, 1 for wave
+///   packets, one per extra byte; two 641-byte files cost 1.8 GB and 1 GB
+///   before being refused). Later chunks are not checked: their offsets come
+///   from the compressed chunk table.
+///
+/// `None` also where the header cannot be read: the readers say what is
+/// wrong then.
 fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
+    fn read<R: Read + Seek, const N: usize>(source: &mut R, at: SeekFrom) -> Option<[u8; N]> {
+        let mut b = [0u8; N];
+        source.seek(at).ok()?;
+        source.read_exact(&mut b).ok()?;
+        Some(b)
+    }
     let len = source.seek(SeekFrom::End(0)).ok()?;
     let mut header = [0u8; 255];
     source.seek(SeekFrom::Start(0)).ok()?;
     let got = source.read(&mut header).ok()?;
+    // The point format's two high bits mark compression (LAS 1.0–1.4, byte 104).
     if got < 227 || header[104] & 0xC0 == 0 {
         return None;
     }
@@ -182,34 +188,52 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
     } else {
         legacy
     };
+    // The LASzip VLR's items: (type, size, version).
     let mut at = u64::from(u16_at(&header, 94));
     let mut items = None;
     for _ in 0..u32_at(&header, 100) {
-        let mut vlr = [0u8; 54];
-        source.seek(SeekFrom::Start(at)).ok()?;
-        source.read_exact(&mut vlr).ok()?;
+        let Some(vlr) = read::<R, 54>(source, SeekFrom::Start(at)) else { break };
         let data_len = usize::from(u16_at(&vlr, 20));
         let user = vlr[2..18].split(|&b| b == 0).next().unwrap_or_default();
         if user == b"laszip encoded" && u16_at(&vlr, 18) == 22204 {
             let mut body = vec![0u8; data_len];
-            source.read_exact(&mut body).ok()?;
+            if source.read_exact(&mut body).is_err() {
+                break;
+            }
             let n = if data_len >= 34 { usize::from(u16_at(&body, 32)) } else { 0 };
             if n == 0 || 34 + 6 * n > data_len {
                 return Some(format!(
                     "the LASzip VLR lists {n} compressed items in {data_len} bytes (it needs 34 + 6 per item, at least one)"
                 ));
             }
-            // (type, size, version) per item.
             let list: Vec<(u16, u16, u16)> = (0..n)
                 .map(|k| (u16_at(&body, 34 + 6 * k), u16_at(&body, 36 + 6 * k), u16_at(&body, 38 + 6 * k)))
                 .collect();
             items = Some(list);
             break;
         }
-        at = at.checked_add(54 + data_len as u64).filter(|&a| a < len)?;
+        at = match at.checked_add(54 + data_len as u64) {
+            Some(a) if a < len => a,
+            _ => break,
+        };
     }
-    let items = items?;
+    // The chunk table: its offset starts the point data (-1: written at the file's end).
+    let mut table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::Start(data))?);
+    if table == -1 {
+        table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::End(-8))?);
+    }
+    if let Some(count) = u64::try_from(table)
+        .ok()
+        .and_then(|t| t.checked_add(4))
+        .and_then(|t| read::<R, 4>(source, SeekFrom::Start(t)))
+        .map(u32::from_le_bytes)
+    {
+        if u64::from(count) > len {
+            return Some(format!("the LAZ chunk table claims {count} chunks in a file of {len} bytes"));
+        }
+    }
     // Layered compression only (item version 3, types 10 to 14).
+    let items = items?;
     if !items.iter().all(|&(t, _, v)| v >= 3 && (10..=14).contains(&t)) {
         return None;
     }
@@ -222,18 +246,14 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
             _ => 1,
         })
         .sum();
-    // The chunk table's offset (8 bytes), the first point raw, then the count and the layer sizes.
+    // After the chunk table's offset, the first point raw, then the count and the layer sizes.
     let start = data.checked_add(8)?.checked_add(record_len)?;
-    source.seek(SeekFrom::Start(start)).ok()?;
-    let mut word = [0u8; 4];
-    source.read_exact(&mut word).ok()?;
-    let count = u64::from(u32::from_le_bytes(word));
+    let count = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(start))?));
     if count > points {
         return Some(format!("the first LAZ chunk claims {count} points where the header declares {points}"));
     }
     for layer in 0..layers {
-        source.read_exact(&mut word).ok()?;
-        let size = u64::from(u32::from_le_bytes(word));
+        let size = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Current(0))?));
         if size > len {
             return Some(format!(
                 "the first LAZ chunk claims {size} bytes for its layer {layer} in a file of {len} bytes"
@@ -241,41 +261,6 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
         }
     }
     None
-}
-
-/// Refuses a LAZ file whose chunk table claims more chunks than the file has
-/// bytes (see [`check_laz`]).
-fn check_chunk_table<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
-    fn read<R: Read + Seek, const N: usize>(source: &mut R, at: SeekFrom) -> Option<[u8; N]> {
-        let mut b = [0u8; N];
-        source.seek(at).ok()?;
-        source.read_exact(&mut b).ok()?;
-        Some(b)
-    }
-    let claimed = (|| {
-        let len = source.seek(SeekFrom::End(0)).ok()?;
-        // The point format's two high bits mark compression (LAS 1.0–1.4, byte 104).
-        let [format] = read::<R, 1>(source, SeekFrom::Start(104))?;
-        if format & 0xC0 == 0 {
-            return None;
-        }
-        let data = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(96))?));
-        let mut table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::Start(data))?);
-        if table == -1 {
-            // Written at the end of the file when the writer could not seek back.
-            table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::End(-8))?);
-        }
-        let table = u64::try_from(table).ok()?;
-        let count = u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(table.checked_add(4)?))?);
-        (u64::from(count) > len).then_some((count, len))
-    })();
-    source.seek(SeekFrom::Start(0)).map_err(|e| Fault::file(format!("cannot read: {e}")))?;
-    match claimed {
-        Some((count, len)) => {
-            Err(Fault::file(format!("the LAZ chunk table claims {count} chunks in a file of {len} bytes")))
-        }
-        None => Ok(()),
-    }
 }
 
 /// What is wrong with the header's scales and offsets, if anything: a zero
