@@ -74,7 +74,7 @@ pub(crate) struct Points {
 
 impl Points {
     pub(crate) fn new<R: Read + Seek + Send + Sync + 'static>(mut source: R) -> Result<Self, Fault> {
-        check_laz(&mut source)?;
+        check_claims(&mut source)?;
         let reader = las::Reader::new(source).map_err(|e| Fault::file(format!("not a readable LAS file: {e}")))?;
         let header = reader.header();
         let quantum = Quantum::of(header);
@@ -134,14 +134,42 @@ impl Points {
     }
 }
 
-/// Refuses a LAZ file whose claims the `laz` crate would follow before
-/// checking them (each found by fuzzing, its input kept as a regression in
-/// `fuzz/corpus/las/`): see [`laz_claims`]. Anything else is left to the
-/// readers.
-fn check_laz<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
-    let claim = laz_claims(source);
+/// Refuses a LAS or LAZ file whose claims the `las` and `laz` crates would
+/// follow before checking them (each found by fuzzing, its input kept as a
+/// regression in `fuzz/corpus/las/`): see [`evlr_claim`] and [`laz_claims`].
+/// Anything else is left to the readers.
+fn check_claims<R: Read + Seek>(source: &mut R) -> Result<(), Fault> {
+    let claim = evlr_claim(source).or_else(|| laz_claims(source));
     source.seek(SeekFrom::Start(0)).map_err(|e| Fault::file(format!("cannot read: {e}")))?;
     claim.map_or(Ok(()), |c| Err(Fault::file(c)))
+}
+
+/// What the first extended VLR of a LAS 1.4 file claims that cannot hold:
+/// a record longer than the bytes after its 60-byte header (the `las` crate
+/// allocates the record by the 64-bit length it reads: a 381-byte file asked
+/// for 155 TB). The crate reads only the first extended VLR, at the offset
+/// the header gives (bytes 235–242; their count at 243–246).
+fn evlr_claim<R: Read + Seek>(source: &mut R) -> Option<String> {
+    let len = source.seek(SeekFrom::End(0)).ok()?;
+    let mut header = [0u8; 247];
+    source.seek(SeekFrom::Start(0)).ok()?;
+    source.read_exact(&mut header).ok()?;
+    if &header[..4] != b"LASF" || header[24] != 1 || header[25] < 4 {
+        return None;
+    }
+    let start = u64::from_le_bytes(header[235..243].try_into().ok()?);
+    let count = u32::from_le_bytes(header[243..247].try_into().ok()?);
+    if count == 0 {
+        return None;
+    }
+    let mut evlr = [0u8; 60];
+    source.seek(SeekFrom::Start(start)).ok()?;
+    source.read_exact(&mut evlr).ok()?;
+    let claimed = u64::from_le_bytes(evlr[20..28].try_into().ok()?);
+    let room = len.saturating_sub(start + 60);
+    (claimed > room).then(|| {
+        format!("the extended VLR at byte {start} claims {claimed} bytes where the file has {room} after its header")
+    })
 }
 
 /// What a compressed LAS file claims that cannot hold, if anything, in one

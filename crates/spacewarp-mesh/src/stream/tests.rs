@@ -183,14 +183,15 @@ fn a_ply_keeps_its_other_properties_and_rounds_float_coordinates_to_single_preci
 mod las_files {
     use super::*;
 
-    /// Three LAZ files found by fuzzing, whose claims the `laz` crate would
-    /// follow (1.8 GB, 1 GB, a panic): refused from their headers, by the
-    /// whole-file reader and by the stream alike.
+    /// Four files found by fuzzing, whose claims the `las` and `laz` crates
+    /// would follow (155 TB, 1.8 GB, 1 GB, a panic): refused from their
+    /// headers, by the whole-file reader and by the stream alike.
     #[test]
     fn hostile_laz_claims_are_refused_before_decoding() {
         let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/las");
         let dir = tempfile::tempdir().unwrap();
         for (file, says) in [
+            ("regression-oom-evlr-length", "claims 155344672129024 bytes where the file has 199"),
             ("regression-oom-laz-chunk-point-count", "claims 1852142712 points where the header declares 4"),
             ("regression-oom-laz-layer-size", "claims 1073741833 bytes for its layer 1"),
             ("regression-panic-laz-no-items", "lists 0 compressed items"),
