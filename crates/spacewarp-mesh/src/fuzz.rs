@@ -107,7 +107,11 @@ fn streamed(format: Format, data: &[u8], whole: Option<&crate::Mesh>) {
     let identity = spacewarp::combine::Compose::new(Vec::new());
     let options = crate::stream::Options { chunk: 3, ..Default::default() };
     let result = crate::stream::deform_file(&input, &output, &identity, options, &|_| {});
-    // Both read, or both refuse.
+    // Both read, or both refuse; except that a LAS writer may refuse records
+    // that its reader took (a return number the file's version cannot hold).
+    if whole.is_some() && format == Format::Las && matches!(result, Err(crate::stream::StreamError::Write(_))) {
+        return;
+    }
     assert_eq!(
         whole.is_some(),
         result.is_ok(),

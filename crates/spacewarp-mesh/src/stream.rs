@@ -806,7 +806,23 @@ impl Sink {
             Self::Las { writer, path, quantum, header } => {
                 let mut raw = std::mem::take(&mut c.raw);
                 let len = raw.len() / c.positions.len().max(1);
+                // The writer checks at its close what the reader does not: a
+                // return number above 5 in a file before LAS 1.4 reads, but
+                // does not write (formats 0 to 5 keep it in byte 14's low 3 bits).
+                let legacy = header.version() < las::Version::new(1, 4);
                 for (i, rec) in raw.chunks_exact_mut(len.max(1)).enumerate() {
+                    if legacy && rec.len() > 14 && rec[14] & 0x07 > 5 {
+                        return Err(write_error(
+                            path,
+                            format!(
+                                "point {} (from 0) has return number {}, which a LAS {} file cannot hold (1 to 5): \
+                                 write .ply or .xyz",
+                                c.first + i as u64,
+                                rec[14] & 0x07,
+                                header.version()
+                            ),
+                        ));
+                    }
                     quantum
                         .encode(c.positions[i], rec)
                         .map_err(|m| write_error(path, format!("point {} (from 0): {m}", c.first + i as u64)))?;

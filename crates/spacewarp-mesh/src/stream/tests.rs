@@ -205,6 +205,27 @@ mod las_files {
         }
     }
 
+    /// A LAS 1.2 file (found by fuzzing) with a point of return number 6,
+    /// which LAS 1.2 cannot hold: it reads, and streams into PLY; the LAS
+    /// writer refuses it with the points named, and leaves no output.
+    #[test]
+    fn a_record_the_las_writer_refuses_is_named() {
+        let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/las");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("in.las");
+        std::fs::copy(corpus.join("regression-las12-return-number-6"), &path).unwrap();
+        let whole = io::read(&path).unwrap();
+        let ply = dir.path().join("out.ply");
+        stream(&path, &ply, 7, WriteOptions::default()).unwrap();
+        assert_eq!(io::read(&ply).unwrap().vertex_count(), whole.vertex_count());
+        let las = dir.path().join("out.las");
+        let e = stream(&path, &las, 7, WriteOptions::default()).unwrap_err();
+        assert!(matches!(e, StreamError::Write(_)), "{e}");
+        let m = e.to_string();
+        assert!(m.contains("out.las") && m.contains("has return number 6, which a LAS 1.2 file cannot hold"), "{m}");
+        assert!(!las.exists());
+    }
+
     /// A LAS 1.4 file of point format 8 (GPS time, RGB, NIR) with extra
     /// attributes in every field, or its LAZ.
     fn write_las(path: &Path, pts: &[DVec3], compressed: bool) {
