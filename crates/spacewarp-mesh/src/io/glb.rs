@@ -41,7 +41,11 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
         Ok::<_, gltf::Error>((gltf.document, buffers))
     })
     .map_err(|_| Fault::file("invalid glTF: the document refers to parts it does not have"))?;
-    let (doc, buffers) = imported.map_err(|e| Fault::file(format!("invalid glTF: {e}")))?;
+    // The crate's validation errors say "invalid glTF" themselves.
+    let (doc, buffers) = imported.map_err(|e| match e {
+        gltf::Error::Validation(_) => Fault::file(e.to_string().trim_end_matches([';', ' ']).to_string()),
+        _ => Fault::file(format!("invalid glTF: {e}")),
+    })?;
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     let mut all_normals = true;

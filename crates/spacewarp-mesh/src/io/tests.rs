@@ -121,6 +121,35 @@ fn binary_errors_name_the_byte() {
     assert!(err(b"glTF garbage", Format::Glb).to_string().contains("glTF"));
 }
 
+/// A GLB container around a JSON chunk.
+fn glb(json: &str) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    let mut out = Vec::new();
+    for w in [0x4654_6C67_u32, 2, (12 + 8 + j.len()) as u32, j.len() as u32, 0x4E4F_534A] {
+        out.extend_from_slice(&w.to_le_bytes());
+    }
+    out.extend_from_slice(&j);
+    out
+}
+
+#[test]
+fn gltf_documents_that_name_missing_parts_say_which() {
+    for (json, says) in [
+        (r#"{"asset":{"version":"2.0"},"nodes":[{"mesh":3}]}"#, "nodes[0].mesh: Index out of bounds"),
+        (r#"{"asset":{"version":"2.0"},"scene":4}"#, "scene: Index out of bounds"),
+        (r#"{"asset":{"version":"2.0"},"bufferViews":[{"buffer":4,"byteLength":12}]}"#, "bufferViews[0].buffer"),
+        (
+            r#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":2}}]}]}"#,
+            "mesh 0, primitive 0 names accessor 2, but there are 0",
+        ),
+    ] {
+        let m = err(&glb(json), Format::Glb).to_string();
+        assert!(m.contains(says), "{m}");
+        assert_eq!(m.matches("invalid glTF").count(), 1, "{m}");
+    }
+}
+
 #[test]
 fn files_are_written_atomically_and_errors_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
