@@ -178,16 +178,19 @@ fn evlr_claim<R: Read + Seek>(source: &mut R) -> Option<String> {
 /// * a LASzip VLR (user `laszip encoded`, record 22204) whose item list is
 ///   empty (the crate panics building a decompressor with no item) or
 ///   longer than the VLR holds (34 bytes, then 6 per item);
+/// * a chunk table past the end of the file;
 /// * a chunk table that claims more chunks than the file has bytes (the
 ///   crate allocates the table by the count it reads: a 492-byte file asked
 ///   for 21 GB);
-/// * for LAS 1.4's layered compression, a first chunk whose point count
-///   exceeds the header's or whose layer claims more bytes than the file has
-///   (after the chunk's first point, a point count and one byte count per
+/// * for LAS 1.4's layered compression, a chunk whose point count exceeds
+///   what the header leaves, or whose layers claim more bytes than the file
+///   has (after the chunk's first point, a point count and one byte count per
 ///   layer: 9 for the base point, 1 for RGB, 2 for RGB and NIR, 1 for wave
-///   packets, one per extra byte; two 641-byte files cost 1.8 GB and 1 GB
-///   before being refused). Later chunks are not checked: their offsets come
-///   from the compressed chunk table.
+///   packets, one per extra byte; the crate allocates each layer by the size
+///   it reads: 641-byte files cost 1.8 GB, 1 GB, and 3 GB in their second
+///   chunk, before being refused). The chunks are walked one after the other
+///   from the start of the points (the decoder reads them so), until the
+///   header's count.
 ///
 /// `None` also where the header cannot be read: the readers say what is
 /// wrong then.
@@ -209,10 +212,10 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
     let u16_at = |b: &[u8], i: usize| u16::from_le_bytes([b[i], b[i + 1]]);
     let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
     let data = u64::from(u32_at(&header, 96));
-    let record_len = u64::from(u16_at(&header, 105));
     let legacy = u64::from(u32_at(&header, 107));
-    let points = if header[25] >= 4 && got >= 255 {
-        u64::from_le_bytes(header[247..255].try_into().ok()?).max(legacy)
+    // The count the las crate reads: the legacy one, or LAS 1.4's 64-bit one where that is 0.
+    let points = if legacy == 0 && header[25] >= 4 && got >= 255 {
+        u64::from_le_bytes(header[247..255].try_into().ok()?)
     } else {
         legacy
     };
@@ -245,10 +248,20 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
             _ => break,
         };
     }
-    // The chunk table: its offset starts the point data (-1: written at the file's end).
+    // The chunk table: its offset starts the point data (one not past that
+    // offset, -1 say: written in the file's last 8 bytes instead; none there
+    // either: no table).
     let mut table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::Start(data))?);
-    if table == -1 {
+    if table <= data as i64 {
         table = i64::from_le_bytes(read::<R, 8>(source, SeekFrom::End(-8))?);
+    }
+    if table > data as i64 && table as u64 > len.saturating_sub(8) {
+        // Where a table cannot be read, the crate goes on decoding from
+        // wherever its failed read left the source, which differs between a
+        // file and a buffer (found by fuzzing): refused in both.
+        return Some(format!(
+            "the LAZ chunk table is at byte {table}, past the end of the file's {len} bytes (a truncated file?)"
+        ));
     }
     if let Some(count) = u64::try_from(table)
         .ok()
@@ -274,19 +287,40 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
             _ => 1,
         })
         .sum();
-    // After the chunk table's offset, the first point raw, then the count and the layer sizes.
-    let start = data.checked_add(8)?.checked_add(record_len)?;
-    let count = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(start))?));
-    if count > points {
-        return Some(format!("the first LAZ chunk claims {count} points where the header declares {points}"));
-    }
-    for layer in 0..layers {
-        let size = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Current(0))?));
-        if size > len {
+    // After the chunk table's offset, chunk after chunk: the first point raw
+    // (its items' sizes, which a hostile header's record length need not
+    // match), the point count, the layer sizes, the layers.
+    let raw_point: u64 = items.iter().map(|&(_, size, _)| u64::from(size)).sum();
+    let mut at = data.checked_add(8)?;
+    let mut seen = 0u64;
+    let mut chunk = 0u64;
+    while seen < points {
+        let start = at.checked_add(raw_point)?;
+        let count = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Start(start))?));
+        if count > points - seen {
             return Some(format!(
-                "the first LAZ chunk claims {size} bytes for its layer {layer} in a file of {len} bytes"
+                "LAZ chunk {chunk} claims {count} points where the header declares {points}, {seen} of them before it"
             ));
         }
+        if count == 0 {
+            return Some(format!("LAZ chunk {chunk} claims no point"));
+        }
+        let mut bytes = 0u64;
+        for layer in 0..layers {
+            let size = u64::from(u32::from_le_bytes(read::<R, 4>(source, SeekFrom::Current(0))?));
+            if size > len {
+                return Some(format!(
+                    "LAZ chunk {chunk} claims {size} bytes for its layer {layer} in a file of {len} bytes"
+                ));
+            }
+            bytes += size;
+        }
+        at = start + 4 + 4 * layers + bytes;
+        if at > len {
+            return Some(format!("LAZ chunk {chunk}'s layers end at byte {at}, past the file's {len} bytes"));
+        }
+        seen += count;
+        chunk += 1;
     }
     None
 }
