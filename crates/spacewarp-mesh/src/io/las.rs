@@ -177,7 +177,9 @@ fn evlr_claim<R: Read + Seek>(source: &mut R) -> Option<String> {
 ///
 /// * a LASzip VLR (user `laszip encoded`, record 22204) whose item list is
 ///   empty (the crate panics building a decompressor with no item) or
-///   longer than the VLR holds (34 bytes, then 6 per item);
+///   longer than the VLR holds (34 bytes, then 6 per item), an item whose
+///   size is not its type's, or items that do not add up to the header's
+///   point record length;
 /// * a chunk table past the end of the file;
 /// * a chunk table that claims more chunks than the file has bytes (the
 ///   crate allocates the table by the count it reads: a 492-byte file asked
@@ -240,6 +242,30 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
             let list: Vec<(u16, u16, u16)> = (0..n)
                 .map(|k| (u16_at(&body, 34 + 6 * k), u16_at(&body, 36 + 6 * k), u16_at(&body, 38 + 6 * k)))
                 .collect();
+            // Each item's size is its type's (but the extra bytes'), and
+            // together they make the header's point record: else the crate
+            // decodes records of the items' size into buffers of the header's
+            // (a GPS time of 26 887 bytes decoded nothing, forever, in
+            // batches of 3 points).
+            let fixed = |t: u16| match t {
+                6 => Some(20),
+                7 => Some(8),
+                8 | 11 => Some(6),
+                9 | 13 => Some(29),
+                10 => Some(30),
+                12 => Some(8),
+                _ => None,
+            };
+            if let Some(&(t, size, _)) = list.iter().find(|&&(t, size, _)| fixed(t).is_some_and(|f| f != size)) {
+                return Some(format!("the LASzip VLR gives its item of type {t} {size} bytes (that type has {})", fixed(t).unwrap_or(0)));
+            }
+            let total: u64 = list.iter().map(|&(_, size, _)| u64::from(size)).sum();
+            let record = u64::from(u16_at(&header, 105));
+            if total != record {
+                return Some(format!(
+                    "the LASzip VLR's items make {total}-byte points where the header's point records are {record} bytes"
+                ));
+            }
             items = Some(list);
             break;
         }

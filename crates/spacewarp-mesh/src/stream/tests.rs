@@ -185,7 +185,8 @@ mod las_files {
 
     /// Files found by fuzzing, whose claims the `las` and `laz` crates would
     /// follow (155 TB; a chunk table past the end, read differently from a
-    /// file and from a buffer, or for a minute; 1.8 GB; 1 GB; 3 GB; a panic):
+    /// file and from a buffer; items of the wrong size, decoded for minutes
+    /// or into 3 GB; 1.8 GB; 1 GB; a panic):
     /// refused from their headers, by the whole-file reader and by the
     /// stream alike.
     #[test]
@@ -195,9 +196,10 @@ mod las_files {
         for (file, says) in [
             ("regression-oom-evlr-length", "claims 155344672129024 bytes where the file has 199"),
             ("regression-laz-cursor-and-file-disagree", "the LAZ chunk table is at byte 25614222880670136, past the end"),
-            ("regression-hang-laz-chunk-table-past-the-end", "the LAZ chunk table is at byte 25614222880670136, past the end"),
-            ("regression-oom-laz-items-shorter-than-record", "LAZ chunk 0 claims 3154116608 bytes for its layer 1"),
-            ("regression-slow-laz-items-shorter-than-record", "LAZ chunk 0 claims 1073741824 bytes for its layer 10"),
+            ("regression-hang-laz-chunk-table-past-the-end", "gives its item of type 7 72 bytes (that type has 8)"),
+            ("regression-hang-laz-item-size", "gives its item of type 7 26887 bytes (that type has 8)"),
+            ("regression-oom-laz-items-shorter-than-record", "items make 38-byte points where the header's point records are 294"),
+            ("regression-slow-laz-items-shorter-than-record", "items make 38-byte points where the header's point records are 294"),
             ("regression-oom-laz-chunk-point-count", "claims 1852142712 points where the header declares 4"),
             ("regression-oom-laz-layer-size", "claims 1073741833 bytes for its layer 1"),
             ("regression-panic-laz-no-items", "lists 0 compressed items"),
