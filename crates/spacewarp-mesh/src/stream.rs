@@ -118,6 +118,22 @@ pub fn deform_file(
     options: Options,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Summary, StreamError> {
+    // The reading thread decodes LAZ, which needs a deep stack.
+    #[cfg(feature = "las")]
+    if Format::from_path(input) == Some(Format::Las) {
+        return io::las::on_a_deep_stack(|| deform_file_here(input, output, f, options, progress))
+            .map_err(|message| ReadError { path: input.to_path_buf(), location: io::Location::File, message })?;
+    }
+    deform_file_here(input, output, f, options, progress)
+}
+
+fn deform_file_here(
+    input: &Path,
+    output: &Path,
+    f: &Compose,
+    options: Options,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Summary, StreamError> {
     let chunk = options.chunk.max(1);
     let mut source = Source::open(input)?;
     let tmp = io::temp_beside(output)?;

@@ -257,7 +257,10 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
                 _ => None,
             };
             if let Some(&(t, size, _)) = list.iter().find(|&&(t, size, _)| fixed(t).is_some_and(|f| f != size)) {
-                return Some(format!("the LASzip VLR gives its item of type {t} {size} bytes (that type has {})", fixed(t).unwrap_or(0)));
+                return Some(format!(
+                    "the LASzip VLR gives its item of type {t} {size} bytes (that type has {})",
+                    fixed(t).unwrap_or(0)
+                ));
             }
             let total: u64 = list.iter().map(|&(_, size, _)| u64::from(size)).sum();
             let record = u64::from(u16_at(&header, 105));
@@ -360,8 +363,35 @@ fn bad_transforms(t: &las::Vector<las::Transform>) -> Option<String> {
     })
 }
 
-/// Reads a whole LAS or LAZ file into a point set.
+/// The stack that LAZ decoding runs on: the `laz` crate's GPS time decoder
+/// (LASzip item 7, version 2) calls itself once per switch of time sequence,
+/// and garbage decodes as a long chain of switches (a 641-byte file found by
+/// fuzzing overflowed the main thread's 8 MB; on this stack it ends, with an
+/// error, in 20 ms). Only the pages it touches are allocated.
+const DECODER_STACK: usize = 256 << 20;
+
+/// Runs `f` on a thread with [`DECODER_STACK`] of stack; a panic in it goes
+/// on in the caller.
+///
+/// # Errors
+/// No thread can be made.
+pub(crate) fn on_a_deep_stack<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, String> {
+    std::thread::scope(|s| {
+        let thread = std::thread::Builder::new()
+            .name("las".into())
+            .stack_size(DECODER_STACK)
+            .spawn_scoped(s, f)
+            .map_err(|e| format!("cannot start the thread that decodes: {e}"))?;
+        Ok(thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+    })
+}
+
+/// Reads a whole LAS or LAZ file into a point set (on a deep stack).
 pub(crate) fn read(bytes: &[u8]) -> Result<Mesh, Fault> {
+    on_a_deep_stack(|| read_here(bytes)).map_err(Fault::file)?
+}
+
+fn read_here(bytes: &[u8]) -> Result<Mesh, Fault> {
     let mut points = Points::new(std::io::Cursor::new(bytes.to_vec()))?;
     let mut positions = Vec::new();
     let mut raw = Vec::new();

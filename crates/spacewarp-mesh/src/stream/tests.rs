@@ -195,11 +195,20 @@ mod las_files {
         let dir = tempfile::tempdir().unwrap();
         for (file, says) in [
             ("regression-oom-evlr-length", "claims 155344672129024 bytes where the file has 199"),
-            ("regression-laz-cursor-and-file-disagree", "the LAZ chunk table is at byte 25614222880670136, past the end"),
+            (
+                "regression-laz-cursor-and-file-disagree",
+                "the LAZ chunk table is at byte 25614222880670136, past the end",
+            ),
             ("regression-hang-laz-chunk-table-past-the-end", "gives its item of type 7 72 bytes (that type has 8)"),
             ("regression-hang-laz-item-size", "gives its item of type 7 26887 bytes (that type has 8)"),
-            ("regression-oom-laz-items-shorter-than-record", "items make 38-byte points where the header's point records are 294"),
-            ("regression-slow-laz-items-shorter-than-record", "items make 38-byte points where the header's point records are 294"),
+            (
+                "regression-oom-laz-items-shorter-than-record",
+                "items make 38-byte points where the header's point records are 294",
+            ),
+            (
+                "regression-slow-laz-items-shorter-than-record",
+                "items make 38-byte points where the header's point records are 294",
+            ),
             ("regression-oom-laz-chunk-point-count", "claims 1852142712 points where the header declares 4"),
             ("regression-oom-laz-layer-size", "claims 1073741833 bytes for its layer 1"),
             ("regression-panic-laz-no-items", "lists 0 compressed items"),
@@ -211,6 +220,26 @@ mod las_files {
             let streamed = stream(&path, &dir.path().join("out.laz"), 7, WriteOptions::default()).unwrap_err();
             assert!(streamed.to_string().contains(says), "{file}: {streamed}");
         }
+    }
+
+    /// A LAZ file (found by fuzzing) whose garbage decodes as a long chain of
+    /// GPS time sequence switches, each a call deeper in the `laz` crate:
+    /// an error, not a stack overflow (an abort), on the test's small stack.
+    #[test]
+    fn a_deep_gps_time_chain_is_an_error() {
+        let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/las");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("in.laz");
+        std::fs::copy(corpus.join("regression-stack-overflow-gps-time-switches"), &path).unwrap();
+        let whole = io::read(&path).map(|_| ()).unwrap_err().to_string();
+        assert!(whole.contains("at point 0"), "{whole}");
+        let streamed = std::thread::Builder::new()
+            .stack_size(1 << 20)
+            .spawn(move || stream(&path, &path.with_extension("ply"), 3, WriteOptions::default()).map(|_| ()))
+            .unwrap()
+            .join()
+            .unwrap();
+        assert!(streamed.is_err());
     }
 
     /// A LAS 1.2 file (found by fuzzing) with a point of return number 6,
