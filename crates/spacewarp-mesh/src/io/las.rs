@@ -110,7 +110,12 @@ impl Points {
         if want == 0 {
             return Ok(0);
         }
-        let n = self.reader.fill_points(want, &mut self.data).map_err(|e| self.fault(format!("{e}")))?;
+        // The laz crate can still panic on a file the checks let through
+        // (an index into its chunk table, found by fuzzing): an error here.
+        let (reader, data) = (&mut self.reader, &mut self.data);
+        let filled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.fill_points(want, data)))
+            .map_err(|_| self.fault("the LAZ decoder failed on this file".into()))?;
+        let n = filled.map_err(|e| self.fault(format!("{e}")))?;
         if n == 0 {
             return Err(self
                 .fault(format!("the file ends after {} of the {} points its header declares", self.read, self.count)));
@@ -180,7 +185,8 @@ fn evlr_claim<R: Read + Seek>(source: &mut R) -> Option<String> {
 ///   longer than the VLR holds (34 bytes, then 6 per item), an item whose
 ///   size is not its type's, or items that do not add up to the header's
 ///   point record length;
-/// * a chunk table past the end of the file;
+/// * a chunk table past the end of the file, or an empty one for chunks of
+///   variable size;
 /// * a chunk table that claims more chunks than the file has bytes (the
 ///   crate allocates the table by the count it reads: a 492-byte file asked
 ///   for 21 GB);
@@ -224,6 +230,7 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
     // The LASzip VLR's items: (type, size, version).
     let mut at = u64::from(u16_at(&header, 94));
     let mut items = None;
+    let mut variable_chunks = false;
     for _ in 0..u32_at(&header, 100) {
         let Some(vlr) = read::<R, 54>(source, SeekFrom::Start(at)) else { break };
         let data_len = usize::from(u16_at(&vlr, 20));
@@ -270,6 +277,7 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
                 ));
             }
             items = Some(list);
+            variable_chunks = data_len >= 16 && matches!(u32_at(&body, 12), 0 | u32::MAX);
             break;
         }
         at = match at.checked_add(54 + data_len as u64) {
@@ -300,6 +308,11 @@ fn laz_claims<R: Read + Seek>(source: &mut R) -> Option<String> {
     {
         if u64::from(count) > len {
             return Some(format!("the LAZ chunk table claims {count} chunks in a file of {len} bytes"));
+        }
+        if count == 0 && variable_chunks {
+            // The crate indexes the table by chunk (a panic, found by
+            // fuzzing); a chunk size of 0 or 2³² − 1 means variable.
+            return Some("the LAZ chunks are of variable size, and the chunk table lists none".into());
         }
     }
     // Layered compression only (item version 3, types 10 to 14).

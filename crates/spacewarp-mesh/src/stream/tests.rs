@@ -186,7 +186,7 @@ mod las_files {
     /// Files found by fuzzing, whose claims the `las` and `laz` crates would
     /// follow (155 TB; a chunk table past the end, read differently from a
     /// file and from a buffer; items of the wrong size, decoded for minutes
-    /// or into 3 GB; 1.8 GB; 1 GB; a panic):
+    /// or into 3 GB; 1.8 GB; 1 GB; two panics):
     /// refused from their headers, by the whole-file reader and by the
     /// stream alike.
     #[test]
@@ -200,6 +200,10 @@ mod las_files {
                 "the LAZ chunk table is at byte 25614222880670136, past the end",
             ),
             ("regression-hang-laz-chunk-table-past-the-end", "gives its item of type 7 72 bytes (that type has 8)"),
+            (
+                "regression-panic-laz-variable-chunks-no-table",
+                "chunks are of variable size, and the chunk table lists none",
+            ),
             ("regression-hang-laz-item-size", "gives its item of type 7 26887 bytes (that type has 8)"),
             (
                 "regression-oom-laz-items-shorter-than-record",
