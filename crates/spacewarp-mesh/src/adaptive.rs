@@ -17,6 +17,18 @@
 //!   that would break the link condition, tilt a face by more than 60°, make an
 //!   edge longer than L_max, or make a face cross a neighbouring one (exact
 //!   predicates on the faces the grid finds nearby) is not made.
+//! * **collapse**, regardless of the normals, the shortest edge of a
+//!   degenerate face (its height over its longest edge below L_min/20: a
+//!   needle, or a cap whose third vertex lies on its longest edge), with the
+//!   same checks: the smooth map of the next step can turn such a face over.
+//! * **flip** an edge whose two faces have an angle below 10° when the flip
+//!   raises their smallest angle and changes the surface by less than
+//!   L_max/20 (slivers, which compressing steps leave where the collapse
+//!   criteria keep their short edges). Flips are beyond the survey, whose
+//!   surface only splits and collapses. Without them and the degenerate
+//!   collapses, the soak test's random sessions on the coarse sphere
+//!   (`tests/soak.rs`, seeds 3–6) made faces cross after 13 to 24 gestures;
+//!   with them after 41 to 58. Faces still cross in the end: see the test.
 //!
 //! The fictitious vertex is the middle of the cubic Hermite curve of eq. 72 with
 //! the tangents of eq. 73, t_i = g − (g·n_i) n_i, g = v_1 − v_0:
@@ -148,6 +160,8 @@ pub struct AdaptiveStats {
     pub splits: usize,
     /// Edges collapsed.
     pub collapses: usize,
+    /// Edges flipped to remove slivers.
+    pub flips: usize,
 }
 
 impl std::ops::AddAssign for AdaptiveStats {
@@ -156,6 +170,7 @@ impl std::ops::AddAssign for AdaptiveStats {
         self.moved += o.moved;
         self.splits += o.splits;
         self.collapses += o.collapses;
+        self.flips += o.flips;
     }
 }
 
@@ -283,6 +298,34 @@ fn single_fans(faces: &[[u32; 3]], twin: &[u32], vertices: usize) -> bool {
 pub fn fictitious_vertex(v0: DVec3, n0: DVec3, v1: DVec3, n1: DVec3) -> DVec3 {
     let g = v1 - v0;
     0.5 * (v0 + v1 + (g.dot(n1) * n1 - g.dot(n0) * n0) * 0.25)
+}
+
+/// The smallest angle of a triangle (0 for a degenerate one).
+fn min_angle(t: [DVec3; 3]) -> f64 {
+    (0..3)
+        .map(|i| {
+            let (u, v) = (t[(i + 1) % 3] - t[i], t[(i + 2) % 3] - t[i]);
+            spacewarp::math::real::atan2(u.cross(v).length(), u.dot(v))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The distance between the segments pq and rs.
+fn segment_distance(p: DVec3, q: DVec3, r: DVec3, s: DVec3) -> f64 {
+    let (d1, d2, w) = (q - p, s - r, p - r);
+    let (a, e, f) = (d1.dot(d1), d2.dot(d2), d2.dot(w));
+    let (b, c) = (d1.dot(d2), d1.dot(w));
+    let denom = a * e - b * b;
+    let mut t = if denom > 1e-300 { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+    let mut u = if e > 0.0 { (b * t + f) / e } else { 0.0 };
+    if u < 0.0 {
+        u = 0.0;
+        t = if a > 0.0 { (-c / a).clamp(0.0, 1.0) } else { 0.0 };
+    } else if u > 1.0 {
+        u = 1.0;
+        t = if a > 0.0 { ((b - c) / a).clamp(0.0, 1.0) } else { 0.0 };
+    }
+    ((p + d1 * t) - (r + d2 * u)).length()
 }
 
 impl AdaptiveMesh {
@@ -446,6 +489,7 @@ impl AdaptiveMesh {
         let mut around: Vec<u32> = touched.clone();
         around.extend((before..self.pos.len()).map(|v| v as u32));
         stats.collapses = self.decimate(f, &around);
+        stats.flips = self.flip_slivers(&around);
         // Between steps the two states agree.
         around.append(&mut self.dirty);
         for &v in &around {
@@ -709,15 +753,20 @@ impl AdaptiveMesh {
                 continue;
             }
             let (a, b) = self.edge(c);
-            if !self.in_support(support.as_ref(), a, b) || !self.should_collapse(a as usize, b as usize) {
+            if !self.in_support(support.as_ref(), a, b) {
+                continue;
+            }
+            let degenerate = self.shortest_of_a_degenerate_face(c);
+            if !degenerate && !self.should_collapse(a as usize, b as usize) {
                 continue;
             }
             // The survivor goes on the fictitious curve; an edge below L_min/20,
-            // which must go regardless, may instead keep one of its ends (on a
-            // sharp crease the curve's middle would tilt the faces around it).
+            // or the shortest edge of a degenerate face, which must go
+            // regardless, may instead keep one of its ends (on a sharp crease
+            // the curve's middle would tilt the faces around it).
             let (a_, b_) = (a as usize, b as usize);
             let on_curve = self.new_vertex(f, a_, b_);
-            let tiny = (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0;
+            let tiny = degenerate || (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0;
             let ends = [
                 (self.prev_pos[a_], self.prev_nrm[a_], self.pos[a_], self.nrm[a_]),
                 (self.prev_pos[b_], self.prev_nrm[b_], self.pos[b_], self.nrm[b_]),
@@ -741,6 +790,28 @@ impl AdaptiveMesh {
             self.for_each_outgoing(a, |e| queue.push(e));
         }
         collapses
+    }
+
+    /// Whether the edge of corner `c` is the shortest edge of one of its two
+    /// faces, and that face degenerate: its height over its longest edge
+    /// below L_min/20 (a needle, or a cap whose apex lies on its longest
+    /// edge). The smooth map of a step can turn such a face over; its
+    /// shortest edge goes whatever the normals say (found by the soak test).
+    fn shortest_of_a_degenerate_face(&self, c: u32) -> bool {
+        let t = self.twin[c as usize];
+        [c, t].into_iter().filter(|&e| e != NONE).any(|e| {
+            let face = self.faces[(e / 3) as usize].map(|v| self.pos[v as usize]);
+            let k = (e % 3) as usize;
+            let len = |i: usize| (face[(i + 1) % 3] - face[i]).length();
+            let l = len(k);
+            l <= len((k + 1) % 3) && l <= len((k + 2) % 3) && self.degenerate(face)
+        })
+    }
+
+    /// Whether a face's height over its longest edge is below L_min/20.
+    fn degenerate(&self, t: [DVec3; 3]) -> bool {
+        let longest = (t[1] - t[0]).length().max((t[2] - t[1]).length()).max((t[0] - t[2]).length());
+        self.tri_normal(t).length() < longest * self.params.edge_min / 20.0
     }
 
     /// Collapses a vertex of valence 3 opposite the edge of corner `c` into
@@ -820,8 +891,7 @@ impl AdaptiveMesh {
     }
 
     /// Whether the faces around the collapsed vertex, placed at `at`, would
-    /// intersect a face of the neighbourhood that shares no vertex with them
-    /// (exact predicates; candidates from the grid).
+    /// intersect a face of the neighbourhood that shares no vertex with them.
     fn collapse_intersects(&self, a: u32, b: u32, removed: [u32; 2], at: DVec3) -> bool {
         let mut moved_faces: Vec<(u32, [u32; 3], [DVec3; 3])> = Vec::new();
         for v in [a, b] {
@@ -836,7 +906,15 @@ impl AdaptiveMesh {
                 moved_faces.push((face, ids, p));
             });
         }
-        let Some(bbox) = Aabb::from_points(moved_faces.iter().flat_map(|m| m.2)) else { return false };
+        self.faces_intersect(&moved_faces, &removed, (b, a))
+    }
+
+    /// Whether any of the `new` faces (each the face it replaces, its
+    /// vertices and their places) would intersect a face of the neighbourhood
+    /// that shares no vertex with it, once `rename.0` is called `rename.1` and
+    /// the `removed` faces are gone (exact predicates; candidates from the grid).
+    fn faces_intersect(&self, new: &[(u32, [u32; 3], [DVec3; 3])], removed: &[u32], rename: (u32, u32)) -> bool {
+        let Some(bbox) = Aabb::from_points(new.iter().flat_map(|m| m.2)) else { return false };
         let mut near = Vec::new();
         // A face that reaches the box has a vertex within L_max of it.
         let reach = bbox.expanded(self.params.edge_max);
@@ -850,16 +928,16 @@ impl AdaptiveMesh {
             let mut hit = false;
             self.for_each_outgoing(v, |e| {
                 let face = e / 3;
-                if hit || removed.contains(&face) || !seen.insert(face) || moved_faces.iter().any(|m| m.0 == face) {
+                if hit || removed.contains(&face) || !seen.insert(face) || new.iter().any(|m| m.0 == face) {
                     return;
                 }
-                let t = self.faces[face as usize].map(|x| if x == b { a } else { x });
+                let t = self.faces[face as usize].map(|x| if x == rename.0 { rename.1 } else { x });
                 let q = t.map(|x| self.pos[x as usize]);
                 let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
                 if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()) {
                     return;
                 }
-                for (_, ids, p) in &moved_faces {
+                for (_, ids, p) in new {
                     let (plo, phi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
                     if !(qlo.cmple(phi).all() && plo.cmple(qhi).all()) {
                         continue;
@@ -875,6 +953,124 @@ impl AdaptiveMesh {
             }
         }
         false
+    }
+
+    /// Flips the edges around `vs` whose two faces have an angle under 10°
+    /// and whose flip raises their smallest angle (slivers, which a step that compresses the surface
+    /// leaves where the collapse criteria keep their short edges: two
+    /// slivers of one sheet overlap under the slightest further move). A flip
+    /// is made only where it changes the surface by less than L_max/20 (the
+    /// distance between the two diagonals), makes its new edge no longer than
+    /// L_max, no shorter than L_min/10 and, unless a face is degenerate, none
+    /// that refinement would split,
+    /// leaves every vertex a valence of at least 3, turns neither face over
+    /// and makes no face cross another. Beyond the survey: Sweepers (2004)
+    /// only splits and collapses.
+    fn flip_slivers(&mut self, vs: &[u32]) -> usize {
+        let mut queue = self.edges_around(vs);
+        let limit = 4 * (queue.len() + 16);
+        let mut flips = 0;
+        while let Some(c) = queue.pop() {
+            if flips >= limit {
+                break;
+            }
+            if !self.face_alive[(c / 3) as usize] || !self.should_flip(c) {
+                continue;
+            }
+            let g = self.twin[c as usize];
+            self.flip(c);
+            flips += 1;
+            for face in [c / 3, g / 3] {
+                for k in 0..3 {
+                    let e = 3 * face + k;
+                    let t = self.twin[e as usize];
+                    if t != NONE {
+                        queue.push(t);
+                    }
+                }
+            }
+        }
+        flips
+    }
+
+    /// The quad around the edge of corner `c`: its ends a, b, the vertex x
+    /// opposite in c's face and y opposite in the twin's.
+    fn quad(&self, c: u32) -> Option<[u32; 4]> {
+        let (f, k) = ((c / 3) as usize, (c % 3) as usize);
+        let g = self.twin[c as usize];
+        if g == NONE {
+            return None;
+        }
+        let (f2, k2) = ((g / 3) as usize, (g % 3) as usize);
+        Some([self.faces[f][k], self.faces[f][(k + 1) % 3], self.faces[f][(k + 2) % 3], self.faces[f2][(k2 + 2) % 3]])
+    }
+
+    fn should_flip(&self, c: u32) -> bool {
+        let Some([a, b, x, y]) = self.quad(c) else { return false };
+        let p = |v: u32| self.pos[v as usize];
+        let (pa, pb, px, py) = (p(a), p(b), p(x), p(y));
+        let before = min_angle([pa, pb, px]).min(min_angle([pb, pa, py]));
+        // Only slivers: a well-shaped pair is left as it is.
+        if before > 10_f64.to_radians() {
+            return false;
+        }
+        let after = min_angle([pa, py, px]).min(min_angle([py, pb, px]));
+        let diagonal = (px - py).length();
+        if after <= before * 1.05 || diagonal > self.params.edge_max || diagonal < self.params.edge_min / 10.0 || x == y
+        {
+            return false;
+        }
+        if segment_distance(pa, pb, px, py) > self.params.edge_max / 20.0 {
+            return false;
+        }
+        // Nor an edge that refinement would split again (flips and splits
+        // would undo each other), unless a face is degenerate: the flip of a
+        // cap's longest edge is what removes it.
+        let degenerate = self.degenerate([pa, pb, px]) || self.degenerate([pb, pa, py]);
+        if !degenerate && self.should_split(x as usize, y as usize) {
+            return false;
+        }
+        let (n_ayx, n_ybx) = (self.tri_normal([pa, py, px]), self.tri_normal([py, pb, px]));
+        let old = self.tri_normal([pa, pb, px]) + self.tri_normal([pb, pa, py]);
+        if n_ayx.dot(n_ybx) <= 0.0 || n_ayx.dot(old) <= 0.0 || n_ybx.dot(old) <= 0.0 {
+            return false;
+        }
+        let (ra, rb) = (self.ring(a), self.ring(b));
+        if ra.len() <= 3 || rb.len() <= 3 || self.ring(x).contains(&y) {
+            return false;
+        }
+        let (f, g) = (c / 3, self.twin[c as usize] / 3);
+        let new = [(f, [a, y, x], [pa, py, px]), (g, [y, b, x], [py, pb, px])];
+        !self.faces_intersect(&new, &[], (NONE, NONE))
+    }
+
+    /// Flips the edge of corner `c`: faces (a, b, x) and (b, a, y) become
+    /// (a, y, x) and (y, b, x).
+    fn flip(&mut self, c: u32) {
+        let (f, k) = ((c / 3) as usize, (c % 3) as usize);
+        let g = self.twin[c as usize];
+        let (f2, k2) = ((g / 3) as usize, (g % 3) as usize);
+        let (a, b, x) = (self.faces[f][k], self.faces[f][(k + 1) % 3], self.faces[f][(k + 2) % 3]);
+        let y = self.faces[f2][(k2 + 2) % 3];
+        let out_bx = self.twin[3 * f + (k + 1) % 3];
+        let out_xa = self.twin[3 * f + (k + 2) % 3];
+        let out_ay = self.twin[3 * f2 + (k2 + 1) % 3];
+        let out_yb = self.twin[3 * f2 + (k2 + 2) % 3];
+        self.faces[f] = [a, y, x];
+        self.faces[f2] = [y, b, x];
+        let c3 = |face: usize, slot: usize| (3 * face + slot) as u32;
+        let mut link = |p: u32, q: u32| {
+            self.twin[p as usize] = q;
+            self.twin[q as usize] = p;
+        };
+        link(c3(f, 0), out_ay);
+        link(c3(f, 1), c3(f2, 2));
+        link(c3(f, 2), out_xa);
+        link(c3(f2, 0), out_yb);
+        link(c3(f2, 1), out_bx);
+        for (v, face) in [(a, f), (b, f2), (x, f), (y, f)] {
+            self.vertex_face[v as usize] = face as u32;
+        }
     }
 
     fn tri_normal(&self, p: [DVec3; 3]) -> DVec3 {
@@ -999,6 +1195,68 @@ mod tests {
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
+    }
+
+    /// A degenerate face, its third vertex 0.002 from its longest edge (a
+    /// cap, which the next move could turn over), in the flat top of a box:
+    /// a step that moves nothing removes it, by a flip or a collapse, and
+    /// leaves the surface where it was (found by the soak test).
+    #[test]
+    fn a_cap_in_a_flat_region_is_removed_without_moving_the_surface() {
+        #[derive(Debug)]
+        struct Still(Aabb);
+        impl Deformation for Still {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                p
+            }
+            fn support(&self) -> Option<Aabb> {
+                Some(self.0)
+            }
+        }
+        let cube = primitives::cuboid([1.0, 1.0, 1.0], 8);
+        let mut pos = cube.positions().to_vec();
+        let faces = cube.faces().to_vec();
+        let top = |t: &[u32; 3], pos: &[DVec3]| t.iter().all(|&v| (pos[v as usize].z - 1.0).abs() < 1e-12);
+        let centroid = |t: &[u32; 3], pos: &[DVec3]| t.iter().map(|&v| pos[v as usize]).sum::<DVec3>() / 3.0;
+        let f0 = (0..faces.len())
+            .filter(|&f| top(&faces[f], &pos))
+            .min_by(|&f, &g| {
+                let d = |f: usize| centroid(&faces[f], &pos).truncate().length();
+                d(f).total_cmp(&d(g))
+            })
+            .unwrap();
+        let t = faces[f0];
+        let len = |k: usize| (pos[t[(k + 1) % 3] as usize] - pos[t[k] as usize]).length();
+        let k = (0..3).max_by(|&i, &j| len(i).total_cmp(&len(j))).unwrap();
+        let (a, b, x) = (t[k] as usize, t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
+        let mid = 0.5 * (pos[a] + pos[b]);
+        pos[x] = mid + (pos[x] - mid).normalize() * 0.002;
+        let mut mesh = Mesh::new(pos, faces).unwrap();
+        mesh.recompute_normals();
+        let params = AdaptiveParams::new(0.4);
+        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        let worst_height = |m: &Mesh| {
+            (0..m.faces().len())
+                .filter(|&f| m.triangle(f).iter().all(|p| (p.z - 1.0).abs() < 1e-12))
+                .map(|f| {
+                    let [p, q, r] = m.triangle(f);
+                    let longest = (q - p).length().max((r - q).length()).max((p - r).length());
+                    (q - p).cross(r - p).length() / longest
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert!(worst_height(&mesh) < 0.0021);
+        let stats = surface.step(&Still(Aabb::new(DVec3::new(-0.5, -0.5, 0.9), DVec3::new(0.5, 0.5, 1.1))));
+        let out = surface.to_mesh();
+        assert!(stats.flips + stats.collapses > 0, "{stats:?}");
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(crate::measure::self_intersections(&out), 0);
+        assert!(worst_height(&out) >= params.edge_min / 20.0, "{} {stats:?}", worst_height(&out));
+        // Nothing left the box's faces: flips and collapses within the flat top keep it flat.
+        for p in out.positions() {
+            assert!(p.abs().max_element() > 1.0 - 1e-12, "{p} is inside the box");
+        }
+        assert!((crate::measure::volume(&out) - 8.0).abs() < 1e-12, "{}", crate::measure::volume(&out));
     }
 
     /// Only closed, manifold, consistently oriented meshes are taken; the

@@ -7,7 +7,18 @@
 //! support is within [L_min/20, L_max].
 //!
 //! Ignored by default (minutes); `scripts/soak.sh [GESTURES]` runs it in
-//! release mode and prints the figures.
+//! release mode and prints the figures. `SOAK_SEED` picks another random
+//! session, `SOAK_VERBOSE=1` prints every gesture's splits, collapses and
+//! flips. A failure names the gesture, its recipe, and the step of the
+//! gesture after which the check first fails.
+//!
+//! Where it stands: neither session reaches 1 000 gestures yet. The coarse
+//! one made faces cross after 13 to 24 gestures (seeds 3–6) until degenerate
+//! faces were collapsed and slivers flipped, and after 41 to 58 since; the
+//! fine one after 38. What is left crosses in a step's move or refinement,
+//! between faces of two nearby sheets or of one sheet folded onto itself at
+//! the scale of L_min/20: the smooth map of a step is one-to-one, its
+//! piecewise-linear image need not be.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
@@ -99,7 +110,10 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
         let mesh = surface.to_mesh();
         let i = (rng.next() * mesh.vertex_count() as f64) as usize % mesh.vertex_count();
         let (at, normal) = (mesh.positions()[i], mesh.normals().map_or(DVec3::Z, |n| n[i]));
-        let size = mesh.bounding_box().map_or(1.0, |b| (b.max() - b.min()).max_element());
+        // Tools are sized by the start sphere (diameter 2), not by the shape
+        // so far: pulls lengthen the shape, and tools that grew with it would
+        // grow the gestures, and the faces, without end.
+        let size = 2.0;
         let (text, what) = gesture(&mut rng, at, normal, size);
         let recipe = Recipe::from_toml(&text).unwrap();
         let Ok(f) = recipe.build() else {
@@ -107,22 +121,23 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
             refused += 1;
             continue;
         };
+        let before = surface.clone();
         let t = Instant::now();
         let stats = surface.deform(&f);
         let dt = t.elapsed().as_secs_f64();
         worst = worst.max(dt);
         worst_per_vertex = worst_per_vertex.max(dt / (stats.moved.max(1) as f64));
-        let out = surface.to_mesh();
-        let topo = out.topology();
-        let ctx = format!("level {level}, gesture {g} ({what}):\n{text}");
-        assert!(topo.is_closed() && topo.is_manifold(&out), "not closed and manifold after {ctx}");
-        assert!(out.positions().iter().all(|p| p.is_finite()), "NaN after {ctx}");
-        assert_eq!(measure::self_intersections(&out), 0, "self-intersection after {ctx}");
-        if let Some(b) = f.support() {
-            for l in surface.edge_lengths(Some(&b)) {
-                assert!(l <= edge_max * 1.000_001, "edge {l} > L_max after {ctx}");
-                assert!(l >= params.edge_min / 20.0, "edge {l} < L_min/20 after {ctx}");
-            }
+        if std::env::var("SOAK_VERBOSE").is_ok() {
+            eprintln!("gesture {g} ({what}): {stats:?}, {} faces, {dt:.3} s", surface.face_count());
+        }
+        let ctx = || {
+            format!(
+                "level {level}, gesture {g} ({what}){}:\n{text}",
+                first_failing_step(&before, &f, edge_max, params.edge_min)
+            )
+        };
+        if let Some(what) = failed_check(&surface, f.support().as_ref(), edge_max, params.edge_min) {
+            panic!("{what} after {}", ctx());
         }
     }
     let end = surface.to_mesh();
@@ -135,18 +150,69 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
     );
 }
 
+/// The first of the checks that `surface` fails, if any.
+fn failed_check(
+    surface: &AdaptiveMesh,
+    support: Option<&spacewarp::Aabb>,
+    edge_max: f64,
+    edge_min: f64,
+) -> Option<String> {
+    let out = surface.to_mesh();
+    let topo = out.topology();
+    if !(topo.is_closed() && topo.is_manifold(&out)) {
+        return Some("not closed and manifold".into());
+    }
+    if !out.positions().iter().all(|p| p.is_finite()) {
+        return Some("NaN".into());
+    }
+    let crossings = measure::self_intersections(&out);
+    if crossings > 0 {
+        return Some(format!("{crossings} pairs of faces intersecting"));
+    }
+    let b = support?;
+    surface.edge_lengths(Some(b)).into_iter().find_map(|l| {
+        (l > edge_max * 1.000_001)
+            .then(|| format!("edge {l} > L_max"))
+            .or_else(|| (l < edge_min / 20.0).then(|| format!("edge {l} < L_min/20")))
+    })
+}
+
+/// The gesture again from `before`, step by step: where the first check fails.
+fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64, edge_min: f64) -> String {
+    fn steps<'a>(d: &'a dyn Deformation, out: &mut Vec<&'a dyn Deformation>) {
+        match d.as_stepped() {
+            Some(s) => (0..s.step_count()).filter_map(|k| s.step(k)).for_each(|x| steps(x, out)),
+            None => out.push(d),
+        }
+    }
+    let mut all = Vec::new();
+    steps(f, &mut all);
+    let mut s = before.clone();
+    for (k, step) in all.iter().enumerate() {
+        s.step(*step);
+        if let Some(what) = failed_check(&s, step.support().as_ref(), edge_max, edge_min) {
+            return format!(", first at its step {k} of {} ({what})", all.len());
+        }
+    }
+    String::new()
+}
+
 fn count() -> usize {
     std::env::var("SOAK_GESTURES").ok().and_then(|s| s.parse().ok()).unwrap_or(1000)
+}
+
+fn seed(default: u64) -> u64 {
+    std::env::var("SOAK_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
 }
 
 #[test]
 #[ignore = "minutes: run by scripts/soak.sh"]
 fn soak_on_a_fine_sphere() {
-    soak(4, 0.06, count(), 1);
+    soak(4, 0.06, count(), seed(1));
 }
 
 #[test]
 #[ignore = "minutes: run by scripts/soak.sh"]
 fn soak_on_a_coarse_sphere() {
-    soak(1, 0.1, count(), 2);
+    soak(1, 0.1, count(), seed(2));
 }
