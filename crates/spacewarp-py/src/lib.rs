@@ -387,7 +387,12 @@ impl Recipe {
         with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
             let ro = a.readonly();
             let view = ro.as_array();
-            let out = PyArray2::<T>::zeros(py, [view.nrows(), 3], false);
+            // numpy.empty, not zeros: every value is written below, and memory
+            // that malloc hands back is not zeroed (nor faulted in) again.
+            let out = py
+                .import("numpy")?
+                .call_method1("empty", ((view.nrows(), 3), numpy::dtype::<T>(py)))?
+                .cast_into::<PyArray2<T>>()?;
             let bad = {
                 let mut rw = out.readwrite();
                 let slice = rw.as_slice_mut().map_err(value_error)?;
@@ -558,6 +563,21 @@ impl Recipe {
     #[getter]
     fn kinds(&self) -> Vec<&'static str> {
         self.data.deform.iter().map(|s| s.kind()).collect()
+    }
+
+    /// The solved weights of a recipe that is one `rbf` entry, in PyGeM's
+    /// layout: an (n + 4, 3) array of the kernel weights W_i, the constant c,
+    /// then the rows of Qᵀ (f(x) = Σ W_i φ(‖x − X_i‖) + c + x Qᵀ).
+    fn _rbf_weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let [spacewarp::recipe::Spec::Rbf(spec)] = self.data.deform.as_slice() else {
+            return Err(value_error("the weights are those of a recipe of one `rbf` entry"));
+        };
+        let rbf = spec.technique().map_err(value_error)?;
+        let (c, linear) = rbf.affine();
+        let mut rows = rbf.weights().to_vec();
+        rows.push(c);
+        rows.extend([linear.x_axis, linear.y_axis, linear.z_axis]);
+        Ok(points_array::<f64>(py, &rows))
     }
 
     /// Whether this is the inverse of its recipe.
@@ -840,6 +860,13 @@ fn deform_mesh<'py>(
 }
 
 /// The Rust side of `spacewarp`.
+/// The threads a call without `threads=` deforms on: `RAYON_NUM_THREADS`
+/// when set when the package is first used, else one per CPU.
+#[pyfunction]
+fn default_threads() -> usize {
+    rayon::current_num_threads()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Recipe>()?;
@@ -851,6 +878,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(deform_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(default_threads, m)?)?;
     m.add("CHUNK", CHUNK)?;
     Ok(())
 }

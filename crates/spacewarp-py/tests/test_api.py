@@ -3,7 +3,10 @@ threads and the GIL, meshes, the catalogue."""
 
 from __future__ import annotations
 
+import os
 import pickle
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -244,6 +247,22 @@ def test_threads_and_the_gil() -> None:
     for x in ts:
         x.join()
     assert all(np.array_equal(o, expect) for o in out)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="counts threads through /proc")
+def test_rayon_num_threads_sizes_the_default_pool() -> None:
+    # A fresh interpreter for each value (the pool is made on first use); the
+    # threads the first deformation starts are counted, BLAS kept to one.
+    code = (
+        "import os, numpy as np, spacewarp\n"
+        "before = len(os.listdir('/proc/self/task'))\n"
+        "spacewarp.deformation('twist', axis='z', range=[0, 1], angle_deg=90).apply(np.zeros((100000, 3)))\n"
+        "print(spacewarp.default_threads(), len(os.listdir('/proc/self/task')) - before)\n"
+    )
+    for n in (1, 3):
+        env = dict(os.environ, RAYON_NUM_THREADS=str(n), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert run.stdout.split() == [str(n), str(n)], run.stdout + run.stderr
 
 
 def test_apply_steps_ends_at_apply_and_has_one_frame_per_step() -> None:

@@ -116,6 +116,10 @@ def test_rbf_matches_pygem(case: dict) -> None:
     out = rbf(np.array(case["input_points"]))
     assert np.abs(out - np.array(case["output_points"])).max() < 1e-9
     assert rbf.n_control_points == case["n_control_points"]
+    # The solved weights, in PyGeM's layout (kernel weights, constant, Qᵀ).
+    weights = np.array(case["weights"])
+    assert rbf.weights.shape == weights.shape == (case["n_control_points"] + 4, 3)
+    assert np.abs(rbf.weights - weights).max() < 1e-9 * max(1.0, np.abs(weights).max())
 
 
 @pytest.mark.parametrize("case", reference("idw_cases.json"), ids=lambda c: c["name"])

@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as _np
 
 from . import _native
-from ._native import Recipe, deform_mesh, read_mesh
+from ._native import Recipe, default_threads, deform_mesh, read_mesh
 
 __all__ = [
     "Recipe",
@@ -44,6 +44,7 @@ __all__ = [
     "deform_mesh",
     "kinds",
     "schema",
+    "default_threads",
 ]
 
 __version__ = "0.1.0"

@@ -343,6 +343,13 @@ class RBF(_Cached, Deformation):
         """The number of control points."""
         return int(np.asarray(self.original_control_points).shape[0])
 
+    @property
+    def weights(self) -> np.ndarray:
+        """The solved weights, as PyGeM lays them out: an (n + 4, 3) array of
+        the kernel weights, the constant, then the rows of the linear part
+        Qᵀ (out = Σ W_i φ(‖x − X_i‖) + c + x Qᵀ)."""
+        return self.recipe()._rbf_weights()
+
     def _spec(self) -> dict[str, Any]:
         unknown = set(self.extra) - {"k"}
         if unknown:

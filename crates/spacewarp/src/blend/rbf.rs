@@ -102,6 +102,7 @@ impl RbfKernel {
     /// φ of every distance whose square is in `d2` (at most [`BLOCK`] of
     /// them), into `phi`: the batch form of [`Self::eval`], in arithmetic the
     /// compiler vectorises.
+    #[inline(always)]
     fn values_from_squares(self, d2: &[f64], r: f64, phi: &mut [f64]) {
         use crate::math::explog::{exp_block, ln_block};
         let inv_r2 = 1.0 / (r * r);
@@ -291,27 +292,10 @@ impl Deformation for Rbf {
     }
 
     /// A block of points against each control point in turn: squared
-    /// distances, the kernel on the block, the weighted sum.
+    /// distances, the kernel on the block, the weighted sum; compiled for the
+    /// CPU's widest vectors (the same bits at every width).
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        let mut d2 = [0.0; BLOCK];
-        let mut phi = [0.0; BLOCK];
-        for block in points.chunks_mut(BLOCK) {
-            let n = block.len();
-            let mut acc: [DVec3; BLOCK] = [DVec3::ZERO; BLOCK];
-            for (a, p) in acc.iter_mut().zip(block.iter()) {
-                *a = self.constant + self.linear * *p;
-            }
-            for (x, w) in self.centers.iter().zip(&self.weights) {
-                for (d, p) in d2.iter_mut().zip(block.iter()) {
-                    *d = (*p - *x).length_squared();
-                }
-                self.kernel.values_from_squares(&d2[..n], self.radius, &mut phi[..n]);
-                for (a, f) in acc.iter_mut().zip(&phi[..n]) {
-                    *a += *w * *f;
-                }
-            }
-            block.copy_from_slice(&acc[..n]);
-        }
+        crate::math::simd::dispatch(RbfChunk { rbf: self, points });
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
@@ -324,6 +308,53 @@ impl Deformation for Rbf {
             }
         }
         j
+    }
+}
+
+crate::math::simd::kernel!(
+    /// [`rbf_chunk`], compiled for the CPU.
+    RbfChunk<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk(rbf, points)
+);
+
+/// f of a chunk of points, a block at a time in structure-of-arrays form (one
+/// array per coordinate), so that every loop is a vector loop.
+#[inline(always)]
+fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
+    let mut d2 = [0.0; BLOCK];
+    let mut phi = [0.0; BLOCK];
+    let (c, l) = (rbf.constant, rbf.linear);
+    for block in points.chunks_mut(BLOCK) {
+        let n = block.len();
+        let mut p = [[0.0; BLOCK]; 3];
+        for (k, q) in block.iter().enumerate() {
+            p[0][k] = q.x;
+            p[1][k] = q.y;
+            p[2][k] = q.z;
+        }
+        // The affine part, c + L p, with glam's order of operations.
+        let mut acc = [[0.0; BLOCK]; 3];
+        for (a, axis) in acc.iter_mut().enumerate() {
+            let (cx, cy, cz) = (l.x_axis[a], l.y_axis[a], l.z_axis[a]);
+            for k in 0..n {
+                axis[k] = c[a] + ((cx * p[0][k] + cy * p[1][k]) + cz * p[2][k]);
+            }
+        }
+        for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
+            for k in 0..n {
+                let (dx, dy, dz) = (p[0][k] - x.x, p[1][k] - x.y, p[2][k] - x.z);
+                d2[k] = (dx * dx + dy * dy) + dz * dz;
+            }
+            rbf.kernel.values_from_squares(&d2[..n], rbf.radius, &mut phi[..n]);
+            for (a, axis) in acc.iter_mut().enumerate() {
+                let wa = w[a];
+                for k in 0..n {
+                    axis[k] += wa * phi[k];
+                }
+            }
+        }
+        for (k, q) in block.iter_mut().enumerate() {
+            *q = DVec3::new(acc[0][k], acc[1][k], acc[2][k]);
+        }
     }
 }
 
@@ -365,6 +396,15 @@ mod tests {
             for (a, b) in x.iter().zip(&y) {
                 assert!((f.apply(*a) - *b).length() < 1e-9, "{k:?}");
             }
+        }
+    }
+
+    #[test]
+    fn the_wide_kernel_gives_the_baselines_bits() {
+        let (x, y) = cloud();
+        for k in kernels() {
+            let f = Rbf::new(&x, &y, k, 0.9).unwrap();
+            crate::math::simd::check_same_bits(&f, &crate::testing::cloud(4099, DVec3::ZERO, 1.5));
         }
     }
 

@@ -14,7 +14,7 @@
 /// e^x of every entry of `x`, into `out`; 0 below ln of the smallest normal
 /// number (−708.39: results that would be subnormal are flushed, an absolute
 /// error below 2.3e−308), +∞ above 709.78, NaN for NaN.
-#[inline]
+#[inline(always)]
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 pub(crate) fn exp_block(x: &[f64], out: &mut [f64]) {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
@@ -71,7 +71,7 @@ pub(crate) fn exp_block(x: &[f64], out: &mut [f64]) {
 
 /// ln x of every entry of `x`, into `out`; −∞ at 0, NaN below 0 or for NaN,
 /// +∞ at +∞. Subnormal inputs are scaled first.
-#[inline]
+#[inline(always)]
 #[allow(clippy::unreadable_literal)]
 pub(crate) fn ln_block(x: &[f64], out: &mut [f64]) {
     const LN2: f64 = std::f64::consts::LN_2;
