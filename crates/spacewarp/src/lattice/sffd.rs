@@ -43,7 +43,7 @@
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rstar::{RTree, RTreeObject, AABB};
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// A lattice of polyhedral cells (topology and positions).
 #[derive(Clone, Debug, PartialEq)]
@@ -108,13 +108,13 @@ impl Lattice {
     /// Checks that every cell is closed and oriented and that faces join at most two cells, oppositely.
     fn validate(&self) -> Result<(), ParamError> {
         let n = self.points.len() as u32;
-        let mut owners: HashMap<Vec<u32>, Vec<(usize, Vec<u32>)>> = HashMap::new();
+        let mut owners: HashMap<Vec<u32>, Vec<(usize, Vec<u32>)>> = HashMap::default();
         for (c, cell) in self.cells.iter().enumerate() {
             let field = format!("cells[{c}]");
             if cell.len() < 4 {
                 return Err(ParamError::invalid(&field, "a cell needs at least 4 faces"));
             }
-            let mut half: HashMap<(u32, u32), usize> = HashMap::new();
+            let mut half: HashMap<(u32, u32), usize> = HashMap::default();
             for (f, face) in cell.iter().enumerate() {
                 if face.len() < 3 {
                     return Err(ParamError::invalid(&format!("{field}[{f}]"), "a face needs at least 3 vertices"));
@@ -174,7 +174,7 @@ impl Lattice {
     /// One volumetric Catmull–Clark refinement: the new lattice and the stencil.
     fn refine(&self) -> (Lattice, Stencil) {
         // Topology: faces (by key) with their cells, edges with their faces and cells.
-        let mut faces: HashMap<Vec<u32>, usize> = HashMap::new();
+        let mut faces: HashMap<Vec<u32>, usize> = HashMap::default();
         let mut face_list: Vec<Vec<u32>> = Vec::new();
         let mut face_cells: Vec<Vec<usize>> = Vec::new();
         let mut cell_faces: Vec<Vec<usize>> = Vec::new();
@@ -191,7 +191,7 @@ impl Lattice {
             }
             cell_faces.push(ids);
         }
-        let mut edges: HashMap<(u32, u32), usize> = HashMap::new();
+        let mut edges: HashMap<(u32, u32), usize> = HashMap::default();
         let mut edge_list: Vec<(u32, u32)> = Vec::new();
         let mut edge_faces: Vec<Vec<usize>> = Vec::new();
         for (f, face) in face_list.iter().enumerate() {
@@ -453,8 +453,12 @@ impl std::fmt::Debug for Sffd {
 /// The most refinements allowed (each multiplies the cells by about 8).
 pub const MAX_LEVELS: usize = 5;
 
-/// The most cells the finest lattice may have.
-pub const MAX_CELLS: usize = 1 << 21;
+/// The most cells the finest lattice may have: 65 536 (a 40³ grid of
+/// hexahedra). Building costs about 12 µs and 1.4 KB per finest cell here (the
+/// refinement's topology and stencils), so at most about 1 s and 90 MB; the
+/// bound was 2²¹ cells, which a 4 kB recipe could claim for 25 s and 2.6 GB
+/// (found by fuzzing).
+pub const MAX_CELLS: usize = 1 << 16;
 
 impl Sffd {
     /// A lattice of `points` and `cells` (each a list of outward-oriented faces,
@@ -876,6 +880,10 @@ mod tests {
         assert_eq!(Sffd::from_hexahedra(points.clone(), &[[0, 1, 2, 3, 4, 5, 6, 7]], 0).unwrap_err().field(), "levels");
         let (grid_points, hexes) = grid(10);
         assert_eq!(Sffd::from_hexahedra(grid_points, &hexes, 5).unwrap_err().field(), "levels");
+        // 64 hexahedra refined 4 times would be 64 · 8⁴ = 262 144 cells.
+        let (grid_points, hexes) = grid(4);
+        let e = Sffd::from_hexahedra(grid_points, &hexes, 4).unwrap_err();
+        assert!(e.field() == "levels" && e.to_string().contains("262144"), "{e}");
         let mut f = Sffd::from_hexahedra(points, &[[0, 1, 2, 3, 4, 5, 6, 7]], 1).unwrap();
         assert!(f.set_vectors(vec![DVec3::ZERO; 7]).is_err());
     }
