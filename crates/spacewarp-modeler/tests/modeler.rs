@@ -617,3 +617,49 @@ fn work_after_an_undo_past_the_save_counts_as_unsaved() {
     assert_eq!(s.entries().len(), 1);
     assert!(s.unsaved(), "another gesture than the saved one");
 }
+
+/// Every file of the fuzzing corpora (the hostile inputs kept as regressions
+/// among them), opened as a user opens a file: one the library refuses shows
+/// the library's own message, which names the file, and keeps the mesh; one
+/// it reads becomes the mesh, or is refused by name (a point set).
+#[test]
+fn every_fuzzed_file_is_refused_with_the_librarys_message_or_opened() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus");
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = App::headless(sphere_options(2, dir.path()));
+    let mut refused = 0;
+    for format in ["obj", "ply", "stl", "off", "glb", "xyz", "las"] {
+        let mut files: Vec<_> = std::fs::read_dir(corpus.join(format)).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        for src in files {
+            let stem = src.file_stem().unwrap().to_str().unwrap();
+            let path = dir.path().join(format!("{stem}.{format}"));
+            std::fs::copy(&src, &path).unwrap();
+            app.new_sphere();
+            app.error = None;
+            let before = app.session.mesh().clone();
+            app.open(&path);
+            let name = path.file_name().unwrap().to_str().unwrap();
+            match spacewarp_mesh::io::read(&path) {
+                Err(e) => {
+                    refused += 1;
+                    assert_eq!(app.error.as_deref(), Some(e.to_string().as_str()), "{name}");
+                    assert!(e.to_string().contains(name), "the message names the file: {e}");
+                    assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                }
+                Ok(mesh) if mesh.faces().is_empty() => {
+                    assert!(app.error.as_deref().is_some_and(|e| e.contains(name)), "{name}: {:?}", app.error);
+                    assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                }
+                Ok(mesh) => match &app.error {
+                    None => assert_eq!(app.session.mesh().positions(), mesh.positions(), "{name}"),
+                    Some(e) => {
+                        assert!(e.contains(name), "{name}: {e}");
+                        assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                    }
+                },
+            }
+        }
+    }
+    assert!(refused >= 20, "the corpora hold the hostile inputs: {refused} refused");
+}
