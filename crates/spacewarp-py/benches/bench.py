@@ -21,6 +21,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -33,19 +34,23 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 CLI = pathlib.Path(os.environ.get("SPACEWARP_BIN", ROOT / "target" / "release" / "spacewarp"))
 
 
-def median_time(f, runs: int = 9) -> float:
-    f()
+def median_time(f, runs: int = 9, setup=None) -> float:
+    """The median time of f() over `runs` runs after a warm-up; `setup()`,
+    untimed, before each."""
     times = []
-    for _ in range(runs):
+    for _ in range(runs + 1):
+        if setup is not None:
+            setup()
         t = time.perf_counter()
         f()
         times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    return statistics.median(times[1:])
 
 
-def rust_rate(kind: str, n: int, threads: int) -> tuple[float, str]:
+def rust_rate(kind: str, points: pathlib.Path, threads: int) -> tuple[float, str]:
+    """The Rust kernel's rate on the same points (read from `points`)."""
     out = subprocess.run(
-        [str(CLI), "bench", "--kind", kind, "--points", str(n), "--threads", str(threads), "--json"],
+        [str(CLI), "bench", "--kind", kind, "--input", str(points), "--threads", str(threads), "--json"],
         check=True, capture_output=True, text=True,
     ).stdout
     d = json.loads(out.splitlines()[0])
@@ -57,16 +62,23 @@ def main() -> None:
     results = {}
     rng = np.random.default_rng(0)
     cloud = rng.uniform(-1, 1, (1_000_000, 3))
+    # The Rust kernel is timed on these very points: its built-in cloud is a
+    # low-discrepancy sequence, whose order the FFD's span lookups predict
+    # better than random points (1.5-2x faster on one thread).
+    tmp = tempfile.TemporaryDirectory()
+    points_file = pathlib.Path(tmp.name) / "cloud.ply"
+    spacewarp.write_mesh(points_file, cloud)
     for kind in ("twist", "ffd"):
         rates = []
-        rust, recipe_name = rust_rate(kind, len(cloud), threads)
+        rust, recipe_name = rust_rate(kind, points_file, threads)
         rates.append(rust)
         r = spacewarp.Recipe.load(ROOT / "examples" / "recipes" / f"{recipe_name}.toml")
         t_apply = median_time(lambda: r.apply(cloud))
-        rates.append(rust_rate(kind, len(cloud), threads)[0])
+        rates.append(rust_rate(kind, points_file, threads)[0])
         work = cloud.copy()
-        t_inplace = median_time(lambda: r.apply_inplace(work))
-        rates.append(rust_rate(kind, len(cloud), threads)[0])
+        # Each run deforms the same points (a deformed cloud may leave the lattice).
+        t_inplace = median_time(lambda: r.apply_inplace(work), setup=lambda: np.copyto(work, cloud))
+        rates.append(rust_rate(kind, points_file, threads)[0])
         rust = statistics.median(rates)
         results[kind] = {
             "recipe": recipe_name,

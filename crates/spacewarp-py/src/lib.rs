@@ -66,11 +66,17 @@ fn row<T: Real>(v: &ArrayView2<T>, i: usize) -> DVec3 {
     DVec3::new(v[[i, 0]].to_f64(), v[[i, 1]].to_f64(), v[[i, 2]].to_f64())
 }
 
+/// Whether every value is finite: a fold without early exit, which the
+/// compiler vectorises (a short-circuiting `all` is a loop of branches).
+fn all_finite<T: Real>(values: &[T]) -> bool {
+    values.iter().fold(true, |ok, x| ok & x.to_f64().is_finite())
+}
+
 /// The first row of `v` that is not finite.
 fn first_non_finite<T: Real>(v: &ArrayView2<T>) -> Option<(usize, DVec3)> {
     if let Some(flat) = v.as_slice() {
         // Contiguous: whole chunks at memory speed, then the row within the first bad one.
-        let bad = flat.par_chunks(3 * CHUNK).position_first(|c| !c.iter().all(|x| x.to_f64().is_finite()))?;
+        let bad = flat.par_chunks(3 * CHUNK).position_first(|c| !all_finite(c))?;
         let start = bad * CHUNK;
         return (start..(start + CHUNK).min(v.nrows())).map(|i| (i, row(v, i))).find(|(_, p)| !p.is_finite());
     }
@@ -166,9 +172,14 @@ fn well_strided(arr: &Bound<'_, PyUntypedArray>) -> bool {
 
 fn check_finite<T: Real>(v: &ArrayView2<T>, name: &str) -> PyResult<()> {
     match first_non_finite(v) {
-        Some((i, p)) => Err(value_error(format!("{name}[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z))),
+        Some((i, p)) => Err(not_finite(name, i, p)),
         None => Ok(()),
     }
+}
+
+/// The error of row `i` of the array `name`, `p`, not being finite.
+fn not_finite(name: &str, i: usize, p: DVec3) -> PyErr {
+    value_error(format!("{name}[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z))
 }
 
 /// Deforms the rows of `input` into the C-ordered `out` (3 values per row).
@@ -183,7 +194,7 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
             let n = o.len() / 3;
             if let Some(src) = contiguous {
                 let src = &src[3 * start..3 * (start + n)];
-                if !src.iter().all(|x| x.to_f64().is_finite()) {
+                if !all_finite(src) {
                     return (start..start + n).find(|&i| !row(input, i).is_finite());
                 }
                 o.copy_from_slice(src);
@@ -399,8 +410,7 @@ impl Recipe {
                 run(py, threads, || deform_into(&*f, &view, slice))?
             };
             if let Some(i) = bad {
-                let p = row(&view, i);
-                return Err(value_error(format!("points[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z)));
+                return Err(not_finite("points", i, row(&view, i)));
             }
             Ok(out.into_any())
         })
@@ -425,9 +435,18 @@ impl Recipe {
                 value_error(format!("points cannot be deformed in place: {e} (is it a read-only array or view?)"))
             })?;
             let view = rw.as_array_mut();
-            check_finite(&view.view(), "points")?;
-            run(py, threads, || deform_in_place(&*f, view))?;
-            Ok(())
+            // Checked, then deformed, without the GIL and on the threads asked for.
+            let bad = run(py, threads, || {
+                let bad = first_non_finite(&view.view());
+                if bad.is_none() {
+                    deform_in_place(&*f, view);
+                }
+                bad
+            })?;
+            match bad {
+                Some((i, p)) => Err(not_finite("points", i, p)),
+                None => Ok(()),
+            }
         })
     }
 

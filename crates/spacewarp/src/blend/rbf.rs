@@ -98,79 +98,6 @@ impl RbfKernel {
     }
 }
 
-impl RbfKernel {
-    /// φ of every distance whose square is in `d2` (at most [`BLOCK`] of
-    /// them), into `phi`: the batch form of [`Self::eval`], in arithmetic the
-    /// compiler vectorises.
-    #[inline(always)]
-    fn values_from_squares(self, d2: &[f64], r: f64, phi: &mut [f64]) {
-        use crate::math::explog::{exp_block, ln_block};
-        let inv_r2 = 1.0 / (r * r);
-        match self {
-            Self::Gaussian => {
-                let mut t = [0.0; BLOCK];
-                for (t, &d) in t.iter_mut().zip(d2) {
-                    *t = -d * inv_r2;
-                }
-                exp_block(&t[..d2.len()], phi);
-            }
-            Self::MultiQuadratic => {
-                for (p, &d) in phi.iter_mut().zip(d2) {
-                    *p = (d + r * r).sqrt();
-                }
-            }
-            Self::InverseMultiQuadratic => {
-                for (p, &d) in phi.iter_mut().zip(d2) {
-                    *p = 1.0 / (d + r * r).sqrt();
-                }
-            }
-            Self::BeckertWendland => {
-                for (p, &d) in phi.iter_mut().zip(d2) {
-                    let a = d.sqrt() / r;
-                    let m = (1.0 - a).max(0.0);
-                    *p = m * m * m * m * (4.0 * a + 1.0);
-                }
-            }
-            Self::Polyharmonic { k } if k % 2 == 1 => {
-                for (p, &d) in phi.iter_mut().zip(d2) {
-                    let a = d.sqrt() / r;
-                    *p = powi(a, k as i32);
-                }
-            }
-            Self::ThinPlate { .. } | Self::Polyharmonic { .. } => {
-                // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
-                let n = d2.len();
-                let mut a2 = [0.0; BLOCK];
-                for (a, &d) in a2.iter_mut().zip(d2) {
-                    *a = d * inv_r2;
-                }
-                let a2 = &a2[..n];
-                ln_block(a2, phi);
-                let half_k = match self {
-                    Self::ThinPlate { k } => 0.5 * k,
-                    Self::Polyharmonic { k } => 0.5 * f64::from(k),
-                    _ => 1.0,
-                };
-                if half_k == 1.0 {
-                    for (p, &a) in phi.iter_mut().zip(a2) {
-                        *p = if a > 0.0 { a * 0.5 * *p } else { 0.0 };
-                    }
-                } else {
-                    let mut t = [0.0; BLOCK];
-                    for (t, l) in t.iter_mut().zip(phi.iter()) {
-                        *t = half_k * l;
-                    }
-                    let mut pw = [0.0; BLOCK];
-                    exp_block(&t[..n], &mut pw[..n]);
-                    for ((p, &a), &w) in phi.iter_mut().zip(a2).zip(&pw) {
-                        *p = if a > 0.0 { w * 0.5 * *p } else { 0.0 };
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// a^k ln a and its derivative in d = a r, both 0 at a = 0.
 fn log_power(a: f64, k: f64, r: f64) -> (f64, f64) {
     if a <= 0.0 {
@@ -316,15 +243,33 @@ crate::math::simd::kernel!(
     RbfChunk<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk(rbf, points)
 );
 
+/// Adds w φ(‖p_k − x‖) to the accumulators of the `n` points of a block, φ
+/// given as an expression of the squared distance `d2`: one loop of the
+/// distance, the kernel and the sum, which the compiler vectorises.
+macro_rules! add_center {
+    ($n:expr, $p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
+        for k in 0..$n {
+            let (dx, dy, dz) = ($p[0][k] - $x.x, $p[1][k] - $x.y, $p[2][k] - $x.z);
+            let $d2 = (dx * dx + dy * dy) + dz * dz;
+            let f = $phi;
+            $acc[0][k] += $w.x * f;
+            $acc[1][k] += $w.y * f;
+            $acc[2][k] += $w.z * f;
+        }
+    };
+}
+
 /// f of a chunk of points, a block at a time in structure-of-arrays form (one
-/// array per coordinate), so that every loop is a vector loop.
+/// array per coordinate), each control point's term in one vector loop.
 #[inline(always)]
 fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
-    let mut d2 = [0.0; BLOCK];
-    let mut phi = [0.0; BLOCK];
+    use crate::math::explog::{exp_lane, ln_lane};
     let (c, l) = (rbf.constant, rbf.linear);
+    let r = rbf.radius;
+    let (r2, inv_r2) = (r * r, 1.0 / (r * r));
     for block in points.chunks_mut(BLOCK) {
-        let n = block.len();
+        // (At most BLOCK, said so that the loops below carry no bounds checks.)
+        let n = block.len().min(BLOCK);
         let mut p = [[0.0; BLOCK]; 3];
         for (k, q) in block.iter().enumerate() {
             p[0][k] = q.x;
@@ -340,15 +285,47 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
             }
         }
         for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
-            for k in 0..n {
-                let (dx, dy, dz) = (p[0][k] - x.x, p[1][k] - x.y, p[2][k] - x.z);
-                d2[k] = (dx * dx + dy * dy) + dz * dz;
-            }
-            rbf.kernel.values_from_squares(&d2[..n], rbf.radius, &mut phi[..n]);
-            for (a, axis) in acc.iter_mut().enumerate() {
-                let wa = w[a];
-                for k in 0..n {
-                    axis[k] += wa * phi[k];
+            match rbf.kernel {
+                RbfKernel::Gaussian => add_center!(n, p, x, w, acc, |d2| exp_lane(-d2 * inv_r2)),
+                RbfKernel::MultiQuadratic => add_center!(n, p, x, w, acc, |d2| (d2 + r2).sqrt()),
+                RbfKernel::InverseMultiQuadratic => add_center!(n, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
+                RbfKernel::BeckertWendland => add_center!(n, p, x, w, acc, |d2| {
+                    let a = d2.sqrt() / r;
+                    let m = (1.0 - a).max(0.0);
+                    m * m * m * m * (4.0 * a + 1.0)
+                }),
+                RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
+                    add_center!(n, p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
+                }
+                RbfKernel::ThinPlate { .. } | RbfKernel::Polyharmonic { .. } => {
+                    // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
+                    let half_k = match rbf.kernel {
+                        RbfKernel::ThinPlate { k } => 0.5 * k,
+                        RbfKernel::Polyharmonic { k } => 0.5 * f64::from(k),
+                        _ => 1.0,
+                    };
+                    if half_k == 1.0 {
+                        add_center!(n, p, x, w, acc, |d2| {
+                            let a2 = d2 * inv_r2;
+                            let ln_a2 = ln_lane(a2);
+                            if a2 > 0.0 {
+                                a2 * 0.5 * ln_a2
+                            } else {
+                                0.0
+                            }
+                        });
+                    } else {
+                        add_center!(n, p, x, w, acc, |d2| {
+                            let a2 = d2 * inv_r2;
+                            let ln_a2 = ln_lane(a2);
+                            let power = exp_lane(half_k * ln_a2);
+                            if a2 > 0.0 {
+                                power * 0.5 * ln_a2
+                            } else {
+                                0.0
+                            }
+                        });
+                    }
                 }
             }
         }

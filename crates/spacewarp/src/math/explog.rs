@@ -1,6 +1,6 @@
-//! exp and ln of a block of numbers in branch-free arithmetic that the
-//! compiler vectorises, for the RBF kernels (their batch kernels evaluate one
-//! kernel over a block of points, then these).
+//! exp and ln in branch-free arithmetic that the compiler vectorises when
+//! they are called in a loop, for the RBF kernels (their batch kernels
+//! evaluate a kernel for a block of points at once).
 //!
 //! exp: x = k ln 2 + r with |r| ≤ ln 2 / 2 (a two-part Cody–Waite reduction),
 //! e^r by its Taylor series to r¹³ (truncation below 2⁻⁶⁰ there), and 2^k put
@@ -11,12 +11,29 @@
 //! Written here because the standard library's `exp` and `ln` are scalar calls
 //! the compiler cannot vectorise.
 
-/// e^x of every entry of `x`, into `out`; 0 below ln of the smallest normal
-/// number (−708.39: results that would be subnormal are flushed, an absolute
-/// error below 2.3e−308), +∞ above 709.78, NaN for NaN.
+/// e^x of every entry of `x`, into `out` (see [`exp_lane`]).
+#[cfg(test)]
+fn exp_block(x: &[f64], out: &mut [f64]) {
+    for (&v, o) in x.iter().zip(out.iter_mut()) {
+        *o = exp_lane(v);
+    }
+}
+
+/// ln x of every entry of `x`, into `out` (see [`ln_lane`]).
+#[cfg(test)]
+fn ln_block(x: &[f64], out: &mut [f64]) {
+    for (&v, o) in x.iter().zip(out.iter_mut()) {
+        *o = ln_lane(v);
+    }
+}
+
+/// e^x in branch-free arithmetic, for loops the compiler vectorises: 0 below
+/// ln of the smallest normal number (−708.39: results that would be
+/// subnormal are flushed, an absolute error below 2.3e−308), +∞ above
+/// 709.78, NaN for NaN.
 #[inline(always)]
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
-pub(crate) fn exp_block(x: &[f64], out: &mut [f64]) {
+pub(crate) fn exp_lane(v: f64) -> f64 {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
@@ -24,99 +41,92 @@ pub(crate) fn exp_block(x: &[f64], out: &mut [f64]) {
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
     const LOW: f64 = -708.396_418_532_264_1;
     const HIGH: f64 = 709.782_712_893_383_9;
-    for (&v, o) in x.iter().zip(out.iter_mut()) {
-        // max/min rather than clamp: no NaN handling in the hot loop (NaN is
-        // restored below), so the loop vectorises.
-        #[allow(clippy::manual_clamp)]
-        let xc = v.max(LOW).min(HIGH);
-        let shifted = xc * INV_LN2 + SHIFTER;
-        let kf = shifted - SHIFTER;
-        let r = (xc - kf * LN2_HI) - kf * LN2_LO;
-        // Horner by Estrin pairs: shorter dependency chains.
-        let r2 = r * r;
-        let r4 = r2 * r2;
-        let a0 = 1.0 + r;
-        let a1 = 0.5 + r * (1.0 / 6.0);
-        let a2 = 1.0 / 24.0 + r * (1.0 / 120.0);
-        let a3 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
-        let a4 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
-        let a5 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
-        let a6 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
-        let b0 = a0 + r2 * a1;
-        let b1 = a2 + r2 * a3;
-        let b2 = a4 + r2 * a5;
-        let b3 = a6;
-        let p = b0 + r4 * (b1 + r4 * (b2 + r4 * b3));
-        // 2^k from k's bits, in 64-bit integer lanes: k + 1023 in the exponent
-        // field (k in [−1022, 1024]; at 1024, where p < 1, as p · 2 · 2^1023).
-        let k = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
-        let top = kf > 1023.0;
-        let kk = k.wrapping_sub(u64::from(top));
-        let scale = f64::from_bits(kk.wrapping_add(1023) << 52);
-        let y = p * scale * if top { 2.0 } else { 1.0 };
-        *o = if v < LOW {
-            0.0
-        } else if v > HIGH {
-            f64::INFINITY
-        } else {
-            y
-        };
-    }
-    for (&v, o) in x.iter().zip(out.iter_mut()) {
-        if v.is_nan() {
-            *o = v;
-        }
+    // max/min rather than clamp: no NaN test on the way (NaN is given back
+    // by the last select), so loops of it vectorise.
+    #[allow(clippy::manual_clamp)]
+    let xc = v.max(LOW).min(HIGH);
+    let shifted = xc * INV_LN2 + SHIFTER;
+    let kf = shifted - SHIFTER;
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    // Horner by Estrin pairs: shorter dependency chains.
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let a0 = 1.0 + r;
+    let a1 = 0.5 + r * (1.0 / 6.0);
+    let a2 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let a3 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
+    let a4 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
+    let a5 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+    let a6 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let b0 = a0 + r2 * a1;
+    let b1 = a2 + r2 * a3;
+    let b2 = a4 + r2 * a5;
+    let b3 = a6;
+    let p = b0 + r4 * (b1 + r4 * (b2 + r4 * b3));
+    // 2^k from k's bits, in 64-bit integer lanes: k + 1023 in the exponent
+    // field (k in [−1022, 1024]; at 1024, where p < 1, as p · 2 · 2^1023).
+    let k = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
+    let top = kf > 1023.0;
+    let kk = k.wrapping_sub(u64::from(top));
+    let scale = f64::from_bits(kk.wrapping_add(1023) << 52);
+    let y = p * scale * if top { 2.0 } else { 1.0 };
+    if v.is_nan() {
+        v
+    } else if v < LOW {
+        0.0
+    } else if v > HIGH {
+        f64::INFINITY
+    } else {
+        y
     }
 }
 
-/// ln x of every entry of `x`, into `out`; −∞ at 0, NaN below 0 or for NaN,
-/// +∞ at +∞. Subnormal inputs are scaled first.
+/// ln x in branch-free arithmetic, for loops the compiler vectorises: −∞ at
+/// 0, NaN below 0 or for NaN, +∞ at +∞; subnormal inputs are scaled first.
 #[inline(always)]
 #[allow(clippy::unreadable_literal)]
-pub(crate) fn ln_block(x: &[f64], out: &mut [f64]) {
+pub(crate) fn ln_lane(v: f64) -> f64 {
     const LN2: f64 = std::f64::consts::LN_2;
     const TWO54: f64 = 18_014_398_509_481_984.0;
     // 2^52 as bits: or-ing a small integer into its mantissa makes 2^52 + n.
     const TWO52: f64 = 4_503_599_627_370_496.0;
-    for (&v, o) in x.iter().zip(out.iter_mut()) {
-        let tiny = v < f64::MIN_POSITIVE;
-        let w = if tiny { v * TWO54 } else { v };
-        let bits = w.to_bits();
-        let biased = (bits >> 52) & 0x7ff;
-        let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-        let big = m0 > std::f64::consts::SQRT_2;
-        let m = if big { m0 * 0.5 } else { m0 };
-        // The exponent as a float, through the mantissa of 2^52.
-        let ef = (f64::from_bits(TWO52.to_bits() | biased) - TWO52) - 1023.0 + if big { 1.0 } else { 0.0 }
-            - if tiny { 54.0 } else { 0.0 };
-        let s = (m - 1.0) / (m + 1.0);
-        let z = s * s;
-        let mut p = 1.0 / 23.0;
-        for c in [
-            1.0 / 21.0,
-            1.0 / 19.0,
-            1.0 / 17.0,
-            1.0 / 15.0,
-            1.0 / 13.0,
-            1.0 / 11.0,
-            1.0 / 9.0,
-            1.0 / 7.0,
-            1.0 / 5.0,
-            1.0 / 3.0,
-            1.0,
-        ] {
-            p = p * z + c;
-        }
-        let y = ef * LN2 + 2.0 * s * p;
-        *o = if v.is_nan() || v < 0.0 {
-            f64::NAN
-        } else if v == 0.0 {
-            f64::NEG_INFINITY
-        } else if v.is_infinite() {
-            f64::INFINITY
-        } else {
-            y
-        };
+    let tiny = v < f64::MIN_POSITIVE;
+    let w = if tiny { v * TWO54 } else { v };
+    let bits = w.to_bits();
+    let biased = (bits >> 52) & 0x7ff;
+    let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let big = m0 > std::f64::consts::SQRT_2;
+    let m = if big { m0 * 0.5 } else { m0 };
+    // The exponent as a float, through the mantissa of 2^52.
+    let ef = (f64::from_bits(TWO52.to_bits() | biased) - TWO52) - 1023.0 + if big { 1.0 } else { 0.0 }
+        - if tiny { 54.0 } else { 0.0 };
+    let s = (m - 1.0) / (m + 1.0);
+    let z = s * s;
+    let mut p = 1.0 / 23.0;
+    for c in [
+        1.0 / 21.0,
+        1.0 / 19.0,
+        1.0 / 17.0,
+        1.0 / 15.0,
+        1.0 / 13.0,
+        1.0 / 11.0,
+        1.0 / 9.0,
+        1.0 / 7.0,
+        1.0 / 5.0,
+        1.0 / 3.0,
+        1.0,
+    ] {
+        p = p * z + c;
+    }
+    let y = ef * LN2 + 2.0 * s * p;
+    if v.is_nan() || v < 0.0 {
+        f64::NAN
+    } else if v == 0.0 {
+        f64::NEG_INFINITY
+    } else if v.is_infinite() {
+        f64::INFINITY
+    } else {
+        y
     }
 }
 
