@@ -1,8 +1,9 @@
 """Benchmarks of the Python package, each against its reference measured in
 the same run (medians of repeated runs, after a warm-up):
 
-* apply on 10⁶ points against the Rust kernel (`spacewarp bench --kind`, the
-  same example recipe and point count),
+* apply and apply_inplace on 10⁶ random points against the Rust kernel in
+  place (`spacewarp bench --kind K --input`: the same example recipe, on the
+  same points, read from a file),
 * spacewarp.pygem.FFD 4×4×4 on 10⁶ points, every control point moved,
 * spacewarp.pygem.RBF with 50 control points on 10⁵ points, construction included,
 * the memory apply_inplace adds on 10⁷ points (peak resident size),
