@@ -263,7 +263,7 @@ macro_rules! add_center {
 /// array per coordinate), each control point's term in one vector loop.
 #[inline(always)]
 fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
-    use crate::math::explog::{exp_lane, ln_lane};
+    use crate::math::explog::{exp_lane, exp_lane_nonpositive, ln_lane};
     let (c, l) = (rbf.constant, rbf.linear);
     let r = rbf.radius;
     let (r2, inv_r2) = (r * r, 1.0 / (r * r));
@@ -286,7 +286,7 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
         }
         for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
             match rbf.kernel {
-                RbfKernel::Gaussian => add_center!(n, p, x, w, acc, |d2| exp_lane(-d2 * inv_r2)),
+                RbfKernel::Gaussian => add_center!(n, p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
                 RbfKernel::MultiQuadratic => add_center!(n, p, x, w, acc, |d2| (d2 + r2).sqrt()),
                 RbfKernel::InverseMultiQuadratic => add_center!(n, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
                 RbfKernel::BeckertWendland => add_center!(n, p, x, w, acc, |d2| {

@@ -32,19 +32,46 @@ fn ln_block(x: &[f64], out: &mut [f64]) {
 /// subnormal are flushed, an absolute error below 2.3e−308), +∞ above
 /// 709.78, NaN for NaN.
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 pub(crate) fn exp_lane(v: f64) -> f64 {
+    // max/min rather than clamp: no NaN test on the way (NaN is given back
+    // by the last select), so loops of it vectorise.
+    #[allow(clippy::manual_clamp)]
+    let (p, k, kf) = exp_parts(v.max(EXP_LOW).min(EXP_HIGH));
+    // 2^k from k's bits, in 64-bit integer lanes: k + 1023 in the exponent
+    // field (k in [−1022, 1024]; at 1024, where p < 1, as p · 2 · 2^1023).
+    let top = kf > 1023.0;
+    let kk = k.wrapping_sub(u64::from(top));
+    let scale = f64::from_bits(kk.wrapping_add(1023) << 52);
+    let y = p * scale * if top { 2.0 } else { 1.0 };
+    if v.is_nan() {
+        v
+    } else if v < EXP_LOW {
+        0.0
+    } else if v > EXP_HIGH {
+        f64::INFINITY
+    } else {
+        y
+    }
+}
+
+/// Below this, e^x would be subnormal: exp gives 0.
+#[allow(clippy::excessive_precision)]
+const EXP_LOW: f64 = -708.396_418_532_264_1;
+/// Above this, e^x overflows.
+#[allow(clippy::excessive_precision)]
+const EXP_HIGH: f64 = 709.782_712_893_383_9;
+
+/// exp's reduction and polynomial for x in [EXP_LOW, EXP_HIGH]: e^r, the
+/// integer k (as the bits of its shifted form) and k as a float, with
+/// e^x = e^r 2^k.
+#[inline(always)]
+#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+fn exp_parts(xc: f64) -> (f64, u64, f64) {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
     // 1.5 × 2^52: adding it leaves k in the low mantissa bits.
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    const LOW: f64 = -708.396_418_532_264_1;
-    const HIGH: f64 = 709.782_712_893_383_9;
-    // max/min rather than clamp: no NaN test on the way (NaN is given back
-    // by the last select), so loops of it vectorise.
-    #[allow(clippy::manual_clamp)]
-    let xc = v.max(LOW).min(HIGH);
     let shifted = xc * INV_LN2 + SHIFTER;
     let kf = shifted - SHIFTER;
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
@@ -63,21 +90,20 @@ pub(crate) fn exp_lane(v: f64) -> f64 {
     let b2 = a4 + r2 * a5;
     let b3 = a6;
     let p = b0 + r4 * (b1 + r4 * (b2 + r4 * b3));
-    // 2^k from k's bits, in 64-bit integer lanes: k + 1023 in the exponent
-    // field (k in [−1022, 1024]; at 1024, where p < 1, as p · 2 · 2^1023).
-    let k = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
-    let top = kf > 1023.0;
-    let kk = k.wrapping_sub(u64::from(top));
-    let scale = f64::from_bits(kk.wrapping_add(1023) << 52);
-    let y = p * scale * if top { 2.0 } else { 1.0 };
-    if v.is_nan() {
-        v
-    } else if v < LOW {
+    (p, shifted.to_bits().wrapping_sub(SHIFTER.to_bits()), kf)
+}
+
+/// e^x for x ≤ 0 (not NaN): [`exp_lane`]'s arithmetic and bits there, without
+/// its overflow and NaN cases (the Gaussian kernel's −d²/r²).
+#[inline(always)]
+pub(crate) fn exp_lane_nonpositive(v: f64) -> f64 {
+    let (p, k, _) = exp_parts(v.max(EXP_LOW));
+    // k ≤ 0 here: k + 1023 in the exponent field.
+    let scale = f64::from_bits(k.wrapping_add(1023) << 52);
+    if v < EXP_LOW {
         0.0
-    } else if v > HIGH {
-        f64::INFINITY
     } else {
-        y
+        p * scale
     }
 }
 
@@ -163,6 +189,23 @@ mod tests {
         assert_eq!(edge[1], f64::INFINITY);
         assert!(edge[2].is_nan());
         assert_eq!(edge[3], 0.0);
+    }
+
+    #[test]
+    fn exp_of_non_positive_numbers_gives_exp_lanes_bits() {
+        let xs = (0..900_000).map(|i| -f64::from(i) * 0.000_9 - 1e-7 * f64::from(i % 7)).chain([
+            0.0,
+            -0.0,
+            -1e-300,
+            -708.39,
+            -708.396_418_532_264_1,
+            -708.4,
+            -1e6,
+            f64::NEG_INFINITY,
+        ]);
+        for x in xs {
+            assert_eq!(exp_lane_nonpositive(x).to_bits(), exp_lane(x).to_bits(), "exp({x})");
+        }
     }
 
     #[test]
