@@ -878,7 +878,6 @@ fn deform_mesh<'py>(
     }
 }
 
-/// The Rust side of `spacewarp`.
 /// The threads a call without `threads=` deforms on: `RAYON_NUM_THREADS`
 /// when set when the package is first used, else one per CPU.
 #[pyfunction]
@@ -886,6 +885,7 @@ fn default_threads() -> usize {
     rayon::current_num_threads()
 }
 
+/// The Rust side of `spacewarp`.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Recipe>()?;
