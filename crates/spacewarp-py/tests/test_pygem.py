@@ -120,6 +120,7 @@ def test_rbf_matches_pygem(case: dict) -> None:
     weights = np.array(case["weights"])
     assert rbf.weights.shape == weights.shape == (case["n_control_points"] + 4, 3)
     assert np.abs(rbf.weights - weights).max() < 1e-9 * max(1.0, np.abs(weights).max())
+    assert rbf.weights is rbf.weights, "solved once per set of parameters"
 
 
 @pytest.mark.parametrize("case", reference("idw_cases.json"), ids=lambda c: c["name"])

@@ -347,8 +347,13 @@ class RBF(_Cached, Deformation):
     def weights(self) -> np.ndarray:
         """The solved weights, as PyGeM lays them out: an (n + 4, 3) array of
         the kernel weights, the constant, then the rows of the linear part
-        Qᵀ (out = Σ W_i φ(‖x − X_i‖) + c + x Qᵀ)."""
-        return self.recipe()._rbf_weights()
+        Qᵀ (out = Σ W_i φ(‖x − X_i‖) + c + x Qᵀ). Solved once per set of
+        parameters (the solve is cubic in the number of control points)."""
+        recipe = self.recipe()
+        if getattr(self, "_weights_of", None) is not recipe:
+            self._weights = recipe._rbf_weights()
+            self._weights_of = recipe
+        return self._weights
 
     def _spec(self) -> dict[str, Any]:
         unknown = set(self.extra) - {"k"}
