@@ -144,6 +144,20 @@ def test_bad_parameters_name_their_field() -> None:
         spacewarp.Recipe.load("/no/such/recipe.toml")
 
 
+def test_a_number_that_is_not_finite_in_an_array_parameter_is_named() -> None:
+    x = np.random.default_rng(5).uniform(0, 1, (6, 3))
+    y = x.copy()
+    y[4, 2] = np.inf
+    with pytest.raises(ValueError, match=r"deform\[0\]\.deformed\[4\]\[2\]: must be finite"):
+        spacewarp.deformation("rbf", original=x, deformed=y, kernel="gaussian_spline", radius=0.5)
+    # Finite arrays of floats and of integers pass as they are.
+    a = spacewarp.deformation("rbf", original=x, deformed=x + 0.01, kernel="gaussian_spline", radius=0.5)
+    b = spacewarp.deformation("rbf", original=x.tolist(), deformed=(x + 0.01).tolist(), kernel="gaussian_spline", radius=0.5)
+    assert a.to_toml() == b.to_toml()
+    t = spacewarp.deformation("twist", axis="z", range=np.array([0, 1]), angle_deg=np.float64(9))
+    assert t.to_toml() == spacewarp.deformation("twist", axis="z", range=[0, 1], angle_deg=9.0).to_toml()
+
+
 def test_jacobian_matches_finite_differences_and_normals_follow_eq_2() -> None:
     f = spacewarp.Recipe.load(RECIPES / "scodef.toml")
     p = cloud(50, 3) * 0.8
