@@ -10,6 +10,12 @@
 //!   exceeds θ_max, or its fictitious vertex lies farther than L_max/20 from its
 //!   midpoint. The new vertex is made in the pre-step state, on the fictitious
 //!   curve of the pre-step edge, and deformed by f_k (its normal by the co-matrix).
+//!   Where the four new faces would then cross a face nearby (another sheet
+//!   within the curve's bulge: a fold, or a second shape), the edge is split
+//!   at its middle instead, which leaves the surface where it is; a split that
+//!   would cross even there (two faces around one vertex already overlapping)
+//!   is not made. Beyond the survey: in the soak test's sessions most of the
+//!   faces that crossed were made by refinement, not by the steps' moves.
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20. The survivor
@@ -44,7 +50,10 @@
 //! above the collapse threshold L_min/20 and the refinement terminates.
 //!
 //! Vertices are found through a uniform grid of cell L_max, kept up to date under
-//! moves, splits and collapses, so that a step costs what it touches. The mesh is
+//! moves, splits and collapses, so that a step costs what it touches; the
+//! faces with an edge longer than 1.7 L_max (coarse regions no step has
+//! refined, which can reach a box with no vertex near it) are listed apart for
+//! the intersection tests. The mesh is
 //! a corner table (three vertices per face, and for every corner the opposite
 //! corner across its edge); it must be closed and manifold.
 
@@ -248,6 +257,13 @@ pub struct AdaptiveMesh {
     grid: Grid,
     /// Vertices whose two states differ during the current step.
     dirty: Vec<u32>,
+    /// The faces that may have an edge longer than 1.7 L_max (a superset).
+    /// The intersection tests find the faces that reach a box through their
+    /// vertices within L_max of it, which finds every face whose edges are at
+    /// most √3 L_max long (a triangle with a point x and no vertex within e of
+    /// x has an edge longer than √3 e); these are looked at apart (coarse
+    /// regions that no step has refined yet).
+    long_faces: FxHashSet<u32>,
 }
 
 fn angle(a: DVec3, b: DVec3) -> f64 {
@@ -406,7 +422,36 @@ impl AdaptiveMesh {
             twin,
             grid,
             dirty: Vec::new(),
-        })
+            long_faces: FxHashSet::default(),
+        }
+        .with_long_faces())
+    }
+
+    /// The mesh with its long faces listed.
+    fn with_long_faces(mut self) -> Self {
+        self.long_faces = (0..self.faces.len() as u32).filter(|&f| self.is_long(f)).collect();
+        self
+    }
+
+    /// Whether the live face has an edge longer than 1.7 L_max.
+    fn is_long(&self, face: u32) -> bool {
+        let f = face as usize;
+        self.face_alive[f] && {
+            let [a, b, c] = self.faces[f].map(|v| self.pos[v as usize]);
+            let l = 1.7 * self.params.edge_max;
+            (a - b).length_squared().max((b - c).length_squared()).max((c - a).length_squared()) > l * l
+        }
+    }
+
+    /// Lists the long faces around the vertex `v`.
+    fn note_long_around(&mut self, v: u32) {
+        let mut faces = Vec::new();
+        self.for_each_outgoing(v, |e| faces.push(e / 3));
+        for f in faces {
+            if self.is_long(f) {
+                self.long_faces.insert(f);
+            }
+        }
     }
 
     /// The parameters.
@@ -482,6 +527,11 @@ impl AdaptiveMesh {
             self.grid.moved(v, self.pos[i], p);
             self.pos[i] = p;
             self.nrm[i] = n;
+        }
+        let long: Vec<u32> = self.long_faces.iter().copied().filter(|&f| self.is_long(f)).collect();
+        self.long_faces = long.into_iter().collect();
+        for &v in &touched {
+            self.note_long_around(v);
         }
         let mut stats = AdaptiveStats { steps: 1, moved: touched.len(), ..AdaptiveStats::default() };
         let before = self.pos.len();
@@ -684,9 +734,24 @@ impl AdaptiveMesh {
             if !self.touches_support(support.as_ref(), c) || !self.should_split(a as usize, b as usize) {
                 continue;
             }
-            let (pre, pre_n, post, post_n) = self.new_vertex(f, a as usize, b as usize);
+            let (mut pre, mut pre_n, mut post, mut post_n) = self.new_vertex(f, a as usize, b as usize);
             if self.would_be_tiny(c, post) || self.straddles_a_jump(a as usize, b as usize, post) {
                 continue;
+            }
+            if self.split_intersects(c, post) {
+                // The image of the curve's point would cross a nearby sheet
+                // (a fold narrower than the faces' sag): split at the edge's
+                // middle, which leaves the surface where it is.
+                let (i, j) = (a as usize, b as usize);
+                pre = 0.5 * (self.prev_pos[i] + self.prev_pos[j]);
+                pre_n = (self.prev_nrm[i] + self.prev_nrm[j]).try_normalize().unwrap_or(self.prev_nrm[i]);
+                post = 0.5 * (self.pos[i] + self.pos[j]);
+                post_n = (self.nrm[i] + self.nrm[j]).try_normalize().unwrap_or(self.nrm[i]);
+                if self.split_intersects(c, post) {
+                    // Two faces around one vertex already overlap there (a
+                    // crossing the vertex hides): halving them would show it.
+                    continue;
+                }
             }
             let m = self.push_vertex(pre, pre_n, post, post_n);
             self.split(c, m);
@@ -702,6 +767,28 @@ impl AdaptiveMesh {
             queue.extend(around.into_iter().map(|c| key(self, c)));
         }
         splits
+    }
+
+    /// Whether splitting the edge of corner `c` at `at` would make one of the
+    /// four new faces cross a face of the neighbourhood (exact predicates).
+    fn split_intersects(&self, c: u32, at: DVec3) -> bool {
+        let (f, k) = ((c / 3) as usize, (c % 3) as usize);
+        let g = self.twin[c as usize];
+        if g == NONE {
+            return false;
+        }
+        let (f2, k2) = ((g / 3) as usize, (g % 3) as usize);
+        let [v0, v1, v2] = [self.faces[f][k], self.faces[f][(k + 1) % 3], self.faces[f][(k + 2) % 3]];
+        let w = self.faces[f2][(k2 + 2) % 3];
+        // The new vertex's id-to-be: no face holds it yet.
+        let m = self.pos.len() as u32;
+        let p = |v: u32| if v == m { at } else { self.pos[v as usize] };
+        let new: Vec<(u32, [u32; 3], [DVec3; 3])> =
+            [(f, [v0, m, v2]), (f, [m, v1, v2]), (f2, [v1, m, w]), (f2, [m, v0, w])]
+                .into_iter()
+                .map(|(face, ids)| (face as u32, ids, ids.map(p)))
+                .collect();
+        self.faces_intersect(&new, &[], (NONE, NONE))
     }
 
     /// Splits the edge of corner `c` at the new vertex `m`.
@@ -739,6 +826,11 @@ impl AdaptiveMesh {
         link(c3(n2, 1), out_v0w);
         for (v, face) in [(v0, f), (v1, n1), (v2, f), (w, f2), (m, f)] {
             self.vertex_face[v as usize] = face as u32;
+        }
+        for face in [n1, n2] {
+            if self.is_long(face as u32) {
+                self.long_faces.insert(face as u32);
+            }
         }
     }
 
@@ -916,11 +1008,33 @@ impl AdaptiveMesh {
     fn faces_intersect(&self, new: &[(u32, [u32; 3], [DVec3; 3])], removed: &[u32], rename: (u32, u32)) -> bool {
         let Some(bbox) = Aabb::from_points(new.iter().flat_map(|m| m.2)) else { return false };
         let mut near = Vec::new();
-        // A face that reaches the box has a vertex within L_max of it.
+        // A face that reaches the box has a vertex within L_max of it, unless
+        // it is listed as long.
         let reach = bbox.expanded(self.params.edge_max);
         self.grid.query(&reach, &mut near);
         near.retain(|&v| reach.contains(self.pos[v as usize]));
         let mut seen: FxHashSet<u32> = FxHashSet::default();
+        let crosses = |face: u32| {
+            let t = self.faces[face as usize].map(|x| if x == rename.0 { rename.1 } else { x });
+            let q = t.map(|x| self.pos[x as usize]);
+            let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
+            if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()) {
+                return false;
+            }
+            new.iter().any(|(_, ids, p)| {
+                let (plo, phi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+                qlo.cmple(phi).all()
+                    && plo.cmple(qhi).all()
+                    && !ids.iter().any(|i| t.contains(i))
+                    && crate::measure::triangles_intersect(*p, q)
+            })
+        };
+        let candidate = |face: u32, seen: &mut FxHashSet<u32>| {
+            self.face_alive[face as usize]
+                && !removed.contains(&face)
+                && !new.iter().any(|m| m.0 == face)
+                && seen.insert(face)
+        };
         for &v in &near {
             if !self.vertex_alive[v as usize] {
                 continue;
@@ -928,27 +1042,20 @@ impl AdaptiveMesh {
             let mut hit = false;
             self.for_each_outgoing(v, |e| {
                 let face = e / 3;
-                if hit || removed.contains(&face) || !seen.insert(face) || new.iter().any(|m| m.0 == face) {
-                    return;
-                }
-                let t = self.faces[face as usize].map(|x| if x == rename.0 { rename.1 } else { x });
-                let q = t.map(|x| self.pos[x as usize]);
-                let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
-                if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()) {
-                    return;
-                }
-                for (_, ids, p) in new {
-                    let (plo, phi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
-                    if !(qlo.cmple(phi).all() && plo.cmple(qhi).all()) {
-                        continue;
-                    }
-                    if !ids.iter().any(|i| t.contains(i)) && crate::measure::triangles_intersect(*p, q) {
-                        hit = true;
-                        return;
-                    }
+                if !hit && candidate(face, &mut seen) && crosses(face) {
+                    hit = true;
                 }
             });
             if hit {
+                return true;
+            }
+        }
+        // Faces longer than √3 L_max may reach the box with no vertex near it.
+        for &face in &self.long_faces {
+            let q = self.faces[face as usize].map(|x| self.pos[x as usize]);
+            let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
+            if qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all() && candidate(face, &mut seen) && crosses(face)
+            {
                 return true;
             }
         }
@@ -1121,6 +1228,7 @@ impl AdaptiveMesh {
         self.prev_pos[ai] = pre;
         self.prev_nrm[ai] = pre_n;
         self.dirty.push(a);
+        self.note_long_around(a);
     }
 
     /// The lengths of the live edges with both ends in `b` (all edges for `None`).
@@ -1261,6 +1369,52 @@ mod tests {
 
     /// Only closed, manifold, consistently oriented meshes are taken; the
     /// half-edge checks agree with the mesh's topology.
+    /// The new vertex of a split goes on the curve through the edge's ends,
+    /// which bulges past the faces; where another sheet lies in that bulge
+    /// the split is made at the edge's middle instead, and nothing crosses.
+    #[test]
+    fn a_split_beside_another_sheet_stays_off_it() {
+        #[derive(Debug)]
+        struct Still(Aabb);
+        impl Deformation for Still {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                p
+            }
+            fn support(&self) -> Option<Aabb> {
+                Some(self.0)
+            }
+        }
+        // A level-0 icosphere (edges 1.05, chords' middles at radius 0.85)
+        // and a small ball straddling the unit sphere over one edge's middle,
+        // clear of the faces before the step.
+        let big = primitives::icosphere(1.0, 0);
+        let [a, b, _] = big.faces()[0];
+        let (pa, pb) = (big.positions()[a as usize], big.positions()[b as usize]);
+        let dir = (0.5 * (pa + pb)).normalize();
+        let ball = primitives::icosphere(0.05, 1);
+        let mut pos = big.positions().to_vec();
+        let first = pos.len() as u32;
+        pos.extend(ball.positions().iter().map(|p| *p + dir * 0.97));
+        let mut faces = big.faces().to_vec();
+        faces.extend(ball.faces().iter().map(|t| t.map(|v| v + first)));
+        let mut mesh = Mesh::new(pos, faces).unwrap();
+        mesh.recompute_normals();
+        assert_eq!(measure::self_intersections(&mesh), 0);
+        let params = AdaptiveParams::new(0.8);
+        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        // The support holds a but not the ball.
+        let stats = surface.step(&Still(Aabb::cube(pa, 0.3)));
+        assert!(stats.splits > 0);
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0);
+        // Away from the ball the new vertices lie on the curves, past the
+        // chords' middles.
+        let curved =
+            out.positions()[first as usize + ball.vertex_count()..].iter().filter(|p| p.length() > 0.95).count();
+        assert!(curved > 4, "{curved}");
+    }
+
     #[test]
     fn open_bowtie_and_misoriented_meshes_are_refused() {
         let params = AdaptiveParams::new(0.5);

@@ -105,7 +105,7 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
     let params = AdaptiveParams::new(edge_max);
     let mut surface = AdaptiveMesh::new(&start, params).unwrap();
     let mut rng = Rng(seed);
-    let (mut worst, mut worst_per_vertex, mut refused) = (0.0_f64, 0.0_f64, 0);
+    let (mut worst, mut worst_per_vertex, mut refused, mut edge_failures) = (0.0_f64, 0.0_f64, 0, 0);
     for g in 0..gestures {
         let mesh = surface.to_mesh();
         let i = (rng.next() * mesh.vertex_count() as f64) as usize % mesh.vertex_count();
@@ -136,27 +136,45 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
                 first_failing_step(&before, &f, edge_max, params.edge_min)
             )
         };
-        if let Some(what) = failed_check(&surface, f.support().as_ref(), edge_max, params.edge_min) {
-            panic!("{what} after {}", ctx());
+        if let Some(problem) = failed_check(&surface, &step_supports(&f), edge_max, params.edge_min) {
+            // Edge lengths outside the bounds leave a valid surface:
+            // SOAK_KEEP_GOING=1 counts them and goes on (failing at the end).
+            if problem.starts_with("edge") && std::env::var("SOAK_KEEP_GOING").is_ok() {
+                eprintln!("{problem} after level {level}, gesture {g} ({what})");
+                edge_failures += 1;
+            } else {
+                panic!("{problem} after {}", ctx());
+            }
+        }
+        if g % 100 == 99 {
+            eprintln!("level {level}: {} gestures, {} faces, worst gesture {worst:.3} s", g + 1, surface.face_count());
         }
     }
     let end = surface.to_mesh();
     println!(
         "level {level} (L_max {edge_max}): {gestures} gestures ({refused} refused by the library), {} faces at the end, \
-         worst gesture {worst:.3} s, worst {:.2} µs per moved vertex, volume {:.4} of the start",
+         worst gesture {worst:.3} s, worst {:.2} µs per moved vertex, volume {:.4} of the start; closed, manifold, \
+         finite and free of crossings after every gesture; {edge_failures} gestures left an edge outside [L_min/20, L_max]",
         end.faces().len(),
         worst_per_vertex * 1e6,
         measure::volume(&end) / measure::volume(&start)
     );
+    assert_eq!(edge_failures, 0, "gestures that left an edge outside [L_min/20, L_max] in a step's support");
 }
 
-/// The first of the checks that `surface` fails, if any.
-fn failed_check(
-    surface: &AdaptiveMesh,
-    support: Option<&spacewarp::Aabb>,
-    edge_max: f64,
-    edge_min: f64,
-) -> Option<String> {
+/// The supports of the steps of `f` (one box for an unstepped map; none
+/// where a step has no support).
+fn step_supports(f: &dyn Deformation) -> Vec<spacewarp::Aabb> {
+    match f.as_stepped() {
+        Some(s) => (0..s.step_count()).filter_map(|k| s.step(k)).flat_map(step_supports).collect(),
+        None => f.support().into_iter().collect(),
+    }
+}
+
+/// The first of the checks that `surface` fails, if any: the edge lengths are
+/// checked in each of the `supports` (the steps' supports: where the surface
+/// adapts).
+fn failed_check(surface: &AdaptiveMesh, supports: &[spacewarp::Aabb], edge_max: f64, edge_min: f64) -> Option<String> {
     let out = surface.to_mesh();
     let topo = out.topology();
     if !(topo.is_closed() && topo.is_manifold(&out)) {
@@ -169,8 +187,7 @@ fn failed_check(
     if crossings > 0 {
         return Some(format!("{crossings} pairs of faces intersecting"));
     }
-    let b = support?;
-    surface.edge_lengths(Some(b)).into_iter().find_map(|l| {
+    supports.iter().flat_map(|b| surface.edge_lengths(Some(b))).find_map(|l| {
         (l > edge_max * 1.000_001)
             .then(|| format!("edge {l} > L_max"))
             .or_else(|| (l < edge_min / 20.0).then(|| format!("edge {l} < L_min/20")))
@@ -189,12 +206,19 @@ fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64,
     steps(f, &mut all);
     let mut s = before.clone();
     for (k, step) in all.iter().enumerate() {
+        // The smallest det J of the step over the surface's vertices before it
+        // (≤ 0 where the smooth map itself folds).
+        let det = s.to_mesh().positions().iter().map(|p| step.jacobian(*p).determinant()).fold(f64::INFINITY, f64::min);
         s.step(*step);
-        if let Some(what) = failed_check(&s, step.support().as_ref(), edge_max, edge_min) {
-            return format!(", first at its step {k} of {} ({what})", all.len());
+        if let Some(what) = failed_check(&s, &step.support().into_iter().collect::<Vec<_>>(), edge_max, edge_min) {
+            return format!(
+                ", first at its step {k} of {} ({what}; smallest det J of the step at the vertices {det:.3})",
+                all.len()
+            );
         }
     }
-    String::new()
+    let last: Vec<spacewarp::Aabb> = all.iter().filter_map(|s| s.support()).collect();
+    format!(", in no step alone (after them all: {:?})", failed_check(&s, &last, edge_max, edge_min))
 }
 
 fn count() -> usize {
