@@ -1029,6 +1029,12 @@ impl AdaptiveMesh {
                     && crate::measure::triangles_intersect(*p, q)
             })
         };
+        // The cheap test first: most faces near the box miss it.
+        let reaches = |face: u32| {
+            let q = self.faces[face as usize].map(|x| self.pos[x as usize]);
+            let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
+            qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()
+        };
         let candidate = |face: u32, seen: &mut FxHashSet<u32>| {
             self.face_alive[face as usize]
                 && !removed.contains(&face)
@@ -1042,7 +1048,7 @@ impl AdaptiveMesh {
             let mut hit = false;
             self.for_each_outgoing(v, |e| {
                 let face = e / 3;
-                if !hit && candidate(face, &mut seen) && crosses(face) {
+                if !hit && reaches(face) && candidate(face, &mut seen) && crosses(face) {
                     hit = true;
                 }
             });
@@ -1052,10 +1058,7 @@ impl AdaptiveMesh {
         }
         // Faces longer than √3 L_max may reach the box with no vertex near it.
         for &face in &self.long_faces {
-            let q = self.faces[face as usize].map(|x| self.pos[x as usize]);
-            let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
-            if qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all() && candidate(face, &mut seen) && crosses(face)
-            {
+            if reaches(face) && candidate(face, &mut seen) && crosses(face) {
                 return true;
             }
         }
