@@ -3,7 +3,7 @@
 //! tools, swirling pulls, mirrored simultaneous tools, tools smaller and
 //! larger than the shape — on a fine and on a coarse start sphere, checking
 //! after every gesture that the surface is closed, manifold, free of
-//! self-intersections and of NaN, and that every edge inside the gesture's
+//! self-intersections and of NaN, and that every edge inside a step's
 //! support is within [L_min/20, L_max].
 //!
 //! Ignored by default (minutes); `scripts/soak.sh [GESTURES]` runs it in
@@ -12,13 +12,19 @@
 //! flips. A failure names the gesture, its recipe, and the step of the
 //! gesture after which the check first fails.
 //!
+//! `SOAK_KEEP_GOING=1` counts the gestures that leave an edge outside the
+//! bounds (the surface is still valid) and goes on, failing at the end.
+//!
 //! Where it stands: neither session reaches 1 000 gestures yet. The coarse
 //! one made faces cross after 13 to 24 gestures (seeds 3–6) until degenerate
-//! faces were collapsed and slivers flipped, and after 41 to 58 since; the
-//! fine one after 38. What is left crosses in a step's move or refinement,
-//! between faces of two nearby sheets or of one sheet folded onto itself at
-//! the scale of L_min/20: the smooth map of a step is one-to-one, its
-//! piecewise-linear image need not be.
+//! faces were collapsed and slivers flipped, after 41 to 58 since (seed 2:
+//! 42), and after 147 (seed 2) since splits stay off nearby sheets; the fine
+//! one after 38, and no longer in 100 gestures (447 184 faces at the end).
+//! Most crossings were made by refinement, a few remain (in the coarse
+//! session's 147th gesture, under a rigid rotation: a step's refinement or
+//! decimation). Edges below L_min/20 are left in a few gestures of each
+//! session (6 of 147 coarse, 7 of 100 fine): collapses refused by their
+//! checks.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
