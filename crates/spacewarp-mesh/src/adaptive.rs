@@ -445,13 +445,13 @@ impl AdaptiveMesh {
 
     /// Lists the long faces around the vertex `v`.
     fn note_long_around(&mut self, v: u32) {
-        let mut faces = Vec::new();
-        self.for_each_outgoing(v, |e| faces.push(e / 3));
-        for f in faces {
-            if self.is_long(f) {
-                self.long_faces.insert(f);
+        let mut long = std::mem::take(&mut self.long_faces);
+        self.for_each_outgoing(v, |e| {
+            if self.is_long(e / 3) {
+                long.insert(e / 3);
             }
-        }
+        });
+        self.long_faces = long;
     }
 
     /// The parameters.
@@ -528,8 +528,9 @@ impl AdaptiveMesh {
             self.pos[i] = p;
             self.nrm[i] = n;
         }
-        let long: Vec<u32> = self.long_faces.iter().copied().filter(|&f| self.is_long(f)).collect();
-        self.long_faces = long.into_iter().collect();
+        let mut long = std::mem::take(&mut self.long_faces);
+        long.retain(|&f| self.is_long(f));
+        self.long_faces = long;
         for &v in &touched {
             self.note_long_around(v);
         }
@@ -783,11 +784,8 @@ impl AdaptiveMesh {
         // The new vertex's id-to-be: no face holds it yet.
         let m = self.pos.len() as u32;
         let p = |v: u32| if v == m { at } else { self.pos[v as usize] };
-        let new: Vec<(u32, [u32; 3], [DVec3; 3])> =
-            [(f, [v0, m, v2]), (f, [m, v1, v2]), (f2, [v1, m, w]), (f2, [m, v0, w])]
-                .into_iter()
-                .map(|(face, ids)| (face as u32, ids, ids.map(p)))
-                .collect();
+        let new = [(f, [v0, m, v2]), (f, [m, v1, v2]), (f2, [v1, m, w]), (f2, [m, v0, w])]
+            .map(|(face, ids)| (face as u32, ids, ids.map(p)));
         self.faces_intersect(&new, &[], (NONE, NONE))
     }
 
@@ -1271,21 +1269,25 @@ mod tests {
         (p, f.to_vec())
     }
 
+    /// The identity with a support: a step that moves nothing and adapts
+    /// the surface inside the box.
+    #[derive(Debug)]
+    struct Still(Aabb);
+
+    impl Deformation for Still {
+        fn apply(&self, p: DVec3) -> DVec3 {
+            p
+        }
+        fn support(&self) -> Option<Aabb> {
+            Some(self.0)
+        }
+    }
+
     /// A tiny edge (below L_min/20) beside a vertex of valence 3 breaks the
     /// link condition; the vertex is collapsed into a neighbour first, and
     /// then the edge goes (found by the soak test, level 4, gesture 44).
     #[test]
     fn a_tiny_edge_beside_a_valence_3_vertex_is_still_collapsed() {
-        #[derive(Debug)]
-        struct Still(Aabb);
-        impl Deformation for Still {
-            fn apply(&self, p: DVec3) -> DVec3 {
-                p
-            }
-            fn support(&self) -> Option<Aabb> {
-                Some(self.0)
-            }
-        }
         let sphere = primitives::icosphere(1.0, 2);
         let mut pos = sphere.positions().to_vec();
         let mut faces = sphere.faces().to_vec();
@@ -1314,16 +1316,6 @@ mod tests {
     /// leaves the surface where it was (found by the soak test).
     #[test]
     fn a_cap_in_a_flat_region_is_removed_without_moving_the_surface() {
-        #[derive(Debug)]
-        struct Still(Aabb);
-        impl Deformation for Still {
-            fn apply(&self, p: DVec3) -> DVec3 {
-                p
-            }
-            fn support(&self) -> Option<Aabb> {
-                Some(self.0)
-            }
-        }
         let cube = primitives::cuboid([1.0, 1.0, 1.0], 8);
         let mut pos = cube.positions().to_vec();
         let faces = cube.faces().to_vec();
@@ -1377,16 +1369,6 @@ mod tests {
     /// the split is made at the edge's middle instead, and nothing crosses.
     #[test]
     fn a_split_beside_another_sheet_stays_off_it() {
-        #[derive(Debug)]
-        struct Still(Aabb);
-        impl Deformation for Still {
-            fn apply(&self, p: DVec3) -> DVec3 {
-                p
-            }
-            fn support(&self) -> Option<Aabb> {
-                Some(self.0)
-            }
-        }
         // A level-0 icosphere (edges 1.05, chords' middles at radius 0.85)
         // and a small ball straddling the unit sphere over one edge's middle,
         // clear of the faces before the step.
