@@ -18,7 +18,9 @@
 //! Where it stands: neither session reaches 1 000 gestures yet. The coarse
 //! one made faces cross after 13 to 24 gestures (seeds 3–6) until degenerate
 //! faces were collapsed and slivers flipped, after 41 to 58 since (seed 2:
-//! 42), and after 147 (seed 2) since splits stay off nearby sheets; the fine
+//! 42), and after 147 (seed 2; seed 3: 44, was 41) since splits stay off
+//! nearby sheets — both under the rotation of a ball larger than a third of
+//! the shape; the fine
 //! one after 38, and no longer in 100 gestures (447 184 faces at the end).
 //! Most crossings were made by refinement, a few remain (in the coarse
 //! session's 147th gesture, under a rigid rotation: a step's refinement or
