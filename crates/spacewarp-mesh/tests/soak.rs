@@ -17,16 +17,16 @@
 //!
 //! Where it stands: neither session reaches 1 000 gestures yet. The coarse
 //! one made faces cross after 13 to 24 gestures (seeds 3–6) until degenerate
-//! faces were collapsed and slivers flipped, after 41 to 58 since (seed 2:
-//! 42), and after 147 (seed 2; seed 3: 44, was 41) since splits stay off
-//! nearby sheets — both under the rotation of a ball larger than a third of
-//! the shape; the fine
-//! one after 38, and no longer in 100 gestures (447 184 faces at the end).
-//! Most crossings were made by refinement, a few remain (in the coarse
-//! session's 147th gesture, under a rigid rotation: a step's refinement or
-//! decimation). Edges below L_min/20 are left in a few gestures of each
-//! session (6 of 147 coarse, 7 of 100 fine): collapses refused by their
-//! checks.
+//! faces were collapsed and slivers flipped, and after 41 to 58 since (seed
+//! 2: 42). Since splits stay off nearby sheets it goes to 147 gestures with
+//! seed 2, but only to 44 with seed 3 (was 41). The fine one made faces cross
+//! after 38 gestures, and no longer does in 100 (447 184 faces at the end).
+//! Most crossings were made by refinement. The two left come under the
+//! rotation of a ball larger than a third of the shape. Splits, collapses and
+//! flips are all tested against nearby faces, so those crossings most
+//! probably come from a step's move. Edges below L_min/20 are left in a few
+//! gestures of each session (6 of 147 coarse, 7 of 100 fine), where every
+//! collapse is refused by its checks.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
