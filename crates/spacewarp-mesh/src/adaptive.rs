@@ -53,9 +53,9 @@
 //! moves, splits and collapses, so that a step costs what it touches; the
 //! faces with an edge longer than 1.7 L_max (coarse regions no step has
 //! refined, which can reach a box with no vertex near it) are listed apart for
-//! the intersection tests. The mesh is
-//! a corner table (three vertices per face, and for every corner the opposite
-//! corner across its edge); it must be closed and manifold.
+//! the intersection tests. The mesh is a corner table (three vertices per
+//! face, and for every corner the opposite corner across its edge); it must
+//! be closed and manifold.
 
 use crate::Mesh;
 use glam::DVec3;
@@ -1012,11 +1012,13 @@ impl AdaptiveMesh {
         self.grid.query(&reach, &mut near);
         near.retain(|&v| reach.contains(self.pos[v as usize]));
         let mut seen: FxHashSet<u32> = FxHashSet::default();
-        let crosses = |face: u32| {
+        // The face's box first (most faces near the box miss it), then each
+        // face once, then the exact tests.
+        let crosses = |face: u32, seen: &mut FxHashSet<u32>| {
             let t = self.faces[face as usize].map(|x| if x == rename.0 { rename.1 } else { x });
             let q = t.map(|x| self.pos[x as usize]);
             let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
-            if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()) {
+            if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all() && seen.insert(face)) {
                 return false;
             }
             new.iter().any(|(_, ids, p)| {
@@ -1027,18 +1029,8 @@ impl AdaptiveMesh {
                     && crate::measure::triangles_intersect(*p, q)
             })
         };
-        // The cheap test first: most faces near the box miss it.
-        let reaches = |face: u32| {
-            let q = self.faces[face as usize].map(|x| self.pos[x as usize]);
-            let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
-            qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()
-        };
-        let candidate = |face: u32, seen: &mut FxHashSet<u32>| {
-            self.face_alive[face as usize]
-                && !removed.contains(&face)
-                && !new.iter().any(|m| m.0 == face)
-                && seen.insert(face)
-        };
+        let candidate =
+            |face: u32| self.face_alive[face as usize] && !removed.contains(&face) && !new.iter().any(|m| m.0 == face);
         for &v in &near {
             if !self.vertex_alive[v as usize] {
                 continue;
@@ -1046,7 +1038,7 @@ impl AdaptiveMesh {
             let mut hit = false;
             self.for_each_outgoing(v, |e| {
                 let face = e / 3;
-                if !hit && reaches(face) && candidate(face, &mut seen) && crosses(face) {
+                if !hit && candidate(face) && crosses(face, &mut seen) {
                     hit = true;
                 }
             });
@@ -1056,7 +1048,7 @@ impl AdaptiveMesh {
         }
         // Faces longer than √3 L_max may reach the box with no vertex near it.
         for &face in &self.long_faces {
-            if reaches(face) && candidate(face, &mut seen) && crosses(face) {
+            if candidate(face) && crosses(face, &mut seen) {
                 return true;
             }
         }
@@ -1362,8 +1354,6 @@ mod tests {
         assert!((crate::measure::volume(&out) - 8.0).abs() < 1e-12, "{}", crate::measure::volume(&out));
     }
 
-    /// Only closed, manifold, consistently oriented meshes are taken; the
-    /// half-edge checks agree with the mesh's topology.
     /// The new vertex of a split goes on the curve through the edge's ends,
     /// which bulges past the faces; where another sheet lies in that bulge
     /// the split is made at the edge's middle instead, and nothing crosses.
@@ -1400,6 +1390,8 @@ mod tests {
         assert!(curved > 4, "{curved}");
     }
 
+    /// Only closed, manifold, consistently oriented meshes are taken; the
+    /// half-edge checks agree with the mesh's topology.
     #[test]
     fn open_bowtie_and_misoriented_meshes_are_refused() {
         let params = AdaptiveParams::new(0.5);

@@ -57,18 +57,20 @@ def _plain(value: Any, path: str = "") -> Any:
     """numpy values as plain Python ones, for JSON; a number that is not
     finite raises ValueError naming its field."""
     if isinstance(value, _np.ndarray):
-        if value.dtype.kind in "fiu" and (value.dtype.kind != "f" or bool(_np.isfinite(value).all())):
-            # Numbers all finite: the nested lists as they are.
-            return value.tolist()
+        # Integers, or floats all finite: the nested lists as they are.
+        kind = value.dtype.kind
+        plain = kind in "iu" or (kind == "f" and bool(_np.isfinite(value).all()))
         value = value.tolist()
+        if plain:
+            return value
     elif isinstance(value, _np.generic):
         value = value.item()
     if isinstance(value, float) and not _math.isfinite(value):
         raise ValueError(f"{path or 'value'}: must be finite, got {value}")
-    if isinstance(value, dict) or (not isinstance(value, (list, tuple, str, int, float)) and isinstance(value, Mapping)):
-        return {str(k): _plain(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [_plain(v, f"{path}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
     return value
 
 
