@@ -293,7 +293,8 @@ impl Deformation for Wires {
                 (s + d * w, t + w)
             }),
             WireBlending::Influence { m } => each.fold((DVec3::ZERO, 0.0), |(s, t), (d, f)| {
-                let w = powf(f, m);
+                // 0^m = 0 (m > 0), and a wire that does not reach p leaves it (d = 0).
+                let w = if f == 0.0 { 0.0 } else { powf(f, m) };
                 (s + d * w, t + w)
             }),
             WireBlending::Product { m } => {

@@ -43,6 +43,68 @@ pub struct Curve {
     boxes: Vec<crate::Aabb>,
     /// Per segment, its Bézier control points over its local parameter [0, 1].
     hulls: Vec<Poly>,
+    /// Per segment, the four vectors [`Curve::eval`] combines: a B-spline's
+    /// four points around it ([`Curve::neighbours`]); a Catmull–Rom segment's
+    /// twice power-basis coefficients (2p₁, p₂ − p₀, 2p₀ − 5p₁ + 4p₂ − p₃,
+    /// 3p₁ − p₀ − 3p₂ + p₃).
+    quads: Vec<[DVec3; 4]>,
+    /// The halvings of every segment's Bézier polygon in the closest-point
+    /// search, made once: they depend on the curve alone, not on the point.
+    pieces: Vec<Piece>,
+    /// Per segment, the index of its whole piece in `pieces` (curved kinds).
+    roots: Vec<u32>,
+}
+
+/// A piece of a segment in the closest-point subdivision: the box of its
+/// Bézier polygon, its local parameters, its chord and, unless it is flat,
+/// its two halves.
+#[derive(Clone, Debug, PartialEq)]
+struct Piece {
+    lo: DVec3,
+    hi: DVec3,
+    t0: f64,
+    t1: f64,
+    a: DVec3,
+    chord: DVec3,
+    len2: f64,
+    halves: Option<(u32, u32)>,
+}
+
+impl Piece {
+    /// The squared distance from p to the piece's box.
+    fn box_distance2(&self, p: DVec3) -> f64 {
+        (self.lo - p).max(p - self.hi).max(DVec3::ZERO).length_squared()
+    }
+}
+
+/// The pieces of the Bézier polygon `ctrl` over [t0, t1], halved until flat
+/// (or `DEPTH` halvings deep), appended to `out`: the index of the whole.
+fn subdivide(ctrl: &[DVec3], t0: f64, t1: f64, depth: u32, out: &mut Vec<Piece>) -> u32 {
+    let (lo, hi) = ctrl
+        .iter()
+        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), q| (a.min(*q), b.max(*q)));
+    let (a, b) = (ctrl[0], ctrl[ctrl.len() - 1]);
+    let chord = b - a;
+    let len2 = chord.length_squared();
+    let bulge = ctrl
+        .iter()
+        .map(|q| {
+            let w = *q - a;
+            (w - chord * (w.dot(chord) / len2.max(1e-300))).length_squared()
+        })
+        .fold(0.0, f64::max);
+    let index = u32::try_from(out.len()).unwrap_or(u32::MAX);
+    out.push(Piece { lo, hi, t0, t1, a, chord, len2, halves: None });
+    if depth < DEPTH && bulge > FLAT * FLAT * len2 {
+        let (left, right) = split(ctrl, 0.5);
+        let tm = 0.5 * (t0 + t1);
+        let l = subdivide(&left, t0, tm, depth + 1, out);
+        let r = subdivide(&right, tm, t1, depth + 1, out);
+        if let Some(piece) = out.get_mut(index as usize) {
+            piece.halves = Some((l, r));
+        }
+    }
+    index
 }
 
 /// A Bézier control polygon, inline up to a cubic's 4 points.
@@ -69,7 +131,25 @@ impl Curve {
         if let Some(i) = points.windows(2).position(|w| w[0] == w[1]) {
             return Err(ParamError::invalid(&format!("points[{}]", i + 1), "repeats the point before it"));
         }
-        let mut c = Self { points, kind, boxes: Vec::new(), hulls: Vec::new() };
+        let mut c = Self {
+            points,
+            kind,
+            boxes: Vec::new(),
+            hulls: Vec::new(),
+            quads: Vec::new(),
+            pieces: Vec::new(),
+            roots: Vec::new(),
+        };
+        c.quads = (0..c.points.len() - 1)
+            .map(|i| {
+                let (p0, p1, p2, p3) = c.neighbours(i);
+                if kind == CurveKind::CatmullRom {
+                    [2.0 * p1, p2 - p0, 2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3, 3.0 * p1 - p0 - 3.0 * p2 + p3]
+                } else {
+                    [p0, p1, p2, p3]
+                }
+            })
+            .collect();
         c.hulls = (0..c.points.len() - 1)
             .map(|i| {
                 let (p0, p1, p2, p3) = c.neighbours(i);
@@ -98,6 +178,11 @@ impl Curve {
             .iter()
             .map(|h| crate::Aabb::from_points(h.iter().copied()).unwrap_or(crate::Aabb::new(h[0], h[0])))
             .collect();
+        if kind != CurveKind::Polyline {
+            let mut pieces = Vec::new();
+            c.roots = c.hulls.iter().map(|h| subdivide(h, 0.0, 1.0, 0, &mut pieces)).collect();
+            c.pieces = pieces;
+        }
         Ok(c)
     }
 
@@ -149,19 +234,21 @@ impl Curve {
     /// The segment and local parameter of u (clamped to the curve).
     fn segment(&self, u: f64) -> (usize, f64) {
         let u = u.clamp(0.0, self.end());
-        let i = (u.floor() as usize).min(self.points.len() - 2);
+        // u ≥ 0 (or NaN, which casts to 0 as its floor does): the cast truncates to its floor.
+        let i = (u as usize).min(self.points.len() - 2);
         (i, u - i as f64)
     }
 
     /// C(u) and C′(u).
     #[must_use]
+    #[inline]
     pub fn eval(&self, u: f64) -> (DVec3, DVec3) {
         let (i, t) = self.segment(u);
         let p = &self.points;
         match self.kind {
             CurveKind::Polyline => (p[i] + (p[i + 1] - p[i]) * t, p[i + 1] - p[i]),
             CurveKind::BSpline => {
-                let (p0, p1, p2, p3) = self.neighbours(i);
+                let [p0, p1, p2, p3] = self.quads[i];
                 let s = 1.0 - t;
                 let pos = (p0 * (s * s * s)
                     + p1 * (3.0 * t * t * t - 6.0 * t * t + 4.0)
@@ -188,19 +275,36 @@ impl Curve {
                 (a * (1.0 - tg) + b * tg, b - a)
             }
             CurveKind::CatmullRom => {
-                let (p0, p1, p2, p3) = self.neighbours(i);
+                let [c0, c1, c2, c3] = self.quads[i];
                 let (t2, t3) = (t * t, t * t * t);
-                let pos = 0.5
-                    * ((2.0 * p1)
-                        + (p2 - p0) * t
-                        + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t2
-                        + (3.0 * p1 - p0 - 3.0 * p2 + p3) * t3);
-                let tan = 0.5
-                    * ((p2 - p0)
-                        + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * (2.0 * t)
-                        + (3.0 * p1 - p0 - 3.0 * p2 + p3) * (3.0 * t2));
+                let pos = 0.5 * (c0 + c1 * t + c2 * t2 + c3 * t3);
+                let tan = 0.5 * (c1 + c2 * (2.0 * t) + c3 * (3.0 * t2));
                 (pos, tan)
             }
+        }
+    }
+
+    /// C(u) alone, as [`Curve::eval`] gives it.
+    #[inline]
+    fn position(&self, u: f64) -> DVec3 {
+        match self.kind {
+            CurveKind::CatmullRom => {
+                let (i, t) = self.segment(u);
+                let [c0, c1, c2, c3] = self.quads[i];
+                let (t2, t3) = (t * t, t * t * t);
+                0.5 * (c0 + c1 * t + c2 * t2 + c3 * t3)
+            }
+            CurveKind::BSpline => {
+                let (i, t) = self.segment(u);
+                let [p0, p1, p2, p3] = self.quads[i];
+                let s = 1.0 - t;
+                (p0 * (s * s * s)
+                    + p1 * (3.0 * t * t * t - 6.0 * t * t + 4.0)
+                    + p2 * (-3.0 * t * t * t + 3.0 * t * t + 3.0 * t + 1.0)
+                    + p3 * (t * t * t))
+                    / 6.0
+            }
+            CurveKind::Polyline | CurveKind::Bezier => self.eval(u).0,
         }
     }
 
@@ -223,76 +327,74 @@ impl Curve {
     #[must_use]
     pub fn closest_within(&self, p: DVec3, limit: f64) -> Option<(f64, f64)> {
         let pts = &self.points;
-        let mut order: Vec<(f64, usize)> =
-            (0..pts.len() - 1).map(|i| (self.box_distance(i, p), i)).filter(|e| e.0 <= limit).collect();
+        let mut order: smallvec::SmallVec<[(f64, usize); 16]> = smallvec::SmallVec::new();
+        for i in 0..pts.len() - 1 {
+            let lower = self.box_distance(i, p);
+            if lower <= limit {
+                order.push((lower, i));
+            }
+        }
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         // (squared distance, parameter): the parameter stays NaN until a point within the limit is found.
         let cap = limit * limit;
         let mut best = (if cap.is_finite() { cap * (1.0 + 1e-12) } else { f64::INFINITY }, f64::NAN);
-        let mut stack = Vec::new();
-        let mut flat: Vec<(f64, f64, f64)> = Vec::new();
-        for (lower, i) in order {
+        // Depth-first, two pieces pushed per halving: never more than DEPTH + 2 waiting.
+        let mut stack = [(0_u32, 0.0_f64); DEPTH as usize + 2];
+        let mut flat: smallvec::SmallVec<[(f64, f64, f64); 16]> = smallvec::SmallVec::new();
+        for &(lower, i) in &order {
             if lower * lower > best.0 {
                 break;
             }
-            match self.kind {
-                CurveKind::Polyline => {
-                    let ab = pts[i + 1] - pts[i];
-                    let t = ((p - pts[i]).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-                    let d = (pts[i] + ab * t - p).length_squared();
-                    if d < best.0 {
-                        best = (d, i as f64 + t);
-                    }
+            if self.kind == CurveKind::Polyline {
+                let ab = pts[i + 1] - pts[i];
+                let t = ((p - pts[i]).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                let d = (pts[i] + ab * t - p).length_squared();
+                if d < best.0 {
+                    best = (d, i as f64 + t);
                 }
-                CurveKind::CatmullRom | CurveKind::BSpline | CurveKind::Bezier => {
-                    // Crespin's subdivision: halve the segment's Bézier polygon, nearer half first, skipping the
-                    // pieces whose box is farther than the best point found, down to flat pieces; the point of
-                    // a flat piece nearest to p is near its chord's. The flat pieces that may still hold the
-                    // minimum are refined by Newton at the end.
-                    stack.clear();
-                    stack.push((self.hulls[i].clone(), 0.0_f64, 1.0_f64, 0_u32));
-                    flat.clear();
-                    while let Some((ctrl, t0, t1, depth)) = stack.pop() {
-                        if box_distance2(&ctrl, p) > best.0 {
-                            continue;
-                        }
-                        let (a, b) = (ctrl[0], ctrl[ctrl.len() - 1]);
-                        let chord = b - a;
-                        let len2 = chord.length_squared();
-                        let bulge = ctrl
-                            .iter()
-                            .map(|q| {
-                                let w = *q - a;
-                                (w - chord * (w.dot(chord) / len2.max(1e-300))).length_squared()
-                            })
-                            .fold(0.0, f64::max);
-                        if depth >= DEPTH || bulge <= FLAT * FLAT * len2 {
-                            let s = if len2 > 0.0 { ((p - a).dot(chord) / len2).clamp(0.0, 1.0) } else { 0.5 };
-                            let u = i as f64 + t0 + s * (t1 - t0);
-                            let d = (self.eval(u).0 - p).length_squared();
-                            if d < best.0 {
-                                best = (d, u);
-                            }
-                            flat.push((box_distance2(&ctrl, p), i as f64 + t0, i as f64 + t1));
-                            continue;
-                        }
-                        let (left, right) = split(&ctrl, 0.5);
-                        let tm = 0.5 * (t0 + t1);
-                        let (near, far) = if box_distance2(&left, p) <= box_distance2(&right, p) {
-                            ((left, t0, tm), (right, tm, t1))
-                        } else {
-                            ((right, tm, t1), (left, t0, tm))
-                        };
-                        stack.push((far.0, far.1, far.2, depth + 1));
-                        stack.push((near.0, near.1, near.2, depth + 1));
+                continue;
+            }
+            // Crespin's subdivision over the segment's pieces (made once, in `new`): nearer half first,
+            // skipping the pieces whose box is farther than the best point found, down to flat pieces;
+            // the point of a flat piece nearest to p is near its chord's. The flat pieces that may still
+            // hold the minimum are refined by Newton at the end.
+            let Some(&root) = self.roots.get(i) else { continue };
+            let Some(whole) = self.pieces.get(root as usize) else { continue };
+            stack[0] = (root, whole.box_distance2(p));
+            let mut waiting = 1;
+            flat.clear();
+            while waiting > 0 {
+                waiting -= 1;
+                let (k, lower) = stack[waiting];
+                if lower > best.0 {
+                    continue;
+                }
+                let piece = &self.pieces[k as usize];
+                let Some((l, r)) = piece.halves else {
+                    let s = if piece.len2 > 0.0 {
+                        ((p - piece.a).dot(piece.chord) / piece.len2).clamp(0.0, 1.0)
+                    } else {
+                        0.5
+                    };
+                    let u = i as f64 + piece.t0 + s * (piece.t1 - piece.t0);
+                    let d = (self.position(u) - p).length_squared();
+                    if d < best.0 {
+                        best = (d, u);
                     }
-                    for &(lower, lo, hi) in &flat {
-                        if lower <= best.0 {
-                            let (d, u) = self.newton(p, lo, hi);
-                            if d < best.0 {
-                                best = (d, u);
-                            }
-                        }
+                    flat.push((lower, i as f64 + piece.t0, i as f64 + piece.t1));
+                    continue;
+                };
+                let (dl, dr) = (self.pieces[l as usize].box_distance2(p), self.pieces[r as usize].box_distance2(p));
+                let (near, far) = if dl <= dr { ((l, dl), (r, dr)) } else { ((r, dr), (l, dl)) };
+                stack[waiting] = far;
+                stack[waiting + 1] = near;
+                waiting += 2;
+            }
+            for &(lower, lo, hi) in &flat {
+                if lower <= best.0 {
+                    let (d, u) = self.newton(p, lo, hi);
+                    if d < best.0 {
+                        best = (d, u);
                     }
                 }
             }
@@ -305,8 +407,9 @@ impl Curve {
     /// (C(u) − p)·C′(u) = 0 from the middle, kept in the interval, against
     /// both ends.
     fn newton(&self, p: DVec3, lo: f64, hi: f64) -> (f64, f64) {
-        let dist = |u: f64| (self.eval(u).0 - p).length_squared();
-        let mut best = if dist(lo) <= dist(hi) { (dist(lo), lo) } else { (dist(hi), hi) };
+        let dist = |u: f64| (self.position(u) - p).length_squared();
+        let (at_lo, at_hi) = (dist(lo), dist(hi));
+        let mut best = if at_lo <= at_hi { (at_lo, lo) } else { (at_hi, hi) };
         let mut u = 0.5 * (lo + hi);
         // [lo, hi] lies in one segment, whose Bézier polygon gives C, C′ and C″ at once.
         let (i, _) = self.segment(u);
@@ -347,16 +450,9 @@ impl Curve {
     }
 }
 
-/// The squared distance from p to the box of the points.
-fn box_distance2(points: &[DVec3], p: DVec3) -> f64 {
-    let (lo, hi) = points
-        .iter()
-        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), q| (a.min(*q), b.max(*q)));
-    (lo - p).max(p - hi).max(DVec3::ZERO).length_squared()
-}
-
 /// C(t), C′(t) and C″(t) of a Bézier control polygon, by de Casteljau's
 /// algorithm down to its last three points.
+#[inline]
 fn bezier_derivatives(ctrl: &[DVec3], t: f64) -> (DVec3, DVec3, DVec3) {
     let n = ctrl.len() - 1;
     if n == 0 {
@@ -365,16 +461,22 @@ fn bezier_derivatives(ctrl: &[DVec3], t: f64) -> (DVec3, DVec3, DVec3) {
     if n == 1 {
         return (ctrl[0] * (1.0 - t) + ctrl[1] * t, ctrl[1] - ctrl[0], DVec3::ZERO);
     }
-    let mut level: Poly = ctrl.into();
-    for j in 0..n - 2 {
-        for k in 0..n - j {
-            level[k] = level[k] * (1.0 - t) + level[k + 1] * t;
+    let s = 1.0 - t;
+    let (a, b, c) = if let &[q0, q1, q2, q3] = ctrl {
+        // A cubic (every kind but long Bézier curves): its one level written out.
+        (q0 * s + q1 * t, q1 * s + q2 * t, q2 * s + q3 * t)
+    } else {
+        let mut level: Poly = ctrl.into();
+        for j in 0..n - 2 {
+            for k in 0..n - j {
+                level[k] = level[k] * s + level[k + 1] * t;
+            }
         }
-    }
-    let (a, b, c) = (level[0], level[1], level[2]);
-    let (l, r) = (a * (1.0 - t) + b * t, b * (1.0 - t) + c * t);
+        (level[0], level[1], level[2])
+    };
+    let (l, r) = (a * s + b * t, b * s + c * t);
     let nf = n as f64;
-    (l * (1.0 - t) + r * t, (r - l) * nf, (a - 2.0 * b + c) * (nf * (nf - 1.0)))
+    (l * s + r * t, (r - l) * nf, (a - 2.0 * b + c) * (nf * (nf - 1.0)))
 }
 
 /// De Casteljau's split of a Bézier control polygon at t: the polygons of [0, t] and [t, 1].
