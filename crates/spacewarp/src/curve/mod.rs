@@ -67,6 +67,9 @@ struct Piece {
     a: DVec3,
     chord: DVec3,
     len2: f64,
+    /// The largest distance from a control point to the chord (the segment
+    /// from a to a + chord): the piece, in their hull, lies as near to it.
+    reach: f64,
     halves: Option<(u32, u32)>,
 }
 
@@ -93,8 +96,15 @@ fn subdivide(ctrl: &[DVec3], t0: f64, t1: f64, depth: u32, out: &mut Vec<Piece>)
             (w - chord * (w.dot(chord) / len2.max(1e-300))).length_squared()
         })
         .fold(0.0, f64::max);
+    let reach = ctrl
+        .iter()
+        .map(|q| {
+            let s = if len2 > 0.0 { ((*q - a).dot(chord) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            (*q - a - chord * s).length()
+        })
+        .fold(0.0, f64::max);
     let index = u32::try_from(out.len()).unwrap_or(u32::MAX);
-    out.push(Piece { lo, hi, t0, t1, a, chord, len2, halves: None });
+    out.push(Piece { lo, hi, t0, t1, a, chord, len2, reach, halves: None });
     if depth < DEPTH && bulge > FLAT * FLAT * len2 {
         let (left, right) = split(ctrl, 0.5);
         let tm = 0.5 * (t0 + t1);
@@ -195,6 +205,7 @@ impl Curve {
     }
 
     /// The distance from `p` to the box of segment i: a lower bound of its distance to the segment.
+    #[cfg(test)]
     fn box_distance(&self, i: usize, p: DVec3) -> f64 {
         let b = &self.boxes[i];
         (b.min() - p).max(p - b.max()).max(DVec3::ZERO).length()
@@ -327,22 +338,23 @@ impl Curve {
     #[must_use]
     pub fn closest_within(&self, p: DVec3, limit: f64) -> Option<(f64, f64)> {
         let pts = &self.points;
-        let mut order: smallvec::SmallVec<[(f64, usize); 16]> = smallvec::SmallVec::new();
-        for i in 0..pts.len() - 1 {
-            let lower = self.box_distance(i, p);
-            if lower <= limit {
-                order.push((lower, i));
-            }
-        }
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         // (squared distance, parameter): the parameter stays NaN until a point within the limit is found.
         let cap = limit * limit;
         let mut best = (if cap.is_finite() { cap * (1.0 + 1e-12) } else { f64::INFINITY }, f64::NAN);
+        // The segments whose box is within the limit, nearest first (squared distances: no root taken).
+        let mut order: smallvec::SmallVec<[(f64, usize); 16]> = smallvec::SmallVec::new();
+        for (i, b) in self.boxes.iter().enumerate() {
+            let lower2 = (b.min() - p).max(p - b.max()).max(DVec3::ZERO).length_squared();
+            if lower2 <= best.0 {
+                order.push((lower2, i));
+            }
+        }
+        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         // Depth-first, two pieces pushed per halving: never more than DEPTH + 2 waiting.
         let mut stack = [(0_u32, 0.0_f64); DEPTH as usize + 2];
         let mut flat: smallvec::SmallVec<[(f64, f64, f64); 16]> = smallvec::SmallVec::new();
-        for &(lower, i) in &order {
-            if lower * lower > best.0 {
+        for &(lower2, i) in &order {
+            if lower2 > best.0 {
                 break;
             }
             if self.kind == CurveKind::Polyline {
@@ -376,6 +388,13 @@ impl Curve {
                     } else {
                         0.5
                     };
+                    // Every point of the piece is at least |p − chord| − reach from p. Farther than the best
+                    // point (with a margin far above rounding), neither its chord's point nor Newton can
+                    // improve on it: the piece is skipped, which changes no answer.
+                    let gap = (p - (piece.a + piece.chord * s)).length() - piece.reach;
+                    if gap > 0.0 && gap * gap > best.0 * (1.0 + 1e-9) {
+                        continue;
+                    }
                     let u = i as f64 + piece.t0 + s * (piece.t1 - piece.t0);
                     let d = (self.position(u) - p).length_squared();
                     if d < best.0 {
