@@ -296,7 +296,7 @@ impl Curve {
     }
 
     /// C(u) alone, as [`Curve::eval`] gives it.
-    #[inline]
+    #[inline(always)]
     fn position(&self, u: f64) -> DVec3 {
         match self.kind {
             CurveKind::CatmullRom => {
