@@ -325,6 +325,14 @@ impl Curve {
     /// pieces whose box is farther than the best point found skipped, and the
     /// flat pieces left refined by Newton's iteration on
     /// (C(u) − p)·C′(u) = 0. Segments whose box is farther are skipped too.
+    ///
+    /// The halvings depend on the curve alone, so they are made once, in
+    /// [`Curve::new`], each piece with its box, chord and the largest distance
+    /// r from its control points to the chord. A search walks them; a flat
+    /// piece whose chord is farther than the best distance plus r is skipped
+    /// before its chord point or Newton step is computed (its points, in the
+    /// control points' hull, are within r of the chord), which changes no
+    /// answer.
     #[must_use]
     pub fn closest(&self, p: DVec3) -> f64 {
         self.closest_within(p, f64::INFINITY).map_or(0.0, |c| c.0)
