@@ -981,7 +981,8 @@ impl AdaptiveMesh {
     }
 
     /// Whether the faces around the collapsed vertex, placed at `at`, would
-    /// intersect a face of the neighbourhood that shares no vertex with them.
+    /// meet a face of the neighbourhood or each other where they should not
+    /// ([`crate::measure::faces_meet`]).
     fn collapse_intersects(&self, a: u32, b: u32, removed: [u32; 2], at: DVec3) -> bool {
         let mut moved_faces: Vec<(u32, [u32; 3], [DVec3; 3])> = Vec::new();
         for v in [a, b] {
@@ -1000,11 +1001,20 @@ impl AdaptiveMesh {
     }
 
     /// Whether any of the `new` faces (each the face it replaces, its
-    /// vertices and their places) would intersect a face of the neighbourhood
-    /// that shares no vertex with it, once `rename.0` is called `rename.1` and
-    /// the `removed` faces are gone (exact predicates; candidates from the grid).
+    /// vertices and their places) would meet a face of the neighbourhood, or
+    /// another new face, where they should not ([`crate::measure::faces_meet`]:
+    /// anywhere when they share no vertex, beyond the vertex or edge they
+    /// share otherwise), once `rename.0` is called `rename.1` and the
+    /// `removed` faces are gone (exact predicates; candidates from the grid).
     fn faces_intersect(&self, new: &[(u32, [u32; 3], [DVec3; 3])], removed: &[u32], rename: (u32, u32)) -> bool {
         let Some(bbox) = Aabb::from_points(new.iter().flat_map(|m| m.2)) else { return false };
+        for (k, (_, ids, p)) in new.iter().enumerate() {
+            for (_, jds, q) in &new[k + 1..] {
+                if crate::measure::faces_meet(*ids, *p, *jds, *q) {
+                    return true;
+                }
+            }
+        }
         let mut near = Vec::new();
         // A face that reaches the box has a vertex within L_max of it, unless
         // it is listed as long.
@@ -1023,10 +1033,7 @@ impl AdaptiveMesh {
             }
             new.iter().any(|(_, ids, p)| {
                 let (plo, phi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
-                qlo.cmple(phi).all()
-                    && plo.cmple(qhi).all()
-                    && !ids.iter().any(|i| t.contains(i))
-                    && crate::measure::triangles_intersect(*p, q)
+                qlo.cmple(phi).all() && plo.cmple(qhi).all() && crate::measure::faces_meet(*ids, *p, t, q)
             })
         };
         let candidate =

@@ -101,7 +101,10 @@ impl RTreeObject for Tri {
     }
 }
 
-/// Number of pairs of faces that share no vertex and intersect (touching counts).
+/// Number of pairs of faces that meet where they should not: faces sharing
+/// no vertex that intersect (touching counts), faces sharing one vertex that
+/// meet anywhere else ([`triangles_meet_beyond_vertex`]), and faces sharing
+/// an edge folded flat onto each other ([`triangles_fold_onto_edge`]).
 ///
 /// Candidate pairs come from an R-tree of the faces' boxes; each pair is decided
 /// with exact orientation predicates (Shewchuk's, from the `robust` crate), so the
@@ -124,14 +127,98 @@ pub fn self_intersections(mesh: &Mesh) -> usize {
             let ta = mesh.triangle(f);
             tree.locate_in_envelope_intersecting(env)
                 .filter(|g| (g.id as usize) > f)
-                .filter(|g| {
-                    let fb = mesh.faces()[g.id as usize];
-                    !fa.iter().any(|v| fb.contains(v))
-                })
-                .filter(|g| triangles_intersect(ta, mesh.triangle(g.id as usize)))
+                .filter(|g| faces_meet(fa, ta, mesh.faces()[g.id as usize], mesh.triangle(g.id as usize)))
                 .count()
         })
         .sum()
+}
+
+/// Whether faces `fa` and `fb` (vertex indices) with corners `ta` and `tb`
+/// meet where they should not, by the vertices they share.
+#[must_use]
+pub fn faces_meet(fa: [u32; 3], ta: [DVec3; 3], fb: [u32; 3], tb: [DVec3; 3]) -> bool {
+    // Per corner of fa, its corner in fb.
+    let at = fa.map(|v| fb.iter().position(|&w| w == v));
+    match at.iter().filter(|x| x.is_some()).count() {
+        0 => triangles_intersect(ta, tb),
+        1 => (0..3).any(|i| {
+            at[i].is_some_and(|j| {
+                triangles_meet_beyond_vertex(
+                    [ta[i], ta[(i + 1) % 3], ta[(i + 2) % 3]],
+                    [tb[j], tb[(j + 1) % 3], tb[(j + 2) % 3]],
+                )
+            })
+        }),
+        2 => {
+            // The shared edge and the corner each face has off it.
+            let Some(i) = at.iter().position(Option::is_none) else { return false };
+            let Some(m) = (0..3).find(|&m| !fa.contains(&fb[m])) else { return false };
+            triangles_fold_onto_edge(ta[(i + 1) % 3], ta[(i + 2) % 3], ta[i], tb[m])
+        }
+        _ => false,
+    }
+}
+
+/// Whether two closed triangles (v, a, b) and (v, c, d), which share the
+/// vertex v, have any other point in common, decided exactly.
+///
+/// Near v each triangle is its wedge at v, and two convex sets that both hold
+/// v share a point q ≠ v only if they share the segment vq, so they meet
+/// beyond v exactly when the wedges share a direction. When the triangles are
+/// not coplanar, the wedges meet only on the line where the planes cross, and
+/// then the shorter of the two segments there ends on the other triangle: on
+/// ab in t's case or cd in u's. Coplanar, each wedge is tested for a boundary
+/// ray of the other (two convex wedges that overlap hold one).
+#[must_use]
+pub fn triangles_meet_beyond_vertex(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
+    let [v, a, b] = t;
+    let [_, c, d] = u;
+    if orient(v, a, b, c) != 0 || orient(v, a, b, d) != 0 {
+        return segment_hits_triangle(a, b, u) || segment_hits_triangle(c, d, t);
+    }
+    let proj = projector(t);
+    let [pv, pa, pb, pc, pd] = [v, a, b, c, d].map(proj);
+    let in_wedge = |p: [f64; 2], q: [f64; 2], x: [f64; 2]| {
+        let s = o2(pv, p, q);
+        s != 0 && o2(pv, p, x) * s >= 0 && o2(pv, x, q) * s >= 0
+    };
+    in_wedge(pa, pb, pc) || in_wedge(pa, pb, pd) || in_wedge(pc, pd, pa) || in_wedge(pc, pd, pb)
+}
+
+/// Whether triangles (v, w, a) and (w, v, c), which share the edge vw, are
+/// folded flat onto each other: c in a's plane, on a's side of the edge.
+#[must_use]
+pub fn triangles_fold_onto_edge(v: DVec3, w: DVec3, a: DVec3, c: DVec3) -> bool {
+    if orient(v, w, a, c) != 0 {
+        return false;
+    }
+    let [pv, pw, pa, pc] = [v, w, a, c].map(projector([v, w, a]));
+    let (sa, sc) = (o2(pv, pw, pa), o2(pv, pw, pc));
+    sa != 0 && sa == sc
+}
+
+/// The projection on the coordinate plane that the normal of triangle `t` is
+/// most across: it keeps the orientation of any three points of t's plane
+/// (up to one sign for all), exactly, since it only drops a coordinate.
+fn projector(t: [DVec3; 3]) -> fn(DVec3) -> [f64; 2] {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]).abs();
+    if n.x >= n.y && n.x >= n.z {
+        |p| [p.y, p.z]
+    } else if n.y >= n.z {
+        |p| [p.z, p.x]
+    } else {
+        |p| [p.x, p.y]
+    }
+}
+
+/// The sign of the exact orientation of the 2D points (p, q, r).
+fn o2(p: [f64; 2], q: [f64; 2], r: [f64; 2]) -> i8 {
+    let v = robust::orient2d(
+        robust::Coord { x: p[0], y: p[1] },
+        robust::Coord { x: q[0], y: q[1] },
+        robust::Coord { x: r[0], y: r[1] },
+    );
+    v.partial_cmp(&0.0).map_or(0, |o| o as i8)
 }
 
 fn c3(p: DVec3) -> Coord3D<f64> {
@@ -186,32 +273,9 @@ fn segment_hits_triangle(p: DVec3, q: DVec3, t: [DVec3; 3]) -> bool {
 
 /// Whether two coplanar triangles overlap, by projecting on the dominant plane.
 fn coplanar_intersect(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
-    let n = (t[1] - t[0]).cross(t[2] - t[0]).abs();
-    let drop = if n.x >= n.y && n.x >= n.z {
-        0
-    } else if n.y >= n.z {
-        1
-    } else {
-        2
-    };
-    let proj = |p: DVec3| {
-        let a = p.to_array();
-        match drop {
-            0 => [a[1], a[2]],
-            1 => [a[2], a[0]],
-            _ => [a[0], a[1]],
-        }
-    };
+    let proj = projector(t);
     let a = t.map(proj);
     let b = u.map(proj);
-    let o2 = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
-        let v = robust::orient2d(
-            robust::Coord { x: p[0], y: p[1] },
-            robust::Coord { x: q[0], y: q[1] },
-            robust::Coord { x: r[0], y: r[1] },
-        );
-        v.partial_cmp(&0.0).map_or(0, |o| o as i8)
-    };
     let seg = |p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]| {
         let (d1, d2, d3, d4) = (o2(p, q, r), o2(p, q, s), o2(r, s, p), o2(r, s, q));
         if d1 * d2 < 0 && d3 * d4 < 0 {
@@ -280,6 +344,55 @@ mod tests {
             t,
             [DVec3::new(0.5, 0.5, 0.0), DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, 0.5, 1.0)]
         ));
+    }
+
+    #[test]
+    fn faces_around_one_vertex_meet_only_where_their_wedges_do() {
+        let v = DVec3::ZERO;
+        let t = [v, DVec3::X, DVec3::Y];
+        let p = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+        let meet = |c: DVec3, d: DVec3| triangles_meet_beyond_vertex(t, [v, c, d]);
+        // Non-coplanar: apart, through t's interior, and the planes' line in both wedges (same way / opposite).
+        assert!(!meet(p(-1.0, 0.0, 1.0), p(0.0, -1.0, 1.0)));
+        assert!(meet(p(0.3, 0.3, -1.0), p(0.3, 0.3, 1.0)));
+        assert!(meet(p(1.0, 1.0, 1.0), p(1.0, 1.0, -1.0)));
+        assert!(!meet(p(-1.0, -1.0, 1.0), p(-1.0, -1.0, -1.0)));
+        // Coplanar: overlapping wedges, wedges that only touch at v, and wedges sharing a ray.
+        assert!(meet(p(1.0, 1.0, 0.0), p(2.0, 0.5, 0.0)));
+        assert!(!meet(p(-1.0, 0.0, 0.0), p(0.0, -1.0, 0.0)));
+        assert!(meet(p(2.0, 0.0, 0.0), p(1.0, -1.0, 0.0)));
+        // An edge of one lying on the other (a fold along half an edge).
+        assert!(meet(p(0.5, 0.0, 0.0), p(0.0, 0.0, 1.0)));
+        assert!(!meet(p(-0.5, 0.0, 0.0), p(0.0, 0.0, 1.0)));
+    }
+
+    #[test]
+    fn faces_across_an_edge_fold_only_when_flat_on_one_side() {
+        let (v, w, a) = (DVec3::ZERO, DVec3::X, DVec3::Y);
+        assert!(triangles_fold_onto_edge(v, w, a, DVec3::new(0.5, 0.5, 0.0)));
+        assert!(!triangles_fold_onto_edge(v, w, a, DVec3::new(0.5, -0.5, 0.0)));
+        assert!(!triangles_fold_onto_edge(v, w, a, DVec3::new(0.5, 0.5, 1e-300)));
+        // Through the faces' indices: the same pairs, any rotation of either face.
+        let (fa, ta) = ([0, 1, 2], [v, w, a]);
+        let folded = [DVec3::new(0.5, 0.5, 0.0), v, w];
+        assert!(faces_meet(fa, ta, [3, 0, 1], folded));
+        assert!(faces_meet([2, 0, 1], [a, v, w], [1, 3, 0], [w, folded[0], v]));
+        assert!(!faces_meet(fa, ta, [3, 0, 1], [DVec3::new(0.5, -0.5, 0.0), v, w]));
+        assert!(faces_meet(fa, ta, [0, 4, 5], [v, DVec3::new(0.3, 0.3, -1.0), DVec3::new(0.3, 0.3, 1.0)]));
+        assert!(!faces_meet(fa, ta, [0, 4, 5], [v, DVec3::new(-1.0, 0.0, 1.0), DVec3::new(0.0, -1.0, 1.0)]));
+    }
+
+    #[test]
+    fn a_tetrahedron_flattened_onto_its_base_counts_its_three_folds() {
+        // Every pair of a tetrahedron's faces shares an edge, so a count of pairs sharing no vertex
+        // sees nothing whatever the apex does. Flattened onto the base's interior, the three side
+        // faces lie folded on the base; two side faces still lie on either side of their edge.
+        let base = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        let faces = vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]];
+        let tetra = |apex: DVec3| Mesh::new([&base[..], &[apex]].concat(), faces.clone()).unwrap();
+        assert_eq!(self_intersections(&tetra(DVec3::new(0.25, 0.25, 1.0))), 0);
+        assert_eq!(self_intersections(&tetra(DVec3::new(0.25, 0.25, -1.0))), 0, "inverted, not folded");
+        assert_eq!(self_intersections(&tetra(DVec3::new(0.25, 0.25, 0.0))), 3);
     }
 
     #[test]
