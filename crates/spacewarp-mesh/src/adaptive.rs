@@ -13,16 +13,19 @@
 //!   Where the four new faces would then cross a face nearby (another sheet
 //!   within the curve's bulge: a fold, or a second shape), the edge is split
 //!   at its middle instead, which leaves the surface where it is; a split that
-//!   would cross even there (two faces around one vertex already overlapping)
-//!   is not made. Beyond the survey: in the soak test's sessions most of the
+//!   would cross even there is not made. "Cross" is decided exactly for every
+//!   pair ([`crate::measure::faces_meet`]): faces that share a vertex must not
+//!   meet beyond it, faces that share an edge must not lie folded flat on
+//!   each other. Beyond the survey: in the soak test's sessions most of the
 //!   faces that crossed were made by refinement, not by the steps' moves.
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20. The survivor
 //!   is placed on the pre-step fictitious curve and deformed by f_k. A collapse
 //!   that would break the link condition, tilt a face by more than 60°, make an
-//!   edge longer than L_max, or make a face cross a neighbouring one (exact
-//!   predicates on the faces the grid finds nearby) is not made.
+//!   edge longer than L_max, or make a face cross a neighbouring one or
+//!   another moved face (exact predicates on the faces the grid finds nearby)
+//!   is not made.
 //! * **collapse**, regardless of the normals, the shortest edge of a
 //!   degenerate face (its height over its longest edge below L_min/20: a
 //!   needle, or a cap whose third vertex lies on its longest edge), with the
