@@ -1011,9 +1011,12 @@ impl AdaptiveMesh {
     /// `removed` faces are gone (exact predicates; candidates from the grid).
     fn faces_intersect(&self, new: &[(u32, [u32; 3], [DVec3; 3])], removed: &[u32], rename: (u32, u32)) -> bool {
         let Some(bbox) = Aabb::from_points(new.iter().flat_map(|m| m.2)) else { return false };
+        let boxes: Vec<(DVec3, DVec3)> =
+            new.iter().map(|m| (m.2[0].min(m.2[1]).min(m.2[2]), m.2[0].max(m.2[1]).max(m.2[2]))).collect();
         for (k, (_, ids, p)) in new.iter().enumerate() {
-            for (_, jds, q) in &new[k + 1..] {
-                if crate::measure::faces_meet(*ids, *p, *jds, *q) {
+            for (j, (_, jds, q)) in new.iter().enumerate().skip(k + 1) {
+                let (lo, hi) = (boxes[k].0.max(boxes[j].0), boxes[k].1.min(boxes[j].1));
+                if lo.cmple(hi).all() && crate::measure::faces_meet(*ids, *p, *jds, *q) {
                     return true;
                 }
             }

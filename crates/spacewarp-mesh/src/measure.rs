@@ -173,7 +173,16 @@ pub fn faces_meet(fa: [u32; 3], ta: [DVec3; 3], fb: [u32; 3], tb: [DVec3; 3]) ->
 pub fn triangles_meet_beyond_vertex(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
     let [v, a, b] = t;
     let [_, c, d] = u;
-    if orient(v, a, b, c) != 0 || orient(v, a, b, d) != 0 {
+    let (sc, sd) = (orient(v, a, b, c), orient(v, a, b, d));
+    if sc != 0 || sd != 0 {
+        // Strictly on one side of the other's plane but at v: nothing else in common.
+        if sc * sd > 0 {
+            return false;
+        }
+        let (sa, sb) = (orient(v, c, d, a), orient(v, c, d, b));
+        if sa * sb > 0 {
+            return false;
+        }
         return segment_hits_triangle(a, b, u) || segment_hits_triangle(c, d, t);
     }
     let proj = projector(t);
