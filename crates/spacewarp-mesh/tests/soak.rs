@@ -27,6 +27,14 @@
 //! probably come from a step's move. Edges below L_min/20 are left in a few
 //! gestures of each session (6 of 147 coarse, 7 of 100 fine), where every
 //! collapse is refused by its checks.
+//!
+//! Since faces that share a vertex or an edge are checked too (they must not
+//! meet beyond it, nor lie folded on each other), by this test and by the
+//! adaptive surface's splits and collapses, the coarse session's first
+//! crossing comes at gesture 52 with seed 3 (44 before, with the laxer
+//! check) and at gesture 122 with seed 2 (147 before): again a ball of
+//! radius 1.38 rotating, at its first step. With seed 2, 21 of the first
+//! 121 gestures left an edge below L_min/20.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
