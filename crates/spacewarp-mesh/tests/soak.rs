@@ -34,7 +34,11 @@
 //! crossing comes at gesture 52 with seed 3 (44 before, with the laxer
 //! check) and at gesture 122 with seed 2 (147 before): again a ball of
 //! radius 1.38 rotating, at its first step. With seed 2, 21 of the first
-//! 121 gestures left an edge below L_min/20.
+//! 121 gestures left an edge below L_min/20. The fine session (seed 1) is
+//! free of crossings after each of its 100 gestures (131 338 faces at the
+//! end, worst gesture 14.4 s, 1 gesture with an edge below L_min/20); its
+//! first 22 gestures are the same as without the new checks, which refuse a
+//! few splits and collapses from gesture 23 on, and the sessions diverge.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
