@@ -261,11 +261,7 @@ impl Curve {
             CurveKind::BSpline => {
                 let [p0, p1, p2, p3] = self.quads[i];
                 let s = 1.0 - t;
-                let pos = (p0 * (s * s * s)
-                    + p1 * (3.0 * t * t * t - 6.0 * t * t + 4.0)
-                    + p2 * (-3.0 * t * t * t + 3.0 * t * t + 3.0 * t + 1.0)
-                    + p3 * (t * t * t))
-                    / 6.0;
+                let pos = self.position(u);
                 let tan =
                     (p0 * (-s * s) + p1 * (3.0 * t * t - 4.0 * t) + p2 * (-3.0 * t * t + 2.0 * t + 1.0) + p3 * (t * t))
                         * 0.5;
@@ -286,16 +282,14 @@ impl Curve {
                 (a * (1.0 - tg) + b * tg, b - a)
             }
             CurveKind::CatmullRom => {
-                let [c0, c1, c2, c3] = self.quads[i];
-                let (t2, t3) = (t * t, t * t * t);
-                let pos = 0.5 * (c0 + c1 * t + c2 * t2 + c3 * t3);
-                let tan = 0.5 * (c1 + c2 * (2.0 * t) + c3 * (3.0 * t2));
-                (pos, tan)
+                let [_, c1, c2, c3] = self.quads[i];
+                let tan = 0.5 * (c1 + c2 * (2.0 * t) + c3 * (3.0 * (t * t)));
+                (self.position(u), tan)
             }
         }
     }
 
-    /// C(u) alone, as [`Curve::eval`] gives it.
+    /// C(u) alone: [`Curve::eval`]'s position, which it takes from here.
     #[inline(always)]
     fn position(&self, u: f64) -> DVec3 {
         match self.kind {
