@@ -18,6 +18,12 @@
 //!   meet beyond it, faces that share an edge must not lie folded flat on
 //!   each other. Beyond the survey: in the soak test's sessions most of the
 //!   faces that crossed were made by refinement, not by the steps' moves.
+//! * **split before the move**, beyond the survey: an edge of the support
+//!   longer than L_max over which the step is far from affine (its middle's
+//!   image more than L_max/20 from the middle of its ends' images) is split
+//!   first, along Rivara's longest-edge path, so that large faces are not
+//!   bent by a move they cannot follow (the soak test's coarse sessions
+//!   found moves that made faces cross with no split or collapse involved).
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20. The survivor
@@ -510,17 +516,10 @@ impl AdaptiveMesh {
 
     /// One step f_k: move the vertices in its support, then split and collapse.
     pub fn step(&mut self, f: &dyn Deformation) -> AdaptiveStats {
-        let mut touched = Vec::new();
-        match f.support() {
-            Some(b) => {
-                self.grid.query(&b, &mut touched);
-                touched.retain(|&v| b.contains(self.pos[v as usize]));
-                touched.sort_unstable();
-                touched.dedup();
-                debug_assert!(touched.windows(2).all(|w| w[0] != w[1]));
-            }
-            None => touched.extend((0..self.pos.len() as u32).filter(|&v| self.vertex_alive[v as usize])),
-        }
+        let mut touched = self.in_step_support(f);
+        let before = self.pos.len();
+        let presplits = self.refine_before_move(f, &touched);
+        touched.extend((before..self.pos.len()).map(|v| v as u32));
         let moved: Vec<(DVec3, DVec3)> =
             touched.par_iter().map(|&v| f.apply_with_normal(self.pos[v as usize], self.nrm[v as usize])).collect();
         for (&v, (p, n)) in touched.iter().zip(moved) {
@@ -539,7 +538,7 @@ impl AdaptiveMesh {
         }
         let mut stats = AdaptiveStats { steps: 1, moved: touched.len(), ..AdaptiveStats::default() };
         let before = self.pos.len();
-        stats.splits = self.refine(f, &touched);
+        stats.splits = presplits + self.refine(f, &touched);
         let mut around: Vec<u32> = touched.clone();
         around.extend((before..self.pos.len()).map(|v| v as u32));
         stats.collapses = self.decimate(f, &around);
@@ -552,6 +551,21 @@ impl AdaptiveMesh {
             self.prev_nrm[i] = self.nrm[i];
         }
         stats
+    }
+
+    /// The live vertices in the support of the step `f`, each once.
+    fn in_step_support(&self, f: &dyn Deformation) -> Vec<u32> {
+        let mut touched = Vec::new();
+        match f.support() {
+            Some(b) => {
+                self.grid.query(&b, &mut touched);
+                touched.retain(|&v| b.contains(self.pos[v as usize]));
+                touched.sort_unstable();
+                touched.dedup();
+            }
+            None => touched.extend((0..self.pos.len() as u32).filter(|&v| self.vertex_alive[v as usize])),
+        }
+        touched
     }
 
     /// The corners of the edges around the live vertices `vs`, each edge once.
@@ -638,6 +652,13 @@ impl AdaptiveMesh {
 
     /// The new vertex of edge (a, b): on the pre-step fictitious curve, deformed by f.
     fn new_vertex(&self, f: &dyn Deformation, a: usize, b: usize) -> (DVec3, DVec3, DVec3, DVec3) {
+        let (pre, pre_n) = self.curve_point(a, b);
+        let (post, post_n) = f.apply_with_normal(pre, pre_n);
+        (pre, pre_n, post, post_n)
+    }
+
+    /// The point of edge (a, b)'s pre-step fictitious curve where it is split, and its normal.
+    fn curve_point(&self, a: usize, b: usize) -> (DVec3, DVec3) {
         let (p0, n0, p1, n1) = (self.prev_pos[a], self.prev_nrm[a], self.prev_pos[b], self.prev_nrm[b]);
         let mid = 0.5 * (p0 + p1);
         let curve = fictitious_vertex(p0, n0, p1, n1);
@@ -645,8 +666,7 @@ impl AdaptiveMesh {
         // an end: keep the new vertex within a quarter of the edge from its middle.
         let pre = if (curve - mid).length() <= 0.25 * (p1 - p0).length() { curve } else { mid };
         let pre_n = (n0 + n1).try_normalize().unwrap_or(n0);
-        let (post, post_n) = f.apply_with_normal(pre, pre_n);
-        (pre, pre_n, post, post_n)
+        (pre, pre_n)
     }
 
     fn push_vertex(&mut self, pre: DVec3, pre_n: DVec3, post: DVec3, post_n: DVec3) -> u32 {
@@ -771,6 +791,102 @@ impl AdaptiveMesh {
             queue.extend(around.into_iter().map(|c| key(self, c)));
         }
         splits
+    }
+
+    /// Before the move: splits the long edges of the support over which f is
+    /// far from affine, so that the moved faces follow the image of the
+    /// surface.
+    ///
+    /// A step moves only the vertices, and a face keeps its plane between
+    /// them: where f bends the space across a large face (a coarse region
+    /// under a tool that turns or swirls), the moved faces can cross one
+    /// another though the smooth map folds nothing, and no split after the
+    /// move can undo it. So an edge (a, b) of the support longer than L_max,
+    /// which refinement would split after the move anyway, is split first,
+    /// on its fictitious curve (Rivara's longest-edge path from it), when f
+    /// at its middle m is farther than L_max/20 (the faces' tolerance to the
+    /// surface) from the middle of the images of its ends:
+    /// |f(m) − (f(a) + f(b))/2| ≈ |D²f(b − a, b − a)|/8. Its new vertex is
+    /// then where the split after the move would have put it, f of the same
+    /// point of the curve. Shorter edges are left to the move: splitting them
+    /// would make edges below L_min that the collapses after the move undo,
+    /// at every step. An affine step (a rigid tool's inside) splits nothing
+    /// here. Beyond the survey, which moves the vertices first.
+    fn refine_before_move(&mut self, f: &dyn Deformation, touched: &[u32]) -> usize {
+        let support = f.support();
+        let tolerance = self.params.edge_max / 20.0;
+        let mut image: FxHashMap<u32, DVec3> = FxHashMap::default();
+        let key = |m: &Self, c: u32| {
+            let (a, b) = m.edge(c);
+            ((m.pos[a as usize] - m.pos[b as usize]).length().to_bits(), c)
+        };
+        let mut queue: std::collections::BinaryHeap<(u64, u32)> =
+            self.edges_around(touched).into_iter().map(|c| key(self, c)).collect();
+        let limit = 16 * (queue.len() + 16);
+        let mut splits = 0;
+        while let Some((_, c)) = queue.pop() {
+            if !self.face_alive[(c / 3) as usize] || self.twin[c as usize] == NONE {
+                continue;
+            }
+            let (a, b) = self.edge(c);
+            let (pa, pb) = (self.pos[a as usize], self.pos[b as usize]);
+            if (pa - pb).length() <= self.params.edge_max || !self.in_support(support.as_ref(), a, b) {
+                continue;
+            }
+            let mut at = |v: u32, p: DVec3| *image.entry(v).or_insert_with(|| f.apply(p));
+            let (fa, fb) = (at(a, pa), at(b, pb));
+            let mid = 0.5 * (pa + pb);
+            if (f.apply(mid) - 0.5 * (fa + fb)).length() <= tolerance {
+                continue;
+            }
+            // Rivara's longest-edge propagation: the edge split is the longest
+            // of its two faces (the first along the path of longest edges from
+            // c that is), so that no face is cut across a short side into a
+            // sliver, which the move could turn over.
+            let e = self.longest_edge_path(c);
+            let (a, b) = self.edge(e);
+            // Before the move the two states agree: the curve is the current one.
+            let (pre, pre_n) = self.curve_point(a as usize, b as usize);
+            if self.would_be_tiny(e, pre) || self.split_intersects(e, pre) {
+                continue;
+            }
+            let m = self.push_vertex(pre, pre_n, pre, pre_n);
+            self.split(e, m);
+            splits += 1;
+            if splits > limit {
+                break;
+            }
+            // The faces around m: their edges at m, and opposite it the
+            // edges of the split faces (c among them if it was one).
+            let mut around = Vec::new();
+            self.for_each_outgoing(m, |e| around.extend([0, 1, 2].map(|k| 3 * (e / 3) + k)));
+            // c itself where the path led away from its faces.
+            around.push(c);
+            queue.extend(around.into_iter().map(|c| key(self, c)));
+        }
+        splits
+    }
+
+    /// The end of the longest-edge path from the edge of corner `c`: the first
+    /// edge along it that is the longest of both its faces.
+    fn longest_edge_path(&self, mut c: u32) -> u32 {
+        let length = |c: u32| {
+            let (a, b) = self.edge(c);
+            (self.pos[a as usize] - self.pos[b as usize]).length_squared()
+        };
+        for _ in 0..64 {
+            let t = self.twin[c as usize];
+            let corners = [c, t].into_iter().filter(|&x| x != NONE).flat_map(|x| {
+                let face = 3 * (x / 3);
+                [face, face + 1, face + 2]
+            });
+            let longest = corners.fold(c, |best, x| if length(x) > length(best) { x } else { best });
+            if longest == c || longest == t {
+                return c;
+            }
+            c = longest;
+        }
+        c
     }
 
     /// Whether splitting the edge of corner `c` at `at` would make one of the
@@ -1401,6 +1517,62 @@ mod tests {
         let curved =
             out.positions()[first as usize + ball.vertex_count()..].iter().filter(|p| p.length() > 0.95).count();
         assert!(curved > 4, "{curved}");
+    }
+
+    /// Before its move, a step that bends space across the coarse faces of a
+    /// level-1 icosphere has its edges split until f is within L_max/20 of
+    /// affine along each (or the edge is no longer than L_max); the surface stays
+    /// where it was, valid, and its faces keep angles that longest-edge
+    /// bisection bounds.
+    #[test]
+    fn a_bending_step_is_refined_before_its_move() {
+        let sphere = primitives::icosphere(1.0, 1);
+        let params = AdaptiveParams::new(0.1);
+        let mut surface = AdaptiveMesh::new(&sphere, params).unwrap();
+        let at = sphere.positions()[0];
+        let pull = SwirlingSweeper::new(at, at * 0.4, 0.9, 8, SwirlMethod::Split, None).unwrap();
+        let step = pull.as_stepped().and_then(|s| s.step(0)).unwrap();
+        let touched = surface.in_step_support(step);
+        let splits = surface.refine_before_move(step, &touched);
+        assert!(splits > 20, "{splits}");
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0);
+        let support = step.support();
+        let mut checked = 0;
+        for c in surface.edges_around(&surface.in_step_support(step)) {
+            let (a, b) = surface.edge(c);
+            let (pa, pb) = (surface.pos[a as usize], surface.pos[b as usize]);
+            if (pa - pb).length() <= params.edge_max || !surface.in_support(support.as_ref(), a, b) {
+                continue;
+            }
+            let bend = (step.apply(0.5 * (pa + pb)) - 0.5 * (step.apply(pa) + step.apply(pb))).length();
+            assert!(bend <= params.edge_max / 20.0, "edge ({a}, {b}): f is {bend} from affine");
+            checked += 1;
+        }
+        assert!(checked > 20, "{checked}");
+        // The icosphere's faces have angles of 55° to 65°; longest-edge
+        // bisection keeps them above half the smallest (the new vertices lie
+        // on curves, a little off the chords).
+        let smallest = (0..surface.faces.len())
+            .filter(|&f| surface.face_alive[f])
+            .map(|f| min_angle(surface.faces[f].map(|v| surface.pos[v as usize])))
+            .fold(f64::INFINITY, f64::min);
+        assert!(smallest.to_degrees() > 25.0, "{}", smallest.to_degrees());
+    }
+
+    /// A step that moves every vertex rigidly (inside a large tool) splits
+    /// nothing before its move.
+    #[test]
+    fn a_rigid_step_splits_nothing_before_its_move() {
+        let sphere = primitives::icosphere(1.0, 1);
+        let mut surface = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.1)).unwrap();
+        let field = Field::new(Tool::ball(DVec3::ZERO, 2.0).unwrap(), 1.0).unwrap();
+        let turn = Sweeper::new(field, AffineLog::rotation(DVec3::ZERO, DVec3::Z, 1.0), None, false).unwrap();
+        let step = turn.as_stepped().and_then(|s| s.step(0)).unwrap();
+        let touched = surface.in_step_support(step);
+        assert_eq!(touched.len(), sphere.vertex_count());
+        assert_eq!(surface.refine_before_move(step, &touched), 0);
     }
 
     /// Only closed, manifold, consistently oriented meshes are taken; the

@@ -228,11 +228,21 @@ fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64,
     for (k, step) in all.iter().enumerate() {
         // The smallest det J of the step over the surface's vertices before it
         // (≤ 0 where the smooth map itself folds).
-        let det = s.to_mesh().positions().iter().map(|p| step.jacobian(*p).determinant()).fold(f64::INFINITY, f64::min);
+        let mesh = s.to_mesh();
+        let det = mesh.positions().iter().map(|p| step.jacobian(*p).determinant()).fold(f64::INFINITY, f64::min);
+        // The vertices moved by the step with no splits or collapses: whether
+        // the move alone makes faces cross.
+        let by_move =
+            spacewarp_mesh::Mesh::new(mesh.positions().iter().map(|p| step.apply(*p)).collect(), mesh.faces().to_vec())
+                .map_or(0, |m| measure::self_intersections(&m));
+        if by_move > 0 && std::env::var("SOAK_PAIRS").is_ok() {
+            describe_pairs(&mesh, *step);
+        }
         s.step(*step);
         if let Some(what) = failed_check(&s, &step.support().into_iter().collect::<Vec<_>>(), edge_max, edge_min) {
             return format!(
-                ", first at its step {k} of {} ({what}; smallest det J of the step at the vertices {det:.3})",
+                ", first at its step {k} of {} ({what}; smallest det J of the step at the vertices {det:.3}; \
+                 the move alone makes {by_move} pairs cross)",
                 all.len()
             );
         }
@@ -259,4 +269,47 @@ fn soak_on_a_fine_sphere() {
 #[ignore = "minutes: run by scripts/soak.sh"]
 fn soak_on_a_coarse_sphere() {
     soak(1, 0.1, count(), seed(2));
+}
+
+/// Prints the pairs of faces that the move of `step` alone makes cross: how
+/// many vertices they share, and their shapes before the move.
+fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
+    let moved: Vec<DVec3> = mesh.positions().iter().map(|p| step.apply(*p)).collect();
+    let tri = |ps: &[DVec3], f: usize| mesh.faces()[f].map(|v| ps[v as usize]);
+    let bbox = |t: [DVec3; 3]| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+    let shape = |t: [DVec3; 3]| {
+        let e = [(t[1] - t[0]).length(), (t[2] - t[1]).length(), (t[0] - t[2]).length()];
+        let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
+        let longest = e.iter().copied().fold(0.0, f64::max);
+        format!("edges {:.4}/{:.4}/{:.4} height {:.5}", e[0], e[1], e[2], 2.0 * area / longest)
+    };
+    let boxes: Vec<_> = (0..mesh.faces().len()).map(|f| bbox(tri(&moved, f))).collect();
+    let changed: Vec<usize> = (0..mesh.faces().len())
+        .filter(|&f| mesh.faces()[f].iter().any(|&v| moved[v as usize] != mesh.positions()[v as usize]))
+        .collect();
+    let mut shown = 0;
+    for &f in &changed {
+        for g in 0..mesh.faces().len() {
+            if g == f || (changed.binary_search(&g).is_ok() && g < f) {
+                continue;
+            }
+            let (a, b) = (boxes[f], boxes[g]);
+            if a.0.cmpgt(b.1).any() || b.0.cmpgt(a.1).any() {
+                continue;
+            }
+            if measure::faces_meet(mesh.faces()[f], tri(&moved, f), mesh.faces()[g], tri(&moved, g)) && shown < 12 {
+                let shared = mesh.faces()[f].iter().filter(|v| mesh.faces()[g].contains(v)).count();
+                eprintln!(
+                    "  pair {f} {g}: {shared} shared; before: {} | {}; moved by {:.4}",
+                    shape(tri(mesh.positions(), f)),
+                    shape(tri(mesh.positions(), g)),
+                    mesh.faces()[f]
+                        .iter()
+                        .map(|&v| (moved[v as usize] - mesh.positions()[v as usize]).length())
+                        .fold(0.0, f64::max)
+                );
+                shown += 1;
+            }
+        }
+    }
 }
