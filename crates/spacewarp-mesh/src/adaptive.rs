@@ -44,6 +44,12 @@
 //!   collapses, the soak test's random sessions on the coarse sphere
 //!   (`tests/soak.rs`, seeds 3–6) made faces cross after 13 to 24 gestures;
 //!   with them after 41 to 58. Faces still cross in the end: see the test.
+//! * **collapse again** an edge below L_min/20 whose collapse was refused
+//!   (almost always by the tilt check, a degenerate face beside it): after
+//!   the flips have reshaped its neighbourhood, up to three more rounds of
+//!   collapses and flips there alone. Beyond the survey; in the coarse soak
+//!   session with seed 3 the first crossing came at gesture 85 with them and
+//!   at 73 without, but the sessions diverge early, so that is one sample.
 //!
 //! The fictitious vertex is the middle of the cubic Hermite curve of eq. 72 with
 //! the tangents of eq. 73, t_i = g − (g·n_i) n_i, g = v_1 − v_0:
@@ -541,8 +547,30 @@ impl AdaptiveMesh {
         stats.splits = presplits + self.refine(f, &touched);
         let mut around: Vec<u32> = touched.clone();
         around.extend((before..self.pos.len()).map(|v| v as u32));
-        stats.collapses = self.decimate(f, &around);
+        let mut refused = Vec::new();
+        stats.collapses = self.decimate(f, &around, &mut refused);
         stats.flips = self.flip_slivers(&around);
+        // Edges below L_min/20 whose collapse was refused (a degenerate face
+        // beside them would turn over) may go once flips have reshaped their
+        // neighbourhood: a few more rounds there alone.
+        for _ in 0..3 {
+            refused.retain(|&v| self.vertex_alive[v as usize]);
+            if refused.is_empty() {
+                break;
+            }
+            let again = std::mem::take(&mut refused);
+            let collapses = self.decimate(f, &again, &mut refused);
+            let mut near: Vec<u32> =
+                again.iter().chain(&refused).copied().filter(|&v| self.vertex_alive[v as usize]).collect();
+            near.sort_unstable();
+            near.dedup();
+            let flips = self.flip_slivers(&near);
+            stats.collapses += collapses;
+            stats.flips += flips;
+            if collapses + flips == 0 {
+                break;
+            }
+        }
         // Between steps the two states agree.
         around.append(&mut self.dirty);
         for &v in &around {
@@ -952,7 +980,7 @@ impl AdaptiveMesh {
     }
 
     /// Collapses the too-short edges around `vs`.
-    fn decimate(&mut self, f: &dyn Deformation, vs: &[u32]) -> usize {
+    fn decimate(&mut self, f: &dyn Deformation, vs: &[u32], refused: &mut Vec<u32>) -> usize {
         let support = f.support();
         let mut queue = self.edges_around(vs);
         let mut collapses = 0;
@@ -988,6 +1016,8 @@ impl AdaptiveMesh {
                     collapses += 1;
                     self.for_each_outgoing(a, |e| queue.push(e));
                     self.for_each_outgoing(b, |e| queue.push(e));
+                } else if (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0 {
+                    refused.extend([a, b]);
                 }
                 continue;
             };

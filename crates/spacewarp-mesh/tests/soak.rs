@@ -163,6 +163,7 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
                 eprintln!("{problem} after level {level}, gesture {g} ({what})");
                 edge_failures += 1;
             } else {
+                dump(&before, &text);
                 panic!("{problem} after {}", ctx());
             }
         }
@@ -251,6 +252,37 @@ fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64,
     format!(", in no step alone (after them all: {:?})", failed_check(&s, &last, edge_max, edge_min))
 }
 
+/// With `SOAK_DUMP=DIR`: the surface before a failing gesture (a PLY file
+/// with normals) and the gesture's recipe, which `SOAK_REPLAY=DIR` replays
+/// alone (`soak_replay`), in seconds instead of the session's minutes.
+fn dump(before: &AdaptiveMesh, recipe: &str) {
+    let Ok(dir) = std::env::var("SOAK_DUMP") else { return };
+    let dir = std::path::Path::new(&dir);
+    std::fs::create_dir_all(dir).unwrap();
+    spacewarp_mesh::io::write(&before.to_mesh(), &dir.join("before.ply"), spacewarp_mesh::io::WriteOptions::default())
+        .unwrap();
+    std::fs::write(dir.join("gesture.toml"), recipe).unwrap();
+    std::fs::write(dir.join("params.txt"), format!("{:?}", before.params())).unwrap();
+    eprintln!("the surface before the gesture and its recipe are in {}", dir.display());
+}
+
+/// Replays a gesture dumped by a failing session (see [`dump`]) with the
+/// diagnostics of [`first_failing_step`]; `SOAK_EDGE_MAX` gives the
+/// session's L_max (0.1 for the coarse session, 0.06 for the fine one).
+#[test]
+#[ignore = "replays a dumped gesture: SOAK_REPLAY=DIR"]
+fn soak_replay() {
+    let Ok(dir) = std::env::var("SOAK_REPLAY") else { return };
+    let dir = std::path::Path::new(&dir);
+    let edge_max: f64 = std::env::var("SOAK_EDGE_MAX").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let mesh = spacewarp_mesh::io::read(&dir.join("before.ply")).unwrap();
+    let params = AdaptiveParams::new(edge_max);
+    let before = AdaptiveMesh::new(&mesh, params).unwrap();
+    let text = std::fs::read_to_string(dir.join("gesture.toml")).unwrap();
+    let f = Recipe::from_toml(&text).unwrap().build().unwrap();
+    eprintln!("{} faces before{}", before.face_count(), first_failing_step(&before, &f, edge_max, params.edge_min));
+}
+
 fn count() -> usize {
     std::env::var("SOAK_GESTURES").ok().and_then(|s| s.parse().ok()).unwrap_or(1000)
 }
@@ -274,42 +306,46 @@ fn soak_on_a_coarse_sphere() {
 /// Prints the pairs of faces that the move of `step` alone makes cross: how
 /// many vertices they share, and their shapes before the move.
 fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
+    use rstar::{primitives::GeomWithData, primitives::Rectangle, RTree, AABB};
     let moved: Vec<DVec3> = mesh.positions().iter().map(|p| step.apply(*p)).collect();
     let tri = |ps: &[DVec3], f: usize| mesh.faces()[f].map(|v| ps[v as usize]);
-    let bbox = |t: [DVec3; 3]| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+    let envelope =
+        |t: [DVec3; 3]| AABB::from_corners(t[0].min(t[1]).min(t[2]).to_array(), t[0].max(t[1]).max(t[2]).to_array());
     let shape = |t: [DVec3; 3]| {
         let e = [(t[1] - t[0]).length(), (t[2] - t[1]).length(), (t[0] - t[2]).length()];
         let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
         let longest = e.iter().copied().fold(0.0, f64::max);
         format!("edges {:.4}/{:.4}/{:.4} height {:.5}", e[0], e[1], e[2], 2.0 * area / longest)
     };
-    let boxes: Vec<_> = (0..mesh.faces().len()).map(|f| bbox(tri(&moved, f))).collect();
-    let changed: Vec<usize> = (0..mesh.faces().len())
-        .filter(|&f| mesh.faces()[f].iter().any(|&v| moved[v as usize] != mesh.positions()[v as usize]))
-        .collect();
+    let tree = RTree::bulk_load(
+        (0..mesh.faces().len())
+            .map(|f| {
+                let b = envelope(tri(&moved, f));
+                GeomWithData::new(Rectangle::from_corners(b.lower(), b.upper()), f)
+            })
+            .collect(),
+    );
     let mut shown = 0;
-    for &f in &changed {
-        for g in 0..mesh.faces().len() {
-            if g == f || (changed.binary_search(&g).is_ok() && g < f) {
+    for f in 0..mesh.faces().len() {
+        if shown >= 12 || mesh.faces()[f].iter().all(|&v| moved[v as usize] == mesh.positions()[v as usize]) {
+            continue;
+        }
+        for g in tree.locate_in_envelope_intersecting(&envelope(tri(&moved, f))) {
+            let g = g.data;
+            if g == f || !measure::faces_meet(mesh.faces()[f], tri(&moved, f), mesh.faces()[g], tri(&moved, g)) {
                 continue;
             }
-            let (a, b) = (boxes[f], boxes[g]);
-            if a.0.cmpgt(b.1).any() || b.0.cmpgt(a.1).any() {
-                continue;
-            }
-            if measure::faces_meet(mesh.faces()[f], tri(&moved, f), mesh.faces()[g], tri(&moved, g)) && shown < 12 {
-                let shared = mesh.faces()[f].iter().filter(|v| mesh.faces()[g].contains(v)).count();
-                eprintln!(
-                    "  pair {f} {g}: {shared} shared; before: {} | {}; moved by {:.4}",
-                    shape(tri(mesh.positions(), f)),
-                    shape(tri(mesh.positions(), g)),
-                    mesh.faces()[f]
-                        .iter()
-                        .map(|&v| (moved[v as usize] - mesh.positions()[v as usize]).length())
-                        .fold(0.0, f64::max)
-                );
-                shown += 1;
-            }
+            let shared = mesh.faces()[f].iter().filter(|v| mesh.faces()[g].contains(v)).count();
+            eprintln!(
+                "  pair {f} {g}: {shared} shared; before: {} | {}; moved by {:.4}",
+                shape(tri(mesh.positions(), f)),
+                shape(tri(mesh.positions(), g)),
+                mesh.faces()[f]
+                    .iter()
+                    .map(|&v| (moved[v as usize] - mesh.positions()[v as usize]).length())
+                    .fold(0.0, f64::max)
+            );
+            shown += 1;
         }
     }
 }
