@@ -990,20 +990,20 @@ impl AdaptiveMesh {
                 continue;
             }
             let (a, b) = self.edge(c);
-            if !self.in_support(support.as_ref(), a, b) {
-                continue;
-            }
-            let degenerate = self.shortest_of_a_degenerate_face(c);
-            if !degenerate && !self.should_collapse(a as usize, b as usize) {
-                continue;
-            }
-            // The survivor goes on the fictitious curve; an edge below L_min/20,
-            // or the shortest edge of a degenerate face, which must go
-            // regardless, may instead keep one of its ends (on a sharp crease
-            // the curve's middle would tilt the faces around it).
             let (a_, b_) = (a as usize, b as usize);
-            let on_curve = self.new_vertex(f, a_, b_);
+            // An edge below L_min/20, or the shortest edge of a degenerate
+            // face, must go regardless, even with both ends outside the
+            // step's support: a split or flip around a moved vertex can make
+            // one there (found by the soak test).
+            let degenerate = self.shortest_of_a_degenerate_face(c);
             let tiny = degenerate || (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0;
+            if !tiny && !(self.in_support(support.as_ref(), a, b) && self.should_collapse(a_, b_)) {
+                continue;
+            }
+            // The survivor goes on the fictitious curve; a tiny edge may
+            // instead keep one of its ends (on a sharp crease the curve's
+            // middle would tilt the faces around it).
+            let on_curve = self.new_vertex(f, a_, b_);
             let ends = [
                 (self.prev_pos[a_], self.prev_nrm[a_], self.pos[a_], self.nrm[a_]),
                 (self.prev_pos[b_], self.prev_nrm[b_], self.pos[b_], self.nrm[b_]),
@@ -1016,7 +1016,7 @@ impl AdaptiveMesh {
                     collapses += 1;
                     self.for_each_outgoing(a, |e| queue.push(e));
                     self.for_each_outgoing(b, |e| queue.push(e));
-                } else if (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0 {
+                } else if tiny {
                     refused.extend([a, b]);
                 }
                 continue;
@@ -1459,6 +1459,33 @@ mod tests {
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
+    }
+
+    /// A tiny edge around a vertex of the step's work (a split's new vertex
+    /// may lie outside the support) goes even when both its ends lie outside
+    /// the step's support (found by the soak test, coarse seed 3, gesture 32).
+    #[test]
+    fn a_tiny_edge_outside_the_support_is_collapsed_when_it_is_reached() {
+        let sphere = primitives::icosphere(1.0, 2);
+        let mut pos = sphere.positions().to_vec();
+        let [a, b, _] = sphere.faces()[0];
+        let (mid, half) = ((pos[a as usize] + pos[b as usize]) / 2.0, (pos[b as usize] - pos[a as usize]) * 0.005);
+        (pos[a as usize], pos[b as usize]) = (mid - half, mid + half);
+        let mut mesh = Mesh::new(pos, sphere.faces().to_vec()).unwrap();
+        mesh.recompute_normals();
+        let params = AdaptiveParams::new(0.5);
+        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        let short = |s: &AdaptiveMesh| s.edge_lengths(None).into_iter().fold(f64::INFINITY, f64::min);
+        assert!(short(&surface) < params.edge_min / 20.0);
+        // A support on the far side of the sphere.
+        let far = Still(Aabb::cube(-surface.pos[a as usize], 0.2));
+        assert!(!far.support().unwrap().contains(surface.pos[a as usize]));
+        let mut refused = Vec::new();
+        assert_eq!(surface.decimate(&far, &[a], &mut refused), 1);
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
+        assert!(refused.is_empty());
     }
 
     /// A degenerate face, its third vertex 0.002 from its longest edge (a
