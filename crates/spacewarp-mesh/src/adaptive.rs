@@ -997,7 +997,8 @@ impl AdaptiveMesh {
             // one there (found by the soak test).
             let degenerate = self.shortest_of_a_degenerate_face(c);
             let tiny = degenerate || (self.pos[a_] - self.pos[b_]).length() < self.params.edge_min / 20.0;
-            if !tiny && !(self.in_support(support.as_ref(), a, b) && self.should_collapse(a_, b_)) {
+            let wanted = tiny || (self.in_support(support.as_ref(), a, b) && self.should_collapse(a_, b_));
+            if !wanted {
                 continue;
             }
             // The survivor goes on the fictitious curve; a tiny edge may
