@@ -26,7 +26,9 @@
 //!   found moves that made faces cross with no split or collapse involved).
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
-//!   its midpoint — or, regardless, if it is shorter than L_min/20. The survivor
+//!   its midpoint — or, regardless, if it is shorter than L_min/20 (then even
+//!   with both ends outside the step's support, where a split's new vertex
+//!   outside the support box can make one: found by the soak test). The survivor
 //!   is placed on the pre-step fictitious curve and deformed by f_k. A collapse
 //!   that would break the link condition, tilt a face by more than 60°, make an
 //!   edge longer than L_max, or make a face cross a neighbouring one or

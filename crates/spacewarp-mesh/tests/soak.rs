@@ -39,6 +39,39 @@
 //! end, worst gesture 14.4 s, 1 gesture with an edge below L_min/20); its
 //! first 22 gestures are the same as without the new checks, which refuse a
 //! few splits and collapses from gesture 23 on, and the sessions diverge.
+//!
+//! Then a step splits first the long edges that it bends (so that large faces
+//! are not bent by a move they cannot follow: seed 3's gesture 52 was a
+//! swirling pull whose move alone made 9 pairs cross), tiny edges whose
+//! collapse was refused are tried again after the flips, and tiny edges
+//! outside a step's support are collapsed where the step's work reaches
+//! them (a split's new vertex can lie outside the support). Seed 3 now first
+//! makes faces cross at gesture 85 (73 with the splits before the move
+//! alone, 85 too without the collapses outside the support), with a tiny
+//! edge left in 1 of its 84 gestures before (4 of 72 before the retries); seed 2 at gesture 122 again, with none left in its
+//! 121 gestures before (21 of 121 before these changes). With the retries
+//! but not the collapses outside the support, seed 2 went past gesture 164
+//! with no crossing (10 of them left a tiny edge): the sessions diverge,
+//! and one session's gesture count says little about one change. Both
+//! crossings are made by the move alone, under the rotation of a ball
+//! (radius 1.38 and 1.69), where det J is 1.000 at the vertices: a face
+//! whose edges are near L_max, moved by twice L_max in one step, passes
+//! through a nearby sheet (seed 3, step 7 of 10), or a thin face (height
+//! 0.004) through the faces around it (seed 2, step 3 of 13). The smooth map does not fold there;
+//! the flat faces do, where another sheet lies closer than the faces'
+//! distance from the curved image. The fine session (seed 1) is free of
+//! crossings after each of its 100 gestures (310 358 faces at the end, 131 338
+//! before; 1 gesture left an edge below L_min/20; worst gesture 159 s, 32 steps
+//! with 260 k splits and 245 k collapses, 67 µs per moved vertex, run beside
+//! CI and another session on the 2 cores).
+//!
+//! Tools for a failure: `SOAK_DUMP=DIR` writes the surface before the failing
+//! gesture (a PLY file of doubles, with normals), its recipe and the
+//! parameters; `SOAK_REPLAY=DIR cargo test --release -p spacewarp-mesh --test
+//! soak -- --ignored --nocapture soak_replay` replays that gesture alone, in
+//! seconds to a minute, with the same diagnosis (the failure reproduces to
+//! the last digit); `SOAK_PAIRS=1` lists the pairs of faces that a step's
+//! move makes cross, with their shapes before it and how far they moved.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
@@ -226,6 +259,7 @@ fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64,
     let mut all = Vec::new();
     steps(f, &mut all);
     let mut s = before.clone();
+    let mut edge_first = None;
     for (k, step) in all.iter().enumerate() {
         // The smallest det J of the step over the surface's vertices before it
         // (≤ 0 where the smooth map itself folds).
@@ -241,15 +275,23 @@ fn first_failing_step(before: &AdaptiveMesh, f: &dyn Deformation, edge_max: f64,
         }
         s.step(*step);
         if let Some(what) = failed_check(&s, &step.support().into_iter().collect::<Vec<_>>(), edge_max, edge_min) {
-            return format!(
-                ", first at its step {k} of {} ({what}; smallest det J of the step at the vertices {det:.3}; \
+            let found = format!(
+                "its step {k} of {} ({what}; smallest det J of the step at the vertices {det:.3}; \
                  the move alone makes {by_move} pairs cross)",
                 all.len()
             );
+            // An edge out of bounds leaves the surface valid: the replay goes
+            // on to the step that breaks it, if one does.
+            if !what.starts_with("edge") {
+                let edge = edge_first.map(|e| format!("; an edge out of bounds before, at {e}")).unwrap_or_default();
+                return format!(", first at {found}{edge}");
+            }
+            edge_first.get_or_insert(found);
         }
     }
     let last: Vec<spacewarp::Aabb> = all.iter().filter_map(|s| s.support()).collect();
-    format!(", in no step alone (after them all: {:?})", failed_check(&s, &last, edge_max, edge_min))
+    let edge = edge_first.map(|e| format!("; an edge out of bounds first at {e}")).unwrap_or_default();
+    format!(", in no step alone (after them all: {:?}){edge}", failed_check(&s, &last, edge_max, edge_min))
 }
 
 /// With `SOAK_DUMP=DIR`: the surface before a failing gesture (a PLY file
@@ -272,7 +314,7 @@ fn dump(before: &AdaptiveMesh, recipe: &str) {
 #[test]
 #[ignore = "replays a dumped gesture: SOAK_REPLAY=DIR"]
 fn soak_replay() {
-    let Ok(dir) = std::env::var("SOAK_REPLAY") else { return };
+    let dir = std::env::var("SOAK_REPLAY").expect("SOAK_REPLAY=DIR names a gesture dumped by SOAK_DUMP");
     let dir = std::path::Path::new(&dir);
     let edge_max: f64 = std::env::var("SOAK_EDGE_MAX").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
     let mesh = spacewarp_mesh::io::read(&dir.join("before.ply")).unwrap();
