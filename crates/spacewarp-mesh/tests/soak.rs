@@ -51,8 +51,10 @@
 //! edge left in 1 of its 84 gestures before (4 of 72 before the retries); seed 2 at gesture 122 again, with none left in its
 //! 121 gestures before (21 of 121 before these changes). With the retries
 //! but not the collapses outside the support, seed 2 went past gesture 164
-//! with no crossing (10 of them left a tiny edge): the sessions diverge,
-//! and one session's gesture count says little about one change. Both
+//! with no crossing (10 of them left a tiny edge): the sessions diverge
+//! (a gesture is placed at a vertex picked by its index, so one more
+//! collapse moves every later gesture), and one session's gesture count
+//! says little about one change. Both
 //! crossings are made by the move alone, under the rotation of a ball
 //! (radius 1.38 and 1.69), where det J is 1.000 at the vertices: a face
 //! whose edges are near L_max, moved by twice L_max in one step, passes
@@ -61,7 +63,7 @@
 //! the flat faces do, where another sheet lies closer than the faces'
 //! distance from the curved image. The fine session (seed 1) is free of
 //! crossings after each of its 100 gestures (310 358 faces at the end, 131 338
-//! before; 1 gesture left an edge below L_min/20; worst gesture 159 s, 32 steps
+//! before, but in another session from gesture 10 on; 1 gesture left an edge below L_min/20; worst gesture 159 s, 32 steps
 //! with 260 k splits and 245 k collapses, 67 µs per moved vertex, run beside
 //! CI and another session on the 2 cores).
 //!
