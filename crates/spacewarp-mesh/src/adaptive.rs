@@ -981,7 +981,9 @@ impl AdaptiveMesh {
         }
     }
 
-    /// Collapses the too-short edges around `vs`.
+    /// Collapses the too-short edges around `vs`; the ends of the edges below
+    /// L_min/20 whose collapse every check refused go to `refused`, for
+    /// another try once flips have reshaped their neighbourhood.
     fn decimate(&mut self, f: &dyn Deformation, vs: &[u32], refused: &mut Vec<u32>) -> usize {
         let support = f.support();
         let mut queue = self.edges_around(vs);
