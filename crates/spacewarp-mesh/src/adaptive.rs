@@ -24,6 +24,18 @@
 //!   first, along Rivara's longest-edge path, so that large faces are not
 //!   bent by a move they cannot follow (the soak test's coarse sessions
 //!   found moves that made faces cross with no split or collapse involved).
+//! * **move again**, beyond the survey: after a step's move, the pairs of
+//!   faces around the moved vertices that now meet (exact predicates;
+//!   candidates swept in columns, pairs that the move left alike skipped, and
+//!   apart pairs whose corners' shifts differ by less than their distance
+//!   before it, which cannot have met) have the move undone, their longest
+//!   edges split before it (Rivara's path, the same checks as any split), and
+//!   the move made again, up to six rounds. The smooth step does not fold;
+//!   its flat image does where a face whose corners the step moves alike is
+//!   bent through a sheet closer than its curved image would be (the soak's
+//!   two coarse sessions each came to such a move, under a rotating ball
+//!   where det J is 1.000 at the vertices). The test costs about 5–10 % of
+//!   the adaptive gesture benchmark.
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20 (then even
@@ -82,6 +94,10 @@ use spacewarp::math::real::acos;
 use spacewarp::{Aabb, Deformation};
 
 const NONE: u32 = u32::MAX;
+
+/// How many times a step's move may be undone and made again after splitting
+/// the faces that it made cross another face.
+const MOVE_ROUNDS: usize = 6;
 
 /// A collapse may turn no remaining face by more than acos(COLLAPSE_TILT).
 const COLLAPSE_TILT: f64 = 0.5;
@@ -188,6 +204,9 @@ pub struct AdaptiveStats {
     pub collapses: usize,
     /// Edges flipped to remove slivers.
     pub flips: usize,
+    /// Moves undone and made again, after splitting the faces that they had
+    /// made cross another face.
+    pub redone_moves: usize,
 }
 
 impl std::ops::AddAssign for AdaptiveStats {
@@ -197,6 +216,7 @@ impl std::ops::AddAssign for AdaptiveStats {
         self.splits += o.splits;
         self.collapses += o.collapses;
         self.flips += o.flips;
+        self.redone_moves += o.redone_moves;
     }
 }
 
@@ -526,25 +546,43 @@ impl AdaptiveMesh {
     pub fn step(&mut self, f: &dyn Deformation) -> AdaptiveStats {
         let mut touched = self.in_step_support(f);
         let before = self.pos.len();
-        let presplits = self.refine_before_move(f, &touched);
+        let mut presplits = self.refine_before_move(f, &touched);
         touched.extend((before..self.pos.len()).map(|v| v as u32));
-        let moved: Vec<(DVec3, DVec3)> =
-            touched.par_iter().map(|&v| f.apply_with_normal(self.pos[v as usize], self.nrm[v as usize])).collect();
-        for (&v, (p, n)) in touched.iter().zip(moved) {
-            let i = v as usize;
-            self.prev_pos[i] = self.pos[i];
-            self.prev_nrm[i] = self.nrm[i];
-            self.grid.moved(v, self.pos[i], p);
-            self.pos[i] = p;
-            self.nrm[i] = n;
+        // The smooth map does not fold, but flat faces that cannot follow it
+        // may pass through a sheet nearby: such a move is undone, the faces
+        // it made cross are split, and it is made again (a few rounds).
+        let mut redone = 0;
+        loop {
+            self.move_vertices(f, &touched);
+            let mut long = std::mem::take(&mut self.long_faces);
+            long.retain(|&f| self.is_long(f));
+            self.long_faces = long;
+            for &v in &touched {
+                self.note_long_around(v);
+            }
+            if redone == MOVE_ROUNDS {
+                break;
+            }
+            let mut crossing: Vec<u32> = self.move_crossings(&touched).into_iter().flatten().collect();
+            crossing.sort_unstable();
+            crossing.dedup();
+            if crossing.is_empty() {
+                break;
+            }
+            self.undo_move(&touched);
+            let before = self.pos.len();
+            let splits = self.split_faces(f, &crossing);
+            if splits == 0 {
+                // The same move again: the long faces are those found after it.
+                self.move_vertices(f, &touched);
+                break;
+            }
+            presplits += splits;
+            touched.extend((before..self.pos.len()).map(|v| v as u32));
+            redone += 1;
         }
-        let mut long = std::mem::take(&mut self.long_faces);
-        long.retain(|&f| self.is_long(f));
-        self.long_faces = long;
-        for &v in &touched {
-            self.note_long_around(v);
-        }
-        let mut stats = AdaptiveStats { steps: 1, moved: touched.len(), ..AdaptiveStats::default() };
+        let mut stats =
+            AdaptiveStats { steps: 1, moved: touched.len(), redone_moves: redone, ..AdaptiveStats::default() };
         let before = self.pos.len();
         stats.splits = presplits + self.refine(f, &touched);
         let mut around: Vec<u32> = touched.clone();
@@ -581,6 +619,201 @@ impl AdaptiveMesh {
             self.prev_nrm[i] = self.nrm[i];
         }
         stats
+    }
+
+    /// Moves the `touched` vertices by `f`, keeping their places before it.
+    fn move_vertices(&mut self, f: &dyn Deformation, touched: &[u32]) {
+        let moved: Vec<(DVec3, DVec3)> =
+            touched.par_iter().map(|&v| f.apply_with_normal(self.pos[v as usize], self.nrm[v as usize])).collect();
+        for (&v, (p, n)) in touched.iter().zip(moved) {
+            let i = v as usize;
+            self.prev_pos[i] = self.pos[i];
+            self.prev_nrm[i] = self.nrm[i];
+            self.grid.moved(v, self.pos[i], p);
+            self.pos[i] = p;
+            self.nrm[i] = n;
+        }
+    }
+
+    /// Puts the `touched` vertices back where [`Self::move_vertices`] found them.
+    fn undo_move(&mut self, touched: &[u32]) {
+        for &v in touched {
+            let i = v as usize;
+            self.grid.moved(v, self.pos[i], self.prev_pos[i]);
+            self.pos[i] = self.prev_pos[i];
+            self.nrm[i] = self.prev_nrm[i];
+        }
+    }
+
+    /// The pairs of faces that meet where they should not (as
+    /// [`Self::faces_intersect`] tests: exact predicates) after the move of
+    /// the `touched` vertices, one of each pair moved. Candidates are the
+    /// faces near the moved ones (through the grid, and the long faces),
+    /// paired by sweeping their boxes along the region's longest side, in
+    /// columns across it.
+    fn move_crossings(&self, touched: &[u32]) -> Vec<[u32; 2]> {
+        let shift = |v: u32| self.pos[v as usize] - self.prev_pos[v as usize];
+        // The faces that the move changed: two faces that it left where they
+        // were cannot have come to meet.
+        let mut moved = Vec::new();
+        for &v in touched {
+            if self.vertex_alive[v as usize] && shift(v) != DVec3::ZERO {
+                self.for_each_outgoing(v, |e| moved.push(e / 3));
+            }
+        }
+        let corners = |face: u32| self.faces[face as usize].map(|x| self.pos[x as usize]);
+        let bounds = |t: [DVec3; 3]| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+        let Some(region) = Aabb::from_points(moved.iter().flat_map(|&f| corners(f))) else { return Vec::new() };
+        // A face that reaches the moved faces has a vertex within L_max of
+        // them, unless it is listed as long.
+        let reach = region.expanded(self.params.edge_max);
+        let mut near = Vec::new();
+        self.grid.query(&reach, &mut near);
+        let mut faces: Vec<u32> = Vec::new();
+        for v in near {
+            if self.vertex_alive[v as usize] && reach.contains(self.pos[v as usize]) {
+                self.for_each_outgoing(v, |e| faces.push(e / 3));
+            }
+        }
+        faces.extend(self.long_faces.iter().copied().filter(|&f| self.face_alive[f as usize]));
+        faces.extend(moved.iter().copied());
+        faces.sort_unstable();
+        faces.dedup();
+        moved.sort_unstable();
+        moved.dedup();
+        struct Item {
+            face: u32,
+            moved: bool,
+            ids: [u32; 3],
+            at: [DVec3; 3],
+            shifts: [DVec3; 3],
+            /// The box after the move, its axes ordered for the sweep.
+            lo: DVec3,
+            hi: DVec3,
+            /// The box before the move.
+            was: (DVec3, DVec3),
+        }
+        // The sweep runs along the region's longest side, x after the swap
+        // (a cap facing x would put every face in one slab of x).
+        let size = reach.max() - reach.min();
+        let order = |p: DVec3| {
+            if size.x >= size.y && size.x >= size.z {
+                p
+            } else if size.y >= size.z {
+                DVec3::new(p.y, p.x, p.z)
+            } else {
+                DVec3::new(p.z, p.y, p.x)
+            }
+        };
+        let mut items: Vec<Item> = faces
+            .into_iter()
+            .filter_map(|face| {
+                let (ids, at) = (self.faces[face as usize], corners(face));
+                let (lo, hi) = bounds(at);
+                (lo.cmple(reach.max()).all() && reach.min().cmple(hi).all()).then(|| Item {
+                    face,
+                    moved: moved.binary_search(&face).is_ok(),
+                    ids,
+                    at,
+                    shifts: ids.map(shift),
+                    lo: order(lo),
+                    hi: order(hi),
+                    was: bounds(ids.map(|x| self.prev_pos[x as usize])),
+                })
+            })
+            .collect();
+        items.sort_unstable_by(|a, b| a.lo.x.total_cmp(&b.lo.x));
+        // Shifts that differ by less than this are one translation, up to
+        // round-off.
+        let same = 1e-9 * self.params.edge_max;
+        let meet = |a: &Item, b: &Item| {
+            let relative =
+                b.shifts.iter().flat_map(|&w| a.shifts.map(|u| (u - w).length_squared())).fold(0.0, f64::max).sqrt();
+            if relative <= same {
+                return false;
+            }
+            if !a.ids.iter().any(|v| b.ids.contains(v)) {
+                // Apart before the move, two faces moved along straight lines
+                // first touch where a point of one has caught up with a point
+                // of the other: the shifts of their corners differ by at
+                // least the faces' distance.
+                let ((alo, ahi), (blo, bhi)) = (a.was, b.was);
+                if relative < (blo - ahi).max(alo - bhi).max(DVec3::ZERO).length() {
+                    return false;
+                }
+            }
+            crate::measure::faces_meet(a.ids, a.at, b.ids, b.at)
+        };
+        // Columns across the sweep, of a side that most boxes span at most
+        // two of; each box is listed in every column it reaches, in the
+        // sweep's order, and a pair is tested in the column that holds the
+        // larger of their lower corners (once).
+        let side = 2.0 * self.params.edge_max;
+        let column = |y: f64, z: f64| ((y / side).floor() as i64, (z / side).floor() as i64);
+        let mut columns: FxHashMap<(i64, i64), Vec<usize>> = FxHashMap::default();
+        for (n, i) in items.iter().enumerate() {
+            let (lo, hi) = (column(i.lo.y, i.lo.z), column(i.hi.y, i.hi.z));
+            for y in lo.0..=hi.0 {
+                for z in lo.1..=hi.1 {
+                    columns.entry((y, z)).or_default().push(n);
+                }
+            }
+        }
+        let columns: Vec<((i64, i64), Vec<usize>)> = columns.into_iter().collect();
+        let items = &items;
+        columns
+            .par_iter()
+            .flat_map_iter(|(at, list)| {
+                list.iter().enumerate().flat_map(move |(k, &i)| {
+                    let a = &items[i];
+                    list[k + 1..]
+                        .iter()
+                        .map(move |&j| &items[j])
+                        .take_while(move |b| b.lo.x <= a.hi.x)
+                        .filter(move |b| {
+                            b.lo.y <= a.hi.y
+                                && a.lo.y <= b.hi.y
+                                && b.lo.z <= a.hi.z
+                                && a.lo.z <= b.hi.z
+                                && (a.moved || b.moved)
+                                && column(a.lo.y.max(b.lo.y), a.lo.z.max(b.lo.z)) == *at
+                                && meet(a, b)
+                        })
+                        .map(move |b| [a.face, b.face])
+                })
+            })
+            .collect()
+    }
+
+    /// Splits the longest edge of each of the `faces` (along Rivara's
+    /// longest-edge path) before the move of `f`, at its curve point, where
+    /// the split is in the support and passes its checks; the number split.
+    fn split_faces(&mut self, f: &dyn Deformation, faces: &[u32]) -> usize {
+        let support = f.support();
+        let mut splits = 0;
+        for &face in faces {
+            if !self.face_alive[face as usize] {
+                continue;
+            }
+            let length = |c: u32| {
+                let (a, b) = self.edge(c);
+                (self.pos[a as usize] - self.pos[b as usize]).length_squared()
+            };
+            let c = (3 * face..3 * face + 3).fold(3 * face, |best, c| if length(c) > length(best) { c } else { best });
+            let e = self.longest_edge_path(c);
+            let (a, b) = self.edge(e);
+            if self.twin[e as usize] == NONE || !self.in_support(support.as_ref(), a, b) {
+                continue;
+            }
+            let (pre, pre_n) = self.curve_point(a as usize, b as usize);
+            if self.would_be_tiny(e, pre) || self.split_intersects(e, pre) {
+                continue;
+            }
+            let m = self.push_vertex(pre, pre_n, pre, pre_n);
+            self.split(e, m);
+            splits += 1;
+        }
+        splits
     }
 
     /// The live vertices in the support of the step `f`, each once.
@@ -1621,6 +1854,54 @@ mod tests {
             .map(|f| min_angle(surface.faces[f].map(|v| surface.pos[v as usize])))
             .fold(f64::INFINITY, f64::min);
         assert!(smallest.to_degrees() > 25.0, "{}", smallest.to_degrees());
+    }
+
+    /// A vertex of a thin pancake's bottom sheet, pushed up by a tool smaller
+    /// than the faces, goes through the top sheet's face above it when that
+    /// face stays flat (its corners lie where the tool barely reaches): the
+    /// smooth map lifts both sheets alike and does not fold, the flat faces
+    /// do. The move is undone, the crossing faces are split, and it is made
+    /// again until the surface follows.
+    #[test]
+    fn a_move_that_makes_flat_faces_cross_is_redone_on_split_faces() {
+        let ball = primitives::icosphere(1.0, 2);
+        // Tilted first: the icosphere is symmetric across z = 0, which would
+        // put a top vertex above every bottom one.
+        let tilt = glam::DQuat::from_rotation_x(0.3);
+        let flat = Mesh::new(
+            ball.positions().iter().map(|p| (tilt * *p) * DVec3::new(1.0, 1.0, 0.03)).collect(),
+            ball.faces().to_vec(),
+        )
+        .unwrap();
+        let longest = measure::edge_lengths(&flat).unwrap().2;
+        let params = AdaptiveParams::new(longest * 1.01);
+        // The bottom vertex near the middle farthest, across, from the top's vertices.
+        let ps = flat.positions();
+        let across = |p: DVec3| {
+            ps.iter()
+                .filter(|q| q.z > 0.0)
+                .map(|q| (q.truncate() - p.truncate()).length())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let bottom = ps
+            .iter()
+            .copied()
+            .filter(|p| p.z < 0.0 && p.truncate().length() < 0.5)
+            .max_by(|a, b| across(*a).total_cmp(&across(*b)))
+            .unwrap();
+        assert!(across(bottom) > 0.08, "{}", across(bottom));
+        let field = Field::new(Tool::ball(bottom, 0.02).unwrap(), 0.04).unwrap();
+        let push = Sweeper::new(field, AffineLog::translation(DVec3::new(0.0, 0.0, 0.15)), None, false).unwrap();
+        // The move alone, on the flat faces: they cross.
+        let moved =
+            Mesh::new(flat.positions().iter().map(|p| push.apply(*p)).collect(), flat.faces().to_vec()).unwrap();
+        assert!(measure::self_intersections(&moved) > 0);
+        let mut surface = AdaptiveMesh::new(&flat, params).unwrap();
+        let stats = surface.deform(&push);
+        assert!(stats.redone_moves > 0, "{stats:?}");
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0, "{stats:?}");
     }
 
     /// A step that moves every vertex rigidly (inside a large tool) splits
