@@ -30,7 +30,7 @@
 //!   apart pairs whose corners' shifts differ by less than their distance
 //!   before it, which cannot have met) have the move undone, their longest
 //!   edges split before it (Rivara's path, the same checks as any split), and
-//!   the move made again, up to six rounds. The smooth step does not fold;
+//!   the move made again, up to ten rounds. The smooth step does not fold;
 //!   its flat image does where a face whose corners the step moves alike is
 //!   bent through a sheet closer than its curved image would be (the soak's
 //!   two coarse sessions each came to such a move, under a rotating ball
@@ -58,6 +58,15 @@
 //!   collapses, the soak test's random sessions on the coarse sphere
 //!   (`tests/soak.rs`, seeds 3–6) made faces cross after 13 to 24 gestures;
 //!   with them after 41 to 58. Faces still cross in the end: see the test.
+//! * **relax** an end of an edge below L_min/20 that no collapse could
+//!   remove (a third common neighbour of its ends breaks the link
+//!   condition): the vertex moves in the state before the step, in its
+//!   tangent plane, towards the middle of its neighbours or away from the
+//!   near one, and is deformed by the step again, where no face around it
+//!   turns by more than 60° or meets another. A vertex of valence 3 beside
+//!   a tiny edge, lying within L_max/20 of its neighbours' plane, may be
+//!   removed even where its flattened face turns by up to 90°. Both beyond
+//!   the survey, both found by the soak test.
 //! * **collapse again** an edge below L_min/20 whose collapse was refused
 //!   (almost always by the tilt check, a degenerate face beside it): after
 //!   the flips have reshaped its neighbourhood, up to three more rounds of
@@ -97,7 +106,7 @@ const NONE: u32 = u32::MAX;
 
 /// How many times a step's move may be undone and made again after splitting
 /// the faces that it made cross another face.
-const MOVE_ROUNDS: usize = 6;
+const MOVE_ROUNDS: usize = 10;
 
 /// A collapse may turn no remaining face by more than acos(COLLAPSE_TILT).
 const COLLAPSE_TILT: f64 = 0.5;
@@ -207,6 +216,9 @@ pub struct AdaptiveStats {
     /// Moves undone and made again, after splitting the faces that they had
     /// made cross another face.
     pub redone_moves: usize,
+    /// Vertices moved along the surface to lengthen an edge below L_min/20
+    /// that could not be collapsed.
+    pub relaxed: usize,
 }
 
 impl std::ops::AddAssign for AdaptiveStats {
@@ -217,6 +229,7 @@ impl std::ops::AddAssign for AdaptiveStats {
         self.collapses += o.collapses;
         self.flips += o.flips;
         self.redone_moves += o.redone_moves;
+        self.relaxed += o.relaxed;
     }
 }
 
@@ -611,6 +624,10 @@ impl AdaptiveMesh {
                 break;
             }
         }
+        refused.retain(|&v| self.vertex_alive[v as usize]);
+        refused.sort_unstable();
+        refused.dedup();
+        stats.relaxed = self.relax_tiny(f, &refused);
         // Between steps the two states agree.
         around.append(&mut self.dirty);
         for &v in &around {
@@ -619,6 +636,68 @@ impl AdaptiveMesh {
             self.prev_nrm[i] = self.nrm[i];
         }
         stats
+    }
+
+    /// Moves each end of an edge below L_min/20 among `vs` (edges whose
+    /// collapse every check refused: a third common neighbour of its ends
+    /// breaks the link condition, say) along the surface, towards the middle
+    /// of its neighbours, where that passes the checks of a collapse; the
+    /// number moved. Beyond the survey (tangential relaxation, as remeshers
+    /// do): the vertex moves in the state before the step, in its tangent
+    /// plane there, and is deformed by `f` again, so the two states agree.
+    fn relax_tiny(&mut self, f: &dyn Deformation, vs: &[u32]) -> usize {
+        let tiny = self.params.edge_min / 20.0;
+        let mut relaxed = 0;
+        for &v in vs {
+            let ring = self.ring(v);
+            let i = v as usize;
+            let Some(&near) = ring.iter().find(|&&w| (self.pos[w as usize] - self.pos[i]).length() < tiny) else {
+                continue;
+            };
+            let (p, n) = (self.prev_pos[i], self.prev_nrm[i].normalize_or_zero());
+            let along = |d: DVec3| d - n * d.dot(n);
+            // Towards the middle of the ring, half-way there, or straight
+            // away from the near neighbour to twice the bound.
+            let centre = ring.iter().map(|&w| self.prev_pos[w as usize]).sum::<DVec3>() / ring.len() as f64;
+            let away = along(p - self.prev_pos[near as usize]).normalize_or_zero() * 2.0 * tiny;
+            let to = [along(centre - p), 0.5 * along(centre - p), away];
+            let Some((pre, post, post_n)) = to.into_iter().find_map(|d| {
+                let pre = p + d;
+                let (post, post_n) = f.apply_with_normal(pre, self.prev_nrm[i]);
+                let lengths_ok = ring.iter().all(|&w| {
+                    let l = (self.pos[w as usize] - post).length();
+                    (tiny..=self.params.edge_max).contains(&l)
+                });
+                (d != DVec3::ZERO && lengths_ok && self.can_move(v, post)).then_some((pre, post, post_n))
+            }) else {
+                continue;
+            };
+            self.grid.moved(v, self.pos[i], post);
+            self.pos[i] = post;
+            self.nrm[i] = post_n;
+            self.prev_pos[i] = pre;
+            self.dirty.push(v);
+            self.note_long_around(v);
+            relaxed += 1;
+        }
+        relaxed
+    }
+
+    /// Whether vertex `v` may move to `at`: no face around it turns by more
+    /// than acos([`COLLAPSE_TILT`]) or meets another face where it should not.
+    fn can_move(&self, v: u32, at: DVec3) -> bool {
+        let mut fan: Vec<(u32, [u32; 3], [DVec3; 3])> = Vec::new();
+        let mut turned = false;
+        self.for_each_outgoing(v, |e| {
+            let face = e / 3;
+            let t = self.faces[face as usize];
+            let old = self.tri_normal(t.map(|x| self.pos[x as usize]));
+            let p = t.map(|x| if x == v { at } else { self.pos[x as usize] });
+            let new = self.tri_normal(p);
+            turned |= old.dot(new) <= COLLAPSE_TILT * old.length() * new.length() || new.length() == 0.0;
+            fan.push((face, t, p));
+        });
+        !turned && !self.faces_intersect(&fan, &[], (NONE, NONE))
     }
 
     /// Moves the `touched` vertices by `f`, keeping their places before it.
@@ -805,15 +884,32 @@ impl AdaptiveMesh {
             if self.twin[e as usize] == NONE || !self.in_support(support.as_ref(), a, b) {
                 continue;
             }
-            let (pre, pre_n) = self.curve_point(a as usize, b as usize);
-            if self.would_be_tiny(e, pre) || self.split_intersects(e, pre) {
-                continue;
-            }
+            let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
             let m = self.push_vertex(pre, pre_n, pre, pre_n);
             self.split(e, m);
             splits += 1;
         }
         splits
+    }
+
+    /// Where to split the edge of corner `c` before a move (the two states
+    /// agree): its fictitious curve's point, or its middle where the four new
+    /// faces would cross a face nearby from there (as [`Self::refine`] does
+    /// after the move); none where even that would cross or make an edge
+    /// below L_min/20.
+    fn split_point_before_move(&self, c: u32) -> Option<(DVec3, DVec3)> {
+        let (a, b) = self.edge(c);
+        let (i, j) = (a as usize, b as usize);
+        let (pre, pre_n) = self.curve_point(i, j);
+        if self.would_be_tiny(c, pre) {
+            return None;
+        }
+        if !self.split_intersects(c, pre) {
+            return Some((pre, pre_n));
+        }
+        let mid = 0.5 * (self.pos[i] + self.pos[j]);
+        let mid_n = (self.nrm[i] + self.nrm[j]).try_normalize().unwrap_or(self.nrm[i]);
+        (!self.would_be_tiny(c, mid) && !self.split_intersects(c, mid)).then_some((mid, mid_n))
     }
 
     /// The live vertices in the support of the step `f`, each once.
@@ -1107,12 +1203,8 @@ impl AdaptiveMesh {
             // c that is), so that no face is cut across a short side into a
             // sliver, which the move could turn over.
             let e = self.longest_edge_path(c);
-            let (a, b) = self.edge(e);
             // Before the move the two states agree: the curve is the current one.
-            let (pre, pre_n) = self.curve_point(a as usize, b as usize);
-            if self.would_be_tiny(e, pre) || self.split_intersects(e, pre) {
-                continue;
-            }
+            let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
             let m = self.push_vertex(pre, pre_n, pre, pre_n);
             self.split(e, m);
             splits += 1;
@@ -1247,7 +1339,9 @@ impl AdaptiveMesh {
                 (self.prev_pos[b_], self.prev_nrm[b_], self.pos[b_], self.nrm[b_]),
             ];
             let candidates = std::iter::once(on_curve).chain(ends.into_iter().filter(|_| tiny));
-            let Some((pre, pre_n, post, post_n)) = candidates.into_iter().find(|s| self.can_collapse(c, s.2)) else {
+            let Some((pre, pre_n, post, post_n)) =
+                candidates.into_iter().find(|s| self.can_collapse(c, s.2, COLLAPSE_TILT))
+            else {
                 // A vertex of valence 3 beside a tiny edge breaks the link
                 // condition; once it is gone the edge can go.
                 if tiny && self.clear_valence3(c) {
@@ -1293,7 +1387,12 @@ impl AdaptiveMesh {
 
     /// Collapses a vertex of valence 3 opposite the edge of corner `c` into
     /// one of its neighbours (which keeps its place): its three faces become
-    /// one. Returns whether one was removed.
+    /// one. Where the vertex lies within L_max/20 of its neighbours' plane
+    /// (the tolerance of the flips and of the splits before a move), the new
+    /// face may turn by up to 90°, not 60°: a low tent of three small faces
+    /// beside a tiny edge tilts its flattened face steeply while the surface
+    /// moves by less than that (found by the soak test). Returns whether one
+    /// was removed.
     fn clear_valence3(&mut self, c: u32) -> bool {
         let (f, k) = ((c / 3) as usize, (c % 3) as usize);
         let g = self.twin[c as usize];
@@ -1303,6 +1402,12 @@ impl AdaptiveMesh {
             if ring.len() != 3 {
                 continue;
             }
+            let [p0, p1, p2] = [ring[0], ring[1], ring[2]].map(|x| self.pos[x as usize]);
+            let low = (p1 - p0)
+                .cross(p2 - p0)
+                .try_normalize()
+                .is_some_and(|n| (self.pos[v as usize] - p0).dot(n).abs() < self.params.edge_max / 20.0);
+            let tilt = if low { 0.0 } else { COLLAPSE_TILT };
             for n in ring {
                 let mut corner = None;
                 self.for_each_outgoing(n, |e| {
@@ -1311,7 +1416,7 @@ impl AdaptiveMesh {
                     }
                 });
                 let i = n as usize;
-                if let Some(e) = corner.filter(|&e| self.can_collapse(e, self.pos[i])) {
+                if let Some(e) = corner.filter(|&e| self.can_collapse(e, self.pos[i], tilt)) {
                     self.collapse(e, self.prev_pos[i], self.prev_nrm[i], self.pos[i], self.nrm[i]);
                     return true;
                 }
@@ -1321,9 +1426,9 @@ impl AdaptiveMesh {
     }
 
     /// Whether collapsing the edge of corner `c` into one vertex at `at` keeps
-    /// the mesh manifold (link condition), flips no face and makes no edge longer
-    /// than L_max.
-    fn can_collapse(&self, c: u32, at: DVec3) -> bool {
+    /// the mesh manifold (link condition), turns no face's normal to a cosine
+    /// of `tilt` or less and makes no edge longer than L_max.
+    fn can_collapse(&self, c: u32, at: DVec3, tilt: f64) -> bool {
         let (a, b) = self.edge(c);
         let (f, k) = ((c / 3) as usize, (c % 3) as usize);
         let g = self.twin[c as usize];
@@ -1351,7 +1456,7 @@ impl AdaptiveMesh {
                 let t = self.faces[face as usize];
                 let old = self.tri_normal(t.map(|x| self.pos[x as usize]));
                 let new = self.tri_normal(t.map(|x| if x == a || x == b { at } else { self.pos[x as usize] }));
-                if old.dot(new) <= COLLAPSE_TILT * old.length() * new.length() || new.length() == 0.0 {
+                if old.dot(new) <= tilt * old.length() * new.length() || new.length() == 0.0 {
                     ok = false;
                 }
                 for &x in &t {
@@ -1902,6 +2007,36 @@ mod tests {
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert_eq!(measure::self_intersections(&out), 0, "{stats:?}");
+    }
+
+    /// A vertex brought within L_min/200 of a neighbour, whose collapse is
+    /// left aside, moves along the surface away from it: every edge at it is
+    /// within [L_min/20, L_max] again and the surface stays where it was.
+    #[test]
+    fn a_tiny_edge_is_lengthened_by_moving_its_end_along_the_surface() {
+        let sphere = primitives::icosphere(1.0, 3);
+        let mut surface = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.3)).unwrap();
+        let v = 0u32;
+        let w = surface.ring(v)[0];
+        let (pv, pw) = (surface.pos[v as usize], surface.pos[w as usize]);
+        let squeezed = pw + (pv - pw).normalize() * surface.params.edge_min / 200.0;
+        for p in [&mut surface.pos, &mut surface.prev_pos] {
+            p[v as usize] = squeezed;
+        }
+        surface.grid.moved(v, pv, squeezed);
+        assert_eq!(surface.relax_tiny(&spacewarp::Identity, &[v]), 1);
+        let p = surface.pos[v as usize];
+        assert_eq!(p, surface.prev_pos[v as usize]);
+        let tiny = surface.params.edge_min / 20.0;
+        for x in surface.ring(v) {
+            let l = (surface.pos[x as usize] - p).length();
+            assert!((tiny..=surface.params.edge_max).contains(&l), "{l}");
+        }
+        // In the tangent plane of a unit sphere: off it by about d²/2.
+        assert!((p.length() - 1.0).abs() < 0.01, "{}", p.length());
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0);
     }
 
     /// A step that moves every vertex rigidly (inside a large tool) splits
