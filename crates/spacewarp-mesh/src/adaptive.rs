@@ -748,16 +748,26 @@ impl AdaptiveMesh {
         let reach = region.expanded(self.params.edge_max);
         let mut near = Vec::new();
         self.grid.query(&reach, &mut near);
+        // Each face once: from the first of its corners in reach (the moved
+        // faces among them, whose corners all are).
+        let within = |v: u32| reach.contains(self.pos[v as usize]);
         let mut faces: Vec<u32> = Vec::new();
         for v in near {
-            if self.vertex_alive[v as usize] && reach.contains(self.pos[v as usize]) {
-                self.for_each_outgoing(v, |e| faces.push(e / 3));
+            if self.vertex_alive[v as usize] && within(v) {
+                self.for_each_outgoing(v, |e| {
+                    let (face, k) = ((e / 3) as usize, (e % 3) as usize);
+                    if !self.faces[face][..k].iter().any(|&x| within(x)) {
+                        faces.push(e / 3);
+                    }
+                });
             }
         }
-        faces.extend(self.long_faces.iter().copied().filter(|&f| self.face_alive[f as usize]));
-        faces.extend(moved.iter().copied());
-        faces.sort_unstable();
-        faces.dedup();
+        faces.extend(
+            self.long_faces
+                .iter()
+                .copied()
+                .filter(|&f| self.face_alive[f as usize] && !self.faces[f as usize].iter().any(|&x| within(x))),
+        );
         moved.sort_unstable();
         moved.dedup();
         struct Item {
