@@ -67,6 +67,30 @@
 //! with 260 k splits and 245 k collapses, 67 µs per moved vertex, run beside
 //! CI and another session on the 2 cores).
 //!
+//! Then a step whose move makes faces meet is undone, the faces split and
+//! the move made again (up to ten rounds), a split before a move falls back
+//! to the edge's middle where its curve point would cross a sheet, and tiny
+//! edges that the link condition keeps are lengthened by moving an end along
+//! the surface. The gestures that broke seeds 3 (85) and 2 (122) now pass
+//! with nothing out of bounds, replayed alone from their dumps, and so do
+//! the two gestures that left tiny edges in them. In new sessions (one
+//! thread each, beside each other), seed 2 passed 126 gestures, past its old
+//! crossing, with no edge out of bounds after any of them (244 058 faces,
+//! worst gesture 122 s, worst 108 µs per moved vertex, still running when it
+//! was stopped); seed 3 passed 85 with no edge out of bounds (194 390 faces,
+//! worst gesture 56 s) and made faces cross at gesture 86: a ball translating
+//! in one step compresses the space (det J down to 0.39 over the tool; the
+//! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
+//! (L_min/40) of each other before it; the ten rounds refine the faces there
+//! down to the refinement's floor (L_min/20) and a face of 0.01 still meets a
+//! fan of faces of 0.003 to 0.005, all moved by 0.14 within 0.004 of each
+//! other. Where sheets come that close (repeated compressions narrow a gap
+//! by their det J each time), faces at the floor cannot follow the map: the
+//! surface would need collision handling, which the survey's surface does
+//! not have and this one does not add. 1 000 gestures are out of reach of a
+//! session: the coarse sessions' surfaces grow to 2·10⁵ faces by gesture
+//! 100, where a gesture takes 1 to 120 s on one thread.
+//!
 //! Tools for a failure: `SOAK_DUMP=DIR` writes the surface before the failing
 //! gesture (a PLY file of doubles, with normals), its recipe and the
 //! parameters; `SOAK_REPLAY=DIR cargo test --release -p spacewarp-mesh --test
@@ -380,10 +404,18 @@ fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
                 continue;
             }
             let shared = mesh.faces()[f].iter().filter(|v| mesh.faces()[g].contains(v)).count();
+            let (tf, tg) = (tri(mesh.positions(), f), tri(mesh.positions(), g));
+            // An upper bound of their distance before the move: the nearest
+            // corner of one to the other (≥ the true distance).
+            let gap = tf
+                .iter()
+                .map(|&p| point_triangle_distance(p, tg))
+                .chain(tg.iter().map(|&p| point_triangle_distance(p, tf)))
+                .fold(f64::INFINITY, f64::min);
             eprintln!(
-                "  pair {f} {g}: {shared} shared; before: {} | {}; moved by {:.4}",
-                shape(tri(mesh.positions(), f)),
-                shape(tri(mesh.positions(), g)),
+                "  pair {f} {g}: {shared} shared; apart by at most {gap:.2e} before; before: {} | {}; moved by {:.4}",
+                shape(tf),
+                shape(tg),
                 mesh.faces()[f]
                     .iter()
                     .map(|&v| (moved[v as usize] - mesh.positions()[v as usize]).length())
@@ -391,5 +423,29 @@ fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
             );
             shown += 1;
         }
+    }
+}
+
+/// The distance from `p` to the closed triangle `t` (its nearest point by
+/// the regions of the triangle's vertices, edges and face).
+fn point_triangle_distance(p: DVec3, t: [DVec3; 3]) -> f64 {
+    let [a, b, c] = t;
+    let n = (b - a).cross(c - a);
+    let segment = |u: DVec3, v: DVec3| {
+        let d = v - u;
+        let s = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        (p - (u + d * s)).length()
+    };
+    let edges = segment(a, b).min(segment(b, c)).min(segment(c, a));
+    if n.length_squared() == 0.0 {
+        return edges;
+    }
+    // Inside the prism over the face: the distance to its plane.
+    let q = p - n * ((p - a).dot(n) / n.length_squared());
+    let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= 0.0);
+    if inside {
+        (p - q).length()
+    } else {
+        edges
     }
 }
