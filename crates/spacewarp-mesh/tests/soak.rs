@@ -74,11 +74,13 @@
 //! the surface. The gestures that broke seeds 3 (85) and 2 (122) now pass
 //! with nothing out of bounds, replayed alone from their dumps, and so do
 //! the two gestures that left tiny edges in them. In new sessions (one
-//! thread each, beside each other), seed 2 passed 126 gestures, past its old
-//! crossing, with no edge out of bounds after any of them (244 058 faces,
-//! worst gesture 122 s, worst 108 µs per moved vertex, still running when it
-//! was stopped); seed 3 passed 85 with no edge out of bounds (194 390 faces,
-//! worst gesture 56 s) and made faces cross at gesture 86: a ball translating
+//! thread each, beside each other and CI), seed 2 passed 146 gestures (0 to
+//! 145), past its old crossing, with no edge out of bounds after any of them
+//! (300 838 faces, worst gesture 122 s, worst 259 µs per moved vertex; 41
+//! moves redone in 13 gestures, 5 vertices relaxed; stopped there, its
+//! gestures taking minutes); seed 3 passed 86 (0 to 85) with no edge out of
+//! bounds (194 026 faces, worst gesture 56 s) and made faces cross at
+//! gesture 86: a ball translating
 //! in one step compresses the space (det J down to 0.39 over the tool; the
 //! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
 //! (L_min/40) of each other before it; the ten rounds refine the faces there
