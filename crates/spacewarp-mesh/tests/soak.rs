@@ -80,7 +80,10 @@
 //! moves redone in 13 gestures, 5 vertices relaxed; stopped there, its
 //! gestures taking minutes); seed 3 passed 86 (0 to 85) with no edge out of
 //! bounds (194 026 faces, worst gesture 56 s) and made faces cross at
-//! gesture 86: a ball translating
+//! gesture 86 (see below). The fine session (seed 1) passes all its checks
+//! after each of its 100 gestures with no edge out of bounds in any (243 694
+//! faces at the end, worst gesture 164 s, worst 178 µs per moved vertex; 17
+//! moves redone in 4 gestures; 19 minutes). Seed 3's gesture 86: a ball translating
 //! in one step compresses the space (det J down to 0.39 over the tool; the
 //! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
 //! (L_min/40) of each other before it; the ten rounds refine the faces there
