@@ -83,7 +83,9 @@
 //! gesture 86 (see below). The fine session (seed 1) passes all its checks
 //! after each of its 100 gestures with no edge out of bounds in any (243 694
 //! faces at the end, worst gesture 164 s, worst 178 µs per moved vertex; 17
-//! moves redone in 4 gestures; 19 minutes). Seed 3's gesture 86: a ball translating
+//! moves redone in 4 gestures; 19 minutes), and so does seed 2's (177 528
+//! faces, worst gesture 29 s, 121 µs per moved vertex; 7 minutes). Seed 3's
+//! gesture 86: a ball translating
 //! in one step compresses the space (det J down to 0.39 over the tool; the
 //! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
 //! (L_min/40) of each other before it; the ten rounds refine the faces there
