@@ -641,8 +641,9 @@ impl AdaptiveMesh {
     /// Moves each end of an edge below L_min/20 among `vs` (edges whose
     /// collapse every check refused: a third common neighbour of its ends
     /// breaks the link condition, say) along the surface, towards the middle
-    /// of its neighbours, where that passes the checks of a collapse; the
-    /// number moved. Beyond the survey (tangential relaxation, as remeshers
+    /// of its neighbours, half-way there or away from the near one, the first
+    /// of these that keeps its edges within [L_min/20, L_max] and passes
+    /// [`Self::can_move`]; the number moved. Beyond the survey (tangential relaxation, as remeshers
     /// do): the vertex moves in the state before the step, in its tangent
     /// plane there, and is deformed by `f` again, so the two states agree.
     fn relax_tiny(&mut self, f: &dyn Deformation, vs: &[u32]) -> usize {
@@ -691,10 +692,8 @@ impl AdaptiveMesh {
         self.for_each_outgoing(v, |e| {
             let face = e / 3;
             let t = self.faces[face as usize];
-            let old = self.tri_normal(t.map(|x| self.pos[x as usize]));
             let p = t.map(|x| if x == v { at } else { self.pos[x as usize] });
-            let new = self.tri_normal(p);
-            turned |= old.dot(new) <= COLLAPSE_TILT * old.length() * new.length() || new.length() == 0.0;
+            turned |= self.turns(t.map(|x| self.pos[x as usize]), p, COLLAPSE_TILT);
             fan.push((face, t, p));
         });
         !turned && !self.faces_intersect(&fan, &[], (NONE, NONE))
@@ -875,8 +874,8 @@ impl AdaptiveMesh {
     }
 
     /// Splits the longest edge of each of the `faces` (along Rivara's
-    /// longest-edge path) before the move of `f`, at its curve point, where
-    /// the split is in the support and passes its checks; the number split.
+    /// longest-edge path) before the move of `f`, where it is in the support,
+    /// at [`Self::split_point_before_move`]; the number split.
     fn split_faces(&mut self, f: &dyn Deformation, faces: &[u32]) -> usize {
         let support = f.support();
         let mut splits = 0;
@@ -1464,9 +1463,8 @@ impl AdaptiveMesh {
                     return;
                 }
                 let t = self.faces[face as usize];
-                let old = self.tri_normal(t.map(|x| self.pos[x as usize]));
-                let new = self.tri_normal(t.map(|x| if x == a || x == b { at } else { self.pos[x as usize] }));
-                if old.dot(new) <= tilt * old.length() * new.length() || new.length() == 0.0 {
+                let moved = t.map(|x| if x == a || x == b { at } else { self.pos[x as usize] });
+                if self.turns(t.map(|x| self.pos[x as usize]), moved, tilt) {
                     ok = false;
                 }
                 for &x in &t {
@@ -1687,6 +1685,13 @@ impl AdaptiveMesh {
 
     fn tri_normal(&self, p: [DVec3; 3]) -> DVec3 {
         (p[1] - p[0]).cross(p[2] - p[0])
+    }
+
+    /// Whether a face with corners `before` turns, with corners `after`, to a
+    /// normal whose cosine with its old one is `tilt` or less (or degenerates).
+    fn turns(&self, before: [DVec3; 3], after: [DVec3; 3], tilt: f64) -> bool {
+        let (old, new) = (self.tri_normal(before), self.tri_normal(after));
+        old.dot(new) <= tilt * old.length() * new.length() || new.length() == 0.0
     }
 
     /// Collapses the edge of corner `c`: its first vertex survives at the new state.
