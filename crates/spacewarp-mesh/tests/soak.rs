@@ -80,7 +80,9 @@
 //! moves redone in 13 gestures, 5 vertices relaxed; stopped there, its
 //! gestures taking minutes); seed 3 passed 86 (0 to 85) with no edge out of
 //! bounds (194 026 faces, worst gesture 56 s) and made faces cross at
-//! gesture 86 (see below). The fine session (seed 1) passes all its checks
+//! gesture 86 (see below); seed 4 passed 103 (0 to 102) with nothing out of
+//! bounds (237 626 faces, worst gesture 25 s, 124 µs per moved vertex;
+//! stopped there). The fine session (seed 1) passes all its checks
 //! after each of its 100 gestures with no edge out of bounds in any (243 694
 //! faces at the end, worst gesture 164 s, worst 178 µs per moved vertex; 17
 //! moves redone in 4 gestures; 19 minutes), and so does seed 2's (177 528
