@@ -316,6 +316,12 @@ pub struct AdaptiveMesh {
     long_faces: FxHashSet<u32>,
 }
 
+/// The middle of the edge (i, j) in one state (`pos`, `nrm`), with the
+/// mean of its ends' normals.
+fn middle(pos: &[DVec3], nrm: &[DVec3], i: usize, j: usize) -> (DVec3, DVec3) {
+    (0.5 * (pos[i] + pos[j]), (nrm[i] + nrm[j]).try_normalize().unwrap_or(nrm[i]))
+}
+
 fn angle(a: DVec3, b: DVec3) -> f64 {
     acos(a.dot(b).clamp(-1.0, 1.0))
 }
@@ -916,8 +922,7 @@ impl AdaptiveMesh {
         if !self.split_intersects(c, pre) {
             return Some((pre, pre_n));
         }
-        let mid = 0.5 * (self.pos[i] + self.pos[j]);
-        let mid_n = (self.nrm[i] + self.nrm[j]).try_normalize().unwrap_or(self.nrm[i]);
+        let (mid, mid_n) = middle(&self.pos, &self.nrm, i, j);
         (!self.would_be_tiny(c, mid) && !self.split_intersects(c, mid)).then_some((mid, mid_n))
     }
 
@@ -1135,10 +1140,8 @@ impl AdaptiveMesh {
                 // (a fold narrower than the faces' sag): split at the edge's
                 // middle, which leaves the surface where it is.
                 let (i, j) = (a as usize, b as usize);
-                pre = 0.5 * (self.prev_pos[i] + self.prev_pos[j]);
-                pre_n = (self.prev_nrm[i] + self.prev_nrm[j]).try_normalize().unwrap_or(self.prev_nrm[i]);
-                post = 0.5 * (self.pos[i] + self.pos[j]);
-                post_n = (self.nrm[i] + self.nrm[j]).try_normalize().unwrap_or(self.nrm[i]);
+                (pre, pre_n) = middle(&self.prev_pos, &self.prev_nrm, i, j);
+                (post, post_n) = middle(&self.pos, &self.nrm, i, j);
                 if self.split_intersects(c, post) {
                     // Two faces around one vertex already overlap there (a
                     // crossing the vertex hides): halving them would show it.
