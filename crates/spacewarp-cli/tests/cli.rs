@@ -315,6 +315,7 @@ fn gallery_kinds_schema_bench() {
     let (copy, secs, ratio) =
         (j["copy_seconds"].as_f64().unwrap(), j["seconds"].as_f64().unwrap(), j["ratio_to_copy"].as_f64().unwrap());
     assert!(copy > 0.0 && (ratio - secs / copy).abs() <= 1e-9 * ratio);
+    assert!(["avx512", "avx2", "baseline"].contains(&j["simd"].as_str().unwrap()), "{j}");
     sw().arg("bench").arg("--recipe").arg(recipes.join("sfd.toml")).assert().code(2);
     sw().arg("bench").arg("--recipe").arg(dir.path().join("missing.toml")).assert().code(2);
     sw().arg("bench").arg("--recipe").arg(recipes.join("twist.toml")).args(["--kind", "twist"]).assert().code(2);

@@ -107,7 +107,10 @@ pub fn run(a: &BenchArgs) -> Outcome {
         t.elapsed().as_secs_f64()
     });
     if !a.json {
-        out!("{points} points, {threads} threads; a plain copy of them takes {copy:.6} s");
+        out!(
+            "{points} points, {threads} threads, {} kernels; a plain copy of them takes {copy:.6} s",
+            spacewarp::math::simd::width()
+        );
         out!("{:<26} {:>12} {:>16} {:>10}", "recipe", "seconds", "points/second", "× copy");
     }
     for (id, recipe, kind) in jobs {
@@ -128,6 +131,7 @@ pub fn run(a: &BenchArgs) -> Outcome {
                 serde_json::json!({
                     "kind": name, "recipe": id, "points": points, "threads": threads, "seconds": median,
                     "points_per_second": rate, "copy_seconds": copy, "ratio_to_copy": ratio,
+                    "simd": spacewarp::math::simd::width(),
                 })
             );
         } else {

@@ -227,24 +227,24 @@ impl PowerTable {
         Some(Self { spans, coefficients })
     }
 
-    /// Displacements (box units) of up to 8 points of one span.
+    /// Displacements (box units) of up to N points of one span.
     #[inline(always)]
-    fn eval8(&self, span: usize, s: &[f64; 8], t: &[f64; 8], r: &[f64; 8]) -> [[f64; 8]; 3] {
+    fn eval<const N: usize>(&self, span: usize, s: &[f64; N], t: &[f64; N], r: &[f64; N]) -> [[f64; N]; 3] {
         let c = &self.coefficients[span * 192..span * 192 + 192];
-        let mut out = [[0.0; 8]; 3];
+        let mut out = [[0.0; N]; 3];
         for (comp, o) in out.iter_mut().enumerate() {
-            let mut acc1 = [0.0; 8];
+            let mut acc1 = [0.0; N];
             for a in (0..4).rev() {
-                let mut acc2 = [0.0; 8];
+                let mut acc2 = [0.0; N];
                 for b in (0..4).rev() {
                     let base = comp * 64 + (a * 4 + b) * 4;
                     let (c0, c1, c2, c3) = (c[base], c[base + 1], c[base + 2], c[base + 3]);
-                    for p in 0..8 {
+                    for p in 0..N {
                         let h = ((c3 * r[p] + c2) * r[p] + c1) * r[p] + c0;
                         acc2[p] = acc2[p] * t[p] + h;
                     }
                 }
-                for p in 0..8 {
+                for p in 0..N {
                     acc1[p] = acc1[p] * s[p] + acc2[p];
                 }
             }
@@ -525,7 +525,7 @@ impl Deformation for Ffd {
             }
             return;
         };
-        // Blocks of 8 points all inside one span are moved where they are; the
+        // Blocks of BLOCK points all inside one span are moved where they are; the
         // others' inside points are gathered with their span and parameters.
         let mut inside: Vec<(u32, u32, DVec3)> = Vec::new();
         crate::math::simd::dispatch(PowerBlocks { ffd: self, table, inside: &mut inside, points });
@@ -552,10 +552,66 @@ impl Ffd {
         let (sz, c) = self.bases[2].span_local(u.z);
         Some(((sx * table.spans[1] + sy) * table.spans[2] + sz, DVec3::new(a, b, c)))
     }
+
+    /// [`Ffd::locate`] for N points at once, as plain arrays that the compiler
+    /// vectorises, with the same operations per point (so the same bits): the
+    /// span and the span parameters (σ, τ, ρ) of each, or `None` unless all N
+    /// lie inside the lattice and in one span.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn locate_block<const N: usize>(
+        &self,
+        table: &PowerTable,
+        block: &[DVec3; N],
+    ) -> Option<(usize, [f64; N], [f64; N], [f64; N])> {
+        let (lo, hi, o, m) = (self.support.min(), self.support.max(), self.lattice.origin, &self.lattice.to_local);
+        let mut ok = true;
+        let mut u = [[0.0; N]; 3];
+        for (k, p) in block.iter().enumerate() {
+            ok &= (p.x >= lo.x) & (p.y >= lo.y) & (p.z >= lo.z) & (p.x <= hi.x) & (p.y <= hi.y) & (p.z <= hi.z);
+            let (dx, dy, dz) = (p.x - o.x, p.y - o.y, p.z - o.z);
+            // diag(1/L)·Rᵀ·(p − o), in glam's order of operations.
+            u[0][k] = (m.x_axis.x * dx + m.y_axis.x * dy) + m.z_axis.x * dz;
+            u[1][k] = (m.x_axis.y * dx + m.y_axis.y * dy) + m.z_axis.y * dz;
+            u[2][k] = (m.x_axis.z * dx + m.y_axis.z * dy) + m.z_axis.z * dz;
+            ok &= u.iter().all(|axis| (0.0..=1.0).contains(&axis[k]));
+        }
+        if !ok {
+            return None;
+        }
+        if table.spans == [1, 1, 1] {
+            // One span (Bernstein): σ = u·1 − 0 is u, bit for bit.
+            let [s, t, r] = u;
+            return Some((0, s, t, r));
+        }
+        let mut first = [0.0; 3];
+        for axis in 0..3 {
+            // AxisBasis::span_local: the span is the floor of u·n, at most
+            // n − 1, and σ = u·n − span; every point in the span of the first.
+            let n = self.bases[axis].spans() as f64;
+            let span = |v: f64| (v.clamp(0.0, 1.0) * n).floor().min(n - 1.0);
+            first[axis] = span(u[axis][0]);
+            let mut same = true;
+            for v in &mut u[axis] {
+                same &= span(*v) == first[axis];
+                *v = *v * n - first[axis];
+            }
+            if !same {
+                return None;
+            }
+        }
+        let [sx, sy, sz] = first.map(|s| s as usize);
+        let [s, t, r] = u;
+        Some(((sx * table.spans[1] + sy) * table.spans[2] + sz, s, t, r))
+    }
 }
 
+/// Points per block of the batch kernel: one AVX-512 vector, two AVX2 ones
+/// (16 was slower here: the Horner chains' registers spill).
+const BLOCK: usize = 8;
+
 crate::math::simd::kernel!(
-    /// The batch FFD's first pass, compiled for the CPU: each block of 8
+    /// The batch FFD's first pass, compiled for the CPU: each block of BLOCK
     /// points that lie in one span is moved at once; the inside points of the
     /// other blocks go to `inside` (span, index, span parameters).
     PowerBlocks<'a> {
@@ -564,28 +620,23 @@ crate::math::simd::kernel!(
         inside: &'a mut Vec<(u32, u32, DVec3)>,
         points: &'a mut [DVec3],
     } => {
-        for (b, block) in points.chunks_mut(8).enumerate() {
-            let mut found = [None; 8];
-            for (slot, p) in found.iter_mut().zip(block.iter()) {
-                *slot = ffd.locate(table, *p);
+        for (b, block) in points.chunks_mut(BLOCK).enumerate() {
+            if let Ok(block) = <&mut [DVec3; BLOCK]>::try_from(&mut *block) {
+                if let Some((span, s, t, r)) = ffd.locate_block(table, block) {
+                    let d = table.eval(span, &s, &t, &r);
+                    let w = &ffd.lattice.to_world;
+                    for (k, p) in block.iter_mut().enumerate() {
+                        // p + to_world·d, in glam's order of operations.
+                        p.x += (w.x_axis.x * d[0][k] + w.y_axis.x * d[1][k]) + w.z_axis.x * d[2][k];
+                        p.y += (w.x_axis.y * d[0][k] + w.y_axis.y * d[1][k]) + w.z_axis.y * d[2][k];
+                        p.z += (w.x_axis.z * d[0][k] + w.y_axis.z * d[1][k]) + w.z_axis.z * d[2][k];
+                    }
+                    continue;
+                }
             }
-            let first = found[0].map(|f| f.0);
-            if block.len() == 8 && first.is_some() && found.iter().all(|f| f.map(|f| f.0) == first) {
-                let (mut s, mut t, mut r) = ([0.0; 8], [0.0; 8], [0.0; 8]);
-                for (k, f) in found.iter().enumerate() {
-                    if let Some((_, q)) = f {
-                        (s[k], t[k], r[k]) = (q.x, q.y, q.z);
-                    }
-                }
-                let d = table.eval8(first.unwrap_or(0), &s, &t, &r);
-                for (k, p) in block.iter_mut().enumerate() {
-                    *p += ffd.lattice.vector_to_world(DVec3::new(d[0][k], d[1][k], d[2][k]));
-                }
-            } else {
-                for (k, f) in found.iter().enumerate().take(block.len()) {
-                    if let Some((span, q)) = f {
-                        inside.push((*span as u32, (8 * b + k) as u32, *q));
-                    }
+            for (k, p) in block.iter().enumerate() {
+                if let Some((span, q)) = ffd.locate(table, *p) {
+                    inside.push((span as u32, (BLOCK * b + k) as u32, q));
                 }
             }
         }
@@ -608,7 +659,7 @@ crate::math::simd::kernel!(
                 for (k, e) in block.iter().enumerate() {
                     (s[k], t[k], r[k]) = (e.2.x, e.2.y, e.2.z);
                 }
-                let d = table.eval8(block[0].0 as usize, &s, &t, &r);
+                let d = table.eval(block[0].0 as usize, &s, &t, &r);
                 for (k, e) in block.iter().enumerate() {
                     let p = &mut points[e.1 as usize];
                     *p += lattice.vector_to_world(DVec3::new(d[0][k], d[1][k], d[2][k]));
@@ -629,6 +680,45 @@ mod tests {
         for basis in [Basis::Bernstein, Basis::BSpline { degree: 3 }] {
             let f = Ffd::from_local(lattice(), basis.axes([4, 4, 4]).unwrap(), random_mu(64, 5, 0.2)).unwrap();
             crate::math::simd::check_same_bits(&f, &cloud(4099, DVec3::ZERO, 1.0));
+        }
+    }
+
+    /// Blocks of 8 points that all lie in one span take the block kernel's
+    /// vectorised location, the others the point-by-point one: both must give
+    /// each point the bits it gets alone, on the box's faces and span borders
+    /// too (where round-off decides inside or out).
+    #[test]
+    fn a_block_moves_each_point_as_it_moves_alone() {
+        let l = lattice();
+        let inner = cloud(4096, l.to_world(DVec3::splat(0.5)), 0.08);
+        // Local coordinates on the faces, the span borders of a 3-span axis
+        // and just beside them, in blocks of 8 of one kind.
+        let marks = [0.0, 1.0, 1.0 / 3.0, 2.0 / 3.0, 1e-17, 1.0 - 1e-16, 0.5];
+        let mut border = Vec::new();
+        for (a, &x) in marks.iter().enumerate() {
+            for (b, &y) in marks.iter().enumerate() {
+                for k in 0..8 {
+                    let z = marks[(a + b + k) % marks.len()];
+                    border.push(l.to_world(DVec3::new(x, y, z)));
+                }
+            }
+        }
+        for (basis, counts) in [
+            (Basis::Bernstein, [4, 4, 4]),
+            (Basis::BSpline { degree: 3 }, [4, 4, 4]),
+            (Basis::BSpline { degree: 3 }, [6, 5, 7]),
+        ] {
+            let n = counts.iter().product();
+            let f = Ffd::from_local(l, basis.axes(counts).unwrap(), random_mu(n, 11, 0.2)).unwrap();
+            for points in [&inner, &border] {
+                let mut batch = points.clone();
+                f.apply_chunk(&mut batch);
+                for (p, b) in points.iter().zip(&batch) {
+                    assert_eq!(f.apply(*p).to_array().map(f64::to_bits), b.to_array().map(f64::to_bits), "at {p:?}");
+                }
+                assert!(batch.iter().zip(points.iter()).filter(|(b, p)| b != p).count() > points.len() / 2);
+                crate::math::simd::check_same_bits(&f, points);
+            }
         }
     }
 

@@ -1,11 +1,14 @@
 //! Kernels compiled for the widest vectors of the CPU they run on, in one
 //! binary.
 //!
-//! [`dispatch`] runs a [`Kernel`] inside a function compiled with AVX2 and FMA
-//! enabled (the `pulp` crate's `x86::V3`, chosen at run time by CPU
-//! detection) when the CPU has them, and as it is otherwise. The kernel's
-//! code (and every `#[inline(always)]` function it calls) is then vectorised
-//! four doubles wide instead of two. Only the width changes, never the
+//! [`dispatch`] runs a [`Kernel`] inside a function compiled with AVX-512
+//! enabled (the `pulp` crate's `x86::V4`) where the CPU has it, else with
+//! AVX2 and FMA (`x86::V3`), else as it is: chosen at run time by CPU
+//! detection. The kernel's code (and every `#[inline(always)]` function it
+//! calls) is then vectorised eight or four doubles wide instead of two, with
+//! 32 vector registers under AVX-512 instead of 16 (the batch FFD's Horner
+//! chains no longer spill: 1.9× faster than with AVX2 on the AMD EPYC here,
+//! whose AVX-512 units are as wide as its AVX2 ones). Only the width changes, never the
 //! arithmetic: Rust does not fuse a multiply and an add unless asked
 //! (`mul_add`, which is correctly rounded everywhere), so a dispatched kernel
 //! gives the same bits as the baseline one, and as the browser's wasm32 build
@@ -38,8 +41,8 @@ impl<K: Kernel> pulp::WithSimd for Wide<K> {
     }
 }
 
-/// Runs `kernel` compiled for AVX2 + FMA where the CPU has them (x86-64),
-/// else at the baseline.
+/// Runs `kernel` compiled for AVX-512, else AVX2 + FMA, where the CPU has
+/// them (x86-64), else at the baseline.
 #[inline(always)]
 pub(crate) fn dispatch<K: Kernel>(kernel: K) -> K::Output {
     #[cfg(test)]
@@ -54,6 +57,23 @@ pub(crate) fn dispatch<K: Kernel>(kernel: K) -> K::Output {
     {
         kernel.run()
     }
+}
+
+/// [`dispatch`] without AVX-512: AVX2 + FMA where the CPU has them, else the
+/// baseline. For the kernels whose AVX-512 code is slower here: the swirl's
+/// block of sines and cosines (the rotate deflector and the swirl, 10–20 %
+/// slower under AVX-512 on the AMD EPYC here, `spacewarp bench --recipe`).
+#[inline(always)]
+pub(crate) fn dispatch_avx2<K: Kernel>(kernel: K) -> K::Output {
+    #[cfg(test)]
+    if BASELINE.with(std::cell::Cell::get) {
+        return kernel.run();
+    }
+    #[cfg(target_arch = "x86_64")]
+    if let Some(simd) = pulp::x86::V3::try_new() {
+        return pulp::Simd::vectorize(simd, Wide(kernel));
+    }
+    kernel.run()
 }
 
 #[cfg(test)]
@@ -80,7 +100,7 @@ pub(crate) fn check_same_bits(f: &dyn crate::Deformation, points: &[glam::DVec3]
     let mut base = points.to_vec();
     at_baseline(|| f.apply_chunk(&mut base));
     let bits = |v: &[glam::DVec3]| v.iter().map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
-    assert_eq!(bits(&wide), bits(&base), "{f:?}: the wide kernel differs from the baseline (wide: {})", self::wide());
+    assert_eq!(bits(&wide), bits(&base), "{f:?}: the wide kernel differs from the baseline (wide: {})", self::width());
     assert_ne!(bits(&wide), bits(points), "{f:?} moved nothing: the check proves nothing");
 }
 
@@ -104,12 +124,21 @@ pub(crate) use kernel;
 /// Whether [`dispatch`] runs vector code wider than the baseline's here.
 #[must_use]
 pub fn wide() -> bool {
+    width() != "baseline"
+}
+
+/// The instruction set that [`dispatch`] compiles kernels for on this CPU:
+/// `"avx512"`, `"avx2"` or `"baseline"`.
+#[must_use]
+pub fn width() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        pulp::x86::V3::try_new().is_some()
+        if pulp::x86::V4::try_new().is_some() {
+            return "avx512";
+        }
+        if pulp::x86::V3::try_new().is_some() {
+            return "avx2";
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    "baseline"
 }

@@ -167,7 +167,7 @@ impl Deformation for Swirl {
     /// (`sin_cos_block`, which vectorises), then the rotations; compiled for
     /// the CPU.
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        crate::math::simd::dispatch(SwirlChunk { swirl: self, points });
+        crate::math::simd::dispatch_avx2(SwirlChunk { swirl: self, points });
     }
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
