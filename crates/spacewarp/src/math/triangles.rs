@@ -281,15 +281,20 @@ impl NearestIndex {
                 }
             }
             None => {
-                // Far from the surface: every triangle's distance, then the exact best among the nearest.
-                let mut d = Vec::new();
-                self.soa.distances_squared(p, &mut d);
-                let least = d.iter().copied().fold(f64::INFINITY, f64::min).sqrt();
-                let reach = least + self.slack * (1.0 + least);
-                let reach = reach * reach;
-                for i in (0..d.len() as u32).filter(|&i| d[i as usize] <= reach) {
-                    consider(&mut best, i);
+                // Far from the surface: every triangle's distance, then the
+                // exact best among the nearest (in a buffer kept by the thread).
+                thread_local! {
+                    static DISTANCES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
                 }
+                DISTANCES.with_borrow_mut(|d| {
+                    self.soa.distances_squared(p, d);
+                    let least = d.iter().copied().fold(f64::INFINITY, f64::min).sqrt();
+                    let reach = least + self.slack * (1.0 + least);
+                    let reach = reach * reach;
+                    for i in (0..d.len() as u32).filter(|&i| d[i as usize] <= reach) {
+                        consider(&mut best, i);
+                    }
+                });
             }
         }
         best.map(|(_, i, q, f)| (i, q, f))
