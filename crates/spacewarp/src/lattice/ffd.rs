@@ -607,7 +607,7 @@ impl Ffd {
 }
 
 /// Points per block of the batch kernel: one AVX-512 vector, two AVX2 ones
-/// (16 was slower here: the Horner chains' registers spill).
+/// (blocks of 16 were slower here).
 const BLOCK: usize = 8;
 
 crate::math::simd::kernel!(
