@@ -7,7 +7,7 @@
 //! detection. The kernel's code (and every `#[inline(always)]` function it
 //! calls) is then vectorised eight or four doubles wide instead of two, with
 //! 32 vector registers under AVX-512 instead of 16 (the batch FFD's Horner
-//! chains spill fewer: about 1.4× faster than with AVX2 on the AMD EPYC here,
+//! chains spill fewer: 1.2–1.6× faster than with AVX2 on the AMD EPYC here,
 //! whose AVX-512 units are as wide as its AVX2 ones). Only the width changes, never the
 //! arithmetic: Rust does not fuse a multiply and an add unless asked
 //! (`mul_add`, which is correctly rounded everywhere), so a dispatched kernel
