@@ -86,7 +86,11 @@
 //! after each of its 100 gestures with no edge out of bounds in any (243 694
 //! faces at the end, worst gesture 164 s, worst 178 µs per moved vertex; 17
 //! moves redone in 4 gestures; 19 minutes), and so does seed 2's (177 528
-//! faces, worst gesture 29 s, 121 µs per moved vertex; 7 minutes). Seed 3's
+//! faces, worst gesture 29 s, 121 µs per moved vertex; 7 minutes); fine
+//! seed 3 passed 118 (0 to 117) with no edge out of bounds (238 602 faces
+//! at gesture 100, 427 414 at 117; worst gesture 327 s, 18 steps moving
+//! 3.4·10⁶ vertices, worst 120 µs per moved vertex; 7 moves redone in 5
+//! gestures, 1 vertex relaxed; stopped there, beside CI). Seed 3's
 //! gesture 86: a ball translating
 //! in one step compresses the space (det J down to 0.39 over the tool; the
 //! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
