@@ -90,7 +90,7 @@
 //! seed 3 passed 118 (0 to 117) with no edge out of bounds (238 602 faces
 //! at gesture 100, 427 414 at 117; worst gesture 327 s, 18 steps moving
 //! 3.4·10⁶ vertices, worst 120 µs per moved vertex; 7 moves redone in 5
-//! gestures, 1 vertex relaxed; stopped there, beside CI). Seed 3's
+//! gestures, 1 vertex relaxed; stopped there, beside CI). Coarse seed 3's
 //! gesture 86: a ball translating
 //! in one step compresses the space (det J down to 0.39 over the tool; the
 //! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
