@@ -45,18 +45,13 @@ impl<K: Kernel> pulp::WithSimd for Wide<K> {
 /// them (x86-64), else at the baseline.
 #[inline(always)]
 pub(crate) fn dispatch<K: Kernel>(kernel: K) -> K::Output {
-    #[cfg(test)]
-    if BASELINE.with(std::cell::Cell::get) {
-        return kernel.run();
-    }
     #[cfg(target_arch = "x86_64")]
-    {
-        pulp::Arch::new().dispatch(Wide(kernel))
+    if !forced_baseline() {
+        if let Some(simd) = pulp::x86::V4::try_new() {
+            return pulp::Simd::vectorize(simd, Wide(kernel));
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        kernel.run()
-    }
+    dispatch_avx2(kernel)
 }
 
 /// [`dispatch`] without AVX-512: AVX2 + FMA where the CPU has them, else the
@@ -65,15 +60,27 @@ pub(crate) fn dispatch<K: Kernel>(kernel: K) -> K::Output {
 /// slower under AVX-512 on the AMD EPYC here, `spacewarp bench --recipe`).
 #[inline(always)]
 pub(crate) fn dispatch_avx2<K: Kernel>(kernel: K) -> K::Output {
-    #[cfg(test)]
-    if BASELINE.with(std::cell::Cell::get) {
-        return kernel.run();
-    }
     #[cfg(target_arch = "x86_64")]
-    if let Some(simd) = pulp::x86::V3::try_new() {
-        return pulp::Simd::vectorize(simd, Wide(kernel));
+    if !forced_baseline() {
+        if let Some(simd) = pulp::x86::V3::try_new() {
+            return pulp::Simd::vectorize(simd, Wide(kernel));
+        }
     }
     kernel.run()
+}
+
+/// Whether a test asked for the baseline on this thread ([`at_baseline`]).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn forced_baseline() -> bool {
+    #[cfg(test)]
+    {
+        BASELINE.with(std::cell::Cell::get)
+    }
+    #[cfg(not(test))]
+    {
+        false
+    }
 }
 
 #[cfg(test)]
