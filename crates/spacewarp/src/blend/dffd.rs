@@ -51,7 +51,7 @@
 //! points and frame corners ([`crate::math::delaunay`]) by Watson's method
 //! (see `Watson`): a point's stolen volumes are sums of one small signed
 //! volume per tetrahedron whose sphere holds it, with no cell clipped
-//! (6.4× faster than the clipping on 10⁵ points). The clipping above remains
+//! (on 10⁵ points, 13× faster than the clipping for C0 and 6× for C1). The clipping above remains
 //! the reference, and the way for the rare points (about 0.2 %) that lie
 //! within 10⁻⁵ circumradius of a face's plane, where Watson's signed volumes
 //! cancel badly; the two agree to 10⁻⁹ in every coordinate (a test on
@@ -108,6 +108,8 @@ struct Scratch {
     found: Vec<(usize, f64)>,
     /// Per control point, its place in `found` (valid where `stamp` is current).
     slot: Vec<u32>,
+    /// The tetrahedra whose sphere holds the point.
+    hits: Vec<u32>,
 }
 
 /// A validated DFFD.
@@ -270,7 +272,7 @@ impl Dffd {
                     .collect()
             })
             .collect();
-        let watson = Tetrahedra::in_box(&all, n).map(|d| Watson::new(&all, d, &frame));
+        let watson = Tetrahedra::in_box(&all, n).map(|d| Watson::new(&all, &vectors, d, &frame));
         Ok(Self {
             points: all,
             displacements: vectors,
@@ -382,15 +384,24 @@ impl Dffd {
         let generation = self.next_generation(s);
         s.found.clear();
         let (stamp, slot, found) = (&mut s.stamp, &mut s.slot, &mut s.found);
-        let ok = w.corners(x, |i, v| {
-            if stamp[i] == generation {
-                found[slot[i] as usize].1 += v;
-            } else {
-                stamp[i] = generation;
-                slot[i] = found.len() as u32;
-                found.push((i, v));
+        let n = w.removed(x, &mut s.hits);
+        let mut ok = n > 0;
+        for &t in &s.hits[..n] {
+            let Some(corner) = w.corners(t as usize, x) else {
+                ok = false;
+                break;
+            };
+            for (&i, v) in w.tets[t as usize].iter().zip(corner) {
+                let i = i as usize;
+                if stamp[i] == generation {
+                    found[slot[i] as usize].1 += v;
+                } else {
+                    stamp[i] = generation;
+                    slot[i] = found.len() as u32;
+                    found.push((i, v));
+                }
             }
-        });
+        }
         let total: f64 = found.iter().map(|e| e.1).sum();
         if !ok || total.is_nan() || total <= 0.0 {
             found.clear();
@@ -547,19 +558,6 @@ impl Dffd {
     }
 
     fn apply_with(&self, p: DVec3, s: &mut Scratch) -> DVec3 {
-        // C0 sums the corners' weighted vectors directly, with no coordinates gathered.
-        if let (Continuity::C0, Some(w)) = (self.continuity, &self.watson) {
-            if self.frame.contains(p) && p.is_finite() {
-                let (mut total, mut sum) = (0.0, DVec3::ZERO);
-                if w.corners(p, |i, a| {
-                    total += a;
-                    sum += self.displacements[i] * a;
-                }) && total > 0.0
-                {
-                    return p + sum / total;
-                }
-            }
-        }
         self.sibson_into(p, s);
         if s.found.is_empty() {
             return p;
@@ -589,14 +587,18 @@ fn estimate_gradient(i: usize, points: &[DVec3], vectors: &[DVec3], cell: &Cell)
     }
 }
 
-/// The circle through a face a, b, c of a tetrahedron: centre o, unit normal
-/// n along (b − a)×(c − a), squared radius, and 1/|(b − a)×(c − a)|.
-#[derive(Clone, Copy, Debug)]
-struct FaceCircle {
-    o: DVec3,
-    n: DVec3,
-    r2: f64,
-    inv_area: f64,
+/// The faces of one tetrahedron as lanes (lane k: the face opposite vertex
+/// k): their circles' centres o, unit normals n along (b − a)×(c − a) for
+/// the face a, b, c in the tetrahedron's order, o − c_T, squared radii and
+/// 1/|(b − a)×(c − a)|, and the displacements of the vertices (lane k: vertex k).
+#[derive(Clone, Copy, Debug, Default)]
+struct Lanes {
+    o: [[f64; 4]; 3],
+    n: [[f64; 4]; 3],
+    oc: [[f64; 4]; 3],
+    r2: [f64; 4],
+    inv_area: [f64; 4],
+    v: [[f64; 4]; 3],
 }
 
 /// Sibson coordinates from the Delaunay tetrahedra of the control points
@@ -611,7 +613,8 @@ struct FaceCircle {
 /// sum of these corners' signed volumes over the tetrahedra removed at p_i
 /// (the corners cut beyond a removed neighbour cancel). No cell is clipped:
 /// a point costs one sphere test per tetrahedron listed in its grid cell, and
-/// 4 sphere centres and 4 determinants per tetrahedron removed.
+/// 4 sphere centres (in 4 lanes, one per face, that [`crate::math::simd`]
+/// compiles wide) and 4 determinants per tetrahedron removed.
 ///
 /// Where x lies near the plane of a face of a removed tetrahedron (within
 /// 10⁻⁵ of its circumradius), g_F is far off and the signed volumes cancel
@@ -627,8 +630,7 @@ struct Watson {
     tets: Vec<[u32; 4]>,
     /// Per tetrahedron: circumcentre and squared circumradius.
     spheres: Vec<(DVec3, f64)>,
-    /// Per tetrahedron and vertex k: the circle of the face opposite k.
-    faces: Vec<[FaceCircle; 4]>,
+    lanes: Vec<Lanes>,
     /// The frame cut in cells; per cell, the tetrahedra whose sphere meets it.
     origin: DVec3,
     per_unit: DVec3,
@@ -645,23 +647,36 @@ fn circumsphere(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> (DVec3, f64) {
     (a + o, o.length_squared())
 }
 
-/// The circle through a, b, c (not collinear).
-fn circumcircle(a: DVec3, b: DVec3, c: DVec3) -> FaceCircle {
+/// The circle through a, b, c (not collinear): centre, unit normal along
+/// (b − a)×(c − a), squared radius, 1/|(b − a)×(c − a)|.
+fn circumcircle(a: DVec3, b: DVec3, c: DVec3) -> (DVec3, DVec3, f64, f64) {
     let (u, v) = (b - a, c - a);
     let w = u.cross(v);
     let o = (v.cross(w) * u.length_squared() + w.cross(u) * v.length_squared()) / (2.0 * w.length_squared());
-    FaceCircle { o: a + o, n: w.normalize(), r2: o.length_squared(), inv_area: 1.0 / w.length() }
+    (a + o, w.normalize(), o.length_squared(), 1.0 / w.length())
 }
 
 impl Watson {
-    fn new(points: &[DVec3], d: Tetrahedra, frame: &Aabb) -> Self {
+    fn new(points: &[DVec3], displacements: &[DVec3], d: Tetrahedra, frame: &Aabb) -> Self {
         let p = |v: u32| points[v as usize];
         let spheres: Vec<(DVec3, f64)> =
             d.tets.iter().map(|t| circumsphere(p(t[0]), p(t[1]), p(t[2]), p(t[3]))).collect();
-        let faces = d
+        let lanes = d
             .tets
             .iter()
-            .map(|t| std::array::from_fn(|k| circumcircle(p(t[(k + 1) % 4]), p(t[(k + 2) % 4]), p(t[(k + 3) % 4]))))
+            .zip(&spheres)
+            .map(|(t, &(c, _))| {
+                let mut l = Lanes::default();
+                for k in 0..4 {
+                    let (o, n, r2, inv_area) = circumcircle(p(t[(k + 1) % 4]), p(t[(k + 2) % 4]), p(t[(k + 3) % 4]));
+                    let v = displacements[t[k] as usize];
+                    for a in 0..3 {
+                        (l.o[a][k], l.n[a][k], l.oc[a][k], l.v[a][k]) = (o[a], n[a], (o - c)[a], v[a]);
+                    }
+                    (l.r2[k], l.inv_area[k]) = (r2, inv_area);
+                }
+                l
+            })
             .collect();
         // About 8 cells per tetrahedron, at most 48 a side.
         let side = (crate::math::real::cbrt(8.0 * d.tets.len() as f64).round() as usize).clamp(1, 48);
@@ -697,7 +712,7 @@ impl Watson {
             points: points.to_vec(),
             tets: d.tets,
             spheres,
-            faces,
+            lanes,
             origin: frame.min(),
             per_unit: DVec3::ONE / size,
             dims,
@@ -706,54 +721,109 @@ impl Watson {
         }
     }
 
-    /// Calls `emit(i, w)` for each vertex of each tetrahedron removed by x,
-    /// with w its corner's signed volume (the stolen volumes are their sums
-    /// per vertex); `false` where the point must fall back to the cells.
-    fn corners(&self, x: DVec3, mut emit: impl FnMut(usize, f64)) -> bool {
+    /// The tetrahedra whose sphere holds x, into `hits` (their count).
+    #[inline(always)]
+    fn removed(&self, x: DVec3, hits: &mut Vec<u32>) -> usize {
         let q = ((x - self.origin) * self.per_unit).floor();
         let cell = |a: usize| (q[a].max(0.0) as usize).min(self.dims[a] - 1);
         let index = (cell(2) * self.dims[1] + cell(1)) * self.dims[0] + cell(0);
-        let (from, to) = (self.start[index] as usize, self.start[index + 1] as usize);
-        let mut any = false;
-        for &t in &self.items[from..to] {
-            let t = t as usize;
-            let (c, r2) = self.spheres[t];
-            if (x - c).length_squared() >= r2 {
-                continue;
-            }
-            any = true;
-            let mut g = [DVec3::ZERO; 4];
-            for (k, f) in self.faces[t].iter().enumerate() {
-                let d = f.o - x;
-                // x's height over the face, n·(a − x). Its rounding, about 10⁻¹⁶ r, moves g by
-                // (r/h)² of that: where x is within r/100 of the plane, it comes from the exact orientation.
-                let mut h = f.n.dot(d);
-                if h * h < 1e-4 * r2 {
+        let listed = &self.items[self.start[index] as usize..self.start[index + 1] as usize];
+        hits.resize(listed.len(), 0);
+        // Without a branch: whether a sphere holds x is not predictable.
+        let mut n = 0;
+        for &t in listed {
+            let (c, r2) = self.spheres[t as usize];
+            hits[n] = t;
+            n += usize::from((x - c).length_squared() < r2);
+        }
+        n
+    }
+
+    /// The signed volumes of tetrahedron t's corners cut off by x (lane k:
+    /// vertex k's), or `None` where x must fall back to the cells.
+    #[inline(always)]
+    fn corners(&self, t: usize, x: DVec3) -> Option<[f64; 4]> {
+        let l = &self.lanes[t];
+        let r2 = self.spheres[t].1;
+        let d: [[f64; 4]; 3] = std::array::from_fn(|a| std::array::from_fn(|k| l.o[a][k] - x[a]));
+        // x's height over each face, n·(o − x) = n·(a − x).
+        let mut h: [f64; 4] = std::array::from_fn(|k| l.n[0][k] * d[0][k] + l.n[1][k] * d[1][k] + l.n[2][k] * d[2][k]);
+        let dd: [f64; 4] = std::array::from_fn(|k| d[0][k] * d[0][k] + d[1][k] * d[1][k] + d[2][k] * d[2][k]);
+        // The height's rounding, about 10⁻¹⁶ r, moves g by (r/h)² of that: where x is within r/1000
+        // of a face's plane, the height comes from the exact orientation; within 10⁻⁵ r, g is far
+        // off along the face's normal and the signed volumes would cancel badly.
+        if h.iter().any(|&hk| hk * hk < 1e-6 * r2) {
+            for (k, hk) in h.iter_mut().enumerate() {
+                if *hk * *hk < 1e-6 * r2 {
                     let c = |p: DVec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
                     let v = |j: usize| c(self.points[self.tets[t][(k + j) % 4] as usize]);
-                    h = robust::orient3d(v(1), v(2), v(3), c(x)) * f.inv_area;
+                    *hk = robust::orient3d(v(1), v(2), v(3), c(x)) * l.inv_area[k];
+                    if *hk * *hk < 1e-10 * r2 {
+                        return None;
+                    }
                 }
-                // x near the face's plane: g far off along the face's normal.
-                if h * h < 1e-10 * r2 {
-                    return false;
-                }
-                g[k] = f.o + f.n * ((f.r2 - d.length_squared()) / (2.0 * h));
             }
-            let e = g.map(|gk| gk - c);
-            let tet = self.tets[t];
-            // The corner at vertex i is spanned by the g of the three faces holding it.
-            emit(tet[0] as usize, e[1].dot(e[2].cross(e[3])));
-            emit(tet[1] as usize, -e[0].dot(e[2].cross(e[3])));
-            emit(tet[2] as usize, e[0].dot(e[1].cross(e[3])));
-            emit(tet[3] as usize, -e[0].dot(e[1].cross(e[2])));
         }
-        any
+        // g_F − c_T, with g_F = o + n (r_F² − |o − x|²)/(2h): the centre of the sphere through x and face F.
+        let s: [f64; 4] = std::array::from_fn(|k| (l.r2[k] - dd[k]) / (2.0 * h[k]));
+        let e: [[f64; 4]; 3] = std::array::from_fn(|a| std::array::from_fn(|k| l.oc[a][k] + s[k] * l.n[a][k]));
+        // Vertex k's corner is spanned by the g of the three faces holding it.
+        let g = |k: usize| DVec3::new(e[0][k], e[1][k], e[2][k]);
+        let (e0, e1, e2, e3) = (g(0), g(1), g(2), g(3));
+        let c23 = e2.cross(e3);
+        let w = [e1.dot(c23), e0.dot(c23), e0.dot(e1.cross(e3)), e0.dot(e1.cross(e2))];
+        Some([w[0], -w[1], w[2], -w[3]])
+    }
+
+    /// C0's displacement at x (eq. 43) summed over the corners directly, with
+    /// no coordinates gathered; `None` where x must fall back to the cells.
+    #[inline(always)]
+    fn displacement_c0(&self, x: DVec3, hits: &mut Vec<u32>) -> Option<DVec3> {
+        let n = self.removed(x, hits);
+        let (mut total, mut sum) = ([0.0; 4], [[0.0; 4]; 3]);
+        for &t in &hits[..n] {
+            let w = self.corners(t as usize, x)?;
+            let v = &self.lanes[t as usize].v;
+            for k in 0..4 {
+                total[k] += w[k];
+                for a in 0..3 {
+                    sum[a][k] += v[a][k] * w[k];
+                }
+            }
+        }
+        let total = (total[0] + total[1]) + (total[2] + total[3]);
+        let sum = sum.map(|s| (s[0] + s[1]) + (s[2] + s[3]));
+        (total > 0.0).then(|| DVec3::from_array(sum) / total)
     }
 }
 
+crate::math::simd::kernel!(
+    /// C0 DFFD on a chunk through the tetrahedra, compiled for the CPU; the
+    /// points that fall back to the cells go to `missed`.
+    WatsonC0<'a> {
+        watson: &'a Watson,
+        frame: Aabb,
+        points: &'a mut [DVec3],
+        hits: &'a mut Vec<u32>,
+        missed: &'a mut Vec<usize>,
+    } => {
+        for (i, p) in points.iter_mut().enumerate() {
+            if !(frame.contains(*p) && p.is_finite()) {
+                continue;
+            }
+            match watson.displacement_c0(*p, hits) {
+                Some(d) => *p += d,
+                None => missed.push(i),
+            }
+        }
+    }
+);
+
 impl Deformation for Dffd {
     fn apply(&self, p: DVec3) -> DVec3 {
-        self.apply_with(p, &mut Scratch::default())
+        let mut q = [p];
+        self.apply_chunk(&mut q);
+        q[0]
     }
 
     fn support(&self) -> Option<Aabb> {
@@ -762,6 +832,20 @@ impl Deformation for Dffd {
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
         let mut s = Scratch::default();
+        if let (Continuity::C0, Some(watson)) = (self.continuity, &self.watson) {
+            let mut missed = Vec::new();
+            crate::math::simd::dispatch(WatsonC0 {
+                watson,
+                frame: self.frame,
+                points,
+                hits: &mut s.hits,
+                missed: &mut missed,
+            });
+            for i in missed {
+                points[i] = self.apply_with(points[i], &mut s);
+            }
+            return;
+        }
         for p in points {
             *p = self.apply_with(*p, &mut s);
         }
@@ -857,6 +941,9 @@ mod tests {
                     continue;
                 }
                 fast += 1;
+                // C0's kernel sums the corners without gathering coordinates: the same displacement.
+                let by_cells: DVec3 = cells.found.iter().map(|&(i, l)| f.displacements[i] * l).sum();
+                assert!((f.apply(x) - x - by_cells).length() < 1e-9, "{name} at {x:?}: C0 displacement");
                 let mut a = s.found.clone();
                 let mut b = cells.found.clone();
                 a.sort_by_key(|e| e.0);
@@ -1044,8 +1131,11 @@ mod tests {
 
     #[test]
     fn the_batch_kernel_agrees_with_single_points() {
-        let f = dffd(&scattered(50, 7.0), Continuity::C1, Gradients::Estimated);
-        crate::testing::check_batch(&f, &cloud(3000, DVec3::ZERO, 1.5), 0.0).unwrap();
+        for c in [Continuity::C0, Continuity::C1] {
+            let f = dffd(&scattered(50, 7.0), c, Gradients::Estimated);
+            crate::testing::check_batch(&f, &cloud(3000, DVec3::ZERO, 1.5), 0.0).unwrap();
+            crate::math::simd::check_same_bits(&f, &cloud(3000, DVec3::ZERO, 1.5));
+        }
     }
 
     #[test]
