@@ -3,7 +3,8 @@ the same run (medians of repeated runs, after a warm-up):
 
 * apply and apply_inplace on 10⁶ random points against the Rust kernel in
   place (`spacewarp bench --kind K --input`: the same example recipe, on the
-  same points, read from a file),
+  same points, read from a file), in rounds of one then the other, the
+  figure being the median of the rounds' ratios (with their range),
 * spacewarp.pygem.FFD 4×4×4 on 10⁶ points, every control point moved,
 * spacewarp.pygem.RBF with 50 control points on 10⁵ points, construction included,
 * the memory apply_inplace adds on 10⁷ points (peak resident size),
@@ -32,6 +33,8 @@ import spacewarp
 from spacewarp import pygem
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
+# Rounds of each comparison; the figure is the median of the rounds' ratios.
+ROUNDS = 7
 CLI = pathlib.Path(os.environ.get("SPACEWARP_BIN", ROOT / "target" / "release" / "spacewarp"))
 
 
@@ -70,24 +73,30 @@ def main() -> None:
     points_file = pathlib.Path(tmp.name) / "cloud.ply"
     spacewarp.write_mesh(points_file, cloud)
     for kind in ("twist", "ffd"):
-        rates = []
         rust, recipe_name = rust_rate(kind, points_file, threads)
-        rates.append(rust)
         r = spacewarp.Recipe.load(ROOT / "examples" / "recipes" / f"{recipe_name}.toml")
-        t_apply = median_time(lambda: r.apply(cloud))
-        rates.append(rust_rate(kind, points_file, threads)[0])
         work = cloud.copy()
-        # Each run deforms the same points (a deformed cloud may leave the lattice).
-        t_inplace = median_time(lambda: r.apply_inplace(work), setup=lambda: np.copyto(work, cloud))
-        rates.append(rust_rate(kind, points_file, threads)[0])
-        rust = statistics.median(rates)
+        # Rounds of the Rust kernel then Python, each ratio taken within its
+        # round: the load of this shared host changes over seconds, so that
+        # rates measured far apart are not comparable.
+        rounds = []
+        for _ in range(ROUNDS):
+            rust = rust_rate(kind, points_file, threads)[0]
+            t_apply = median_time(lambda: r.apply(cloud), runs=5)
+            # Each run deforms the same points (a deformed cloud may leave the lattice).
+            t_inplace = median_time(lambda: r.apply_inplace(work), runs=5, setup=lambda: np.copyto(work, cloud))
+            rounds.append((rust, len(cloud) / t_apply, len(cloud) / t_inplace))
+        ratios_apply = [a / rust for rust, a, _ in rounds]
+        ratios_inplace = [b / rust for rust, _, b in rounds]
         results[kind] = {
             "recipe": recipe_name,
-            "rust_points_per_second": rust,
-            "apply_points_per_second": len(cloud) / t_apply,
-            "apply_inplace_points_per_second": len(cloud) / t_inplace,
-            "apply_ratio_to_rust": len(cloud) / t_apply / rust,
-            "apply_inplace_ratio_to_rust": len(cloud) / t_inplace / rust,
+            "rust_points_per_second": statistics.median(x[0] for x in rounds),
+            "apply_points_per_second": statistics.median(x[1] for x in rounds),
+            "apply_inplace_points_per_second": statistics.median(x[2] for x in rounds),
+            "apply_ratio_to_rust": statistics.median(ratios_apply),
+            "apply_inplace_ratio_to_rust": statistics.median(ratios_inplace),
+            "apply_ratio_range": [min(ratios_apply), max(ratios_apply)],
+            "apply_inplace_ratio_range": [min(ratios_inplace), max(ratios_inplace)],
         }
 
     ffd = pygem.FFD([4, 4, 4])
@@ -115,7 +124,6 @@ def main() -> None:
     arrays = [rng.uniform(-1, 1, (2_000_000, 3)) for _ in range(2)]
     for name in ("apply", "apply_inplace"):
         method = getattr(twist, name)
-        one = median_time(lambda: method(arrays[0], threads=1), runs=7)
 
         def two() -> None:
             ts = [threading.Thread(target=method, args=(a,), kwargs={"threads": 1}) for a in arrays]
@@ -124,7 +132,13 @@ def main() -> None:
             for t in ts:
                 t.join()
 
-        results[f"two_python_threads_speedup_{name}"] = 2 * one / median_time(two, runs=7)
+        # One thread then two, in rounds, each speedup taken within its round.
+        speedups = [
+            2 * median_time(lambda: method(arrays[0], threads=1), runs=3) / median_time(two, runs=3)
+            for _ in range(ROUNDS)
+        ]
+        results[f"two_python_threads_speedup_{name}"] = statistics.median(speedups)
+        results[f"two_python_threads_speedup_{name}_range"] = [min(speedups), max(speedups)]
     results["threads"] = threads
     if "--json" in sys.argv:
         print(json.dumps(results, indent=1))
