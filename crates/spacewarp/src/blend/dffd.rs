@@ -363,6 +363,7 @@ impl Dffd {
     }
 
     /// A fresh stamp of the scratch's per-point marks.
+    #[inline(always)]
     fn next_generation(&self, s: &mut Scratch) -> u32 {
         if s.stamp.len() != self.points.len() {
             s.stamp = vec![0; self.points.len()];
@@ -380,6 +381,7 @@ impl Dffd {
     /// Sibson coordinates by [`Watson`]'s corners; `false` where x must fall
     /// back to the cells. Stolen volumes below 10⁻¹³ of the cell's (their
     /// rounding) are dropped.
+    #[inline(always)]
     fn sibson_from_tetrahedra(&self, w: &Watson, x: DVec3, s: &mut Scratch) -> bool {
         let generation = self.next_generation(s);
         s.found.clear();
@@ -540,19 +542,24 @@ impl Dffd {
     /// F = Σ λ_i³ v_i + 3 Σ_{i≠j} λ_i² λ_j b_iij + T, where the sum over distinct
     /// i, j, k is T = (3/2) Σ_{i≠j} λ_i λ_j (1 − λ_i − λ_j) b_iij
     /// − (1/2) Σ_i λ_i v_i ((1 − λ_i)² − Q + λ_i²), Q = Σ λ_j².
+    #[inline(always)]
     fn bernstein(&self, lambda: &[(usize, f64)]) -> DVec3 {
         let q: f64 = lambda.iter().map(|e| e.1 * e.1).sum();
         let mut f = DVec3::ZERO;
         for &(i, li) in lambda {
             let (vi, gi, pi) = (self.displacements[i], self.gradients[i], self.points[i]);
             f += vi * (li * li * li - 0.5 * li * ((1.0 - li) * (1.0 - li) - q + li * li));
+            // Σ_j w_ij b_iij = v_i Σ_j w_ij + G_i (Σ_j w_ij p_j − p_i Σ_j w_ij)/3: one product by G_i per i.
+            let (mut w, mut wp) = (0.0, DVec3::ZERO);
             for &(j, lj) in lambda {
                 if j == i {
                     continue;
                 }
-                let b = vi + gi * ((self.points[j] - pi) / 3.0);
-                f += b * (li * lj * (3.0 * li + 1.5 * (1.0 - li - lj)));
+                let wij = li * lj * (3.0 * li + 1.5 * (1.0 - li - lj));
+                w += wij;
+                wp += self.points[j] * wij;
             }
+            f += vi * w + gi * ((wp - pi * w) / 3.0);
         }
         f
     }
@@ -819,6 +826,29 @@ crate::math::simd::kernel!(
     }
 );
 
+crate::math::simd::kernel!(
+    /// C1 DFFD on a chunk through the tetrahedra, compiled for the CPU; the
+    /// points that fall back to the cells go to `missed`.
+    WatsonC1<'a> {
+        dffd: &'a Dffd,
+        watson: &'a Watson,
+        points: &'a mut [DVec3],
+        scratch: &'a mut Scratch,
+        missed: &'a mut Vec<usize>,
+    } => {
+        for (i, p) in points.iter_mut().enumerate() {
+            if !(dffd.frame.contains(*p) && p.is_finite()) {
+                continue;
+            }
+            if dffd.sibson_from_tetrahedra(watson, *p, scratch) {
+                *p += dffd.bernstein(&scratch.found);
+            } else {
+                missed.push(i);
+            }
+        }
+    }
+);
+
 impl Deformation for Dffd {
     fn apply(&self, p: DVec3) -> DVec3 {
         let mut q = [p];
@@ -832,15 +862,24 @@ impl Deformation for Dffd {
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
         let mut s = Scratch::default();
-        if let (Continuity::C0, Some(watson)) = (self.continuity, &self.watson) {
+        if let Some(watson) = &self.watson {
             let mut missed = Vec::new();
-            crate::math::simd::dispatch(WatsonC0 {
-                watson,
-                frame: self.frame,
-                points,
-                hits: &mut s.hits,
-                missed: &mut missed,
-            });
+            match self.continuity {
+                Continuity::C0 => crate::math::simd::dispatch(WatsonC0 {
+                    watson,
+                    frame: self.frame,
+                    points,
+                    hits: &mut s.hits,
+                    missed: &mut missed,
+                }),
+                Continuity::C1 => crate::math::simd::dispatch(WatsonC1 {
+                    dffd: self,
+                    watson,
+                    points,
+                    scratch: &mut s,
+                    missed: &mut missed,
+                }),
+            }
             for i in missed {
                 points[i] = self.apply_with(points[i], &mut s);
             }
