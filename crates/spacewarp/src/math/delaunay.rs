@@ -114,7 +114,7 @@ impl Tetrahedra {
     }
 
     /// The tetrahedron holding `p` (on its boundary or inside), by a walk from `start`.
-    fn locate(&self, points: &[DVec3], p: DVec3, start: u32) -> Option<u32> {
+    pub(crate) fn locate(&self, points: &[DVec3], p: DVec3, start: u32) -> Option<u32> {
         let mut t = start;
         let mut turn = 0_usize;
         for _ in 0..(4 * self.tets.len() + 64) {
