@@ -54,8 +54,12 @@
 //! (on 10⁵ points, 13× faster than the clipping for C0 and 8× for C1). The clipping above remains
 //! the reference, and the way for the rare points (about 0.2 %) that lie
 //! within 10⁻⁵ circumradius of a face's plane, where Watson's signed volumes
-//! cancel badly; the two agree to 10⁻⁹ in every coordinate (a test on
-//! scattered, grid, cospherical and coplanar control points).
+//! cancel badly. The two agree to 10⁻⁹ in every coordinate inside the
+//! frame's inner 80 % (a test on scattered, grid, cospherical and coplanar
+//! control points). Nearer its faces, where the tetrahedra are large, they
+//! were seen to differ by up to 3·10⁻⁸ of the largest control vector (2
+//! points in 2 000, 0.1 diagonal from a face; the tetrahedra's Σλ_i p_i
+//! missing x by 5·10⁻¹¹ there, the cells' by 2·10⁻¹³).
 //!
 //! The Jacobian is the trait's central difference (the Sibson coordinates are
 //! C1 away from the control points).
@@ -101,15 +105,16 @@ pub enum Gradients {
 /// Per-query work space, reused across the points of a chunk.
 #[derive(Debug, Default)]
 struct Scratch {
-    stamp: Vec<u32>,
-    generation: u32,
+    /// The control points a search has seen.
+    seen: Marks,
     stack: Vec<usize>,
     dist: Vec<f64>,
     found: Vec<(usize, f64)>,
-    /// Per control point, its place in `found` (valid where `stamp` is current).
+    /// Per control point, its place in `found` (valid where `seen` is current).
     slot: Vec<u32>,
     /// The tetrahedra whose sphere holds the point.
     hits: Vec<u32>,
+    /// The tetrahedra a search has seen.
     marks: Marks,
 }
 
@@ -366,17 +371,8 @@ impl Dffd {
     /// A fresh stamp of the scratch's per-point marks.
     #[inline(always)]
     fn next_generation(&self, s: &mut Scratch) -> u32 {
-        if s.stamp.len() != self.points.len() {
-            s.stamp = vec![0; self.points.len()];
-            s.slot = vec![0; self.points.len()];
-            s.generation = 0;
-        }
-        s.generation = s.generation.wrapping_add(1);
-        if s.generation == 0 {
-            s.stamp.fill(0);
-            s.generation = 1;
-        }
-        s.generation
+        s.slot.resize(self.points.len(), 0);
+        s.seen.next(self.points.len())
     }
 
     /// Sibson coordinates by [`Watson`]'s corners; `false` where x must fall
@@ -386,7 +382,7 @@ impl Dffd {
     fn sibson_from_tetrahedra(&self, w: &Watson, x: DVec3, s: &mut Scratch) -> bool {
         let generation = self.next_generation(s);
         s.found.clear();
-        let (stamp, slot, found) = (&mut s.stamp, &mut s.slot, &mut s.found);
+        let (stamp, slot, found) = (&mut s.seen.stamp, &mut s.slot, &mut s.found);
         let removed = w.removed(x, &mut s.hits, &mut s.marks);
         let n = removed.unwrap_or(0);
         let mut ok = removed.is_some();
@@ -433,7 +429,7 @@ impl Dffd {
         let generation = self.next_generation(s);
         s.stack.clear();
         s.stack.push(m);
-        s.stamp[m] = generation;
+        s.seen.stamp[m] = generation;
         let mut total = 0.0;
         while let Some(v) = s.stack.pop() {
             let a = self.stolen(v, x, &mut s.dist);
@@ -445,8 +441,8 @@ impl Dffd {
             for f in &self.cells[v].faces {
                 if let Some(k) = f.neighbour {
                     let k = k as usize;
-                    if s.stamp[k] != generation {
-                        s.stamp[k] = generation;
+                    if s.seen.stamp[k] != generation {
+                        s.seen.stamp[k] = generation;
                         s.stack.push(k);
                     }
                 }
@@ -613,7 +609,8 @@ struct Lanes {
     inward: [f64; 4],
 }
 
-/// Per-tetrahedron stamps of one search, reused across the points of a chunk.
+/// Stamps marking what one search has seen (control points or tetrahedra),
+/// reused across the points of a chunk.
 #[derive(Debug, Default)]
 struct Marks {
     stamp: Vec<u32>,
@@ -621,7 +618,7 @@ struct Marks {
 }
 
 impl Marks {
-    /// A fresh stamp for `n` tetrahedra.
+    /// A fresh stamp for `n` things.
     #[inline(always)]
     fn next(&mut self, n: usize) -> u32 {
         if self.stamp.len() != n {
