@@ -64,7 +64,7 @@
 //! The Jacobian is the trait's central difference (the Sibson coordinates are
 //! C1 away from the control points).
 
-use crate::math::delaunay::Tetrahedra;
+use crate::math::delaunay::{coord, Tetrahedra};
 use crate::math::polytope::{Cell, Polytope};
 use crate::math::real::powi;
 use crate::{Aabb, Deformation, ParamError};
@@ -564,6 +564,12 @@ impl Dffd {
 
     fn apply_with(&self, p: DVec3, s: &mut Scratch) -> DVec3 {
         self.sibson_into(p, s);
+        self.displaced(p, s)
+    }
+
+    /// p moved by the displacement of its Sibson coordinates in `s.found`
+    /// (none: p itself).
+    fn displaced(&self, p: DVec3, s: &Scratch) -> DVec3 {
         if s.found.is_empty() {
             return p;
         }
@@ -877,9 +883,8 @@ impl Watson {
         if h.iter().any(|&hk| hk * hk < 1e-6 * r2) {
             for (k, hk) in h.iter_mut().enumerate() {
                 if *hk * *hk < 1e-6 * r2 {
-                    let c = |p: DVec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
-                    let v = |j: usize| c(self.points[self.tets[t][(k + j) % 4] as usize]);
-                    *hk = robust::orient3d(v(1), v(2), v(3), c(x)) * l.inv_area[k];
+                    let v = |j: usize| coord(self.points[self.tets[t][(k + j) % 4] as usize]);
+                    *hk = robust::orient3d(v(1), v(2), v(3), coord(x)) * l.inv_area[k];
                     if *hk * *hk < 1e-10 * r2 {
                         return None;
                     }
@@ -997,8 +1002,11 @@ impl Deformation for Dffd {
                     missed: &mut missed,
                 }),
             }
+            // Straight to the cells: these points, inside the frame, failed the tetrahedra.
             for i in missed {
-                points[i] = self.apply_with(points[i], &mut s);
+                s.found.clear();
+                self.sibson_from_cells(points[i], &mut s);
+                points[i] = self.displaced(points[i], &s);
             }
             return;
         }

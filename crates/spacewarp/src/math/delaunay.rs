@@ -32,7 +32,8 @@ pub(crate) struct Tetrahedra {
     pub(crate) adjacent: Vec<[u32; 4]>,
 }
 
-fn coord(p: DVec3) -> Coord3D<f64> {
+/// A point as the predicates take it.
+pub(crate) fn coord(p: DVec3) -> Coord3D<f64> {
     Coord3D { x: p.x, y: p.y, z: p.z }
 }
 
