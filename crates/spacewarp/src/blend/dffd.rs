@@ -925,32 +925,10 @@ impl Watson {
 }
 
 crate::math::simd::kernel!(
-    /// C0 DFFD on a chunk through the tetrahedra, compiled for the CPU; the
-    /// points that fall back to the cells go to `missed`.
-    WatsonC0<'a> {
-        watson: &'a Watson,
-        frame: Aabb,
-        points: &'a mut [DVec3],
-        hits: &'a mut Vec<u32>,
-        marks: &'a mut Marks,
-        missed: &'a mut Vec<usize>,
-    } => {
-        for (i, p) in points.iter_mut().enumerate() {
-            if !(frame.contains(*p) && p.is_finite()) {
-                continue;
-            }
-            match watson.displacement_c0(*p, hits, marks) {
-                Some(d) => *p += d,
-                None => missed.push(i),
-            }
-        }
-    }
-);
-
-crate::math::simd::kernel!(
-    /// C1 DFFD on a chunk through the tetrahedra, compiled for the CPU; the
-    /// points that fall back to the cells go to `missed`.
-    WatsonC1<'a> {
+    /// DFFD on a chunk through the tetrahedra, compiled for the CPU: C0 sums
+    /// the corners' weighted vectors directly, C1 gathers the coordinates for
+    /// Farin's cubic. The points that fall back to the cells go to `missed`.
+    WatsonChunk<'a> {
         dffd: &'a Dffd,
         watson: &'a Watson,
         points: &'a mut [DVec3],
@@ -961,10 +939,15 @@ crate::math::simd::kernel!(
             if !(dffd.frame.contains(*p) && p.is_finite()) {
                 continue;
             }
-            if dffd.sibson_from_tetrahedra(watson, *p, scratch) {
-                *p += dffd.bernstein(&scratch.found);
-            } else {
-                missed.push(i);
+            let d = match dffd.continuity {
+                Continuity::C0 => watson.displacement_c0(*p, &mut scratch.hits, &mut scratch.marks),
+                Continuity::C1 => dffd
+                    .sibson_from_tetrahedra(watson, *p, scratch)
+                    .then(|| dffd.bernstein(&scratch.found)),
+            };
+            match d {
+                Some(d) => *p += d,
+                None => missed.push(i),
             }
         }
     }
@@ -985,23 +968,13 @@ impl Deformation for Dffd {
         let mut s = Scratch::default();
         if let Some(watson) = &self.watson {
             let mut missed = Vec::new();
-            match self.continuity {
-                Continuity::C0 => crate::math::simd::dispatch(WatsonC0 {
-                    watson,
-                    frame: self.frame,
-                    points,
-                    hits: &mut s.hits,
-                    marks: &mut s.marks,
-                    missed: &mut missed,
-                }),
-                Continuity::C1 => crate::math::simd::dispatch(WatsonC1 {
-                    dffd: self,
-                    watson,
-                    points,
-                    scratch: &mut s,
-                    missed: &mut missed,
-                }),
-            }
+            crate::math::simd::dispatch(WatsonChunk {
+                dffd: self,
+                watson,
+                points,
+                scratch: &mut s,
+                missed: &mut missed,
+            });
             // Straight to the cells: these points, inside the frame, failed the tetrahedra.
             for i in missed {
                 s.found.clear();
