@@ -31,7 +31,10 @@
 //! p′ = (Σ w_i A_i p + Σ w_i t_i) / Σ w_i with the affine maps
 //! A_i x + t_i = M_{D,i} M_{R,i}⁻¹ x formed once per pose. The weights use
 //! the squared distance, (d/ρ)^l = (d²/ρ²)^(l/2), with no square root, and
-//! by products when l/2 is a small integer.
+//! by products when l/2 is a small integer. Registration selects a point's
+//! heaviest patches as integer keys, among the few weights that a vectorised
+//! bisection over quarter binades leaves ([`heaviest_keys`]), and fills one
+//! block of points per task with no per-point allocation.
 
 use crate::math::real::{powf, powi};
 use crate::math::triangles::Triangles;
@@ -228,12 +231,112 @@ crate::math::simd::kernel!(
 /// One point's registration: (patch, u_i, q_i).
 type Entry = (u32, f64, DVec3);
 
+/// Points per block of a registration.
+const REGISTER_BLOCK: usize = 1024;
+
+/// The registration of up to [`REGISTER_BLOCK`] consecutive points.
+#[derive(Clone, Debug, PartialEq)]
+struct Block {
+    /// Per point, the end of its entries (the start is the point before's end).
+    ends: Vec<u32>,
+    entries: Vec<Entry>,
+}
+
+impl Block {
+    /// The entries of the block's point `k`.
+    fn point(&self, k: usize) -> &[Entry] {
+        let start = if k == 0 { 0 } else { self.ends[k - 1] as usize };
+        &self.entries[start..self.ends[k] as usize]
+    }
+}
+
 /// Points registered once against a SOFFD's reference (eq. 20), deformed by any driver pose.
+///
+/// Kept in blocks of consecutive points, each filled by one thread with no
+/// per-point allocation and no copy after (a registration of 10⁵ points keeps
+/// some 10⁸ bytes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Registered {
-    /// Per point, the range of its entries.
-    offsets: Vec<u32>,
-    entries: Vec<Entry>,
+    blocks: Vec<Block>,
+    len: usize,
+}
+
+crate::math::simd::kernel!(
+    /// [`heaviest_keys`] and the sum of the weights, compiled for the CPU.
+    Heaviest<'a> { w: &'a [f64], top: usize, shift: u32, keys: &'a mut Vec<u64>, total: &'a mut f64 } => {
+        heaviest_keys(w, top, shift, keys);
+        *total = sum(w);
+    }
+);
+
+/// The complemented keys of the `top` heaviest weights of `w`, sorted: the
+/// heaviest first.
+///
+/// A key is the weight's bits (weights are in [0, 1], and the bits of
+/// non-negative doubles order as they do) with the lowest `shift` bits
+/// replaced by the patch's index, complemented. Keys are selected and sorted
+/// as integers, with no look-up through an index. Weights that agree to
+/// 2^−(52 − shift) of their size (10⁻¹³ for 480 patches) order by index.
+///
+/// Only the weights that can be among the `top` get a key: a bisection,
+/// each step a count that vectorises, finds the fewest quarter binades below
+/// the heaviest weight that hold `top` weights, and only those (some 10 %
+/// of the weights for 32 of 480 patches) are selected. The result is the
+/// selection of all the keys, bit for bit.
+#[inline(always)]
+fn heaviest_keys(w: &[f64], top: usize, shift: u32, keys: &mut Vec<u64>) {
+    /// Bits of a quarter binade.
+    const QUARTER: u32 = 50;
+    /// The quarter binades searched below the heaviest weight (16 binades).
+    const STEPS: u64 = 64;
+    let mask = (1u64 << shift) - 1;
+    let key = |i: usize, x: f64| !((x.to_bits() & !mask) | i as u64);
+    keys.clear();
+    let top = top.min(w.len());
+    if top == 0 {
+        return;
+    }
+    // The keys' weight bits above `floor(b)` lie within b + 1 quarter binades
+    // of the heaviest (all of them past the search). Compared as the keys
+    // are, with the index's bits cleared: ties on those bits fall on one
+    // side. (As signed integers: non-negative doubles' bits are below 2⁶³,
+    // and the signed compare vectorises on every width.)
+    let bits = |x: f64| (x.to_bits() & !mask) as i64;
+    // (The integers' maximum vectorises; the floats' would not, for NaN's sake.)
+    let heaviest = w.iter().map(|x| x.to_bits()).max().unwrap_or(0);
+    let floor = |b: u64| match ((b + 1) << QUARTER, b + 1 < STEPS) {
+        (drop, true) if drop <= heaviest => (heaviest - drop) as i64,
+        _ => -1,
+    };
+    let above = |b: u64| {
+        let f = floor(b);
+        w.iter().map(|&x| u32::from(bits(x) > f)).sum::<u32>() as usize
+    };
+    let (mut lo, mut hi) = (0, STEPS - 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if above(mid) >= top {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    let f = floor(lo);
+    // Eight weights at a time: most groups hold none above the floor.
+    for (g, group) in w.chunks(8).enumerate() {
+        if group.iter().fold(false, |any, &x| any | (bits(x) > f)) {
+            for (j, &x) in group.iter().enumerate() {
+                if bits(x) > f {
+                    keys.push(key(8 * g + j, x));
+                }
+            }
+        }
+    }
+    if top < keys.len() {
+        keys.select_nth_unstable(top - 1);
+        keys.truncate(top);
+    }
+    keys.sort_unstable();
 }
 
 impl Soffd {
@@ -309,56 +412,42 @@ impl Soffd {
         if let Some((i, p)) = points.iter().enumerate().find(|(_, p)| !p.is_finite()) {
             return Err(ParamError::invalid(&format!("points[{i}]"), format!("{p} is not finite")));
         }
-        // A patch's key: its weight's bits (a weight is in [0, 1], and the bits
-        // of non-negative doubles order as they do), the lowest `shift` bits
-        // replaced by the patch's index. Keys are selected and sorted as
-        // integers, with no look-up through an index (registration 20 % faster
-        // than ordering indices by weight). Weights that agree to 2^−(52 −
-        // shift) of their size (10⁻¹³ for 480 patches) order by index instead.
         let shift = usize::BITS - self.patches.len().leading_zeros();
         let mask = (1u64 << shift) - 1;
-        let per_point: Vec<Vec<Entry>> = points
-            .par_iter()
+        let top = max_patches.min(self.patches.len());
+        let blocks = points
+            .par_chunks(REGISTER_BLOCK)
             .map_init(
                 || (Vec::new(), Vec::new()),
-                |(w, keys): &mut (Vec<f64>, Vec<u64>), &p| {
-                    self.weights_into(p, w);
-                    let total = sum(w);
-                    keys.clear();
-                    // Complemented: the heaviest first in ascending order.
-                    keys.extend(w.iter().enumerate().map(|(i, x)| !((x.to_bits() & !mask) | i as u64)));
-                    // Only the `max_patches` heaviest can be kept: sort those alone.
-                    let top = max_patches.min(keys.len());
-                    if top < keys.len() {
-                        keys.select_nth_unstable(top - 1);
-                    }
-                    keys[..top].sort_unstable();
-                    let mut kept = Vec::with_capacity(top);
-                    let mut sum = 0.0;
-                    for &k in &keys[..top] {
-                        if sum >= (1.0 - tolerance) * total && !kept.is_empty() {
-                            break;
+                |(w, keys): &mut (Vec<f64>, Vec<u64>), block| {
+                    let mut ends = Vec::with_capacity(block.len());
+                    // The most a block can keep; pages it does not fill are never touched.
+                    let mut entries: Vec<Entry> = Vec::with_capacity(block.len() * top);
+                    for &p in block {
+                        self.weights_into(p, w);
+                        let mut total = 0.0;
+                        crate::math::simd::dispatch(Heaviest { w, top, shift, keys, total: &mut total });
+                        let first = entries.len();
+                        let mut sum = 0.0;
+                        for &k in keys.iter() {
+                            if sum >= (1.0 - tolerance) * total && entries.len() > first {
+                                break;
+                            }
+                            let i = (!k & mask) as usize;
+                            sum += w[i];
+                            let (o, inv) = self.reference_inv[i];
+                            entries.push((i as u32, w[i], inv * (p - o)));
                         }
-                        let i = (!k & mask) as usize;
-                        sum += w[i];
-                        let (o, inv) = self.reference_inv[i];
-                        kept.push((i as u32, w[i], inv * (p - o)));
+                        for e in &mut entries[first..] {
+                            e.1 /= sum;
+                        }
+                        ends.push(entries.len() as u32);
                     }
-                    for e in &mut kept {
-                        e.1 /= sum;
-                    }
-                    kept
+                    Block { ends, entries }
                 },
             )
             .collect();
-        let mut offsets = Vec::with_capacity(points.len() + 1);
-        let mut entries = Vec::with_capacity(per_point.iter().map(Vec::len).sum());
-        offsets.push(0);
-        for e in per_point {
-            entries.extend(e);
-            offsets.push(entries.len() as u32);
-        }
-        Ok(Registered { offsets, entries })
+        Ok(Registered { blocks, len: points.len() })
     }
 }
 
@@ -366,35 +455,37 @@ impl Registered {
     /// The number of registered points.
     #[must_use]
     pub fn len(&self) -> usize {
-        self.offsets.len() - 1
+        self.len
     }
 
     /// Whether no point is registered.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.len() == 0
+        self.len == 0
     }
 
     /// The average number of patches kept per point.
     #[must_use]
     pub fn mean_patches(&self) -> f64 {
-        self.entries.len() as f64 / self.len().max(1) as f64
+        self.blocks.iter().map(|b| b.entries.len()).sum::<usize>() as f64 / self.len.max(1) as f64
     }
 
     /// Eq. 21 for every registered point under `soffd`'s driver, into `out`
     /// (resized to the point count). `soffd` must be the SOFFD that registered
     /// the points or one of its [`Soffd::with_driver`] poses.
     pub fn deform(&self, soffd: &Soffd, out: &mut Vec<DVec3>) {
-        out.resize(self.len(), DVec3::ZERO);
-        out.par_iter_mut().enumerate().for_each(|(k, slot)| {
-            let (a, b) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
-            *slot = self.entries[a..b]
-                .iter()
-                .map(|&(i, u, q)| {
-                    let (o, m) = soffd.driver[i as usize];
-                    (o + m * q) * u
-                })
-                .sum();
+        out.resize(self.len, DVec3::ZERO);
+        out.par_chunks_mut(REGISTER_BLOCK).zip(&self.blocks).for_each(|(slots, block)| {
+            for (k, slot) in slots.iter_mut().enumerate() {
+                *slot = block
+                    .point(k)
+                    .iter()
+                    .map(|&(i, u, q)| {
+                        let (o, m) = soffd.driver[i as usize];
+                        (o + m * q) * u
+                    })
+                    .sum();
+            }
         });
     }
 }
@@ -549,6 +640,103 @@ mod tests {
         for (p, q) in pts.iter().zip(&out) {
             assert!((posed.apply(*p) - *q).length() < 1e-12);
         }
+    }
+
+    /// The complemented keys of the `top` heaviest weights by sorting all of them.
+    fn all_keys_sorted(w: &[f64], top: usize, shift: u32) -> Vec<u64> {
+        let mask = (1u64 << shift) - 1;
+        let mut k: Vec<u64> = w.iter().enumerate().map(|(i, x)| !((x.to_bits() & !mask) | i as u64)).collect();
+        k.sort_unstable();
+        k.truncate(top);
+        k
+    }
+
+    #[test]
+    fn the_heaviest_keys_are_those_of_a_full_sort() {
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [483_usize, 480, 9, 5, 1] {
+            let shift = usize::BITS - n.leading_zeros();
+            let sets: Vec<(&str, Vec<f64>)> = vec![
+                ("uniform", (0..n).map(|_| next()).collect()),
+                ("soffd weights", (0..n).map(|_| 1.0 / (1.0 + (2.0 * next() / 0.2).powi(4))).collect()),
+                ("mostly tiny", (0..n).map(|_| next().powi(16)).collect()),
+                ("over 40 decades", (0..n).map(|_| 10f64.powf(-40.0 * next())).collect()),
+                ("all equal", vec![0.5; n]),
+                // Exactly on the quarter binades that the bisection compares with.
+                (
+                    "on the floors",
+                    (0..n).map(|i| f64::from_bits(1f64.to_bits() - ((((i * 7) % 23) as u64) << 50))).collect(),
+                ),
+                // A few ulps above them: equal to them once the index's bits are cleared.
+                (
+                    "just above the floors",
+                    (0..n)
+                        .map(|i| f64::from_bits(1f64.to_bits() - ((((i * 7) % 23) as u64) << 50) + (i % 3) as u64))
+                        .collect(),
+                ),
+                ("zeros and a few", (0..n).map(|i| if i % 37 == 3 { next() } else { 0.0 }).collect()),
+                ("one and the subnormal", (0..n).map(|i| if i == n / 2 { 1.0 } else { 1e-310 }).collect()),
+            ];
+            for (name, w) in &sets {
+                for top in [1, 2, 8, 31, 32, 100, n.saturating_sub(1).max(1), n, n + 5] {
+                    let mut keys = Vec::new();
+                    heaviest_keys(w, top, shift, &mut keys);
+                    assert_eq!(keys, all_keys_sorted(w, top, shift), "{name}, {n} weights, top {top}");
+                    let (mut wide, mut total) = (Vec::new(), 0.0);
+                    crate::math::simd::dispatch(Heaviest { w, top, shift, keys: &mut wide, total: &mut total });
+                    assert_eq!(wide, keys, "{name}: wide");
+                    assert_eq!(total.to_bits(), sum(w).to_bits(), "{name}: wide sum");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_registration_in_several_blocks_keeps_each_points_heaviest_patches() {
+        let f = Soffd::new(box_surface(4), 4.0, 0.5).unwrap();
+        let pts = cloud(2 * REGISTER_BLOCK + 37, DVec3::ZERO, 1.3);
+        let (tolerance, most) = (1e-3, 8);
+        let reg = f.register(&pts, tolerance, most).unwrap();
+        assert_eq!(reg.len(), pts.len());
+        assert_eq!(reg.blocks.len(), 3);
+        let patches = f.patches.len();
+        let shift = usize::BITS - patches.leading_zeros();
+        let mut w = Vec::new();
+        for (k, &p) in pts.iter().enumerate() {
+            // The rule of `register` from every weight, sorted in full.
+            f.weights_into(p, &mut w);
+            let total = sum(&w);
+            let mut expected = Vec::new();
+            let mut kept = 0.0;
+            for key in all_keys_sorted(&w, most, shift) {
+                if kept >= (1.0 - tolerance) * total && !expected.is_empty() {
+                    break;
+                }
+                let i = (!key & ((1u64 << shift) - 1)) as usize;
+                kept += w[i];
+                let (o, inv) = f.reference_inv[i];
+                expected.push((i as u32, w[i], inv * (p - o)));
+            }
+            for e in &mut expected {
+                e.1 /= kept;
+            }
+            assert_eq!(reg.blocks[k / REGISTER_BLOCK].point(k % REGISTER_BLOCK), &expected[..], "point {k}");
+        }
+        // Every patch kept: the full sum of eq. 21 in every block.
+        let pose: Vec<DVec3> =
+            f.reference().vertices().iter().map(|v| *v + DVec3::new(0.1 * v.z, 0.0, 0.2 * v.x * v.y)).collect();
+        let posed = f.with_driver(pose).unwrap();
+        let mut out = Vec::new();
+        f.register(&pts, 0.0, usize::MAX).unwrap().deform(&posed, &mut out);
+        assert_eq!(out.len(), pts.len());
+        for (p, q) in pts.iter().zip(&out) {
+            assert!((posed.apply(*p) - *q).length() < 1e-12, "{p:?}");
+        }
+        assert!(f.register(&[], tolerance, most).unwrap().is_empty());
     }
 
     #[test]
