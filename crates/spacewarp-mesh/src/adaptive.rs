@@ -314,6 +314,11 @@ pub struct AdaptiveMesh {
     /// x has an edge longer than √3 e); these are looked at apart (coarse
     /// regions that no step has refined yet).
     long_faces: FxHashSet<u32>,
+    /// Whether a step gave a vertex a position that is not finite (a map
+    /// undefined there). The surface is then only moved, not refined: the
+    /// tests of splits and collapses mean nothing on such positions, and
+    /// the caller reports the vertex (`run::check_finite`).
+    undefined: bool,
 }
 
 /// The middle of the edge (i, j) in one state (`pos`, `nrm`), with the
@@ -479,6 +484,7 @@ impl AdaptiveMesh {
             grid,
             dirty: Vec::new(),
             long_faces: FxHashSet::default(),
+            undefined: false,
         }
         .with_long_faces())
     }
@@ -516,7 +522,19 @@ impl AdaptiveMesh {
         &self.params
     }
 
-    /// The current surface as a compact mesh.
+    /// The first vertex whose position is not finite (a step's map was
+    /// undefined there), numbered as in [`Self::to_mesh`], with its position.
+    #[must_use]
+    pub fn first_non_finite(&self) -> Option<(usize, DVec3)> {
+        if !self.undefined {
+            return None;
+        }
+        let alive = self.vertex_alive.iter().enumerate().filter(|(_, a)| **a).map(|(i, _)| self.pos[i]);
+        alive.enumerate().find(|(_, p)| !p.is_finite())
+    }
+
+    /// The current surface as a compact mesh: empty when a vertex is not
+    /// finite, which [`Self::first_non_finite`] names.
     #[must_use]
     pub fn to_mesh(&self) -> Mesh {
         let mut remap = vec![NONE; self.pos.len()];
@@ -564,6 +582,10 @@ impl AdaptiveMesh {
     /// One step f_k: move the vertices in its support, then split and collapse.
     pub fn step(&mut self, f: &dyn Deformation) -> AdaptiveStats {
         let mut touched = self.in_step_support(f);
+        if self.undefined {
+            self.move_vertices(f, &touched);
+            return AdaptiveStats { steps: 1, moved: touched.len(), ..AdaptiveStats::default() };
+        }
         let before = self.pos.len();
         let mut presplits = self.refine_before_move(f, &touched);
         touched.extend((before..self.pos.len()).map(|v| v as u32));
@@ -573,6 +595,10 @@ impl AdaptiveMesh {
         let mut redone = 0;
         loop {
             self.move_vertices(f, &touched);
+            if touched.iter().any(|&v| !self.pos[v as usize].is_finite()) {
+                self.undefined = true;
+                return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
+            }
             let mut long = std::mem::take(&mut self.long_faces);
             long.retain(|&f| self.is_long(f));
             self.long_faces = long;
@@ -2314,6 +2340,62 @@ mod tests {
             sphere.vertex_count(),
             stats.splits
         );
+    }
+
+    /// The skeleton example (13 frames, the upper bone swinging 70°) on a
+    /// sphere larger than its lattice: each frame's step inverts the frame
+    /// before by Newton, which stalled near the lattice's top and gave NaN,
+    /// and the surface then split without end (20 GB). The steps now find
+    /// their rest points, and the surface stays finite, closed and of genus 0
+    /// with a bounded number of faces. (It may cross itself where the
+    /// lattice's extrapolation folds, as it does without the adaptive surface.)
+    #[test]
+    fn the_skeleton_example_on_a_sphere_larger_than_its_lattice_stays_finite() {
+        let recipe =
+            spacewarp::recipe::Recipe::from_toml(include_str!("../../../examples/recipes/skeleton.toml")).unwrap();
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.24)).unwrap();
+        let stats = am.deform(&recipe.build().unwrap());
+        assert_eq!(stats.steps, 13);
+        assert_eq!(am.first_non_finite(), None);
+        let m = am.to_mesh();
+        assert!(m.positions().iter().all(|p| p.is_finite()));
+        let t = m.topology();
+        assert!(t.is_closed() && t.is_manifold(&m));
+        assert_eq!(m.vertex_count() as i64 - t.edge_count() as i64 + m.faces().len() as i64, 2);
+        assert!(m.faces().len() < 4 * sphere.faces().len(), "{} faces", m.faces().len());
+    }
+
+    /// A step whose map is undefined (NaN) at some vertices: the surface is
+    /// only moved from then on, never refined on positions that mean nothing,
+    /// so the steps end at once and the caller can name the vertex.
+    #[test]
+    fn a_map_undefined_at_some_vertices_ends_its_steps_at_once() {
+        #[derive(Debug)]
+        struct Undefined;
+        impl Deformation for Undefined {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                if p.x > 0.5 {
+                    DVec3::NAN
+                } else {
+                    p + DVec3::new(0.0, 0.0, 0.3 * p.x)
+                }
+            }
+        }
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.24)).unwrap();
+        let mut splits = 0;
+        for _ in 0..20 {
+            splits += am.step(&Undefined).splits;
+        }
+        let (v, p) = am.first_non_finite().unwrap();
+        assert!(!p.is_finite() && v < am.to_mesh().vertex_count().max(am.pos.len()));
+        assert!(splits <= sphere.faces().len(), "{splits} splits");
+        assert!(am.face_count() <= 2 * sphere.faces().len(), "{} faces", am.face_count());
+        // Through the runner: an error that names the vertex, not an empty mesh.
+        let mut runner = crate::run::Runner::new(sphere.clone(), Some(AdaptiveParams::new(0.24)));
+        let err = runner.space(&Undefined).unwrap_err();
+        assert!(matches!(err, crate::run::RunError::NonFinite { .. }), "{err}");
     }
 
     /// Survey §3.2, figure 35: the U-shape twisted in 18 steps of 10° keeps a

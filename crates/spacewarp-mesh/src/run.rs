@@ -303,10 +303,17 @@ impl Runner {
     /// Moves the surface by a space deformation, as one entry.
     ///
     /// # Errors
-    /// The adaptive surface cannot take the mesh (not closed or not manifold).
+    /// The adaptive surface cannot take the mesh (not closed or not manifold),
+    /// or the deformation left one of its vertices not finite (the mesh is
+    /// then kept as it was).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
         let mut stroke = self.stroke()?;
         stroke.space(d);
+        if let StrokeState::Adaptive(s) = &stroke.0 {
+            if let Some((vertex, position)) = s.first_non_finite() {
+                return Err(RunError::NonFinite { vertex, position });
+            }
+        }
         self.finish(stroke);
         Ok(())
     }

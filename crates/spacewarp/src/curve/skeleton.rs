@@ -523,24 +523,65 @@ impl Stepped for SkeletonFrames {
     }
 }
 
-impl Deformation for FrameStep {
-    fn apply(&self, q: DVec3) -> DVec3 {
+impl FrameStep {
+    /// The rest point s with `self.from`'s map X(s) = q: Newton from q, and
+    /// where that does not converge (a start across cells of a large swing
+    /// can stall where |X(s) − q| has a local minimum), Newton from the rest
+    /// centre of each cell whose posed box holds q, the nearest posed centre
+    /// first, then from the 8 cells whose posed centres are nearest. `None`
+    /// where no start converges.
+    fn rest_point(&self, q: DVec3) -> Option<DVec3> {
         let l = &self.lattice;
         let span = DVec3::new((l.counts[0] - 1) as f64, (l.counts[1] - 1) as f64, (l.counts[2] - 1) as f64) * l.cell;
         let margin = DVec3::splat(span.max_element());
-        let (rest, residual) = crate::math::solve::newton3(
-            |s| l.map(&self.from, s),
-            q,
-            q,
-            l.origin - margin,
-            l.origin + span + margin,
-            1e-12 * (1.0 + q.length()),
-            60,
-        );
-        if residual > 1e-8 * (1.0 + q.length()) {
-            return DVec3::NAN;
+        let tol = 1e-12 * (1.0 + q.length());
+        let solve = |start: DVec3| {
+            let (rest, residual) = crate::math::solve::newton3(
+                |s| l.map(&self.from, s),
+                q,
+                start,
+                l.origin - margin,
+                l.origin + span + margin,
+                tol,
+                60,
+            );
+            (residual <= 1e-8 * (1.0 + q.length())).then_some(rest)
+        };
+        if let Some(rest) = solve(q) {
+            return Some(rest);
         }
-        l.map(&self.to, rest).0
+        let node = |i: usize, j: usize, k: usize| self.from[(k * l.counts[1] + j) * l.counts[0] + i];
+        let mut starts: Vec<(bool, f64, DVec3)> = Vec::new();
+        for k in 0..l.counts[2] - 1 {
+            for j in 0..l.counts[1] - 1 {
+                for i in 0..l.counts[0] - 1 {
+                    let corners = (0..8).map(|n| node(i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1)));
+                    let (lo, hi, sum) = corners
+                        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY, DVec3::ZERO), |(lo, hi, sum), c| {
+                            (lo.min(c), hi.max(c), sum + c)
+                        });
+                    let rest = l.origin + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * l.cell;
+                    let holds = lo.cmple(q).all() && q.cmple(hi).all();
+                    starts.push((!holds, (sum / 8.0 - q).length_squared(), rest));
+                }
+            }
+        }
+        // The cells that hold q, nearest first, then the 8 nearest of the
+        // others (q outside the posed lattice, in its extrapolation).
+        starts.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let holding = starts.iter().take_while(|s| !s.0).count();
+        starts.into_iter().take(holding + 8).find_map(|(_, _, start)| solve(start))
+    }
+}
+
+impl Deformation for FrameStep {
+    /// NaN where no rest point maps to q under the frame before (q outside
+    /// the posed lattice and its extrapolation).
+    fn apply(&self, q: DVec3) -> DVec3 {
+        match self.rest_point(q) {
+            Some(rest) => self.lattice.map(&self.to, rest).0,
+            None => DVec3::NAN,
+        }
     }
 }
 
@@ -677,6 +718,30 @@ mod tests {
         }
         // Inside a cell (the trilinear map is only C0 across cells).
         crate::testing::check_jacobian(&f, DVec3::new(0.05, 0.1, 1.29), 1e-6).unwrap();
+    }
+
+    #[test]
+    fn frame_steps_of_a_large_swing_find_their_rest_points() {
+        // The example's upper bone swings 70° over 10 frames: from the
+        // current position, Newton stalled for points near the lattice's top
+        // (the step gave NaN, and the adaptive surface then split without
+        // end). Up to frame 5 the lattice does not fold, so the steps must
+        // compose to the frame map everywhere in it.
+        let text = include_str!("../../../../examples/recipes/skeleton.toml").replace("frame = 13", "frame = 5");
+        let f = crate::recipe::Recipe::from_toml(&text).unwrap().build().unwrap();
+        let stepped = f.as_stepped().unwrap();
+        let frames = stepped.step(0).unwrap().as_stepped().unwrap();
+        assert_eq!(frames.step_count(), 5);
+        let mut points = crate::testing::cloud(400, DVec3::ZERO, 1.0);
+        points.retain(|p| p.x.abs() < 0.55 && p.y.abs() < 0.55);
+        points.push(DVec3::new(0.0, 0.0, 0.99));
+        for p in points {
+            let mut q = p;
+            for k in 0..5 {
+                q = frames.step(k).unwrap().apply(q);
+            }
+            assert!((q - f.apply(p)).length() < 1e-9, "{p:?}: {q:?} against {:?}", f.apply(p));
+        }
     }
 
     #[test]
