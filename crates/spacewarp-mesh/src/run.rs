@@ -235,6 +235,16 @@ enum StrokeState {
 }
 
 impl Stroke {
+    /// The first vertex that a deformation of this stroke left not finite
+    /// (a map undefined there), with its position.
+    #[must_use]
+    pub fn first_non_finite(&self) -> Option<(usize, glam::DVec3)> {
+        match &self.0 {
+            StrokeState::Plain(mesh) => mesh.positions().iter().copied().enumerate().find(|(_, p)| !p.is_finite()),
+            StrokeState::Adaptive(surface) => surface.first_non_finite(),
+        }
+    }
+
     /// Moves the surface by a space deformation (step by step if it is stepped).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) {
         match &mut self.0 {
@@ -309,10 +319,8 @@ impl Runner {
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
         let mut stroke = self.stroke()?;
         stroke.space(d);
-        if let StrokeState::Adaptive(s) = &stroke.0 {
-            if let Some((vertex, position)) = s.first_non_finite() {
-                return Err(RunError::NonFinite { vertex, position });
-            }
+        if let Some((vertex, position)) = stroke.first_non_finite() {
+            return Err(RunError::NonFinite { vertex, position });
         }
         self.finish(stroke);
         Ok(())
