@@ -526,9 +526,6 @@ impl AdaptiveMesh {
     /// undefined there), numbered as in [`Self::to_mesh`], with its position.
     #[must_use]
     pub fn first_non_finite(&self) -> Option<(usize, DVec3)> {
-        if !self.undefined {
-            return None;
-        }
         let alive = self.vertex_alive.iter().enumerate().filter(|(_, a)| **a).map(|(i, _)| self.pos[i]);
         alive.enumerate().find(|(_, p)| !p.is_finite())
     }

@@ -475,6 +475,7 @@ impl Animation {
         let steps = (1..=k)
             .map(|j| FrameStep {
                 lattice: Arc::clone(&self.lattice),
+                posed_cells: posed_cells(&self.lattice, &self.frames[j - 1]),
                 from: Arc::new(self.frames[j - 1].clone()),
                 to: Arc::new(self.frames[j].clone()),
             })
@@ -492,9 +493,18 @@ pub struct SkeletonFrames {
 }
 
 /// Frame j − 1 → frame j: the lattice map of frame j after the inverse of frame j − 1's.
+///
+/// The steps compose to [`SkeletonFrames`]'s direct map wherever frame j − 1's
+/// map is one-to-one. Where it is not — the trilinear extrapolation outside
+/// the lattice can fold under a large swing — the rest point found may be
+/// another of q's preimages: with the example recipe at frame 13, 15 of 1 920
+/// sampled points outside the lattice (none of 1 080 inside) end elsewhere
+/// than the direct map sends them.
 #[derive(Clone, Debug)]
 struct FrameStep {
     lattice: Arc<SkeletonLattice>,
+    /// Each cell's box and centre in frame j − 1, with its rest centre.
+    posed_cells: Vec<PosedCell>,
     from: Arc<Vec<DVec3>>,
     to: Arc<Vec<DVec3>>,
 }
@@ -521,6 +531,36 @@ impl Stepped for SkeletonFrames {
     fn step(&self, k: usize) -> Option<&dyn Deformation> {
         self.steps.get(k).map(|s| s as &dyn Deformation)
     }
+}
+
+/// A lattice cell in a pose: the box and centre of its nodes there, and its centre at rest.
+#[derive(Clone, Copy, Debug)]
+struct PosedCell {
+    lo: DVec3,
+    hi: DVec3,
+    centre: DVec3,
+    rest: DVec3,
+}
+
+/// Every cell of `lattice` with its nodes at `nodes`.
+fn posed_cells(lattice: &SkeletonLattice, nodes: &[DVec3]) -> Vec<PosedCell> {
+    let [nx, ny, nz] = lattice.counts;
+    let node = |i: usize, j: usize, k: usize| nodes[(k * ny + j) * nx + i];
+    let mut cells = Vec::with_capacity((nx - 1) * (ny - 1) * (nz - 1));
+    for k in 0..nz - 1 {
+        for j in 0..ny - 1 {
+            for i in 0..nx - 1 {
+                let corners = (0..8).map(|n| node(i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1)));
+                let (lo, hi, sum) = corners
+                    .fold((DVec3::INFINITY, DVec3::NEG_INFINITY, DVec3::ZERO), |(lo, hi, sum), c| {
+                        (lo.min(c), hi.max(c), sum + c)
+                    });
+                let rest = lattice.origin + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * lattice.cell;
+                cells.push(PosedCell { lo, hi, centre: sum / 8.0, rest });
+            }
+        }
+    }
+    cells
 }
 
 impl FrameStep {
@@ -550,27 +590,25 @@ impl FrameStep {
         if let Some(rest) = solve(q) {
             return Some(rest);
         }
-        let node = |i: usize, j: usize, k: usize| self.from[(k * l.counts[1] + j) * l.counts[0] + i];
-        let mut starts: Vec<(bool, f64, DVec3)> = Vec::new();
-        for k in 0..l.counts[2] - 1 {
-            for j in 0..l.counts[1] - 1 {
-                for i in 0..l.counts[0] - 1 {
-                    let corners = (0..8).map(|n| node(i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1)));
-                    let (lo, hi, sum) = corners
-                        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY, DVec3::ZERO), |(lo, hi, sum), c| {
-                            (lo.min(c), hi.max(c), sum + c)
-                        });
-                    let rest = l.origin + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * l.cell;
-                    let holds = lo.cmple(q).all() && q.cmple(hi).all();
-                    starts.push((!holds, (sum / 8.0 - q).length_squared(), rest));
-                }
-            }
-        }
         // The cells that hold q, nearest first, then the 8 nearest of the
         // others (q outside the posed lattice, in its extrapolation).
-        starts.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-        let holding = starts.iter().take_while(|s| !s.0).count();
-        starts.into_iter().take(holding + 8).find_map(|(_, _, start)| solve(start))
+        let by_distance = |a: &(f64, DVec3), b: &(f64, DVec3)| a.0.total_cmp(&b.0);
+        let (mut holding, mut others): (Vec<(f64, DVec3)>, Vec<(f64, DVec3)>) = (Vec::new(), Vec::new());
+        for c in &self.posed_cells {
+            let start = ((c.centre - q).length_squared(), c.rest);
+            if c.lo.cmple(q).all() && q.cmple(c.hi).all() {
+                holding.push(start);
+            } else {
+                others.push(start);
+            }
+        }
+        holding.sort_by(by_distance);
+        if others.len() > 8 {
+            others.select_nth_unstable_by(7, by_distance);
+            others.truncate(8);
+        }
+        others.sort_by(by_distance);
+        holding.into_iter().chain(others).find_map(|(_, start)| solve(start))
     }
 }
 
