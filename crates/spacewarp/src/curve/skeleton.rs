@@ -593,7 +593,9 @@ impl FrameStep {
         // The cells that hold q, nearest first, then the 8 nearest of the
         // others (q outside the posed lattice, in its extrapolation).
         let by_distance = |a: &(f64, DVec3), b: &(f64, DVec3)| a.0.total_cmp(&b.0);
-        let (mut holding, mut others): (Vec<(f64, DVec3)>, Vec<(f64, DVec3)>) = (Vec::new(), Vec::new());
+        // (squared distance to the posed centre, rest centre)
+        let mut holding: Vec<(f64, DVec3)> = Vec::new();
+        let mut others: Vec<(f64, DVec3)> = Vec::new();
         for c in &self.posed_cells {
             let start = ((c.centre - q).length_squared(), c.rest);
             if c.lo.cmple(q).all() && q.cmple(c.hi).all() {
