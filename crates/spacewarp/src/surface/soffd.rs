@@ -421,8 +421,10 @@ impl Soffd {
                 || (Vec::new(), Vec::new()),
                 |(w, keys): &mut (Vec<f64>, Vec<u64>), block| {
                     let mut ends = Vec::with_capacity(block.len());
-                    // The most a block can keep; pages it does not fill are never touched.
-                    let mut entries: Vec<Entry> = Vec::with_capacity(block.len() * top);
+                    // The most a block keeps with up to 64 patches a point (pages it does
+                    // not fill are never touched); more grow it, so that a large
+                    // `max_patches` on a large surface reserves no more than it keeps.
+                    let mut entries: Vec<Entry> = Vec::with_capacity(block.len() * top.min(64));
                     for &p in block {
                         self.weights_into(p, w);
                         let mut total = 0.0;
