@@ -317,7 +317,7 @@ pub struct AdaptiveMesh {
     /// Whether a step gave a vertex a position that is not finite (a map
     /// undefined there). The surface is then only moved, not refined: the
     /// tests of splits and collapses mean nothing on such positions, and
-    /// the caller reports the vertex (`run::check_finite`).
+    /// the caller reports the vertex ([`Self::first_non_finite`]).
     undefined: bool,
 }
 
