@@ -41,6 +41,10 @@
 //!
 //! Where no wire reaches (every weight zero) space does not move.
 //!
+//! A grid over the wires' support lists, per cell, the wires that can reach
+//! it, so a point only searches the curves near it (which changes no bit of
+//! the result: the others add nothing to the sums).
+//!
 //! Two more controls of the original vary a wire's influence along it
 //! (reconstructed; the survey only names "other capabilities"):
 //!
@@ -255,6 +259,113 @@ pub struct Wires {
     wires: Vec<Wire>,
     blending: WireBlending,
     support: Option<Aabb>,
+    /// Which wires can reach each cell of the support.
+    grid: Option<Reach>,
+}
+
+/// A uniform grid over the wires' support listing, per cell, the wires that
+/// can reach a point of it: those with a segment whose box is within the
+/// wire's largest radius of the cell. Every other wire's closest-point search
+/// would find nothing within its radius ([`Curve::closest_within`] skips the
+/// segments whose box is farther), so it leaves the cell's points unmoved
+/// with F = 0 and adds nothing to any blending's sums: skipping it changes no
+/// bit of the result.
+#[derive(Clone, Debug, PartialEq)]
+struct Reach {
+    origin: DVec3,
+    /// Cells per unit length, per axis.
+    scale: DVec3,
+    dims: [usize; 3],
+    /// Cell c's wires are `wires[starts[c]..starts[c + 1]]`, in increasing order.
+    starts: Vec<u32>,
+    wires: Vec<u32>,
+}
+
+/// The most cells along an axis of a [`Reach`] grid.
+const REACH_CELLS: f64 = 32.0;
+
+impl Reach {
+    /// The grid over `support` for `wires`, cells about a third of the smallest radius wide.
+    fn new(wires: &[Wire], support: &Aabb) -> Option<Self> {
+        let smallest = wires.iter().map(|w| w.max_radius).fold(f64::INFINITY, f64::min);
+        let size = support.size();
+        if !(smallest.is_finite() && smallest > 0.0 && size.is_finite()) || wires.len() > u32::MAX as usize {
+            return None;
+        }
+        let cells = |extent: f64| (extent / (smallest / 3.0)).ceil().clamp(1.0, REACH_CELLS);
+        let n = DVec3::new(cells(size.x), cells(size.y), cells(size.z));
+        // Casts of integers in [1, 32].
+        let dims = [n.x as usize, n.y as usize, n.z as usize];
+        let step = size / n;
+        let origin = support.min();
+        // Cells grown by far more than the rounding of a point's cell index, so that every point that
+        // `cell` puts in a cell lies in the box tested here.
+        let margin = 1e-9 * size.max_element().max(1.0);
+        let scale = n / size.max(DVec3::splat(f64::MIN_POSITIVE));
+        // Per cell, a bit per wire: set where one of the wire's segment boxes is within its radius of the
+        // cell. Only the cells of the segment's box grown by the radius are tested.
+        let words = wires.len().div_ceil(64);
+        let count = dims[0] * dims[1] * dims[2];
+        let mut bits = vec![0_u64; count * words];
+        let range = |lo: f64, hi: f64, n: usize| {
+            // Clamped to the grid before the casts, so they only truncate values in [0, n − 1].
+            let first = lo.floor().clamp(0.0, (n - 1) as f64) as usize;
+            let last = hi.floor().clamp(0.0, (n - 1) as f64) as usize;
+            first..=last
+        };
+        for (w, wire) in wires.iter().enumerate() {
+            let reach = wire.max_radius * (1.0 + 1e-6);
+            for b in wire.reference.segment_boxes() {
+                let from = (b.min() - reach - margin - origin) * scale;
+                let to = (b.max() + reach + margin - origin) * scale;
+                for k in range(from.z, to.z, dims[2]) {
+                    for j in range(from.y, to.y, dims[1]) {
+                        for i in range(from.x, to.x, dims[0]) {
+                            let at = DVec3::new(i as f64, j as f64, k as f64);
+                            let lo = origin + step * at - margin;
+                            let hi = origin + step * (at + 1.0) + margin;
+                            // The squared distance between the cell and the segment's box.
+                            let gap2 = (b.min() - hi).max(lo - b.max()).max(DVec3::ZERO).length_squared();
+                            if gap2 <= reach * reach {
+                                let c = (k * dims[1] + j) * dims[0] + i;
+                                if let Some(word) = bits.get_mut(c * words + w / 64) {
+                                    *word |= 1 << (w % 64);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut starts = Vec::with_capacity(count + 1);
+        let mut list = Vec::new();
+        starts.push(0);
+        for cell in bits.chunks_exact(words.max(1)) {
+            for (k, &word) in cell.iter().enumerate() {
+                let mut rest = word;
+                while rest != 0 {
+                    list.push((k * 64) as u32 + rest.trailing_zeros());
+                    rest &= rest - 1;
+                }
+            }
+            starts.push(u32::try_from(list.len()).ok()?);
+        }
+        Some(Self { origin, scale, dims, starts, wires: list })
+    }
+
+    /// The wires that can reach p, a point of the support.
+    fn at(&self, p: DVec3) -> &[u32] {
+        let f = (p - self.origin) * self.scale;
+        // Non-negative values (p lies in the support) truncated to their floor, then clamped to the grid
+        // (through u32, whose cast is cheaper than usize's; the grid has at most 32 cells an axis).
+        let index = |x: f64, n: usize| (x.max(0.0) as u32 as usize).min(n - 1);
+        let (i, j, k) = (index(f.x, self.dims[0]), index(f.y, self.dims[1]), index(f.z, self.dims[2]));
+        let c = (k * self.dims[1] + j) * self.dims[0] + i;
+        match (self.starts.get(c), self.starts.get(c + 1)) {
+            (Some(&a), Some(&b)) => self.wires.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
+    }
 }
 
 impl Wires {
@@ -272,7 +383,8 @@ impl Wires {
             }
         }
         let support = wires.iter().map(Wire::bounds).reduce(|a, b| a.union(&b));
-        Ok(Self { wires, blending, support })
+        let grid = support.and_then(|s| Reach::new(&wires, &s));
+        Ok(Self { wires, blending, support, grid })
     }
 }
 
@@ -281,7 +393,22 @@ impl Deformation for Wires {
         if !self.support.is_some_and(|b| b.contains(p)) {
             return p;
         }
-        let each = self.wires.iter().map(|w| {
+        // The wires that can reach p, in order (all of them without a grid): the others add nothing.
+        match &self.grid {
+            Some(g) => self.blend(p, g.at(p).iter().filter_map(|&i| self.wires.get(i as usize))),
+            None => self.blend(p, self.wires.iter()),
+        }
+    }
+
+    fn support(&self) -> Option<Aabb> {
+        Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
+    }
+}
+
+impl Wires {
+    /// p moved by `wires`, blended: those that can reach p (the others add nothing to the sums).
+    fn blend<'a>(&self, p: DVec3, wires: impl Iterator<Item = &'a Wire>) -> DVec3 {
+        let each = wires.map(|w| {
             let (q, f) = w.deform(p);
             (q - p, f)
         });
@@ -313,10 +440,6 @@ impl Deformation for Wires {
             return p;
         }
         p + sum / total
-    }
-
-    fn support(&self) -> Option<Aabb> {
-        Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
     }
 }
 
@@ -525,5 +648,77 @@ mod tests {
         assert_eq!(Wire::new(line(0.0), line(0.0), -1.0, 1.0).unwrap_err().field(), "scale");
         assert!(Wires::new(vec![], WireBlending::Influence { m: 0.0 }).is_err());
         assert!(Wires::new(vec![], WireBlending::Displacement { m: f64::NAN }).is_err());
+    }
+
+    /// The grid of the wires that reach each cell only skips wires that add
+    /// nothing: with it, every blending gives the bits it gives over all the
+    /// wires, on points spread over the support, on the cells' faces and on
+    /// the reference curves, for 70 wires (two words of the cells' bit sets)
+    /// of several radii, one with a holder and one with radius locators.
+    #[test]
+    fn the_reach_grid_changes_no_bit() {
+        let mut wires = Vec::new();
+        for k in 0..70 {
+            let a = f64::from(k) * 0.37;
+            let c = DVec3::new(a.cos(), a.sin(), 0.02 * f64::from(k) - 0.7) * (0.3 + 0.01 * f64::from(k));
+            let d = DVec3::new(-a.sin(), a.cos(), 0.4).normalize() * 0.3;
+            let r = curve(&[(c - d).to_array(), c.to_array(), (c + d).to_array(), (c + d * 2.0).to_array()]);
+            let w = moved(&r, |p| p + DVec3::new(0.05, -0.03, 0.08) * (1.0 + 0.1 * f64::from(k % 5)));
+            let mut wire =
+                Wire::new(r.clone(), w, 1.0 + 0.05 * f64::from(k % 3), 0.1 + 0.02 * f64::from(k % 7)).unwrap();
+            if k == 3 {
+                wire = wire.with_holder(moved(&r, |p| p + DVec3::new(0.0, 0.0, 0.25))).unwrap();
+            }
+            if k == 4 {
+                wire = wire
+                    .with_locators(&[
+                        Locator { t: 0.0, scale: None, radius: Some(0.05) },
+                        Locator { t: 1.0, scale: None, radius: Some(0.5) },
+                    ])
+                    .unwrap();
+            }
+            wires.push(wire);
+        }
+        let on_curves: Vec<DVec3> =
+            wires.iter().flat_map(|w| (0..=30).map(move |j| w.reference.eval(f64::from(j) / 10.0).0)).collect();
+        for blending in [
+            WireBlending::Displacement { m: 2.0 },
+            WireBlending::Displacement { m: -1.0 },
+            WireBlending::Product { m: -2.0 },
+            WireBlending::Influence { m: 2.0 },
+        ] {
+            let gridded = Wires::new(wires.clone(), blending).unwrap();
+            let grid = gridded.grid.clone().unwrap();
+            assert_eq!(grid.dims, [32, 32, 32], "the smallest radius sets the cells");
+            let mut plain = gridded.clone();
+            plain.grid = None;
+            let support = gridded.support.unwrap();
+            // Points on the faces between cells (and on the support's own faces).
+            let step = support.size() / DVec3::new(32.0, 32.0, 32.0);
+            let faces = (0..=32).flat_map(|i| {
+                (0..40).map(move |j| {
+                    let t = f64::from(j) / 39.0;
+                    support.min()
+                        + DVec3::new(step.x * f64::from(i), support.size().y * t, support.size().z * (1.0 - t))
+                })
+            });
+            let mut skipped = 0_usize;
+            for p in cloud(20_000, support.center(), support.size().max_element() * 0.5)
+                .into_iter()
+                .chain(faces)
+                .chain(on_curves.iter().copied())
+            {
+                assert_eq!(
+                    gridded.apply(p).to_array().map(f64::to_bits),
+                    plain.apply(p).to_array().map(f64::to_bits),
+                    "{blending:?} at {p:?}"
+                );
+                if support.contains(p) {
+                    skipped += wires.len() - grid.at(p).len();
+                }
+            }
+            // The grid skips most wires at most points: the test is not vacuous.
+            assert!(skipped > 20_000 * 60, "{skipped}");
+        }
     }
 }

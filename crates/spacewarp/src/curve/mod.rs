@@ -135,6 +135,9 @@ impl Curve {
         if points.len() < 2 {
             return Err(ParamError::invalid("points", "a curve needs at least 2 points"));
         }
+        if u32::try_from(points.len()).is_err() {
+            return Err(ParamError::invalid("points", "a curve has at most 2³² − 1 points"));
+        }
         for (i, p) in points.iter().enumerate() {
             crate::error::finite3(&format!("points[{i}]"), p.to_array())?;
         }
@@ -204,6 +207,13 @@ impl Curve {
         (p0, p[i], p[i + 1], p3)
     }
 
+    /// Per segment, a box that holds it: the boxes [`Curve::closest_within`]
+    /// tests first (a segment whose box is farther than the limit is skipped).
+    #[must_use]
+    pub(crate) fn segment_boxes(&self) -> &[crate::Aabb] {
+        &self.boxes
+    }
+
     /// The distance from `p` to the box of segment i: a lower bound of its distance to the segment.
     #[cfg(test)]
     fn box_distance(&self, i: usize, p: DVec3) -> f64 {
@@ -245,8 +255,10 @@ impl Curve {
     /// The segment and local parameter of u (clamped to the curve).
     fn segment(&self, u: f64) -> (usize, f64) {
         let u = u.clamp(0.0, self.end());
-        // u ≥ 0 (or NaN, which casts to 0 as its floor does): the cast truncates to its floor.
-        let i = (u as usize).min(self.points.len() - 2);
+        // u ≥ 0 (or NaN, which casts to 0 as its floor does): the cast truncates to its floor. Through
+        // u32 (a curve has far fewer points), whose cast from f64 is one instruction and a clamp on
+        // x86-64; usize's needs a dozen.
+        let i = (u as u32 as usize).min(self.points.len() - 2);
         (i, u - i as f64)
     }
 
@@ -351,10 +363,12 @@ impl Curve {
                 order.push((lower2, i));
             }
         }
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        if order.len() > 1 {
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        }
         // Depth-first, two pieces pushed per halving: never more than DEPTH + 2 waiting.
         let mut stack = [(0_u32, 0.0_f64); DEPTH as usize + 2];
-        let mut flat: smallvec::SmallVec<[(f64, f64, f64); 16]> = smallvec::SmallVec::new();
+        let mut flat: smallvec::SmallVec<[(f64, f64, f64, f64); 16]> = smallvec::SmallVec::new();
         for &(lower2, i) in &order {
             if lower2 > best.0 {
                 break;
@@ -402,7 +416,9 @@ impl Curve {
                     if d < best.0 {
                         best = (d, u);
                     }
-                    flat.push((lower, i as f64 + piece.t0, i as f64 + piece.t1));
+                    // The piece's points are no nearer than its box, nor than the chord's point less the reach.
+                    let near = lower.max(if gap > 0.0 { gap * gap } else { 0.0 });
+                    flat.push((near, u, i as f64 + piece.t0, i as f64 + piece.t1));
                     continue;
                 };
                 let (dl, dr) = (self.pieces[l as usize].box_distance2(p), self.pieces[r as usize].box_distance2(p));
@@ -411,9 +427,9 @@ impl Curve {
                 stack[waiting + 1] = near;
                 waiting += 2;
             }
-            for &(lower, lo, hi) in &flat {
+            for &(lower, start, lo, hi) in &flat {
                 if lower <= best.0 {
-                    let (d, u) = self.newton(p, lo, hi);
+                    let (d, u) = self.newton(p, start, lo, hi);
                     if d < best.0 {
                         best = (d, u);
                     }
@@ -425,15 +441,16 @@ impl Curve {
 
     /// The squared distance to the closest point of the curve over [lo, hi]
     /// (global parameters), and its parameter: Newton's iteration on
-    /// (C(u) − p)·C′(u) = 0 from the middle, kept in the interval, against
-    /// both ends.
-    fn newton(&self, p: DVec3, lo: f64, hi: f64) -> (f64, f64) {
+    /// (C(u) − p)·C′(u) = 0 from `start` (the chord's nearest point), kept
+    /// in the interval, against both ends.
+    fn newton(&self, p: DVec3, start: f64, lo: f64, hi: f64) -> (f64, f64) {
         let dist = |u: f64| (self.position(u) - p).length_squared();
         let (at_lo, at_hi) = (dist(lo), dist(hi));
         let mut best = if at_lo <= at_hi { (at_lo, lo) } else { (at_hi, hi) };
-        let mut u = 0.5 * (lo + hi);
-        // [lo, hi] lies in one segment, whose Bézier polygon gives C, C′ and C″ at once.
-        let (i, _) = self.segment(u);
+        let mut u = start.clamp(lo, hi);
+        // [lo, hi] lies in one segment (its middle names it, never the next one's start), whose Bézier
+        // polygon gives C, C′ and C″ at once.
+        let (i, _) = self.segment(0.5 * (lo + hi));
         let hull = &self.hulls[i];
         for _ in 0..8 {
             // g = (C − p)·C′, g′ = C′·C′ + (C − p)·C″.
@@ -443,7 +460,9 @@ impl Curve {
                 break;
             }
             let next = (u - g / g1).clamp(lo, hi);
-            let done = (next - u).abs() < 1e-14;
+            // Newton converges quadratically: after a step of δ the error is about Kδ² (K = |g″/2g′|), so
+            // a step under 1e-7 leaves about 1e-14 K, and another step would change u by no more.
+            let done = (next - u).abs() < 1e-7;
             u = next;
             if done {
                 break;
