@@ -70,6 +70,15 @@ struct Piece {
     /// The largest distance from a control point to the chord (the segment
     /// from a to a + chord): the piece, in their hull, lies as near to it.
     reach: f64,
+    /// Bounds over the piece, in the segment's parameter t: |C′| ≥ `speed`
+    /// (0 when the polygon does not show one) and |C″| ≤ `bend`, and every
+    /// point within `spread` of `a`. Where speed² > (|p − a| + spread)·bend,
+    /// the squared distance to p is strictly convex along the piece
+    /// (½ d²/dt² |C − p|² = |C′|² + (C − p)·C″), so Newton's iteration there
+    /// finds its one minimum and the piece's ends need not be compared.
+    speed: f64,
+    bend: f64,
+    spread: f64,
     halves: Option<(u32, u32)>,
 }
 
@@ -103,8 +112,9 @@ fn subdivide(ctrl: &[DVec3], t0: f64, t1: f64, depth: u32, out: &mut Vec<Piece>)
             (*q - a - chord * s).length()
         })
         .fold(0.0, f64::max);
+    let (speed, bend, spread) = convexity(ctrl, t1 - t0);
     let index = u32::try_from(out.len()).unwrap_or(u32::MAX);
-    out.push(Piece { lo, hi, t0, t1, a, chord, len2, reach, halves: None });
+    out.push(Piece { lo, hi, t0, t1, a, chord, len2, reach, speed, bend, spread, halves: None });
     if depth < DEPTH && bulge > FLAT * FLAT * len2 {
         let (left, right) = split(ctrl, 0.5);
         let tm = 0.5 * (t0 + t1);
@@ -115,6 +125,26 @@ fn subdivide(ctrl: &[DVec3], t0: f64, t1: f64, depth: u32, out: &mut Vec<Piece>)
         }
     }
     index
+}
+
+/// For the Bézier polygon `ctrl` of a piece `width` long in its segment's
+/// parameter: a lower bound of |C′| (the least component of the derivative's
+/// control points along the chord, which their hull and so C′ exceed; 0 when
+/// it is not positive), an upper bound of |C″| (the largest of its second
+/// derivative's control points) and the farthest control point from the
+/// first, which bounds every point's distance from it (convex hull).
+fn convexity(ctrl: &[DVec3], width: f64) -> (f64, f64, f64) {
+    let (first, last) = (ctrl[0], ctrl[ctrl.len() - 1]);
+    let spread = ctrl.iter().map(|q| (*q - first).length()).fold(0.0, f64::max);
+    let Some(along) = (last - first).try_normalize() else { return (0.0, f64::INFINITY, spread) };
+    if !(width > 0.0) {
+        return (0.0, f64::INFINITY, spread);
+    }
+    let n = (ctrl.len() - 1) as f64;
+    let speed = ctrl.windows(2).map(|w| (w[1] - w[0]).dot(along) * n).fold(f64::INFINITY, f64::min) / width;
+    let bend = ctrl.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).length() * n * (n - 1.0)).fold(0.0, f64::max)
+        / (width * width);
+    (speed.max(0.0), bend, spread)
 }
 
 /// A Bézier control polygon, inline up to a cubic's 4 points.
@@ -368,7 +398,7 @@ impl Curve {
         }
         // Depth-first, two pieces pushed per halving: never more than DEPTH + 2 waiting.
         let mut stack = [(0_u32, 0.0_f64); DEPTH as usize + 2];
-        let mut flat: smallvec::SmallVec<[(f64, f64, f64, f64); 16]> = smallvec::SmallVec::new();
+        let mut flat: smallvec::SmallVec<[(f64, f64, f64, f64, bool); 16]> = smallvec::SmallVec::new();
         for &(lower2, i) in &order {
             if lower2 > best.0 {
                 break;
@@ -418,7 +448,10 @@ impl Curve {
                     }
                     // The piece's points are no nearer than its box, nor than the chord's point less the reach.
                     let near = lower.max(if gap > 0.0 { gap * gap } else { 0.0 });
-                    flat.push((near, u, i as f64 + piece.t0, i as f64 + piece.t1));
+                    // With a margin far above rounding: a strictly convex distance along the piece.
+                    let convex =
+                        piece.speed * piece.speed > ((p - piece.a).length() + piece.spread) * piece.bend * (1.0 + 1e-6);
+                    flat.push((near, u, i as f64 + piece.t0, i as f64 + piece.t1, convex));
                     continue;
                 };
                 let (dl, dr) = (self.pieces[l as usize].box_distance2(p), self.pieces[r as usize].box_distance2(p));
@@ -427,9 +460,9 @@ impl Curve {
                 stack[waiting + 1] = near;
                 waiting += 2;
             }
-            for &(lower, start, lo, hi) in &flat {
+            for &(lower, start, lo, hi, convex) in &flat {
                 if lower <= best.0 {
-                    let (d, u) = self.newton(p, start, lo, hi);
+                    let (d, u) = self.newton(p, start, lo, hi, convex);
                     if d < best.0 {
                         best = (d, u);
                     }
@@ -442,12 +475,14 @@ impl Curve {
     /// The squared distance to the closest point of the curve over [lo, hi]
     /// (global parameters), and its parameter: Newton's iteration on
     /// (C(u) − p)·C′(u) = 0 from `start` (the chord's nearest point), kept
-    /// in the interval, against both ends.
-    fn newton(&self, p: DVec3, start: f64, lo: f64, hi: f64) -> (f64, f64) {
+    /// in the interval, against both ends — unless the squared distance is
+    /// `convex` over the interval and the iteration converged: then its one
+    /// minimum is where the iteration stopped (inside, or at the end it was
+    /// held to).
+    fn newton(&self, p: DVec3, start: f64, lo: f64, hi: f64, convex: bool) -> (f64, f64) {
         let dist = |u: f64| (self.position(u) - p).length_squared();
-        let (at_lo, at_hi) = (dist(lo), dist(hi));
-        let mut best = if at_lo <= at_hi { (at_lo, lo) } else { (at_hi, hi) };
         let mut u = start.clamp(lo, hi);
+        let mut converged = false;
         // [lo, hi] lies in one segment (its middle names it, never the next one's start), whose Bézier
         // polygon gives C, C′ and C″ at once.
         let (i, _) = self.segment(0.5 * (lo + hi));
@@ -465,10 +500,16 @@ impl Curve {
             let done = (next - u).abs() < 1e-7;
             u = next;
             if done {
+                converged = true;
                 break;
             }
         }
         let d = dist(u);
+        if convex && converged {
+            return (d, u);
+        }
+        let (at_lo, at_hi) = (dist(lo), dist(hi));
+        let mut best = if at_lo <= at_hi { (at_lo, lo) } else { (at_hi, hi) };
         if d < best.0 {
             best = (d, u);
         }
@@ -612,6 +653,47 @@ mod tests {
                 assert!(d <= brute + 1e-9, "{kind:?} {q:?}: {d} vs {brute}");
             }
         }
+    }
+
+    /// Every piece's bounds hold along it: |C′| ≥ speed, |C″| ≤ bend and
+    /// |C − a| ≤ spread, sampled on curves of each curved kind (the closest
+    /// point skips a piece's ends on them).
+    #[test]
+    fn the_pieces_bounds_hold_along_them() {
+        let pts: Vec<DVec3> = (0..9)
+            .map(|k| {
+                let a = f64::from(k) / 8.0 * std::f64::consts::TAU;
+                DVec3::new(a.cos() * (1.0 + 0.1 * f64::from(k)), a.sin(), 0.2 * (a * 3.0).sin())
+            })
+            .collect();
+        let mut convex = 0;
+        for kind in [CurveKind::CatmullRom, CurveKind::BSpline, CurveKind::Bezier] {
+            let c = Curve::new(pts.clone(), kind).unwrap();
+            for (i, &root) in c.roots.iter().enumerate() {
+                let mut todo = vec![root];
+                while let Some(k) = todo.pop() {
+                    let piece = &c.pieces[k as usize];
+                    if let Some((l, r)) = piece.halves {
+                        todo.extend([l, r]);
+                    }
+                    convex += usize::from(piece.speed > 0.0 && piece.bend.is_finite());
+                    for j in 0..=50 {
+                        let t = piece.t0 + (piece.t1 - piece.t0) * f64::from(j) / 50.0;
+                        let (pos, d, dd) = bezier_derivatives(&c.hulls[i], t);
+                        assert!(
+                            d.length() >= piece.speed * (1.0 - 1e-12),
+                            "{kind:?} {i} {t}: {} < {}",
+                            d.length(),
+                            piece.speed
+                        );
+                        assert!(dd.length() <= piece.bend * (1.0 + 1e-12) + 1e-12, "{kind:?} {i} {t}");
+                        assert!((pos - piece.a).length() <= piece.spread * (1.0 + 1e-12) + 1e-12, "{kind:?} {i} {t}");
+                    }
+                }
+            }
+        }
+        // The bounds are not vacuous: most pieces show a speed.
+        assert!(convex > 20, "{convex}");
     }
 
     #[test]
