@@ -137,7 +137,7 @@ fn convexity(ctrl: &[DVec3], width: f64) -> (f64, f64, f64) {
     let (first, last) = (ctrl[0], ctrl[ctrl.len() - 1]);
     let spread = ctrl.iter().map(|q| (*q - first).length()).fold(0.0, f64::max);
     let Some(along) = (last - first).try_normalize() else { return (0.0, f64::INFINITY, spread) };
-    if !(width > 0.0) {
+    if width.is_nan() || width <= 0.0 {
         return (0.0, f64::INFINITY, spread);
     }
     let n = (ctrl.len() - 1) as f64;
@@ -145,6 +145,20 @@ fn convexity(ctrl: &[DVec3], width: f64) -> (f64, f64, f64) {
     let bend = ctrl.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).length() * n * (n - 1.0)).fold(0.0, f64::max)
         / (width * width);
     (speed.max(0.0), bend, spread)
+}
+
+/// A flat piece met by a closest-point search, left for Newton's refinement.
+#[derive(Clone, Copy)]
+struct Flat {
+    /// A lower bound of the squared distance from the point to the piece.
+    lower: f64,
+    /// Where the iteration starts: the parameter of the chord's nearest point.
+    start: f64,
+    /// The piece's global parameters.
+    lo: f64,
+    hi: f64,
+    /// Whether the squared distance is strictly convex along the piece.
+    convex: bool,
 }
 
 /// A Bézier control polygon, inline up to a cubic's 4 points.
@@ -398,7 +412,7 @@ impl Curve {
         }
         // Depth-first, two pieces pushed per halving: never more than DEPTH + 2 waiting.
         let mut stack = [(0_u32, 0.0_f64); DEPTH as usize + 2];
-        let mut flat: smallvec::SmallVec<[(f64, f64, f64, f64, bool); 16]> = smallvec::SmallVec::new();
+        let mut flat: smallvec::SmallVec<[Flat; 16]> = smallvec::SmallVec::new();
         for &(lower2, i) in &order {
             if lower2 > best.0 {
                 break;
@@ -451,7 +465,7 @@ impl Curve {
                     // With a margin far above rounding: a strictly convex distance along the piece.
                     let convex =
                         piece.speed * piece.speed > ((p - piece.a).length() + piece.spread) * piece.bend * (1.0 + 1e-6);
-                    flat.push((near, u, i as f64 + piece.t0, i as f64 + piece.t1, convex));
+                    flat.push(Flat { lower: near, start: u, lo: i as f64 + piece.t0, hi: i as f64 + piece.t1, convex });
                     continue;
                 };
                 let (dl, dr) = (self.pieces[l as usize].box_distance2(p), self.pieces[r as usize].box_distance2(p));
@@ -460,9 +474,9 @@ impl Curve {
                 stack[waiting + 1] = near;
                 waiting += 2;
             }
-            for &(lower, start, lo, hi, convex) in &flat {
-                if lower <= best.0 {
-                    let (d, u) = self.newton(p, start, lo, hi, convex);
+            for f in &flat {
+                if f.lower <= best.0 {
+                    let (d, u) = self.newton(p, f.start, f.lo, f.hi, f.convex);
                     if d < best.0 {
                         best = (d, u);
                     }
