@@ -137,3 +137,17 @@ for radius, name in ((1.0, "r1"), (0.3, "r03")):
         + "".join(f"    {fmt(r)},\n" for r in rows_)
         + "]\n",
     )
+
+# RBF: PyGeM's benchmark configuration (peers/pygem/README.md): 50 control points in [0, 1]³
+# (the cloud's sequence mapped there), each moved by up to 0.05, radius 0.5; gaussian and thin plate.
+originals = [tuple(0.5 * (c + 1) for c in p) for p in cloud(151)[101:]]
+moved = [(x + 0.05 * math.sin(3 * y), y - 0.05 * math.cos(2 * z), z + 0.05 * math.sin(5 * x)) for x, y, z in originals]
+for kernel, name in (("gaussian_spline", "gaussian"), ("thin_plate_spline", "thin_plate")):
+    write(
+        f"rbf_50_{name}.toml",
+        f"# RBF (PyGeM's, beside scodef in survey §2.5.2): 50 control points in [0, 1]³, each\n"
+        f"# moved by up to 0.05, kernel {kernel}, radius 0.5 (PyGeM's benchmark configuration);\n"
+        "# the solve happens when the recipe is built. Written by generate.py.\n"
+        f'[[deform]]\nkind = "rbf"\nkernel = "{kernel}"\nradius = 0.5\noriginal = {rows(originals)}\n'
+        f"deformed = {rows(moved)}\n",
+    )

@@ -207,8 +207,11 @@ impl Rbf {
     }
 }
 
-/// Points per block of the batch kernel.
-const BLOCK: usize = 64;
+/// Points per block of the batch kernel: one AVX-512 vector (two AVX2 ones),
+/// so that a block's coordinates and sums stay in registers over all the
+/// control points, every loop over it of constant length (a short last block
+/// is padded, its padding never written back).
+const BLOCK: usize = 8;
 
 impl Deformation for Rbf {
     /// By the batch kernel, so that one point and a batch agree bit for bit.
@@ -243,12 +246,12 @@ crate::math::simd::kernel!(
     RbfChunk<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk(rbf, points)
 );
 
-/// Adds w φ(‖p_k − x‖) to the accumulators of the `n` points of a block, φ
+/// Adds w φ(‖p_k − x‖) to the accumulators of the points of a block, φ
 /// given as an expression of the squared distance `d2`: one loop of the
 /// distance, the kernel and the sum, which the compiler vectorises.
 macro_rules! add_center {
-    ($n:expr, $p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
-        for k in 0..$n {
+    ($p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
+        for k in 0..BLOCK {
             let (dx, dy, dz) = ($p[0][k] - $x.x, $p[1][k] - $x.y, $p[2][k] - $x.z);
             let $d2 = (dx * dx + dy * dy) + dz * dz;
             let f = $phi;
@@ -268,8 +271,6 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
     let r = rbf.radius;
     let (r2, inv_r2) = (r * r, 1.0 / (r * r));
     for block in points.chunks_mut(BLOCK) {
-        // (At most BLOCK, said so that the loops below carry no bounds checks.)
-        let n = block.len().min(BLOCK);
         let mut p = [[0.0; BLOCK]; 3];
         for (k, q) in block.iter().enumerate() {
             p[0][k] = q.x;
@@ -280,22 +281,22 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
         let mut acc = [[0.0; BLOCK]; 3];
         for (a, axis) in acc.iter_mut().enumerate() {
             let (cx, cy, cz) = (l.x_axis[a], l.y_axis[a], l.z_axis[a]);
-            for k in 0..n {
+            for k in 0..BLOCK {
                 axis[k] = c[a] + ((cx * p[0][k] + cy * p[1][k]) + cz * p[2][k]);
             }
         }
         for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
             match rbf.kernel {
-                RbfKernel::Gaussian => add_center!(n, p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
-                RbfKernel::MultiQuadratic => add_center!(n, p, x, w, acc, |d2| (d2 + r2).sqrt()),
-                RbfKernel::InverseMultiQuadratic => add_center!(n, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
-                RbfKernel::BeckertWendland => add_center!(n, p, x, w, acc, |d2| {
+                RbfKernel::Gaussian => add_center!(p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
+                RbfKernel::MultiQuadratic => add_center!(p, x, w, acc, |d2| (d2 + r2).sqrt()),
+                RbfKernel::InverseMultiQuadratic => add_center!(p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
+                RbfKernel::BeckertWendland => add_center!(p, x, w, acc, |d2| {
                     let a = d2.sqrt() / r;
                     let m = (1.0 - a).max(0.0);
                     m * m * m * m * (4.0 * a + 1.0)
                 }),
                 RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
-                    add_center!(n, p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
+                    add_center!(p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
                 }
                 RbfKernel::ThinPlate { .. } | RbfKernel::Polyharmonic { .. } => {
                     // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
@@ -305,7 +306,7 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
                         _ => 1.0,
                     };
                     if half_k == 1.0 {
-                        add_center!(n, p, x, w, acc, |d2| {
+                        add_center!(p, x, w, acc, |d2| {
                             let a2 = d2 * inv_r2;
                             let ln_a2 = ln_lane(a2);
                             if a2 > 0.0 {
@@ -315,7 +316,7 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
                             }
                         });
                     } else {
-                        add_center!(n, p, x, w, acc, |d2| {
+                        add_center!(p, x, w, acc, |d2| {
                             let a2 = d2 * inv_r2;
                             let ln_a2 = ln_lane(a2);
                             let power = exp_lane(half_k * ln_a2);
