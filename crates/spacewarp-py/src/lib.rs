@@ -35,6 +35,8 @@ trait Real: Element + Copy + Send + Sync + 'static {
     fn from_f64(v: f64) -> Self;
     /// The slice as points, where the type is f64.
     fn as_points_mut(s: &mut [Self]) -> Option<&mut [DVec3]>;
+    /// The slice as f64 values, where the type is f64.
+    fn as_f64_mut(s: &mut [Self]) -> Option<&mut [f64]>;
 }
 
 impl Real for f64 {
@@ -47,6 +49,9 @@ impl Real for f64 {
     fn as_points_mut(s: &mut [Self]) -> Option<&mut [DVec3]> {
         bytemuck::try_cast_slice_mut(s).ok()
     }
+    fn as_f64_mut(s: &mut [Self]) -> Option<&mut [f64]> {
+        Some(s)
+    }
 }
 
 impl Real for f32 {
@@ -58,6 +63,9 @@ impl Real for f32 {
         v as f32
     }
     fn as_points_mut(_: &mut [Self]) -> Option<&mut [DVec3]> {
+        None
+    }
+    fn as_f64_mut(_: &mut [Self]) -> Option<&mut [f64]> {
         None
     }
 }
@@ -185,11 +193,15 @@ fn not_finite(name: &str, i: usize, p: DVec3) -> PyErr {
 /// Deforms the rows of `input` into the C-ordered `out` (3 values per row).
 fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T]) -> Option<usize> {
     // Each chunk is checked as it is copied, while it is in cache; the first
-    // non-finite row found is returned (the output is then discarded).
+    // non-finite row found is returned (the output is then discarded). A
+    // float64 chunk is deformed in a buffer that stays in cache, then written
+    // out by stores that bypass the caches: a plain store would first read
+    // each line of the new array, a third more memory traffic than deforming
+    // in place (most of the time of the kernels that memory bounds).
     let contiguous = input.as_slice();
     out.par_chunks_mut(3 * CHUNK)
         .enumerate()
-        .filter_map(|(c, o)| {
+        .map_init(Vec::new, |buf: &mut Vec<T>, (c, o)| {
             let start = c * CHUNK;
             let n = o.len() / 3;
             if let Some(src) = contiguous {
@@ -197,9 +209,14 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
                 if !all_finite(src) {
                     return (start..start + n).find(|&i| !row(input, i).is_finite());
                 }
-                o.copy_from_slice(src);
-                if let Some(points) = T::as_points_mut(o) {
+                buf.clear();
+                buf.extend_from_slice(src);
+                if let Some(points) = T::as_points_mut(buf) {
                     f.apply_chunk(points);
+                    match (T::as_f64_mut(o), T::as_f64_mut(buf)) {
+                        (Some(o), Some(values)) => spacewarp::math::simd::stream_copy(o, values),
+                        _ => o.copy_from_slice(buf),
+                    }
                     return None;
                 }
             }
@@ -215,6 +232,7 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
             }
             None
         })
+        .flatten()
         .min()
 }
 

@@ -149,3 +149,77 @@ pub fn width() -> &'static str {
     }
     "baseline"
 }
+
+/// Copies `src` into `dst` (the shorter's length) bypassing the caches where
+/// the CPU can (x86-64's non-temporal stores, SSE2's `movntpd`, which every
+/// x86-64 CPU has), elsewhere by a plain copy: for an output written once and
+/// not read again soon, such as a deformed copy of a large array. A plain
+/// store first reads each cache line it writes; on a memory-bound kernel
+/// that read is a third of the traffic of deforming into a new array.
+///
+/// The one `unsafe` of the crate (the workspace denies it elsewhere): raw
+/// pointer loads and stores that `std::arch` offers no safe form of.
+pub fn stream_copy(dst: &mut [f64], src: &[f64]) {
+    let n = dst.len().min(src.len());
+    let (dst, src) = (&mut dst[..n], &src[..n]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::{_mm_loadu_pd, _mm_sfence, _mm_stream_pd};
+        // movntpd needs 16-byte aligned addresses: the first value plainly when dst starts off them
+        // (an f64 is 8-byte aligned, so one value reaches the boundary).
+        let head = usize::from((dst.as_ptr() as usize) % 16 != 0).min(n);
+        let (dst_head, dst_body) = dst.split_at_mut(head);
+        let (src_head, src_body) = src.split_at(head);
+        dst_head.copy_from_slice(src_head);
+        if (dst_body.as_ptr() as usize) % 16 != 0 {
+            dst_body.copy_from_slice(src_body);
+            return;
+        }
+        let mut pairs = dst_body.chunks_exact_mut(2);
+        let mut from = src_body.chunks_exact(2);
+        for (d, s) in (&mut pairs).zip(&mut from) {
+            #[allow(unsafe_code)]
+            // SAFETY: `s` and `d` are slices of exactly 2 f64 (chunks_exact), so the 16-byte
+            // unaligned load reads only `s` and the 16-byte store writes only `d`; `d` is 16-byte
+            // aligned (dst_body starts at a 16-byte boundary, checked above, and every chunk is 16
+            // bytes long).
+            // SSE2 is part of the x86-64 baseline.
+            unsafe {
+                _mm_stream_pd(d.as_mut_ptr(), _mm_loadu_pd(s.as_ptr()));
+            }
+        }
+        pairs.into_remainder().copy_from_slice(from.remainder());
+        #[allow(unsafe_code)]
+        // SAFETY: a store fence has no operands; SSE is part of the x86-64 baseline. Non-temporal
+        // stores are weakly ordered: they are fenced before anything else reads the output.
+        unsafe {
+            _mm_sfence();
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    dst.copy_from_slice(src);
+}
+
+#[cfg(test)]
+mod tests {
+    /// The streamed copy writes exactly the source, at every start (aligned
+    /// to 16 bytes or not) and every length (even, odd, none), and nothing
+    /// past the shorter slice.
+    #[test]
+    fn a_streamed_copy_equals_a_plain_one() {
+        let src: Vec<f64> = (0..1000).map(|i| f64::from(i) * 0.37 - 11.0).collect();
+        for offset in 0..4 {
+            for len in [0, 1, 2, 3, 7, 8, 64, 501, 996] {
+                let mut dst = vec![f64::NAN; 1000];
+                let (s, d) = (&src[offset..offset + len], &mut dst[offset..offset + len + 1]);
+                super::stream_copy(d, s);
+                for k in 0..len {
+                    assert_eq!(dst[offset + k].to_bits(), src[offset + k].to_bits(), "offset {offset}, len {len}, {k}");
+                }
+                // The destination's extra value (past the source's length) is left alone.
+                assert!(dst[offset + len].is_nan(), "offset {offset}, len {len}");
+                assert!(dst[..offset].iter().all(|v| v.is_nan()));
+            }
+        }
+    }
+}
