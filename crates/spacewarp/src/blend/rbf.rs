@@ -207,11 +207,17 @@ impl Rbf {
     }
 }
 
-/// Points per block of the batch kernel: one AVX-512 vector (two AVX2 ones),
-/// so that a block's coordinates and sums stay in registers over all the
-/// control points, every loop over it of constant length (a short last block
-/// is padded, its padding never written back).
-const BLOCK: usize = 8;
+/// Points per block of the batch kernel under AVX-512: one vector, so that a
+/// block's coordinates and sums stay in its 32 registers over all the control
+/// points (13.0 → 10.6 ms for 50 gaussian centres on 10⁵ points, one thread).
+/// With 16 registers (AVX2, the baseline) they would spill: blocks of
+/// [`BLOCK`] there. Every loop over a block has a constant length (a short
+/// last block is padded, its padding never written back), and the block size
+/// changes no bit: each point's sums run in the same order.
+const BLOCK_AVX512: usize = 8;
+
+/// Points per block of the batch kernel without AVX-512.
+const BLOCK: usize = 64;
 
 impl Deformation for Rbf {
     /// By the batch kernel, so that one point and a batch agree bit for bit.
@@ -225,7 +231,11 @@ impl Deformation for Rbf {
     /// distances, the kernel on the block, the weighted sum; compiled for the
     /// CPU's widest vectors (the same bits at every width).
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        crate::math::simd::dispatch(RbfChunk { rbf: self, points });
+        if crate::math::simd::width() == "avx512" {
+            crate::math::simd::dispatch(RbfChunk8 { rbf: self, points });
+        } else {
+            crate::math::simd::dispatch(RbfChunk { rbf: self, points });
+        }
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
@@ -243,15 +253,20 @@ impl Deformation for Rbf {
 
 crate::math::simd::kernel!(
     /// [`rbf_chunk`], compiled for the CPU.
-    RbfChunk<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk(rbf, points)
+    RbfChunk<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk::<BLOCK>(rbf, points)
+);
+
+crate::math::simd::kernel!(
+    /// [`rbf_chunk`] in blocks of [`BLOCK_AVX512`], compiled for the CPU.
+    RbfChunk8<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk::<BLOCK_AVX512>(rbf, points)
 );
 
 /// Adds w φ(‖p_k − x‖) to the accumulators of the points of a block, φ
 /// given as an expression of the squared distance `d2`: one loop of the
 /// distance, the kernel and the sum, which the compiler vectorises.
 macro_rules! add_center {
-    ($p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
-        for k in 0..BLOCK {
+    ($m:expr, $p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
+        for k in 0..$m {
             let (dx, dy, dz) = ($p[0][k] - $x.x, $p[1][k] - $x.y, $p[2][k] - $x.z);
             let $d2 = (dx * dx + dy * dy) + dz * dz;
             let f = $phi;
@@ -265,38 +280,41 @@ macro_rules! add_center {
 /// f of a chunk of points, a block at a time in structure-of-arrays form (one
 /// array per coordinate), each control point's term in one vector loop.
 #[inline(always)]
-fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
+fn rbf_chunk<const B: usize>(rbf: &Rbf, points: &mut [DVec3]) {
     use crate::math::explog::{exp_lane, exp_lane_nonpositive, ln_lane};
     let (c, l) = (rbf.constant, rbf.linear);
     let r = rbf.radius;
     let (r2, inv_r2) = (r * r, 1.0 / (r * r));
-    for block in points.chunks_mut(BLOCK) {
-        let mut p = [[0.0; BLOCK]; 3];
+    for block in points.chunks_mut(B) {
+        // The lanes computed: a whole vector block (constant, so that its values stay in registers), or
+        // just the block's points in a large block (a lone point is not computed 64 times).
+        let m = if B <= BLOCK_AVX512 { B } else { block.len().min(B) };
+        let mut p = [[0.0; B]; 3];
         for (k, q) in block.iter().enumerate() {
             p[0][k] = q.x;
             p[1][k] = q.y;
             p[2][k] = q.z;
         }
         // The affine part, c + L p, with glam's order of operations.
-        let mut acc = [[0.0; BLOCK]; 3];
+        let mut acc = [[0.0; B]; 3];
         for (a, axis) in acc.iter_mut().enumerate() {
             let (cx, cy, cz) = (l.x_axis[a], l.y_axis[a], l.z_axis[a]);
-            for k in 0..BLOCK {
+            for k in 0..m {
                 axis[k] = c[a] + ((cx * p[0][k] + cy * p[1][k]) + cz * p[2][k]);
             }
         }
         for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
             match rbf.kernel {
-                RbfKernel::Gaussian => add_center!(p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
-                RbfKernel::MultiQuadratic => add_center!(p, x, w, acc, |d2| (d2 + r2).sqrt()),
-                RbfKernel::InverseMultiQuadratic => add_center!(p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
-                RbfKernel::BeckertWendland => add_center!(p, x, w, acc, |d2| {
+                RbfKernel::Gaussian => add_center!(m, p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
+                RbfKernel::MultiQuadratic => add_center!(m, p, x, w, acc, |d2| (d2 + r2).sqrt()),
+                RbfKernel::InverseMultiQuadratic => add_center!(m, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
+                RbfKernel::BeckertWendland => add_center!(m, p, x, w, acc, |d2| {
                     let a = d2.sqrt() / r;
                     let m = (1.0 - a).max(0.0);
                     m * m * m * m * (4.0 * a + 1.0)
                 }),
                 RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
-                    add_center!(p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
+                    add_center!(m, p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
                 }
                 RbfKernel::ThinPlate { .. } | RbfKernel::Polyharmonic { .. } => {
                     // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
@@ -306,7 +324,7 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
                         _ => 1.0,
                     };
                     if half_k == 1.0 {
-                        add_center!(p, x, w, acc, |d2| {
+                        add_center!(m, p, x, w, acc, |d2| {
                             let a2 = d2 * inv_r2;
                             let ln_a2 = ln_lane(a2);
                             if a2 > 0.0 {
@@ -316,7 +334,7 @@ fn rbf_chunk(rbf: &Rbf, points: &mut [DVec3]) {
                             }
                         });
                     } else {
-                        add_center!(p, x, w, acc, |d2| {
+                        add_center!(m, p, x, w, acc, |d2| {
                             let a2 = d2 * inv_r2;
                             let ln_a2 = ln_lane(a2);
                             let power = exp_lane(half_k * ln_a2);
@@ -383,6 +401,26 @@ mod tests {
         for k in kernels() {
             let f = Rbf::new(&x, &y, k, 0.9).unwrap();
             crate::math::simd::check_same_bits(&f, &crate::testing::cloud(4099, DVec3::ZERO, 1.5));
+        }
+    }
+
+    /// Both block sizes (AVX-512's and the others') give the same bits, on
+    /// chunks of every remainder and on a lone point.
+    #[test]
+    fn both_block_sizes_give_the_same_bits() {
+        let (x, y) = cloud();
+        let points = crate::testing::cloud(1000, DVec3::ZERO, 1.5);
+        for k in kernels() {
+            let f = Rbf::new(&x, &y, k, 0.9).unwrap();
+            for n in [1, 7, 8, 9, 63, 64, 65, 1000] {
+                let (mut a, mut b) = (points[..n].to_vec(), points[..n].to_vec());
+                rbf_chunk::<BLOCK_AVX512>(&f, &mut a);
+                rbf_chunk::<BLOCK>(&f, &mut b);
+                for (p, q) in a.iter().zip(&b) {
+                    assert_eq!(p.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{k:?}, {n} points");
+                }
+                assert_ne!(a[0], points[0], "{k:?}: the points moved");
+            }
         }
     }
 
