@@ -284,6 +284,9 @@ struct Reach {
 /// The most cells along an axis of a [`Reach`] grid.
 const REACH_CELLS: f64 = 32.0;
 
+/// The most 64-bit words of a [`Reach`] grid's bit sets (32 MB).
+const REACH_WORDS: usize = 1 << 22;
+
 impl Reach {
     /// The grid over `support` for `wires`, cells about a third of the smallest radius wide.
     fn new(wires: &[Wire], support: &Aabb) -> Option<Self> {
@@ -299,13 +302,17 @@ impl Reach {
         let step = size / n;
         let origin = support.min();
         // Cells grown by far more than the rounding of a point's cell index, so that every point that
-        // `cell` puts in a cell lies in the box tested here.
+        // `Reach::at` puts in a cell lies in the box tested here.
         let margin = 1e-9 * size.max_element().max(1.0);
         let scale = n / size.max(DVec3::splat(f64::MIN_POSITIVE));
         // Per cell, a bit per wire: set where one of the wire's segment boxes is within its radius of the
         // cell. Only the cells of the segment's box grown by the radius are tested.
         let words = wires.len().div_ceil(64);
         let count = dims[0] * dims[1] * dims[2];
+        if count * words > REACH_WORDS {
+            // Thousands of wires over many cells (8 192 at 32³): no grid; every point visits every wire.
+            return None;
+        }
         let mut bits = vec![0_u64; count * words];
         let range = |lo: f64, hi: f64, n: usize| {
             // Clamped to the grid before the casts, so they only truncate values in [0, n − 1].
@@ -386,26 +393,7 @@ impl Wires {
         let grid = support.and_then(|s| Reach::new(&wires, &s));
         Ok(Self { wires, blending, support, grid })
     }
-}
 
-impl Deformation for Wires {
-    fn apply(&self, p: DVec3) -> DVec3 {
-        if !self.support.is_some_and(|b| b.contains(p)) {
-            return p;
-        }
-        // The wires that can reach p, in order (all of them without a grid): the others add nothing.
-        match &self.grid {
-            Some(g) => self.blend(p, g.at(p).iter().filter_map(|&i| self.wires.get(i as usize))),
-            None => self.blend(p, self.wires.iter()),
-        }
-    }
-
-    fn support(&self) -> Option<Aabb> {
-        Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
-    }
-}
-
-impl Wires {
     /// p moved by `wires`, blended: those that can reach p (the others add nothing to the sums).
     fn blend<'a>(&self, p: DVec3, wires: impl Iterator<Item = &'a Wire>) -> DVec3 {
         let each = wires.map(|w| {
@@ -440,6 +428,23 @@ impl Wires {
             return p;
         }
         p + sum / total
+    }
+}
+
+impl Deformation for Wires {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        if !self.support.is_some_and(|b| b.contains(p)) {
+            return p;
+        }
+        // The wires that can reach p, in order (all of them without a grid): the others add nothing.
+        match &self.grid {
+            Some(g) => self.blend(p, g.at(p).iter().filter_map(|&i| self.wires.get(i as usize))),
+            None => self.blend(p, self.wires.iter()),
+        }
+    }
+
+    fn support(&self) -> Option<Aabb> {
+        Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
     }
 }
 
