@@ -68,7 +68,9 @@
 //! DFFD (Rust's maintained Delaunay crates are planar); and the skeleton
 //! lattice's hexahedral elements with their matrix-free conjugate gradients
 //! (the stiffness, turned into the bones' frames, changes every step, and is
-//! applied cell by cell instead of assembled). Linear algebra beyond 3×3 (the
+//! applied cell by cell instead of assembled); and a copy by non-temporal
+//! stores ([`math::simd::stream_copy`], the crate's one `unsafe`: `std::arch`
+//! has no safe form, and no maintained crate offers one). Linear algebra beyond 3×3 (the
 //! pseudo-inverse of direct manipulation, small solves) is `nalgebra`'s;
 //! spatial queries are `rstar`'s.
 //!
