@@ -196,7 +196,7 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
     // non-finite row found is returned (the output is then discarded). A
     // float64 chunk is deformed in a buffer that stays in cache, then written
     // out by stores that bypass the caches: a plain store would first read
-    // each line of the new array, a third more memory traffic than deforming
+    // each line of the new array, half again the memory traffic of deforming
     // in place (most of the time of the kernels that memory bounds).
     let contiguous = input.as_slice();
     out.par_chunks_mut(3 * CHUNK)

@@ -231,7 +231,7 @@ impl Deformation for Rbf {
     /// distances, the kernel on the block, the weighted sum; compiled for the
     /// CPU's widest vectors (the same bits at every width).
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        if crate::math::simd::width() == "avx512" {
+        if crate::math::simd::avx512() {
             crate::math::simd::dispatch(RbfChunk8 { rbf: self, points });
         } else {
             crate::math::simd::dispatch(RbfChunk { rbf: self, points });

@@ -138,16 +138,30 @@ pub fn wide() -> bool {
 /// `"avx512"`, `"avx2"` or `"baseline"`.
 #[must_use]
 pub fn width() -> &'static str {
+    if avx512() {
+        return "avx512";
+    }
     #[cfg(target_arch = "x86_64")]
     {
-        if pulp::x86::V4::try_new().is_some() {
-            return "avx512";
-        }
         if pulp::x86::V3::try_new().is_some() {
             return "avx2";
         }
     }
     "baseline"
+}
+
+/// Whether [`dispatch`] runs AVX-512 code here (a cached CPU check): for the
+/// kernels whose block size depends on the register count.
+#[must_use]
+pub(crate) fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        pulp::x86::V4::try_new().is_some()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Copies `src` into `dst` (the shorter's length) bypassing the caches where
