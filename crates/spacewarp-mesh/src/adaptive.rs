@@ -36,6 +36,14 @@
 //!   two coarse sessions each came to such a move, under a rotating ball
 //!   where det J is 1.000 at the vertices). The test costs about 5–10 % of
 //!   the adaptive gesture benchmark.
+//! * **hold back**, beyond the survey (collision handling): where faces
+//!   still meet after those rounds (two sheets that a compressing step
+//!   brings closer than faces at the refinement's floor can follow, or a
+//!   map that does fold), the vertices of those faces and their neighbours
+//!   stop part of the way (half, a quarter, … down to not moving at all,
+//!   the hold widening to the faces that meet at each try) until no face
+//!   meets another ([`AdaptiveStats::held`]). There the surface no longer
+//!   follows the map; everywhere else it does, to the bit.
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20 (then even
@@ -219,6 +227,10 @@ pub struct AdaptiveStats {
     /// Vertices moved along the surface to lengthen an edge below L_min/20
     /// that could not be collapsed.
     pub relaxed: usize,
+    /// Vertices held back short of where the step took them, so that no
+    /// faces cross (collision handling: the surface there no longer follows
+    /// the map).
+    pub held: usize,
 }
 
 impl std::ops::AddAssign for AdaptiveStats {
@@ -230,6 +242,7 @@ impl std::ops::AddAssign for AdaptiveStats {
         self.flips += o.flips;
         self.redone_moves += o.redone_moves;
         self.relaxed += o.relaxed;
+        self.held += o.held;
     }
 }
 
@@ -589,7 +602,7 @@ impl AdaptiveMesh {
         // The smooth map does not fold, but flat faces that cannot follow it
         // may pass through a sheet nearby: such a move is undone, the faces
         // it made cross are split, and it is made again (a few rounds).
-        let mut redone = 0;
+        let (mut redone, mut held) = (0, 0);
         loop {
             self.move_vertices(f, &touched);
             if touched.iter().any(|&v| !self.pos[v as usize].is_finite()) {
@@ -602,13 +615,12 @@ impl AdaptiveMesh {
             for &v in &touched {
                 self.note_long_around(v);
             }
-            if redone == MOVE_ROUNDS {
+            let crossing = self.crossing_faces(&touched);
+            if crossing.is_empty() {
                 break;
             }
-            let mut crossing: Vec<u32> = self.move_crossings(&touched).into_iter().flatten().collect();
-            crossing.sort_unstable();
-            crossing.dedup();
-            if crossing.is_empty() {
+            if redone == MOVE_ROUNDS {
+                held = self.hold_back(&touched, &crossing);
                 break;
             }
             self.undo_move(&touched);
@@ -617,6 +629,7 @@ impl AdaptiveMesh {
             if splits == 0 {
                 // The same move again: the long faces are those found after it.
                 self.move_vertices(f, &touched);
+                held = self.hold_back(&touched, &crossing);
                 break;
             }
             presplits += splits;
@@ -624,7 +637,7 @@ impl AdaptiveMesh {
             redone += 1;
         }
         let mut stats =
-            AdaptiveStats { steps: 1, moved: touched.len(), redone_moves: redone, ..AdaptiveStats::default() };
+            AdaptiveStats { steps: 1, moved: touched.len(), redone_moves: redone, held, ..AdaptiveStats::default() };
         let before = self.pos.len();
         stats.splits = presplits + self.refine(f, &touched);
         let mut around: Vec<u32> = touched.clone();
@@ -740,6 +753,76 @@ impl AdaptiveMesh {
             self.pos[i] = p;
             self.nrm[i] = n;
         }
+    }
+
+    /// The faces of the pairs that [`Self::move_crossings`] finds, each once, sorted.
+    fn crossing_faces(&self, touched: &[u32]) -> Vec<u32> {
+        let mut crossing: Vec<u32> = self.move_crossings(touched).into_iter().flatten().collect();
+        crossing.sort_unstable();
+        crossing.dedup();
+        crossing
+    }
+
+    /// Collision handling, beyond the survey: after a move of the `touched`
+    /// vertices that still makes the `crossing` faces meet once the rounds of
+    /// splits are spent (or no split is left to make), the vertices of those
+    /// faces and their neighbours are held back on the straight way from
+    /// where the step found them to where it took them: half-way, then a
+    /// quarter, an eighth, a sixteenth, then not moved at all, the hold
+    /// widening to the faces that meet at each try, until no face meets
+    /// another. The surface before the move met nothing, so this ends (at
+    /// worst with every moved vertex held where it was) and no step leaves
+    /// faces crossing. Where this happens the surface no longer follows the
+    /// map: two sheets that a compressing step brings closer than the
+    /// refinement's floor (L_min/20) can resolve stop short of each other.
+    /// The soak test's coarse session with seed 3 came to this at gesture 86
+    /// (two sheets 1.2·10⁻³ apart under a translating ball). Returns the
+    /// number of vertices held.
+    fn hold_back(&mut self, touched: &[u32], crossing: &[u32]) -> usize {
+        // Each held vertex's full move: from, to, and the normals there.
+        let mut full: FxHashMap<u32, (DVec3, DVec3, DVec3, DVec3)> = FxHashMap::default();
+        let hold = |am: &Self, faces: &[u32], full: &mut FxHashMap<u32, (DVec3, DVec3, DVec3, DVec3)>| {
+            let mut grew = false;
+            for &face in faces {
+                for v in am.faces[face as usize] {
+                    for w in std::iter::once(v).chain(am.ring(v)) {
+                        let i = w as usize;
+                        if am.pos[i] != am.prev_pos[i] && !full.contains_key(&w) {
+                            full.insert(w, (am.prev_pos[i], am.pos[i], am.prev_nrm[i], am.nrm[i]));
+                            grew = true;
+                        }
+                    }
+                }
+            }
+            grew
+        };
+        hold(self, crossing, &mut full);
+        for t in [0.5, 0.25, 0.125, 0.0625, 0.0] {
+            loop {
+                for (&v, &(from, to, from_n, to_n)) in &full {
+                    let i = v as usize;
+                    let at = from.lerp(to, t);
+                    self.grid.moved(v, self.pos[i], at);
+                    self.pos[i] = at;
+                    self.nrm[i] = from_n.lerp(to_n, t).normalize_or(from_n);
+                }
+                let crossing = self.crossing_faces(touched);
+                if crossing.is_empty() {
+                    let held: Vec<u32> = full.keys().copied().collect();
+                    for v in held {
+                        self.note_long_around(v);
+                    }
+                    return full.len();
+                }
+                // Each pair that meets with every held vertex back where it
+                // was has a moved corner not yet held, so the hold grows
+                // until it ends.
+                if !hold(self, &crossing, &mut full) || t > 0.0 {
+                    break;
+                }
+            }
+        }
+        full.len()
     }
 
     /// Puts the `touched` vertices back where [`Self::move_vertices`] found them.
@@ -2048,6 +2131,74 @@ mod tests {
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert_eq!(measure::self_intersections(&out), 0, "{stats:?}");
+    }
+
+    /// A step that pushes one ball into another (a map that folds between
+    /// them, so that no refinement can resolve it): the faces that would
+    /// cross are held back short of their move, the surface stays free of
+    /// crossings, and away from the contact it follows the map exactly.
+    #[test]
+    fn a_move_that_pushes_one_shape_into_another_is_held_back() {
+        /// Translates the ball of radius 1.02 about `centre` by `by`, and
+        /// nothing beyond 1.09 (a smooth step between).
+        #[derive(Debug)]
+        struct Push {
+            centre: DVec3,
+            by: DVec3,
+        }
+        impl Deformation for Push {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                let s = (((p - self.centre).length() - 1.02) / 0.07).clamp(0.0, 1.0);
+                p + self.by * (1.0 - s * s * (3.0 - 2.0 * s))
+            }
+            fn support(&self) -> Option<Aabb> {
+                None
+            }
+        }
+        let ball = primitives::icosphere(1.0, 2);
+        let (left, right) = (DVec3::new(-1.05, 0.0, 0.0), DVec3::new(1.05, 0.0, 0.0));
+        let mut pos: Vec<DVec3> = ball.positions().iter().map(|p| *p + left).collect();
+        pos.extend(ball.positions().iter().map(|p| *p + right));
+        let n = ball.vertex_count() as u32;
+        let mut faces = ball.faces().to_vec();
+        faces.extend(ball.faces().iter().map(|t| t.map(|v| v + n)));
+        let two = Mesh::new(pos, faces).unwrap();
+        let push = Push { centre: left, by: DVec3::new(0.3, 0.0, 0.0) };
+        // The move alone drives the left ball 0.2 into the right one.
+        let moved = Mesh::new(two.positions().iter().map(|p| push.apply(*p)).collect(), two.faces().to_vec()).unwrap();
+        assert!(measure::self_intersections(&moved) > 0);
+        let longest = measure::edge_lengths(&two).unwrap().2;
+        let mut surface = AdaptiveMesh::new(&two, AdaptiveParams::new(longest * 1.01)).unwrap();
+        let stats = surface.step(&push);
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0, "{stats:?}");
+        assert!(stats.held > 0, "{stats:?}");
+        // The far side of the left ball went the whole way, the right ball
+        // stayed, and the left ball's front stopped short of the right one.
+        let (mut far, mut stopped) = (0, 0);
+        for (i, &from) in two.positions().iter().enumerate() {
+            if !surface.vertex_alive[i] {
+                continue;
+            }
+            let p = &surface.pos[i];
+            if from.x < left.x - 0.5 && (from - left).length() < 1.001 {
+                assert_eq!(*p, push.apply(from), "vertex {i} at {from}");
+                far += 1;
+            }
+            if (push.apply(from) - right).length() < 0.99 {
+                let r = (*p - right).length();
+                assert!(r > 1.0 - longest / 20.0, "vertex {i} at {from} went {r} from the right ball's centre");
+                stopped += 1;
+            }
+        }
+        assert!(far > 10 && stopped > 3, "{far} {stopped}");
+        // The right ball is only remeshed: its vertices stay on its sphere,
+        // to the fictitious curves' L_max/20.
+        for p in (n as usize..2 * n as usize).filter(|&i| surface.vertex_alive[i]).map(|i| surface.pos[i]) {
+            let r = (p - right).length();
+            assert!((r - 1.0).abs() < longest / 20.0, "{p} is {r} from the right ball's centre");
+        }
     }
 
     /// A vertex brought within L_min/200 of a neighbour, whose collapse is
