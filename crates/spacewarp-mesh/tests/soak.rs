@@ -198,6 +198,10 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
     let mut surface = AdaptiveMesh::new(&start, params).unwrap();
     let mut rng = Rng(seed);
     let (mut worst, mut worst_per_vertex, mut refused, mut edge_failures) = (0.0_f64, 0.0_f64, 0, 0);
+    // The time per unit of the surface a gesture touched: vertices moved
+    // (summed over its steps), edges split, collapsed and flipped.
+    let mut worst_per_work = 0.0_f64;
+    let (mut total, mut holding) = (spacewarp_mesh::adaptive::AdaptiveStats::default(), 0);
     for g in 0..gestures {
         let mesh = surface.to_mesh();
         let i = (rng.next() * mesh.vertex_count() as f64) as usize % mesh.vertex_count();
@@ -217,8 +221,12 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
         let t = Instant::now();
         let stats = surface.deform(&f);
         let dt = t.elapsed().as_secs_f64();
+        total += stats;
+        holding += usize::from(stats.held > 0);
         worst = worst.max(dt);
         worst_per_vertex = worst_per_vertex.max(dt / (stats.moved.max(1) as f64));
+        let work = stats.moved + stats.splits + stats.collapses + stats.flips;
+        worst_per_work = worst_per_work.max(dt / (work.max(1) as f64));
         if std::env::var("SOAK_VERBOSE").is_ok() {
             eprintln!("gesture {g} ({what}): {stats:?}, {} faces, {dt:.3} s", surface.face_count());
         }
@@ -240,16 +248,23 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
             }
         }
         if g % 100 == 99 {
-            eprintln!("level {level}: {} gestures, {} faces, worst gesture {worst:.3} s", g + 1, surface.face_count());
+            eprintln!(
+                "level {level}, seed {seed}: {} gestures, {} faces, worst gesture {worst:.3} s",
+                g + 1,
+                surface.face_count()
+            );
         }
     }
     let end = surface.to_mesh();
     println!(
-        "level {level} (L_max {edge_max}): {gestures} gestures ({refused} refused by the library), {} faces at the end, \
-         worst gesture {worst:.3} s, worst {:.2} µs per moved vertex, volume {:.4} of the start; closed, manifold, \
-         finite and free of crossings after every gesture; {edge_failures} gestures left an edge outside [L_min/20, L_max]",
+        "level {level} (L_max {edge_max}), seed {seed}: {gestures} gestures ({refused} refused by the library), {} faces at the end, \
+         worst gesture {worst:.3} s, worst {:.2} µs per moved vertex, worst {:.2} µs per vertex moved or edge \
+         split, collapsed or flipped, volume {:.4} of the start; closed, manifold, \
+         finite and free of crossings after every gesture; {edge_failures} gestures left an edge outside [L_min/20, L_max]; \
+         {holding} gestures held vertices back; in all {total:?}",
         end.faces().len(),
         worst_per_vertex * 1e6,
+        worst_per_work * 1e6,
         measure::volume(&end) / measure::volume(&start)
     );
     assert_eq!(edge_failures, 0, "gestures that left an edge outside [L_min/20, L_max] in a step's support");
@@ -372,16 +387,25 @@ fn seed(default: u64) -> u64 {
     std::env::var("SOAK_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
 }
 
+/// `SOAK_SESSIONS` sessions (default 1) of `SOAK_GESTURES` gestures each,
+/// with the seeds from `SOAK_SEED` (or `default`) on, one after another.
+fn sessions(level: u32, edge_max: f64, default: u64) {
+    let n: u64 = std::env::var("SOAK_SESSIONS").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    for k in 0..n {
+        soak(level, edge_max, count(), seed(default) + k);
+    }
+}
+
 #[test]
 #[ignore = "minutes: run by scripts/soak.sh"]
 fn soak_on_a_fine_sphere() {
-    soak(4, 0.06, count(), seed(1));
+    sessions(4, 0.06, 1);
 }
 
 #[test]
 #[ignore = "minutes: run by scripts/soak.sh"]
 fn soak_on_a_coarse_sphere() {
-    soak(1, 0.1, count(), seed(2));
+    sessions(1, 0.1, 2);
 }
 
 /// Prints the pairs of faces that the move of `step` alone makes cross: how
