@@ -157,6 +157,38 @@ fn adaptive_apply_refines_a_long_pull() {
     sw().arg("apply").arg(&recipe).arg(&base).arg("-o").arg(&fine).args(["--edge-max", "-1"]).assert().code(2);
 }
 
+/// A taper of 10⁵ (edges stretched past 1024 L_max) or of 10³⁰⁰, twice
+/// (vertices beyond the grid's reach), under the adaptive surface: exit 2
+/// at once, with the recipe's name and the reason, and nothing written
+/// (the second ran for minutes, every vertex in one cell of the grid).
+#[test]
+fn an_adaptive_run_the_surface_cannot_follow_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let taper = |s: &str| format!("[[deform]]\nkind = \"taper\"\nscale = [{s}, {s}]\n");
+    let start = "[start]\nicosphere = { radius = 1.0, level = 2 }\n\n";
+    let cases = [
+        ("stretch.toml", format!("{start}{}", taper("1e5")), "stretched an edge at vertex"),
+        ("far.toml", format!("{start}{}{}", taper("1e300"), taper("1e300")), "beyond the adaptive surface's reach"),
+    ];
+    for (name, text, reason) in cases {
+        let recipe = write(dir.path(), name, &text);
+        let out = dir.path().join(name).with_extension("obj");
+        sw().arg("apply")
+            .arg(&recipe)
+            .arg("-o")
+            .arg(&out)
+            .arg("--adaptive")
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(name).and(predicate::str::contains(reason)));
+        assert!(!out.exists(), "{name}: nothing is written");
+        // Without the adaptive surface the taper of 10⁵ runs.
+        if name == "stretch.toml" {
+            sw().arg("apply").arg(&recipe).arg("-o").arg(&out).assert().success();
+        }
+    }
+}
+
 #[test]
 fn twist_by_recipe_keeps_distance_to_axis() {
     let dir = tempfile::tempdir().unwrap();

@@ -43,7 +43,13 @@
 //!   stop part of the way (half, a quarter, … down to not moving at all,
 //!   the hold widening to the faces that meet at each try) until no face
 //!   meets another ([`AdaptiveStats::held`]). There the surface no longer
-//!   follows the map; everywhere else it does, to the bit.
+//!   follows the map; everywhere else it does, to the bit. Edges at held
+//!   vertices are split and collapsed at their middles.
+//! * **stop**: a step that leaves a vertex not finite, takes one beyond
+//!   2³⁰ L_max of the origin (the grid's reach) or lengthens an edge past
+//!   1024 L_max ends the refinement: from then on the surface is only moved,
+//!   and [`AdaptiveMesh::stopped`] says why (the runner, the command line,
+//!   Python and the modeler report it and keep the mesh).
 //! * **collapse** if its length is below L_min (default L_max/2), the angle
 //!   between its normals below θ_min and its fictitious vertex within L_min/20 of
 //!   its midpoint — or, regardless, if it is shorter than L_min/20 (then even
@@ -118,6 +124,49 @@ const MOVE_ROUNDS: usize = 10;
 
 /// A collapse may turn no remaining face by more than acos(COLLAPSE_TILT).
 const COLLAPSE_TILT: f64 = 0.5;
+
+/// The grid's cells are numbered by i32: a step that takes a vertex
+/// beyond 2³⁰ L_max of the origin stops the refinement (every vertex there
+/// would share one cell, and every test would walk them all).
+pub const MAX_REACH: f64 = (1u64 << 30) as f64;
+
+/// A step that lengthens an edge beyond 1024 L_max stops the refinement:
+/// following it would take about a million faces for each face there.
+pub const MAX_STRETCH: f64 = 1024.0;
+
+/// Why the adaptive surface stopped refining ([`AdaptiveMesh::stopped`]):
+/// from that step on it is only moved. Vertices are numbered as in
+/// [`AdaptiveMesh::to_mesh`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stopped {
+    /// A step left the vertex's position not finite (its map undefined there).
+    NonFinite {
+        /// The vertex.
+        vertex: usize,
+        /// Where it went.
+        position: DVec3,
+    },
+    /// A step took the vertex farther than `limit` ([`MAX_REACH`] L_max)
+    /// from the origin along an axis.
+    TooFar {
+        /// The vertex.
+        vertex: usize,
+        /// Where it went.
+        position: DVec3,
+        /// The reach.
+        limit: f64,
+    },
+    /// A step stretched an edge at the vertex to `length`, over `limit`
+    /// ([`MAX_STRETCH`] L_max).
+    Stretched {
+        /// The vertex.
+        vertex: usize,
+        /// The edge's length.
+        length: f64,
+        /// The longest edge the surface refines.
+        limit: f64,
+    },
+}
 
 /// Parameters of the adaptive surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -328,10 +377,19 @@ pub struct AdaptiveMesh {
     /// regions that no step has refined yet).
     long_faces: FxHashSet<u32>,
     /// Whether a step gave a vertex a position that is not finite (a map
-    /// undefined there). The surface is then only moved, not refined: the
+    /// undefined there), or one the surface cannot refine around
+    /// ([`Stopped`]). The surface is then only moved, not refined: the
     /// tests of splits and collapses mean nothing on such positions, and
-    /// the caller reports the vertex ([`Self::first_non_finite`]).
+    /// the caller reports the vertex ([`Self::stopped`]).
     undefined: bool,
+    /// Why, for a vertex the surface cannot refine around (by its index
+    /// here, not yet compacted).
+    beyond: Option<Stopped>,
+    /// The vertices that the current step holds back short of its map
+    /// ([`Self::hold_back`]), and those made from them: their state after
+    /// the step is not f of their state before it, so edges at them are
+    /// split, and collapsed, at their middle in both states.
+    held: FxHashSet<u32>,
 }
 
 /// The middle of the edge (i, j) in one state (`pos`, `nrm`), with the
@@ -498,6 +556,8 @@ impl AdaptiveMesh {
             dirty: Vec::new(),
             long_faces: FxHashSet::default(),
             undefined: false,
+            beyond: None,
+            held: FxHashSet::default(),
         }
         .with_long_faces())
     }
@@ -591,6 +651,7 @@ impl AdaptiveMesh {
 
     /// One step f_k: move the vertices in its support, then split and collapse.
     pub fn step(&mut self, f: &dyn Deformation) -> AdaptiveStats {
+        self.held.clear();
         let mut touched = self.in_step_support(f);
         if self.undefined {
             self.move_vertices(f, &touched);
@@ -607,6 +668,11 @@ impl AdaptiveMesh {
             self.move_vertices(f, &touched);
             if touched.iter().any(|&v| !self.pos[v as usize].is_finite()) {
                 self.undefined = true;
+                return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
+            }
+            if let Some(why) = self.beyond_reach(&touched) {
+                self.undefined = true;
+                self.beyond = Some(why);
                 return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
             }
             let mut long = std::mem::take(&mut self.long_faces);
@@ -699,6 +765,10 @@ impl AdaptiveMesh {
             };
             let (p, n) = (self.prev_pos[i], self.prev_nrm[i].normalize_or_zero());
             let along = |d: DVec3| d - n * d.dot(n);
+            if self.is_held(i) {
+                // Its place after the step is not f of a place before it.
+                continue;
+            }
             // Towards the middle of the ring, half-way there, or straight
             // away from the near neighbour to twice the bound.
             let centre = ring.iter().map(|&w| self.prev_pos[w as usize]).sum::<DVec3>() / ring.len() as f64;
@@ -755,6 +825,48 @@ impl AdaptiveMesh {
         }
     }
 
+    /// The first of the moved vertices (by their order in `touched`) that
+    /// lies beyond [`MAX_REACH`] L_max of the origin, or has an edge that the
+    /// step lengthened beyond [`MAX_STRETCH`] L_max, if any.
+    fn beyond_reach(&self, touched: &[u32]) -> Option<Stopped> {
+        let (far, long) = (MAX_REACH * self.params.edge_max, MAX_STRETCH * self.params.edge_max);
+        touched.par_iter().find_map_first(|&v| {
+            let p = self.pos[v as usize];
+            if p.abs().max_element() >= far {
+                return Some(Stopped::TooFar { vertex: v as usize, position: p, limit: far });
+            }
+            // The longest edge at v that the step lengthened.
+            let mut length = 0.0_f64;
+            self.for_each_outgoing(v, |c| {
+                let w = self.edge(c).1 as usize;
+                let (after, before) =
+                    ((self.pos[w] - p).length(), (self.prev_pos[w] - self.prev_pos[v as usize]).length());
+                if after > before {
+                    length = length.max(after);
+                }
+            });
+            (length > long).then_some(Stopped::Stretched { vertex: v as usize, length, limit: long })
+        })
+    }
+
+    /// Why the surface stopped refining, if it did: the first vertex that
+    /// a step left not finite, beyond the surface's reach or with an edge
+    /// it cannot refine, numbered as in [`Self::to_mesh`].
+    #[must_use]
+    pub fn stopped(&self) -> Option<Stopped> {
+        if let Some((vertex, position)) = self.first_non_finite() {
+            return Some(Stopped::NonFinite { vertex, position });
+        }
+        let compact = |v: usize| self.vertex_alive[..v].iter().filter(|a| **a).count();
+        self.beyond.map(|why| match why {
+            Stopped::TooFar { vertex, position, limit } => Stopped::TooFar { vertex: compact(vertex), position, limit },
+            Stopped::Stretched { vertex, length, limit } => {
+                Stopped::Stretched { vertex: compact(vertex), length, limit }
+            }
+            other => other,
+        })
+    }
+
     /// The faces of the pairs that [`Self::move_crossings`] finds, each once, sorted.
     fn crossing_faces(&self, touched: &[u32]) -> Vec<u32> {
         let mut crossing: Vec<u32> = self.move_crossings(touched).into_iter().flatten().collect();
@@ -809,9 +921,10 @@ impl AdaptiveMesh {
                 let crossing = self.crossing_faces(touched);
                 if crossing.is_empty() {
                     let held: Vec<u32> = full.keys().copied().collect();
-                    for v in held {
+                    for &v in &held {
                         self.note_long_around(v);
                     }
+                    self.held.extend(held);
                     return full.len();
                 }
                 // Each pair that meets with every held vertex back where it
@@ -1130,10 +1243,20 @@ impl AdaptiveMesh {
     }
 
     /// The new vertex of edge (a, b): on the pre-step fictitious curve, deformed by f.
+    /// At an end held back by the step, the middle in both states.
     fn new_vertex(&self, f: &dyn Deformation, a: usize, b: usize) -> (DVec3, DVec3, DVec3, DVec3) {
+        if self.is_held(a) || self.is_held(b) {
+            let (pre, pre_n) = middle(&self.prev_pos, &self.prev_nrm, a, b);
+            let (post, post_n) = middle(&self.pos, &self.nrm, a, b);
+            return (pre, pre_n, post, post_n);
+        }
         let (pre, pre_n) = self.curve_point(a, b);
         let (post, post_n) = f.apply_with_normal(pre, pre_n);
         (pre, pre_n, post, post_n)
+    }
+
+    fn is_held(&self, v: usize) -> bool {
+        !self.held.is_empty() && self.held.contains(&(v as u32))
     }
 
     /// The point of edge (a, b)'s pre-step fictitious curve where it is split, and its normal.
@@ -1255,6 +1378,9 @@ impl AdaptiveMesh {
                 }
             }
             let m = self.push_vertex(pre, pre_n, post, post_n);
+            if self.is_held(a as usize) || self.is_held(b as usize) {
+                self.held.insert(m);
+            }
             self.split(c, m);
             splits += 1;
             if splits > limit {
@@ -1471,6 +1597,9 @@ impl AdaptiveMesh {
                 }
                 continue;
             };
+            if self.is_held(a_) || self.is_held(b_) {
+                self.held.insert(a);
+            }
             self.collapse(c, pre, pre_n, post, post_n);
             collapses += 1;
             if collapses > limit {
@@ -2192,13 +2321,53 @@ mod tests {
                 stopped += 1;
             }
         }
-        assert!(far > 10 && stopped > 3, "{far} {stopped}");
+        assert!(far > 10 && stopped > 0, "{far} {stopped}");
+        // Edges at the held vertices, stretched between them and the moved
+        // ones, are split at their middles: every edge within [L_min/20, L_max].
+        let p = surface.params;
+        for l in surface.edge_lengths(None) {
+            assert!((p.edge_min / 20.0..=p.edge_max * (1.0 + 1e-9)).contains(&l), "an edge of {l}");
+        }
         // The right ball is only remeshed: its vertices stay on its sphere,
         // to the fictitious curves' L_max/20.
         for p in (n as usize..2 * n as usize).filter(|&i| surface.vertex_alive[i]).map(|i| surface.pos[i]) {
             let r = (p - right).length();
             assert!((r - 1.0).abs() < longest / 20.0, "{p} is {r} from the right ball's centre");
         }
+    }
+
+    /// An edge from a held vertex to one the step moved is not f of an edge
+    /// before it: refinement splits it at its middle. (At f of its curve
+    /// point the new vertex lands by the moved end, which reads as a jump of
+    /// the map, and the edge stayed long: the soak test's coarse session
+    /// with seed 3, gesture 86, an edge of 1.9 L_max.)
+    #[test]
+    fn an_edge_stretched_by_a_held_vertex_is_split() {
+        #[derive(Debug)]
+        struct Shift(DVec3);
+        impl Deformation for Shift {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                p + self.0
+            }
+            fn support(&self) -> Option<Aabb> {
+                None
+            }
+        }
+        let ball = primitives::icosphere(1.0, 2);
+        let longest = measure::edge_lengths(&ball).unwrap().2;
+        let mut surface = AdaptiveMesh::new(&ball, AdaptiveParams::new(longest * 1.01)).unwrap();
+        let shift = Shift(DVec3::new(0.5, 0.2, 0.0));
+        // The step's move, with vertex 0 held where it was.
+        let all: Vec<u32> = (0..ball.vertex_count() as u32).collect();
+        surface.move_vertices(&shift, &all);
+        let i = 0;
+        surface.grid.moved(0, surface.pos[i], surface.prev_pos[i]);
+        (surface.pos[i], surface.nrm[i]) = (surface.prev_pos[i], surface.prev_nrm[i]);
+        surface.held.insert(0);
+        assert!(surface.edge_lengths(None).iter().any(|&l| l > 1.5 * surface.params.edge_max));
+        assert!(surface.refine(&shift, &all) > 0);
+        let most = surface.edge_lengths(None).into_iter().fold(0.0, f64::max);
+        assert!(most <= surface.params.edge_max, "an edge of {most} is left");
     }
 
     /// A vertex brought within L_min/200 of a neighbour, whose collapse is
@@ -2517,6 +2686,60 @@ mod tests {
     /// A step whose map is undefined (NaN) at some vertices: the surface is
     /// only moved from then on, never refined on positions that mean nothing,
     /// so the steps end at once and the caller can name the vertex.
+    /// A step that stretches the surface a million-fold, or takes it
+    /// beyond the grid's reach, stops the refinement at once (it took
+    /// minutes, every vertex in one cell of the grid), and the runner names
+    /// the vertex: the mesh is kept.
+    #[test]
+    fn a_step_beyond_the_surfaces_reach_stops_its_refinement() {
+        #[derive(Debug)]
+        struct Affine(glam::DAffine3);
+        impl Deformation for Affine {
+            fn apply(&self, p: DVec3) -> DVec3 {
+                self.0.transform_point3(p)
+            }
+        }
+        let sphere = crate::primitives::icosphere(1.0, 2);
+        let params = AdaptiveParams::new(0.3);
+        let scale = Affine(glam::DAffine3::from_scale(DVec3::splat(1e6)));
+        let far = Affine(glam::DAffine3::from_translation(DVec3::new(0.0, 1e12, 0.0)));
+        // A rigid move far away stretches nothing but leaves the grid's reach.
+        for (map, stretched) in [(&scale, true), (&far, false)] {
+            let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+            let stats = am.step(map);
+            assert_eq!(stats.splits, 0, "{stats:?}");
+            let why = am.stopped().unwrap();
+            match why {
+                Stopped::Stretched { vertex, length, limit } => {
+                    assert!(stretched && limit == MAX_STRETCH * 0.3 && length > limit);
+                    assert!(vertex < sphere.vertex_count());
+                }
+                Stopped::TooFar { position, limit, .. } => {
+                    assert!(!stretched && limit == MAX_REACH * 0.3 && position.y > limit);
+                }
+                Stopped::NonFinite { .. } => panic!("{why:?}"),
+            }
+            // Later steps only move it.
+            assert_eq!(am.step(&Affine(glam::DAffine3::from_scale(DVec3::splat(0.5)))).splits, 0);
+            let mut runner = crate::run::Runner::new(sphere.clone(), Some(params));
+            let err = runner.space(map).unwrap_err();
+            assert!(
+                matches!(err, crate::run::RunError::Stretched { .. } | crate::run::RunError::TooFar { .. }),
+                "{err}"
+            );
+            assert_eq!(runner.mesh().positions(), sphere.positions(), "the mesh is kept");
+        }
+        // A large rigid move within reach, and a scale by 3, are followed.
+        for map in [
+            Affine(glam::DAffine3::from_translation(DVec3::new(0.0, 1e6, 0.0))),
+            Affine(glam::DAffine3::from_scale(DVec3::splat(3.0))),
+        ] {
+            let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+            am.step(&map);
+            assert_eq!(am.stopped(), None);
+        }
+    }
+
     #[test]
     fn a_map_undefined_at_some_vertices_ends_its_steps_at_once() {
         #[derive(Debug)]

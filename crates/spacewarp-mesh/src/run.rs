@@ -38,6 +38,35 @@ pub enum RunError {
         /// Where it went.
         position: glam::DVec3,
     },
+    /// A step took a vertex beyond the adaptive surface's reach.
+    #[error(
+        "the deformation sent vertex {vertex} to [{:.3e}, {:.3e}, {:.3e}], farther than {limit:.3e} along an axis: beyond \
+         the adaptive surface's reach at this edge_max (2³⁰ edge_max); raise edge_max, or deform without the \
+         adaptive surface",
+        .position.x, .position.y, .position.z
+    )]
+    TooFar {
+        /// The vertex.
+        vertex: usize,
+        /// Where it went.
+        position: glam::DVec3,
+        /// The reach.
+        limit: f64,
+    },
+    /// A step stretched an edge further than the adaptive surface refines.
+    #[error(
+        "the deformation stretched an edge at vertex {vertex} to {length:.3e}, longer than {limit:.3e} (1024 edge_max): \
+         the adaptive surface would need about a million faces for each face there; raise edge_max, or deform \
+         without the adaptive surface"
+    )]
+    Stretched {
+        /// The vertex.
+        vertex: usize,
+        /// The edge's length.
+        length: f64,
+        /// The longest edge the surface refines.
+        limit: f64,
+    },
     /// A surface deformation wrote the wrong number of positions (a bug).
     #[error("a surface deformation returned {normals} positions for {points} vertices")]
     Surface {
@@ -245,6 +274,24 @@ impl Stroke {
         }
     }
 
+    /// What makes this stroke's surface unusable, if anything: a vertex left
+    /// not finite, or one the adaptive surface stopped refining at
+    /// ([`crate::adaptive::Stopped`]).
+    #[must_use]
+    pub fn failure(&self) -> Option<RunError> {
+        use crate::adaptive::Stopped;
+        match &self.0 {
+            StrokeState::Plain(_) => {
+                self.first_non_finite().map(|(vertex, position)| RunError::NonFinite { vertex, position })
+            }
+            StrokeState::Adaptive(surface) => surface.stopped().map(|why| match why {
+                Stopped::NonFinite { vertex, position } => RunError::NonFinite { vertex, position },
+                Stopped::TooFar { vertex, position, limit } => RunError::TooFar { vertex, position, limit },
+                Stopped::Stretched { vertex, length, limit } => RunError::Stretched { vertex, length, limit },
+            }),
+        }
+    }
+
     /// Moves the surface by a space deformation (step by step if it is stepped).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) {
         match &mut self.0 {
@@ -314,13 +361,14 @@ impl Runner {
     ///
     /// # Errors
     /// The adaptive surface cannot take the mesh (not closed or not manifold),
-    /// or the deformation left one of its vertices not finite (the mesh is
+    /// or the deformation left one of its vertices not finite, or beyond
+    /// what the adaptive surface can refine ([`Stroke::failure`]; the mesh is
     /// then kept as it was).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
         let mut stroke = self.stroke()?;
         stroke.space(d);
-        if let Some((vertex, position)) = stroke.first_non_finite() {
-            return Err(RunError::NonFinite { vertex, position });
+        if let Some(e) = stroke.failure() {
+            return Err(e);
         }
         self.finish(stroke);
         Ok(())

@@ -298,10 +298,10 @@ impl Session {
         for f in &built {
             live.stroke.space(f.as_ref());
         }
-        if let Some((vertex, position)) = live.stroke.first_non_finite() {
+        if let Some(e) = live.stroke.failure() {
             // The stroke's surface means nothing now: the drag is dropped, the mesh kept.
             self.cancel();
-            return Err(SessionError::Run(spacewarp_mesh::run::RunError::NonFinite { vertex, position }.to_string()));
+            return Err(SessionError::Run(e.to_string()));
         }
         live.children.extend(specs);
         self.mesh = live.stroke.mesh();

@@ -663,3 +663,25 @@ fn every_fuzzed_file_is_refused_with_the_librarys_message_or_opened() {
     }
     assert!(refused >= 20, "the corpora hold the hostile inputs: {refused} refused");
 }
+
+/// A frame that the adaptive surface cannot follow (a taper of 10⁵ after a
+/// gentle one: edges stretched past 1024 L_max) drops the drag with the
+/// library's message, and keeps the mesh of before the drag and the
+/// history.
+#[test]
+fn a_frame_the_adaptive_surface_cannot_follow_drops_the_drag_and_keeps_the_mesh() {
+    let mut s = spacewarp_modeler::Session::sphere(2, true).unwrap();
+    let before = s.mesh().clone();
+    let history = s.history();
+    let taper = |k: f64| {
+        Recipe::from_toml(&format!("[[deform]]\nkind = \"taper\"\nscale = [{k}, {k}]\n")).unwrap().deform[0].clone()
+    };
+    s.begin_labelled("gesture").unwrap();
+    assert!(s.frame(vec![taper(1.1)]).unwrap(), "the first frame moves the surface");
+    assert!(!same(s.mesh(), &before));
+    let e = s.frame(vec![taper(1e5)]).unwrap_err().to_string();
+    assert!(e.starts_with("the deformation stretched an edge at vertex "), "{e}");
+    assert!(!s.dragging(), "the drag is dropped");
+    assert!(same(s.mesh(), &before), "the mesh of before the drag is kept");
+    assert_eq!(s.history(), history);
+}

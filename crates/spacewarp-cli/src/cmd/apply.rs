@@ -87,6 +87,9 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         RunError::Adaptive(e) => Failure::Input(format!("{input_name}: {e}")),
         e @ RunError::NeedsSurface { .. } => Failure::Input(format!("{input_name}: {e}")),
         e @ RunError::Param(_) => in_recipe(&e),
+        e @ (RunError::NonFinite { .. } | RunError::TooFar { .. } | RunError::Stretched { .. }) => {
+            Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display()))
+        }
         e => Failure::Internal(e.to_string()),
     })?;
     run::check_finite(&mesh)
