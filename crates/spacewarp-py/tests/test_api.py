@@ -237,6 +237,11 @@ def test_meshes_read_write_and_deform(tmp) -> None:
     # The adaptive surface refines where the twist stretches the mesh.
     av, af = spacewarp.deform_mesh(t, v, f, adaptive=0.3)
     assert len(av) > len(v) and len(af) > len(f)
+    # A step that the adaptive surface cannot follow is refused by name.
+    huge = spacewarp.deformation("taper", scale=[1e5, 1e5])
+    with pytest.raises(ValueError, match="stretched an edge at vertex"):
+        spacewarp.deform_mesh(huge, v, f, adaptive=0.3)
+    assert len(spacewarp.deform_mesh(huge, v, f)[0]) == len(v)
     sfd = spacewarp.Recipe.load(RECIPES / "sfd.toml")
     assert sfd.needs_surface
     with pytest.raises(ValueError, match="deform_mesh"):
