@@ -686,7 +686,7 @@ impl AdaptiveMesh {
                 break;
             }
             if redone == MOVE_ROUNDS {
-                held = self.hold_back(&touched, &crossing);
+                held = self.hold_back(&crossing);
                 break;
             }
             self.undo_move(&touched);
@@ -695,7 +695,7 @@ impl AdaptiveMesh {
             if splits == 0 {
                 // The same move again: the long faces are those found after it.
                 self.move_vertices(f, &touched);
-                held = self.hold_back(&touched, &crossing);
+                held = self.hold_back(&crossing);
                 break;
             }
             presplits += splits;
@@ -875,9 +875,9 @@ impl AdaptiveMesh {
         crossing
     }
 
-    /// Collision handling, beyond the survey: after a move of the `touched`
-    /// vertices that still makes the `crossing` faces meet once the rounds of
-    /// splits are spent (or no split is left to make), the vertices of those
+    /// Collision handling, beyond the survey: after a move that still makes
+    /// the `crossing` faces meet once the rounds of splits are spent (or no
+    /// split is left to make), the vertices of those
     /// faces and their neighbours are held back on the straight way from
     /// where the step found them to where it took them: half-way, then a
     /// quarter, an eighth, a sixteenth, then not moved at all, the hold
@@ -890,7 +890,7 @@ impl AdaptiveMesh {
     /// The soak test's coarse session with seed 3 came to this at gesture 86
     /// (two sheets 1.2·10⁻³ apart under a translating ball). Returns the
     /// number of vertices held.
-    fn hold_back(&mut self, touched: &[u32], crossing: &[u32]) -> usize {
+    fn hold_back(&mut self, crossing: &[u32]) -> usize {
         // Each held vertex's full move: from, to, and the normals there.
         let mut full: FxHashMap<u32, (DVec3, DVec3, DVec3, DVec3)> = FxHashMap::default();
         let hold = |am: &Self, faces: &[u32], full: &mut FxHashMap<u32, (DVec3, DVec3, DVec3, DVec3)>| {
@@ -918,7 +918,16 @@ impl AdaptiveMesh {
                     self.pos[i] = at;
                     self.nrm[i] = from_n.lerp(to_n, t).normalize_or(from_n);
                 }
-                let crossing = self.crossing_faces(touched);
+                // Only the faces at held vertices changed since the full
+                // test: a pair of the others met before the hold, and then
+                // its corners would be held.
+                let mut changed = Vec::new();
+                for &v in full.keys() {
+                    self.for_each_outgoing(v, |e| changed.push(e / 3));
+                }
+                let mut crossing: Vec<u32> = self.crossings_of(changed).into_iter().flatten().collect();
+                crossing.sort_unstable();
+                crossing.dedup();
                 if crossing.is_empty() {
                     let held: Vec<u32> = full.keys().copied().collect();
                     for &v in &held {
@@ -964,6 +973,14 @@ impl AdaptiveMesh {
                 self.for_each_outgoing(v, |e| moved.push(e / 3));
             }
         }
+        self.crossings_of(moved)
+    }
+
+    /// The pairs of faces that meet where they should not, one of each pair
+    /// among the `moved` faces, each judged by its corners' shifts since the
+    /// state before the step (as [`Self::move_crossings`] does).
+    fn crossings_of(&self, mut moved: Vec<u32>) -> Vec<[u32; 2]> {
+        let shift = |v: u32| self.pos[v as usize] - self.prev_pos[v as usize];
         let corners = |face: u32| self.faces[face as usize].map(|x| self.pos[x as usize]);
         let bounds = |t: [DVec3; 3]| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
         let Some(region) = Aabb::from_points(moved.iter().flat_map(|&f| corners(f))) else { return Vec::new() };
