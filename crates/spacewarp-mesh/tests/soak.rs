@@ -104,6 +104,25 @@
 //! session: the coarse sessions' surfaces grow to 2·10⁵ faces by gesture
 //! 100, where a gesture takes 1 to 120 s on one thread.
 //!
+//! Then the adaptive surface handles collisions: a move that still makes
+//! faces meet after its ten rounds is held back part of the way where the
+//! faces meet (see the adaptive surface's doc), edges at held vertices are
+//! split and collapsed at their middles, and a step that takes a vertex
+//! beyond the grid's reach or stretches an edge past 1024 L_max stops the
+//! refinement with an error. Coarse seed 3's gesture 86 then holds 1 098
+//! vertices back, and the session passed 118 gestures (0 to 117) with
+//! nothing out of bounds after any (377 256 faces at gesture 117; vertices
+//! held in gestures 86 and 115; worst gesture 662 s, gesture 115, whose
+//! hold-back then tested every face its step moved at each try: it now tests
+//! only the faces at held vertices, 3.6 times faster on gesture 86; stopped
+//! there). Fine sessions of 100 gestures each, seeds 1 to 6, all passed
+//! (177 528 to 565 474 faces at the end, worst gesture 22 to 238 s, no
+//! vertex held, no edge out of bounds), and seed 7 passed 81 before it was
+//! stopped: 681 fine gestures in all, one thread each, two sessions beside
+//! each other. 1 000 gestures in one session are still out of reach: the
+//! surfaces grow by about 2·10³ faces a gesture, and gestures on 3–6·10⁵
+//! faces take minutes.
+//!
 //! Tools for a failure: `SOAK_DUMP=DIR` writes the surface before the failing
 //! gesture (a PLY file of doubles, with normals), its recipe and the
 //! parameters; `SOAK_REPLAY=DIR cargo test --release -p spacewarp-mesh --test
