@@ -392,6 +392,14 @@ pub struct AdaptiveMesh {
     held: FxHashSet<u32>,
 }
 
+/// The faces of `pairs`, each once, sorted.
+fn faces_of(pairs: Vec<[u32; 2]>) -> Vec<u32> {
+    let mut faces: Vec<u32> = pairs.into_iter().flatten().collect();
+    faces.sort_unstable();
+    faces.dedup();
+    faces
+}
+
 /// The middle of the edge (i, j) in one state (`pos`, `nrm`), with the
 /// mean of its ends' normals.
 fn middle(pos: &[DVec3], nrm: &[DVec3], i: usize, j: usize) -> (DVec3, DVec3) {
@@ -670,16 +678,16 @@ impl AdaptiveMesh {
                 self.undefined = true;
                 return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
             }
-            if let Some(why) = self.beyond_reach(&touched) {
-                self.undefined = true;
-                self.beyond = Some(why);
-                return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
-            }
             let mut long = std::mem::take(&mut self.long_faces);
             long.retain(|&f| self.is_long(f));
             self.long_faces = long;
             for &v in &touched {
                 self.note_long_around(v);
+            }
+            if let Some(why) = self.beyond_reach(&touched) {
+                self.undefined = true;
+                self.beyond = Some(why);
+                return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
             }
             let crossing = self.crossing_faces(&touched);
             if crossing.is_empty() {
@@ -826,26 +834,28 @@ impl AdaptiveMesh {
     }
 
     /// The first of the moved vertices (by their order in `touched`) that
-    /// lies beyond [`MAX_REACH`] L_max of the origin, or has an edge that the
-    /// step lengthened beyond [`MAX_STRETCH`] L_max, if any.
+    /// lies beyond [`MAX_REACH`] L_max of the origin, else the lowest-numbered
+    /// end of an edge that the step lengthened beyond [`MAX_STRETCH`] L_max,
+    /// if any. Such an edge's faces are long (over 1.7 L_max): the list of
+    /// long faces, brought up to date after the move, holds them.
     fn beyond_reach(&self, touched: &[u32]) -> Option<Stopped> {
         let (far, long) = (MAX_REACH * self.params.edge_max, MAX_STRETCH * self.params.edge_max);
-        touched.par_iter().find_map_first(|&v| {
-            let p = self.pos[v as usize];
-            if p.abs().max_element() >= far {
-                return Some(Stopped::TooFar { vertex: v as usize, position: p, limit: far });
-            }
-            // The longest edge at v that the step lengthened.
-            let mut length = 0.0_f64;
-            self.for_each_outgoing(v, |c| {
-                let w = self.edge(c).1 as usize;
-                let (after, before) =
-                    ((self.pos[w] - p).length(), (self.prev_pos[w] - self.prev_pos[v as usize]).length());
-                if after > before {
-                    length = length.max(after);
-                }
-            });
-            (length > long).then_some(Stopped::Stretched { vertex: v as usize, length, limit: long })
+        if let Some(&v) = touched.par_iter().find_first(|&&v| self.pos[v as usize].abs().max_element() >= far) {
+            return Some(Stopped::TooFar { vertex: v as usize, position: self.pos[v as usize], limit: far });
+        }
+        let stretched = |face: u32| {
+            let t = self.faces[face as usize];
+            (0..3).filter_map(move |k| {
+                let (a, b) = (t[k] as usize, t[(k + 1) % 3] as usize);
+                let after = (self.pos[a] - self.pos[b]).length();
+                (after > long && after > (self.prev_pos[a] - self.prev_pos[b]).length()).then_some((a.min(b), after))
+            })
+        };
+        let edges = self.long_faces.iter().filter(|&&f| self.face_alive[f as usize]).flat_map(|&f| stretched(f));
+        edges.min_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1))).map(|(vertex, length)| Stopped::Stretched {
+            vertex,
+            length,
+            limit: long,
         })
     }
 
@@ -869,10 +879,7 @@ impl AdaptiveMesh {
 
     /// The faces of the pairs that [`Self::move_crossings`] finds, each once, sorted.
     fn crossing_faces(&self, touched: &[u32]) -> Vec<u32> {
-        let mut crossing: Vec<u32> = self.move_crossings(touched).into_iter().flatten().collect();
-        crossing.sort_unstable();
-        crossing.dedup();
-        crossing
+        faces_of(self.move_crossings(touched))
     }
 
     /// Collision handling, beyond the survey: after a move that still makes
@@ -925,9 +932,7 @@ impl AdaptiveMesh {
                 for &v in full.keys() {
                     self.for_each_outgoing(v, |e| changed.push(e / 3));
                 }
-                let mut crossing: Vec<u32> = self.crossings_of(changed).into_iter().flatten().collect();
-                crossing.sort_unstable();
-                crossing.dedup();
+                let crossing = faces_of(self.crossings_of(changed));
                 if crossing.is_empty() {
                     let held: Vec<u32> = full.keys().copied().collect();
                     for &v in &held {
