@@ -389,7 +389,7 @@ fn dump(before: &AdaptiveMesh, recipe: &str) {
 fn soak_replay() {
     let dir = std::env::var("SOAK_REPLAY").expect("SOAK_REPLAY=DIR names a gesture dumped by SOAK_DUMP");
     let dir = std::path::Path::new(&dir);
-    let edge_max: f64 = std::env::var("SOAK_EDGE_MAX").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let edge_max = env("SOAK_EDGE_MAX", 0.1);
     let mesh = spacewarp_mesh::io::read(&dir.join("before.ply")).unwrap();
     let params = AdaptiveParams::new(edge_max);
     let before = AdaptiveMesh::new(&mesh, params).unwrap();
@@ -398,20 +398,16 @@ fn soak_replay() {
     eprintln!("{} faces before{}", before.face_count(), first_failing_step(&before, &f, edge_max, params.edge_min));
 }
 
-fn count() -> usize {
-    std::env::var("SOAK_GESTURES").ok().and_then(|s| s.parse().ok()).unwrap_or(1000)
-}
-
-fn seed(default: u64) -> u64 {
-    std::env::var("SOAK_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
+/// The environment variable `name` parsed, or `default`.
+fn env<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default)
 }
 
 /// `SOAK_SESSIONS` sessions (default 1) of `SOAK_GESTURES` gestures each,
 /// with the seeds from `SOAK_SEED` (or `default`) on, one after another.
 fn sessions(level: u32, edge_max: f64, default: u64) {
-    let n: u64 = std::env::var("SOAK_SESSIONS").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-    for k in 0..n {
-        soak(level, edge_max, count(), seed(default) + k);
+    for k in 0..env("SOAK_SESSIONS", 1u64) {
+        soak(level, edge_max, env("SOAK_GESTURES", 1000), env("SOAK_SEED", default) + k);
     }
 }
 
