@@ -611,8 +611,9 @@ impl AdaptiveMesh {
         alive.enumerate().find(|(_, p)| !p.is_finite())
     }
 
-    /// The current surface as a compact mesh: empty when a vertex is not
-    /// finite, which [`Self::first_non_finite`] names.
+    /// The current surface as a compact mesh. A vertex that is not finite
+    /// (which [`Self::first_non_finite`] names) is kept as it is, with its
+    /// normal, as [`Mesh::deform`] keeps one.
     #[must_use]
     pub fn to_mesh(&self) -> Mesh {
         let mut remap = vec![NONE; self.pos.len()];
@@ -632,7 +633,12 @@ impl AdaptiveMesh {
             .filter(|(_, a)| **a)
             .map(|(f, _)| f.map(|v| remap[v as usize]))
             .collect();
-        Mesh::new(positions, faces).and_then(|m| m.with_normals(normals)).unwrap_or_default()
+        if positions.iter().chain(&normals).all(|p| p.is_finite()) {
+            // Live faces name live vertices: nothing here can fail.
+            Mesh::new(positions, faces).and_then(|m| m.with_normals(normals)).unwrap_or_default()
+        } else {
+            Mesh::from_deformed_parts(positions, normals, faces)
+        }
     }
 
     /// Number of live faces.
@@ -2782,7 +2788,10 @@ mod tests {
             splits += am.step(&Undefined).splits;
         }
         let (v, p) = am.first_non_finite().unwrap();
-        assert!(!p.is_finite() && v < am.to_mesh().vertex_count().max(am.pos.len()));
+        // The mesh keeps every face, and the vertex where it was taken.
+        let out = am.to_mesh();
+        assert!(!p.is_finite() && !out.positions()[v].is_finite());
+        assert_eq!(out.faces().len(), am.face_count());
         assert!(splits <= sphere.faces().len(), "{splits} splits");
         assert!(am.face_count() <= 2 * sphere.faces().len(), "{} faces", am.face_count());
         // Through the runner: an error that names the vertex, not an empty mesh.

@@ -82,6 +82,15 @@ impl Mesh {
         Ok(Self { positions, normals: None, faces })
     }
 
+    /// A mesh from parts that a deformation made of a valid mesh: indices in
+    /// range and as many normals as positions, but coordinates that may have
+    /// stopped being finite (a map undefined somewhere), kept as they are, as
+    /// [`Self::deform`] keeps them.
+    pub(crate) fn from_deformed_parts(positions: Vec<DVec3>, normals: Vec<DVec3>, faces: Vec<[u32; 3]>) -> Self {
+        debug_assert_eq!(positions.len(), normals.len());
+        Self { positions, normals: Some(normals), faces }
+    }
+
     /// A point set.
     ///
     /// # Errors
