@@ -723,8 +723,8 @@ impl AdaptiveMesh {
         let mut around: Vec<u32> = touched.clone();
         around.extend((before..self.pos.len()).map(|v| v as u32));
         let mut refused = Vec::new();
-        stats.collapses = self.decimate(f, &around, &mut refused);
-        stats.flips = self.flip_slivers(&around);
+        stats.collapses = self.decimate(f, &around, &mut refused, &mut stats.flips);
+        stats.flips += self.flip_slivers(&around);
         // Edges below L_min/20 whose collapse was refused (a degenerate face
         // beside them would turn over) may go once flips have reshaped their
         // neighbourhood: a few more rounds there alone.
@@ -734,12 +734,13 @@ impl AdaptiveMesh {
                 break;
             }
             let again = std::mem::take(&mut refused);
-            let collapses = self.decimate(f, &again, &mut refused);
+            let mut flips = 0;
+            let collapses = self.decimate(f, &again, &mut refused, &mut flips);
             let mut near: Vec<u32> =
                 again.iter().chain(&refused).copied().filter(|&v| self.vertex_alive[v as usize]).collect();
             near.sort_unstable();
             near.dedup();
-            let flips = self.flip_slivers(&near);
+            flips += self.flip_slivers(&near);
             stats.collapses += collapses;
             stats.flips += flips;
             if collapses + flips == 0 {
@@ -1580,11 +1581,12 @@ impl AdaptiveMesh {
 
     /// Collapses the too-short edges around `vs`; the ends of the edges below
     /// L_min/20 whose collapse every check refused go to `refused`, for
-    /// another try once flips have reshaped their neighbourhood.
-    fn decimate(&mut self, f: &dyn Deformation, vs: &[u32], refused: &mut Vec<u32>) -> usize {
+    /// another try once flips have reshaped their neighbourhood. Adds the
+    /// edges it flipped to let a tiny edge go ([`Self::unlink`]) to `flips`.
+    fn decimate(&mut self, f: &dyn Deformation, vs: &[u32], refused: &mut Vec<u32>, flips: &mut usize) -> usize {
         let support = f.support();
         let mut queue = self.edges_around(vs);
-        let mut collapses = 0;
+        let (mut collapses, mut unlinks) = (0, 0);
         let limit = 4 * (queue.len() + 16);
         while let Some(c) = queue.pop() {
             if !self.face_alive[(c / 3) as usize] {
@@ -1620,6 +1622,12 @@ impl AdaptiveMesh {
                     collapses += 1;
                     self.for_each_outgoing(a, |e| queue.push(e));
                     self.for_each_outgoing(b, |e| queue.push(e));
+                } else if tiny && unlinks < limit && self.unlink(c) {
+                    // A third neighbour of both ends broke the link
+                    // condition; the flip took it out of one end's ring
+                    // (and left the faces of c alone): the edge again.
+                    unlinks += 1;
+                    queue.push(c);
                 } else if tiny {
                     refused.extend([a, b]);
                 }
@@ -1635,6 +1643,7 @@ impl AdaptiveMesh {
             }
             self.for_each_outgoing(a, |e| queue.push(e));
         }
+        *flips += unlinks;
         collapses
     }
 
@@ -1906,18 +1915,67 @@ impl AdaptiveMesh {
         if !degenerate && self.should_split(x as usize, y as usize) {
             return false;
         }
+        self.flip_keeps_the_surface(c, [a, b, x, y])
+    }
+
+    /// Whether the flip of the edge of corner `c`, whose quad is
+    /// `[a, b, x, y]`, leaves a valid surface: a and b keep three
+    /// neighbours or more, x and y are not joined yet, the two new faces
+    /// turn the same way as each other and as the old pair, and they meet
+    /// no face where they should not.
+    fn flip_keeps_the_surface(&self, c: u32, [a, b, x, y]: [u32; 4]) -> bool {
+        let p = |v: u32| self.pos[v as usize];
+        let (pa, pb, px, py) = (p(a), p(b), p(x), p(y));
         let (n_ayx, n_ybx) = (self.tri_normal([pa, py, px]), self.tri_normal([py, pb, px]));
         let old = self.tri_normal([pa, pb, px]) + self.tri_normal([pb, pa, py]);
         if n_ayx.dot(n_ybx) <= 0.0 || n_ayx.dot(old) <= 0.0 || n_ybx.dot(old) <= 0.0 {
             return false;
         }
         let (ra, rb) = (self.ring(a), self.ring(b));
-        if ra.len() <= 3 || rb.len() <= 3 || self.ring(x).contains(&y) {
+        if x == y || ra.len() <= 3 || rb.len() <= 3 || self.ring(x).contains(&y) {
             return false;
         }
         let (f, g) = (c / 3, self.twin[c as usize] / 3);
         let new = [(f, [a, y, x], [pa, py, px]), (g, [y, b, x], [py, pb, px])];
         !self.faces_intersect(&new, &[], (NONE, NONE))
+    }
+
+    /// For a tiny edge (a, b) whose collapse the link condition refuses
+    /// because its ends share a neighbour w besides the two vertices
+    /// opposite it (a–b, b–w and w–a then bound no face: the surface folds
+    /// around a small cap there), flips the edge from a or b to such a w,
+    /// which takes w out of that end's ring, where the flip keeps the
+    /// surface valid ([`Self::flip_keeps_the_surface`]) and its new edge
+    /// within [L_min/20, L_max]. Whether one was flipped. Beyond the survey
+    /// (found by the soak test, fine seed 8, gesture 77: a cluster of
+    /// vertices within 0.01 of each other, where no move along the surface
+    /// lengthened the edge either). Where every such flip would fold the
+    /// surface the edge stays (the same gesture has two steps of 45 that
+    /// leave one, each mended by a later step; splitting the edge to w at
+    /// its middle instead made collapses and splits undo each other).
+    fn unlink(&mut self, c: u32) -> bool {
+        let (a, b) = self.edge(c);
+        let Some([_, _, x, y]) = self.quad(c) else { return false };
+        let rb = self.ring(b);
+        let shared: Vec<u32> = self.ring(a).into_iter().filter(|w| *w != x && *w != y && rb.contains(w)).collect();
+        let tiny = self.params.edge_min / 20.0;
+        for w in shared {
+            for v in [a, b] {
+                let mut corner = None;
+                self.for_each_outgoing(v, |e| {
+                    if self.edge(e).1 == w {
+                        corner = Some(e);
+                    }
+                });
+                let Some((e, quad)) = corner.and_then(|e| Some((e, self.quad(e)?))) else { continue };
+                let diagonal = (self.pos[quad[2] as usize] - self.pos[quad[3] as usize]).length();
+                if (tiny..=self.params.edge_max).contains(&diagonal) && self.flip_keeps_the_surface(e, quad) {
+                    self.flip(e);
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Flips the edge of corner `c`: faces (a, b, x) and (b, a, y) become
@@ -2085,6 +2143,49 @@ mod tests {
         assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
     }
 
+    /// A tiny edge whose ends share a third neighbour w (the edges between
+    /// the three bound no face: a small cap of seven faces inside them)
+    /// breaks the link condition; an edge from an end to w is flipped, and
+    /// then the tiny edge goes (found by the soak test, fine seed 8,
+    /// gesture 77).
+    #[test]
+    fn a_tiny_edge_whose_ends_share_a_third_neighbour_is_still_collapsed() {
+        let sphere = primitives::icosphere(1.0, 2);
+        let mut pos = sphere.positions().to_vec();
+        let mut faces = sphere.faces().to_vec();
+        let [a, b, w] = faces[0];
+        let [pa, pb, pw] = [a, b, w].map(|v| pos[v as usize]);
+        let up = (pb - pa).cross(pw - pa).normalize() * 0.05;
+        pos[b as usize] = pa + (pb - pa).normalize() * 0.02;
+        // The cap's vertices above the face, placed by the face before b moved.
+        let at = |k: [f64; 3]| k[0] * pa + k[1] * pb + k[2] * pw + up;
+        let n = pos.len() as u32;
+        let (c1, c2, c3) = (n, n + 1, n + 2);
+        let inner = [at([0.4, 0.4, 0.2]), at([0.2, 0.4, 0.4]), at([0.4, 0.2, 0.4])];
+        pos.extend(inner);
+        faces[0] = [a, b, c1];
+        faces.extend([[b, c2, c1], [b, w, c2], [w, c3, c2], [w, a, c3], [a, c1, c3], [c1, c2, c3]]);
+        let mut mesh = Mesh::new(pos, faces).unwrap();
+        mesh.recompute_normals();
+        let params = AdaptiveParams::new(1.0);
+        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        let tiny = params.edge_min / 20.0;
+        let shared = |s: &AdaptiveMesh| s.ring(a).into_iter().filter(|v| s.ring(b).contains(v)).count();
+        assert!((surface.pos[a as usize] - surface.pos[b as usize]).length() < tiny);
+        assert_eq!(shared(&surface), 3, "w besides the two opposite vertices");
+        // A support on the far side: only the tiny edge is wanted.
+        let far = Still(Aabb::cube(-surface.pos[a as usize], 0.2));
+        let (mut refused, mut flips) = (Vec::new(), 0);
+        assert_eq!(surface.decimate(&far, &[a, b], &mut refused, &mut flips), 1);
+        assert_eq!(flips, 1);
+        assert!(refused.is_empty());
+        assert!(!(surface.vertex_alive[a as usize] && surface.vertex_alive[b as usize]));
+        let out = surface.to_mesh();
+        assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
+        assert_eq!(measure::self_intersections(&out), 0);
+        assert!(surface.edge_lengths(None).into_iter().all(|l| l >= tiny));
+    }
+
     /// A tiny edge around a vertex of the step's work (a split's new vertex
     /// may lie outside the support) goes even when both its ends lie outside
     /// the step's support (found by the soak test, coarse seed 3, gesture 32).
@@ -2105,7 +2206,7 @@ mod tests {
         let far = Still(Aabb::cube(-surface.pos[a as usize], 0.2));
         assert!(!far.support().unwrap().contains(surface.pos[a as usize]));
         let mut refused = Vec::new();
-        assert_eq!(surface.decimate(&far, &[a], &mut refused), 1);
+        assert_eq!(surface.decimate(&far, &[a], &mut refused, &mut 0), 1);
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
