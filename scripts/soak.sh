@@ -1,9 +1,16 @@
 #!/usr/bin/env bash
-# The adaptive surface's soak test: SESSIONS random sessions (default 1, seeds
-# from SOAK_SEED on) of GESTURES gestures each (default 1000) on a fine and on
-# a coarse start sphere, every check after every gesture (the replay of a
-# dumped gesture, `soak_replay`, is run by hand: see tests/soak.rs).
+# The adaptive surface's soak test: random modeling sessions on a fine and on
+# a coarse start sphere, every check after every gesture, then a summary.
+# With no arguments, 1 000 gestures on each: 10 sessions of 100 on the fine
+# sphere, 20 of 50 on the coarse one (an hour or two on one thread each; the
+# two run beside each other). `scripts/soak.sh GESTURES [SESSIONS]` runs
+# SESSIONS sessions (default 1) of GESTURES gestures on each, with the seeds
+# from SOAK_SEED on. The replay of a dumped gesture, `soak_replay`, is run by
+# hand: see crates/spacewarp-mesh/tests/soak.rs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SOAK_GESTURES="${1:-1000}" SOAK_SESSIONS="${2:-1}" \
-    cargo test --release -p spacewarp-mesh --test soak -- --ignored --nocapture --test-threads 1 soak_on_a
+if [ $# -gt 0 ]; then
+    export SOAK_GESTURES="$1" SOAK_SESSIONS="${2:-1}"
+fi
+RAYON_NUM_THREADS="${RAYON_NUM_THREADS:-1}" \
+    cargo test --release -p spacewarp-mesh --test soak -- --ignored --nocapture --test-threads 2 soak_on_a

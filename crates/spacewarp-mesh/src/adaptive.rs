@@ -72,9 +72,15 @@
 //!   collapses, the soak test's random sessions on the coarse sphere
 //!   (`tests/soak.rs`, seeds 3–6) made faces cross after 13 to 24 gestures;
 //!   with them after 41 to 58. Faces still cross in the end: see the test.
+//! * **unlink** an edge below L_min/20 whose ends share a third
+//!   neighbour w besides the two vertices opposite it (the link condition
+//!   refuses its collapse: the edges between the three bound no face):
+//!   the edge from an end to w is flipped, where the flip keeps the
+//!   surface valid, and the collapse is tried again. Beyond the survey;
+//!   found by the soak test (fine seed 8, gesture 77).
 //! * **relax** an end of an edge below L_min/20 that no collapse could
 //!   remove (a third common neighbour of its ends breaks the link
-//!   condition): the vertex moves in the state before the step, in its
+//!   condition, and no flip would take it away): the vertex moves in the state before the step, in its
 //!   tangent plane, towards the middle of its neighbours or away from the
 //!   near one, and is deformed by the step again, where no face around it
 //!   turns by more than 60° or meets another. A vertex of valence 3 beside

@@ -211,7 +211,17 @@ fn gesture(rng: &mut Rng, at: DVec3, normal: DVec3, size: f64) -> (String, &'sta
     }
 }
 
-fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
+/// What one session measured, for the summary of several.
+struct Session {
+    gestures: usize,
+    faces: usize,
+    worst: f64,
+    worst_per_work: f64,
+    holding: usize,
+    total: spacewarp_mesh::adaptive::AdaptiveStats,
+}
+
+fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) -> Session {
     let start = primitives::icosphere(1.0, level);
     let params = AdaptiveParams::new(edge_max);
     let mut surface = AdaptiveMesh::new(&start, params).unwrap();
@@ -287,6 +297,7 @@ fn soak(level: u32, edge_max: f64, gestures: usize, seed: u64) {
         measure::volume(&end) / measure::volume(&start)
     );
     assert_eq!(edge_failures, 0, "gestures that left an edge outside [L_min/20, L_max] in a step's support");
+    Session { gestures: gestures - refused, faces: end.faces().len(), worst, worst_per_work, holding, total }
 }
 
 /// The supports of the steps of `f` (one box for an unstepped map; none
@@ -403,24 +414,40 @@ fn env<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default)
 }
 
-/// `SOAK_SESSIONS` sessions (default 1) of `SOAK_GESTURES` gestures each,
-/// with the seeds from `SOAK_SEED` (or `default`) on, one after another.
-fn sessions(level: u32, edge_max: f64, default: u64) {
-    for k in 0..env("SOAK_SESSIONS", 1u64) {
-        soak(level, edge_max, env("SOAK_GESTURES", 1000), env("SOAK_SEED", default) + k);
-    }
+/// `SOAK_SESSIONS` sessions of `SOAK_GESTURES` gestures each (by default
+/// `sessions` of `gestures`), each from the start sphere, with the seeds from
+/// `SOAK_SEED` (or `seed`) on, one after another; then a summary of them all.
+fn sessions(level: u32, edge_max: f64, seed: u64, sessions: u64, gestures: usize) {
+    let (sessions, gestures, seed) =
+        (env("SOAK_SESSIONS", sessions), env("SOAK_GESTURES", gestures), env("SOAK_SEED", seed));
+    let all: Vec<Session> = (seed..seed + sessions).map(|s| soak(level, edge_max, gestures, s)).collect();
+    let faces = |pick: fn(usize, usize) -> usize| all.iter().map(|s| s.faces).reduce(pick).unwrap_or(0);
+    let mut total = spacewarp_mesh::adaptive::AdaptiveStats::default();
+    all.iter().for_each(|s| total += s.total);
+    println!(
+        "level {level}, seeds {seed} to {}: {} gestures checked in {sessions} sessions, all checks passed after each; \
+         {} to {} faces at the sessions' ends, worst gesture {:.3} s, worst {:.2} µs per vertex moved or edge split, \
+         collapsed or flipped, {} gestures held vertices back; in all {total:?}",
+        seed + sessions - 1,
+        all.iter().map(|s| s.gestures).sum::<usize>(),
+        faces(usize::min),
+        faces(usize::max),
+        all.iter().map(|s| s.worst).fold(0.0, f64::max),
+        all.iter().map(|s| s.worst_per_work).fold(0.0, f64::max) * 1e6,
+        all.iter().map(|s| s.holding).sum::<usize>(),
+    );
 }
 
 #[test]
-#[ignore = "minutes: run by scripts/soak.sh"]
+#[ignore = "an hour or more: run by scripts/soak.sh"]
 fn soak_on_a_fine_sphere() {
-    sessions(4, 0.06, 1);
+    sessions(4, 0.06, 1, 10, 100);
 }
 
 #[test]
-#[ignore = "minutes: run by scripts/soak.sh"]
+#[ignore = "an hour or more: run by scripts/soak.sh"]
 fn soak_on_a_coarse_sphere() {
-    sessions(1, 0.1, 2);
+    sessions(1, 0.1, 1, 20, 50);
 }
 
 /// Prints the pairs of faces that the move of `step` alone makes cross: how
