@@ -1,127 +1,32 @@
-//! The adaptive surface under a long modeling session (survey §3): random
+//! The adaptive surface under long modeling sessions (survey §3): random
 //! gestures — sweepers translating, rotating and scaling ball and ellipsoid
 //! tools, swirling pulls, mirrored simultaneous tools, tools smaller and
-//! larger than the shape — on a fine and on a coarse start sphere, checking
-//! after every gesture that the surface is closed, manifold, free of
-//! self-intersections and of NaN, and that every edge inside a step's
-//! support is within [L_min/20, L_max].
+//! larger than the shape — on a fine and on a coarse start sphere (an
+//! icosphere of level 4 with L_max 0.06, and one of level 1, edges near 1.0,
+//! with L_max 0.1), checking after every gesture that the surface is closed,
+//! manifold, free of self-intersections and of NaN, and that every edge
+//! inside a step's support is within [L_min/20, L_max]; the time of each
+//! gesture is set against the surface it touched (µs per vertex moved or
+//! edge split, collapsed or flipped).
 //!
-//! Ignored by default (minutes); `scripts/soak.sh [GESTURES]` runs it in
-//! release mode and prints the figures. `SOAK_SEED` picks another random
-//! session, `SOAK_VERBOSE=1` prints every gesture's splits, collapses and
-//! flips. A failure names the gesture, its recipe, and the step of the
-//! gesture after which the check first fails.
+//! Ignored by default; `scripts/soak.sh` runs 1 000 gestures on each sphere
+//! in release mode and prints every session's figures and a summary:
+//! 10 sessions of 100 gestures on the fine sphere (seeds 1 to 10), 20 of 50
+//! on the coarse one (seeds 1 to 20), each session from the start sphere.
+//! Sessions rather than one run of 1 000: the surface grows by about
+//! 2·10³ faces a gesture (pulls lengthen it, swirls keep its volume while
+//! they wrinkle it), so a session's gestures take seconds at its start and
+//! minutes past 3·10⁵ faces on one thread, and a session's time grows with
+//! the square of its length (fine seed 1's 100 gestures took 19 minutes, so
+//! 1 000 would take more than a day). And the coarse start matters most in a
+//! session's first gestures, which refine its edges from 1.0 down to L_max.
 //!
-//! `SOAK_KEEP_GOING=1` counts the gestures that leave an edge outside the
-//! bounds (the surface is still valid) and goes on, failing at the end.
-//!
-//! Where it stands: neither session reaches 1 000 gestures yet. The coarse
-//! one made faces cross after 13 to 24 gestures (seeds 3–6) until degenerate
-//! faces were collapsed and slivers flipped, and after 41 to 58 since (seed
-//! 2: 42). Since splits stay off nearby sheets it goes to 147 gestures with
-//! seed 2, but only to 44 with seed 3 (was 41). The fine one made faces cross
-//! after 38 gestures, and no longer does in 100 (447 184 faces at the end).
-//! Most crossings were made by refinement. The two left come under the
-//! rotation of a ball larger than a third of the shape. Splits, collapses and
-//! flips are all tested against nearby faces, so those crossings most
-//! probably come from a step's move. Edges below L_min/20 are left in a few
-//! gestures of each session (6 of 147 coarse, 7 of 100 fine), where every
-//! collapse is refused by its checks.
-//!
-//! Since faces that share a vertex or an edge are checked too (they must not
-//! meet beyond it, nor lie folded on each other), by this test and by the
-//! adaptive surface's splits and collapses, the coarse session's first
-//! crossing comes at gesture 52 with seed 3 (44 before, with the laxer
-//! check) and at gesture 122 with seed 2 (147 before): again a ball of
-//! radius 1.38 rotating, at its first step. With seed 2, 21 of the first
-//! 121 gestures left an edge below L_min/20. The fine session (seed 1) is
-//! free of crossings after each of its 100 gestures (131 338 faces at the
-//! end, worst gesture 14.4 s, 1 gesture with an edge below L_min/20); its
-//! first 22 gestures are the same as without the new checks, which refuse a
-//! few splits and collapses from gesture 23 on, and the sessions diverge.
-//!
-//! Then a step splits first the long edges that it bends (so that large faces
-//! are not bent by a move they cannot follow: seed 3's gesture 52 was a
-//! swirling pull whose move alone made 9 pairs cross), tiny edges whose
-//! collapse was refused are tried again after the flips, and tiny edges
-//! outside a step's support are collapsed where the step's work reaches
-//! them (a split's new vertex can lie outside the support). Seed 3 now first
-//! makes faces cross at gesture 85 (73 with the splits before the move
-//! alone, 85 too without the collapses outside the support), with a tiny
-//! edge left in 1 of its 84 gestures before (4 of 72 before the retries); seed 2 at gesture 122 again, with none left in its
-//! 121 gestures before (21 of 121 before these changes). With the retries
-//! but not the collapses outside the support, seed 2 went past gesture 164
-//! with no crossing (10 of them left a tiny edge): the sessions diverge
-//! (a gesture is placed at a vertex picked by its index, so one more
-//! collapse moves every later gesture), and one session's gesture count
-//! says little about one change. Both
-//! crossings are made by the move alone, under the rotation of a ball
-//! (radius 1.38 and 1.69), where det J is 1.000 at the vertices: a face
-//! whose edges are near L_max, moved by twice L_max in one step, passes
-//! through a nearby sheet (seed 3, step 7 of 10), or a thin face (height
-//! 0.004) through the faces around it (seed 2, step 3 of 13). The smooth map does not fold there;
-//! the flat faces do, where another sheet lies closer than the faces'
-//! distance from the curved image. The fine session (seed 1) is free of
-//! crossings after each of its 100 gestures (310 358 faces at the end, 131 338
-//! before, but in another session from gesture 10 on; 1 gesture left an edge below L_min/20; worst gesture 159 s, 32 steps
-//! with 260 k splits and 245 k collapses, 67 µs per moved vertex, run beside
-//! CI and another session on the 2 cores).
-//!
-//! Then a step whose move makes faces meet is undone, the faces split and
-//! the move made again (up to ten rounds), a split before a move falls back
-//! to the edge's middle where its curve point would cross a sheet, and tiny
-//! edges that the link condition keeps are lengthened by moving an end along
-//! the surface. The gestures that broke seeds 3 (85) and 2 (122) now pass
-//! with nothing out of bounds, replayed alone from their dumps, and so do
-//! the two gestures that left tiny edges in them. In new sessions (one
-//! thread each, beside each other and CI), seed 2 passed 146 gestures (0 to
-//! 145), past its old crossing, with no edge out of bounds after any of them
-//! (300 838 faces, worst gesture 122 s, worst 259 µs per moved vertex; 41
-//! moves redone in 13 gestures, 5 vertices relaxed; stopped there, its
-//! gestures taking minutes); seed 3 passed 86 (0 to 85) with no edge out of
-//! bounds (194 026 faces, worst gesture 56 s) and made faces cross at
-//! gesture 86 (see below); seed 4 passed 103 (0 to 102) with nothing out of
-//! bounds (237 626 faces, worst gesture 25 s, 124 µs per moved vertex;
-//! stopped there). The fine session (seed 1) passes all its checks
-//! after each of its 100 gestures with no edge out of bounds in any (243 694
-//! faces at the end, worst gesture 164 s, worst 178 µs per moved vertex; 17
-//! moves redone in 4 gestures; 19 minutes), and so does seed 2's (177 528
-//! faces, worst gesture 29 s, 121 µs per moved vertex; 7 minutes); fine
-//! seed 3 passed 118 (0 to 117) with no edge out of bounds (238 602 faces
-//! at gesture 100, 427 414 at 117; worst gesture 327 s, 18 steps moving
-//! 3.4·10⁶ vertices, worst 120 µs per moved vertex; 7 moves redone in 5
-//! gestures, 1 vertex relaxed; stopped there, beside CI). Coarse seed 3's
-//! gesture 86: a ball translating
-//! in one step compresses the space (det J down to 0.39 over the tool; the
-//! smooth map folds nothing) where two sheets lie within 1.2·10⁻³
-//! (L_min/40) of each other before it; the ten rounds refine the faces there
-//! down to the refinement's floor (L_min/20) and a face of 0.01 still meets a
-//! fan of faces of 0.003 to 0.005, all moved by 0.14 within 0.004 of each
-//! other. Where sheets come that close (repeated compressions narrow a gap
-//! by their det J each time), faces at the floor cannot follow the map: the
-//! surface would need collision handling, which the survey's surface does
-//! not have and this one does not add. 1 000 gestures are out of reach of a
-//! session: the coarse sessions' surfaces grow to 2·10⁵ faces by gesture
-//! 100, where a gesture takes 1 to 120 s on one thread.
-//!
-//! Then the adaptive surface handles collisions: a move that still makes
-//! faces meet after its ten rounds is held back part of the way where the
-//! faces meet (see the adaptive surface's doc), edges at held vertices are
-//! split and collapsed at their middles, and a step that takes a vertex
-//! beyond the grid's reach or stretches an edge past 1024 L_max stops the
-//! refinement with an error. Coarse seed 3's gesture 86 then holds 1 098
-//! vertices back, and the session passed 118 gestures (0 to 117) with
-//! nothing out of bounds after any (377 256 faces at gesture 117; vertices
-//! held in gestures 86 and 115; worst gesture 662 s, gesture 115, whose
-//! hold-back then tested every face its step moved at each try: it now tests
-//! only the faces at held vertices, 3.6 times faster on gesture 86; stopped
-//! there). Fine sessions of 100 gestures each, seeds 1 to 6, all passed
-//! (177 528 to 565 474 faces at the end, worst gesture 22 to 238 s, no
-//! vertex held, no edge out of bounds), and seed 7 passed 81 before it was
-//! stopped: 681 fine gestures in all, one thread each, two sessions beside
-//! each other. 1 000 gestures in one session are still out of reach: the
-//! surfaces grow by about 2·10³ faces a gesture, and gestures on 3–6·10⁵
-//! faces take minutes.
+//! Environment: `SOAK_GESTURES` and `SOAK_SESSIONS` (what `scripts/soak.sh
+//! GESTURES [SESSIONS]` sets), `SOAK_SEED` (the first session's seed),
+//! `SOAK_VERBOSE=1` (every gesture's statistics), `SOAK_KEEP_GOING=1`
+//! (count the gestures that leave an edge out of bounds, a valid surface
+//! still, and fail at the end). A failure names the session, the gesture,
+//! its recipe, and the step of the gesture after which the check first fails.
 //!
 //! Tools for a failure: `SOAK_DUMP=DIR` writes the surface before the failing
 //! gesture (a PLY file of doubles, with normals), its recipe and the
@@ -130,6 +35,47 @@
 //! seconds to a minute, with the same diagnosis (the failure reproduces to
 //! the last digit); `SOAK_PAIRS=1` lists the pairs of faces that a step's
 //! move makes cross, with their shapes before it and how far they moved.
+//!
+//! What the sessions found, and what the adaptive surface does since (see
+//! its module doc): faces made to cross by refinement (splits, collapses and
+//! flips are now tested exactly against the faces nearby, shared vertices
+//! and edges included); tiny edges whose collapse the link condition
+//! refuses (they are flipped, retried, or lengthened along the surface);
+//! large faces bent by a move they cannot follow (long edges over which a
+//! step is far from affine are split before it); moves whose flat image
+//! crosses a nearby sheet where the smooth map does not fold (the move is
+//! undone, the faces split, the move made again); and sheets that a
+//! compressing step brings closer than faces at the refinement's floor can
+//! follow (coarse seed 3's gesture 86 in its session of 100: the vertices
+//! there are held back short of their move); tiny edges whose ends share a
+//! third neighbour, which the link condition keeps (an edge from an end to
+//! that neighbour is flipped first, where the flip is valid: fine seed 8,
+//! gesture 77). Where no such flip is valid the tiny edge stays (fine
+//! seed 8, gesture 95, below): the next thing to mend.
+//!
+//! Figures (2-core AMD EPYC, one thread per session):
+//! * Coarse sphere, seeds 1 to 20, 50 gestures each: all 1 000 gestures
+//!   passed every check (13 662 to 140 584 faces at the sessions' ends;
+//!   2 gestures held 5 426 vertices back, 51 moves were redone, none
+//!   relaxed). Worst gesture 133 s and worst 132 µs per vertex moved or
+//!   edge split, collapsed or flipped, beside CI and two to three other
+//!   sessions; alone with one other session, with the code before the
+//!   unlinking flip, the same sessions took at most 73 s and 171 µs (the
+//!   first gesture of a session, on the 80-face sphere).
+//! * Fine sphere, seeds 1 to 10, 100 gestures each: seeds 2 and 10 passed
+//!   every check after all their gestures (244 496 and 135 368 faces at
+//!   the end); seed 8 leaves an edge of 5.4·10⁻⁴ (below L_min/20) after
+//!   its gesture 95, a swirling pull, where the ends of the edge share a
+//!   third neighbour and no flip can take it away (the surface is valid:
+//!   closed, manifold, no crossing). Seeds 1 and 9 were stopped after 10
+//!   and 19 gestures. With the code before the unlinking flip (two sessions
+//!   beside each other), seeds 1 to 7 and 10 passed all their 800 gestures
+//!   (140 260 to 565 474 faces at the end, worst gesture 22 to 238 s, worst
+//!   36 to 133 µs per unit of work, no vertex held), and seed 8 failed at
+//!   its gesture 77 the same way, which the flip mends; seed 9 did not run.
+//! * Longer sessions, with earlier code: coarse seed 3 passed 118 gestures
+//!   (377 256 faces; its gesture 86 held 1 098 vertices back), fine seed 3
+//!   passed 118 (427 414 faces); by then a gesture takes minutes.
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
