@@ -80,9 +80,9 @@
 //!   found by the soak test (fine seed 8, gesture 77).
 //! * **relax** an end of an edge below L_min/20 that no collapse could
 //!   remove (a third common neighbour of its ends breaks the link
-//!   condition, and no flip would take it away): the vertex moves in the state before the step, in its
-//!   tangent plane, towards the middle of its neighbours or away from the
-//!   near one, and is deformed by the step again, where no face around it
+//!   condition, and no flip would take it away): the vertex moves in the
+//!   state before the step, in its tangent plane, towards the middle of its
+//!   neighbours or away from the near one, and is deformed by the step again, where no face around it
 //!   turns by more than 60° or meets another. A vertex of valence 3 beside
 //!   a tiny edge, lying within L_max/20 of its neighbours' plane, may be
 //!   removed even where its flattened face turns by up to 90°. Both beyond
@@ -1956,9 +1956,10 @@ impl AdaptiveMesh {
     /// (found by the soak test, fine seed 8, gesture 77: a cluster of
     /// vertices within 0.01 of each other, where no move along the surface
     /// lengthened the edge either). Where every such flip would fold the
-    /// surface the edge stays (the same gesture has two steps of 45 that
-    /// leave one, each mended by a later step; splitting the edge to w at
-    /// its middle instead made collapses and splits undo each other).
+    /// surface the edge stays: two of that gesture's 45 steps leave one,
+    /// mended by a later step, and the same session's gesture 95 leaves one
+    /// after its last step. Splitting the edge to w at its middle instead
+    /// made collapses and splits undo each other.
     fn unlink(&mut self, c: u32) -> bool {
         let (a, b) = self.edge(c);
         let Some([_, _, x, y]) = self.quad(c) else { return false };
