@@ -62,17 +62,17 @@
 //!   sessions; alone with one other session, with the code before the
 //!   unlinking flip, the same sessions took at most 73 s and 171 µs (the
 //!   first gesture of a session, on the 80-face sphere).
-//! * Fine sphere, seeds 1 to 10, 100 gestures each: seeds 2 and 10 passed
-//!   every check after all their gestures (244 496 and 135 368 faces at
-//!   the end); seed 8 leaves an edge of 5.4·10⁻⁴ (below L_min/20) after
-//!   its gesture 95, a swirling pull, where the ends of the edge share a
-//!   third neighbour and no flip can take it away (the surface is valid:
-//!   closed, manifold, no crossing). Seeds 1 and 9 were stopped after 10
-//!   and 19 gestures. With the code before the unlinking flip (two sessions
-//!   beside each other), seeds 1 to 7 and 10 passed all their 800 gestures
-//!   (140 260 to 565 474 faces at the end, worst gesture 22 to 238 s, worst
-//!   36 to 133 µs per unit of work, no vertex held), and seed 8 failed at
-//!   its gesture 77 the same way, which the flip mends; seed 9 did not run.
+//! * Fine sphere, seeds 1 to 10, 100 gestures each: seeds 1, 2, 3, 4, 6,
+//!   7, 9 and 10 passed every check after all their 800 gestures (135 368
+//!   to 428 266 faces at the end, no vertex held; seeds 3, 4, 6 and 7, two
+//!   sessions beside each other: worst gesture 22 to 83 s, worst 28 to
+//!   35 µs per unit of work). Seed 8 leaves an edge of 5.4·10⁻⁴ (below
+//!   L_min/20) after its gesture 95, a swirling pull, where the ends of
+//!   the edge share a third neighbour and no flip can take it away (the
+//!   surface is valid: closed, manifold, no crossing). Seed 5 was stopped
+//!   after 79 gestures (all passed). With the code before the unlinking flip, seed 8
+//!   failed at its gesture 77 the same way, which the flip mends; seeds 1
+//!   to 7 and 10 passed all their gestures then too.
 //! * Longer sessions, with earlier code: coarse seed 3 passed 118 gestures
 //!   (377 256 faces; its gesture 86 held 1 098 vertices back), fine seed 3
 //!   passed 118 (427 414 faces); by then a gesture takes minutes.
