@@ -70,9 +70,9 @@
 //!   L_min/20) after its gesture 95, a swirling pull, where the ends of
 //!   the edge share a third neighbour and no flip can take it away (the
 //!   surface is valid: closed, manifold, no crossing). Seed 5 was stopped
-//!   after 79 gestures (all passed). With the code before the unlinking flip, seed 8
-//!   failed at its gesture 77 the same way, which the flip mends; seeds 1
-//!   to 7 and 10 passed all their gestures then too.
+//!   after 79 gestures (all passed). With the code before the unlinking
+//!   flip, seed 8 failed at its gesture 77 the same way, which the flip
+//!   mends; seeds 1 to 7 and 10 passed all their gestures then too.
 //! * Longer sessions, with earlier code: coarse seed 3 passed 118 gestures
 //!   (377 256 faces; its gesture 86 held 1 098 vertices back), fine seed 3
 //!   passed 118 (427 414 faces); by then a gesture takes minutes.
