@@ -78,12 +78,19 @@
 //!   the edge from an end to w is flipped, where the flip keeps the
 //!   surface valid, and the collapse is tried again. Beyond the survey;
 //!   found by the soak test (fine seed 8, gesture 77).
-//! * **relax** an end of an edge below L_min/20 that no collapse could
-//!   remove (a third common neighbour of its ends breaks the link
-//!   condition, and no flip would take it away): the vertex moves in the
-//!   state before the step, in its tangent plane, towards the middle of its
-//!   neighbours or away from the near one, and is deformed by the step again, where no face around it
-//!   turns by more than 60° or meets another. A vertex of valence 3 beside
+//! * **remove an end** of an edge below L_min/20 that no collapse or flip
+//!   could take away: the vertex goes and its ring is filled with the fan
+//!   of faces from one of its neighbours that leaves every vertex three
+//!   neighbours or more, its new edges within [L_min/20, L_max], the removed vertex
+//!   within L_max/20 of the new faces and every face clear of the others
+//!   (a vertex removal keeps the link condition where the collapse cannot).
+//!   Beyond the survey; found by the soak test (fine seed 8, gesture 95: a
+//!   swirl had crushed a cluster of vertices nearly onto a line).
+//! * **relax** an end of an edge below L_min/20 that none of these could
+//!   remove: the vertex moves in the state before the step, in its tangent
+//!   plane, towards the middle of its neighbours or away from the near one,
+//!   and is deformed by the step again, where no face around it turns by
+//!   more than 60° or meets another. A vertex of valence 3 beside
 //!   a tiny edge, lying within L_max/20 of its neighbours' plane, may be
 //!   removed even where its flattened face turns by up to 90°. Both beyond
 //!   the survey, both found by the soak test.
@@ -272,7 +279,8 @@ pub struct AdaptiveStats {
     pub moved: usize,
     /// Edges split.
     pub splits: usize,
-    /// Edges collapsed.
+    /// Edges collapsed (and the ends of tiny edges removed, a vertex each,
+    /// where no collapse could be made).
     pub collapses: usize,
     /// Edges flipped to remove slivers.
     pub flips: usize,
@@ -1588,7 +1596,9 @@ impl AdaptiveMesh {
     /// Collapses the too-short edges around `vs`; the ends of the edges below
     /// L_min/20 whose collapse every check refused go to `refused`, for
     /// another try once flips have reshaped their neighbourhood. Adds the
-    /// edges it flipped to let a tiny edge go ([`Self::unlink`]) to `flips`.
+    /// edges it flipped to let a tiny edge go ([`Self::unlink`]) to `flips`;
+    /// the number of collapses, the vertices removed ([`Self::remove_end`])
+    /// among them.
     fn decimate(&mut self, f: &dyn Deformation, vs: &[u32], refused: &mut Vec<u32>, flips: &mut usize) -> usize {
         let support = f.support();
         let mut queue = self.edges_around(vs);
@@ -1634,6 +1644,11 @@ impl AdaptiveMesh {
                     // (and left the faces of c alone): the edge again.
                     unlinks += 1;
                     queue.push(c);
+                } else if tiny && self.remove_end(c) {
+                    // Like a collapse: one vertex fewer, its faces refilled.
+                    collapses += 1;
+                    self.for_each_outgoing(a, |e| queue.push(e));
+                    self.for_each_outgoing(b, |e| queue.push(e));
                 } else if tiny {
                     refused.extend([a, b]);
                 }
@@ -1956,10 +1971,9 @@ impl AdaptiveMesh {
     /// (found by the soak test, fine seed 8, gesture 77: a cluster of
     /// vertices within 0.01 of each other, where no move along the surface
     /// lengthened the edge either). Where every such flip would fold the
-    /// surface the edge stays: two of that gesture's 45 steps leave one,
-    /// mended by a later step, and the same session's gesture 95 leaves one
-    /// after its last step. Splitting the edge to w at its middle instead
-    /// made collapses and splits undo each other.
+    /// surface, an end of the edge is removed instead ([`Self::remove_end`]).
+    /// Splitting the edge to w at its middle instead made collapses and
+    /// splits undo each other.
     fn unlink(&mut self, c: u32) -> bool {
         let (a, b) = self.edge(c);
         let Some([_, _, x, y]) = self.quad(c) else { return false };
@@ -1983,6 +1997,112 @@ impl AdaptiveMesh {
             }
         }
         false
+    }
+
+    /// For a tiny edge (a, b) that no collapse or flip could take away: removes one of its ends and fills the polygon of its
+    /// neighbours with a fan of faces from one of them (a vertex removal,
+    /// which keeps the link condition where the collapse into b cannot: the
+    /// fan's apex is a vertex whose diagonals do not exist yet). A fan is
+    /// made where its diagonals lie within [L_min/20, L_max], every vertex
+    /// keeps three neighbours or more, no new face has no area, the removed
+    /// vertex lies within L_max/20 of the new faces (the surface moves by
+    /// little more) and no new face meets another where it should not
+    /// (exact predicates); of the valid fans, the one whose smallest angle is
+    /// largest. The faces' turning is not checked: where this is needed the
+    /// faces around are degenerate and their normals mean nothing. Whether
+    /// one was removed. Beyond the survey (found by the soak test, fine
+    /// seed 8, gesture 95: a swirl had crushed a cluster of vertices nearly
+    /// onto a line, its faces degenerate).
+    fn remove_end(&mut self, c: u32) -> bool {
+        let (a, b) = self.edge(c);
+        [a, b].into_iter().any(|v| self.remove_vertex(v))
+    }
+
+    /// Removes vertex `v` and fills its ring with the best valid fan, as
+    /// [`Self::remove_end`] describes; whether it did.
+    fn remove_vertex(&mut self, v: u32) -> bool {
+        // Around v, face i is (v, ring[i], ring[i + 1]); its corner from
+        // ring[i] to ring[i + 1] has the twin outer[i].
+        let mut around: Vec<(u32, u32, u32)> = Vec::new();
+        self.for_each_outgoing(v, |e| {
+            let next = 3 * (e / 3) + (e % 3 + 1) % 3;
+            around.push((self.edge(e).1, e / 3, self.twin[next as usize]));
+        });
+        let n = around.len();
+        if n < 4 || around.iter().any(|&(_, _, o)| o == NONE) {
+            return false;
+        }
+        let ring: Vec<u32> = around.iter().map(|r| r.0).collect();
+        let valence: Vec<usize> = ring.iter().map(|&r| self.ring(r).len()).collect();
+        let (tiny, pv) = (self.params.edge_min / 20.0, self.pos[v as usize]);
+        let p = |r: u32| self.pos[r as usize];
+        let mut fans: Vec<(f64, Vec<[u32; 3]>)> = Vec::new();
+        for j in 0..n {
+            let apex = ring[j];
+            let apex_ring = self.ring(apex);
+            let diagonals_ok = (2..n - 1).map(|k| ring[(j + k) % n]).all(|r| {
+                let l = (p(r) - p(apex)).length();
+                !apex_ring.contains(&r) && (tiny..=self.params.edge_max).contains(&l)
+            });
+            // The apex's neighbours in the polygon lose v and gain nothing.
+            let ends_ok = valence[(j + 1) % n] > 3 && valence[(j + n - 1) % n] > 3;
+            if !diagonals_ok || !ends_ok {
+                continue;
+            }
+            let tris: Vec<[u32; 3]> = (1..n - 1).map(|k| [apex, ring[(j + k) % n], ring[(j + k + 1) % n]]).collect();
+            if tris.iter().any(|t| self.tri_normal(t.map(p)).length() == 0.0) {
+                continue;
+            }
+            let near = tris
+                .iter()
+                .map(|t| (spacewarp::tool::mesh::closest_on_triangle(pv, t.map(p)).0 - pv).length())
+                .fold(f64::INFINITY, f64::min);
+            // (NaN, from a triangle of almost no area, fails too.)
+            if near.is_nan() || near > self.params.edge_max / 20.0 {
+                continue;
+            }
+            let quality = tris.iter().map(|t| min_angle(t.map(p))).fold(f64::INFINITY, f64::min);
+            fans.push((quality, tris));
+        }
+        fans.sort_by(|x, y| y.0.total_cmp(&x.0));
+        let ids: Vec<u32> = around.iter().map(|r| r.1).collect();
+        let Some((_, tris)) = fans.into_iter().find(|(_, tris)| {
+            let new: Vec<(u32, [u32; 3], [DVec3; 3])> =
+                tris.iter().zip(&ids).map(|(t, &id)| (id, *t, t.map(|r| self.pos[r as usize]))).collect();
+            !self.faces_intersect(&new, &ids[n - 2..], (NONE, NONE))
+        }) else {
+            return false;
+        };
+        for &id in &ids[n - 2..] {
+            self.face_alive[id as usize] = false;
+        }
+        let mut half: FxHashMap<(u32, u32), u32> = FxHashMap::default();
+        for (t, &id) in tris.iter().zip(&ids) {
+            self.faces[id as usize] = *t;
+            for k in 0..3 {
+                half.insert((t[k], t[(k + 1) % 3]), 3 * id + k as u32);
+                self.vertex_face[t[k] as usize] = id;
+            }
+        }
+        // Each new edge's twin: the other new face's corner, or, on the
+        // polygon, the face outside it.
+        for (&(from, to), &e) in &half {
+            let t = match half.get(&(to, from)) {
+                Some(&t) => t,
+                None => ring.iter().position(|&r| r == from).map_or(NONE, |i| around[i].2),
+            };
+            self.twin[e as usize] = t;
+            if t != NONE {
+                self.twin[t as usize] = e;
+            }
+        }
+        self.vertex_alive[v as usize] = false;
+        self.vertex_face[v as usize] = NONE;
+        self.grid.remove(v, pv);
+        for r in ring {
+            self.note_long_around(r);
+        }
+        true
     }
 
     /// Flips the edge of corner `c`: faces (a, b, x) and (b, a, y) become
@@ -2150,22 +2270,20 @@ mod tests {
         assert!(short(&surface) >= params.edge_min / 20.0, "{}", short(&surface));
     }
 
-    /// A tiny edge whose ends share a third neighbour w (the edges between
-    /// the three bound no face: a small cap of seven faces inside them)
-    /// breaks the link condition; an edge from an end to w is flipped, and
-    /// then the tiny edge goes (found by the soak test, fine seed 8,
-    /// gesture 77).
-    #[test]
-    fn a_tiny_edge_whose_ends_share_a_third_neighbour_is_still_collapsed() {
+    /// A level-2 icosphere whose first face (a, b, w) holds a cap of seven
+    /// faces, its three inner vertices `up` above the face, with b moved to
+    /// `gap` from a: the tiny edge a–b, whose ends share w besides the two
+    /// vertices opposite it. Its surface and a, b.
+    fn capped_icosphere(up: f64, gap: f64, params: AdaptiveParams) -> (AdaptiveMesh, u32, u32) {
         let sphere = primitives::icosphere(1.0, 2);
         let mut pos = sphere.positions().to_vec();
         let mut faces = sphere.faces().to_vec();
         let [a, b, w] = faces[0];
         let [pa, pb, pw] = [a, b, w].map(|v| pos[v as usize]);
-        let up = (pb - pa).cross(pw - pa).normalize() * 0.05;
-        pos[b as usize] = pa + (pb - pa).normalize() * 0.02;
+        let lift = (pb - pa).cross(pw - pa).normalize() * up;
+        pos[b as usize] = pa + (pb - pa).normalize() * gap;
         // The cap's vertices above the face, placed by the face before b moved.
-        let at = |k: [f64; 3]| k[0] * pa + k[1] * pb + k[2] * pw + up;
+        let at = |k: [f64; 3]| k[0] * pa + k[1] * pb + k[2] * pw + lift;
         let n = pos.len() as u32;
         let (c1, c2, c3) = (n, n + 1, n + 2);
         let inner = [at([0.4, 0.4, 0.2]), at([0.2, 0.4, 0.4]), at([0.4, 0.2, 0.4])];
@@ -2174,23 +2292,60 @@ mod tests {
         faces.extend([[b, c2, c1], [b, w, c2], [w, c3, c2], [w, a, c3], [a, c1, c3], [c1, c2, c3]]);
         let mut mesh = Mesh::new(pos, faces).unwrap();
         mesh.recompute_normals();
-        let params = AdaptiveParams::new(1.0);
-        let mut surface = AdaptiveMesh::new(&mesh, params).unwrap();
-        let tiny = params.edge_min / 20.0;
-        let shared = |s: &AdaptiveMesh| s.ring(a).into_iter().filter(|v| s.ring(b).contains(v)).count();
-        assert!((surface.pos[a as usize] - surface.pos[b as usize]).length() < tiny);
-        assert_eq!(shared(&surface), 3, "w besides the two opposite vertices");
-        // A support on the far side: only the tiny edge is wanted.
+        let surface = AdaptiveMesh::new(&mesh, params).unwrap();
+        let shared = surface.ring(a).into_iter().filter(|v| surface.ring(b).contains(v)).count();
+        assert!((surface.pos[a as usize] - surface.pos[b as usize]).length() < params.edge_min / 20.0);
+        assert_eq!(shared, 3, "w besides the two opposite vertices");
+        (surface, a, b)
+    }
+
+    /// Decimates around a and b with a support on the far side (only the tiny
+    /// edge is wanted) and checks that the edge went and the surface is a
+    /// closed manifold with no crossing and no edge below L_min/20: the
+    /// collapses and flips made.
+    fn decimate_the_tiny_edge(surface: &mut AdaptiveMesh, a: u32, b: u32) -> (usize, usize) {
         let far = Still(Aabb::cube(-surface.pos[a as usize], 0.2));
         let (mut refused, mut flips) = (Vec::new(), 0);
-        assert_eq!(surface.decimate(&far, &[a, b], &mut refused, &mut flips), 1);
-        assert_eq!(flips, 1);
+        let collapses = surface.decimate(&far, &[a, b], &mut refused, &mut flips);
         assert!(refused.is_empty());
         assert!(!(surface.vertex_alive[a as usize] && surface.vertex_alive[b as usize]));
         let out = surface.to_mesh();
         assert!(out.topology().is_closed() && out.topology().is_manifold(&out));
         assert_eq!(measure::self_intersections(&out), 0);
+        let tiny = surface.params.edge_min / 20.0;
         assert!(surface.edge_lengths(None).into_iter().all(|l| l >= tiny));
+        (collapses, flips)
+    }
+
+    /// A tiny edge whose ends share a third neighbour w (the edges between
+    /// the three bound no face: a small cap of seven faces inside them)
+    /// breaks the link condition; an edge from an end to w is flipped, and
+    /// then the tiny edge goes (found by the soak test, fine seed 8,
+    /// gesture 77).
+    #[test]
+    fn a_tiny_edge_whose_ends_share_a_third_neighbour_is_still_collapsed() {
+        let (mut surface, a, b) = capped_icosphere(0.05, 0.02, AdaptiveParams::new(1.0));
+        assert_eq!(decimate_the_tiny_edge(&mut surface, a, b), (1, 1));
+    }
+
+    /// Where no flip from an end of such an edge to w passes its checks (here
+    /// the cap stands 0.4 high over a face of edges near 0.3), an end of the
+    /// tiny edge is removed and its ring filled with a fan of faces (found by
+    /// the soak test, fine seed 8, gesture 95).
+    #[test]
+    fn a_tiny_edge_that_no_flip_unlinks_loses_an_end() {
+        let (mut surface, a, b) = capped_icosphere(0.4, 0.005, AdaptiveParams::new(1.0));
+        let mut c = None;
+        surface.for_each_outgoing(a, |e| {
+            if surface.edge(e).1 == b {
+                c = Some(e);
+            }
+        });
+        assert!(!surface.clone().unlink(c.unwrap()), "no unlinking flip");
+        let (faces, vertices) = (surface.face_count(), surface.vertex_alive.iter().filter(|&&v| v).count());
+        assert_eq!(decimate_the_tiny_edge(&mut surface, a, b), (1, 0));
+        assert_eq!(surface.face_count(), faces - 2);
+        assert_eq!(surface.vertex_alive.iter().filter(|&&v| v).count(), vertices - 1);
     }
 
     /// A tiny edge around a vertex of the step's work (a split's new vertex

@@ -79,6 +79,7 @@
 
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
+use spacewarp::tool::mesh::closest_on_triangle;
 use spacewarp::Deformation;
 use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};
 use spacewarp_mesh::{measure, primitives};
@@ -434,8 +435,8 @@ fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
             // corner of one to the other (≥ the true distance).
             let gap = tf
                 .iter()
-                .map(|&p| point_triangle_distance(p, tg))
-                .chain(tg.iter().map(|&p| point_triangle_distance(p, tf)))
+                .map(|&p| (closest_on_triangle(p, tg).0 - p).length())
+                .chain(tg.iter().map(|&p| (closest_on_triangle(p, tf).0 - p).length()))
                 .fold(f64::INFINITY, f64::min);
             eprintln!(
                 "  pair {f} {g}: {shared} shared; apart by at most {gap:.2e} before; before: {} | {}; moved by {:.4}",
@@ -448,29 +449,5 @@ fn describe_pairs(mesh: &spacewarp_mesh::Mesh, step: &dyn Deformation) {
             );
             shown += 1;
         }
-    }
-}
-
-/// The distance from `p` to the closed triangle `t` (its nearest point by
-/// the regions of the triangle's vertices, edges and face).
-fn point_triangle_distance(p: DVec3, t: [DVec3; 3]) -> f64 {
-    let [a, b, c] = t;
-    let n = (b - a).cross(c - a);
-    let segment = |u: DVec3, v: DVec3| {
-        let d = v - u;
-        let s = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
-        (p - (u + d * s)).length()
-    };
-    let edges = segment(a, b).min(segment(b, c)).min(segment(c, a));
-    if n.length_squared() == 0.0 {
-        return edges;
-    }
-    // Inside the prism over the face: the distance to its plane.
-    let q = p - n * ((p - a).dot(n) / n.length_squared());
-    let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= 0.0);
-    if inside {
-        (p - q).length()
-    } else {
-        edges
     }
 }

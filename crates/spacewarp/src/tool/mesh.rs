@@ -17,9 +17,12 @@ use std::collections::HashMap;
 
 /// The closest feature of a triangle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Feature {
+pub enum Feature {
+    /// The corner of that index.
     Vertex(usize),
+    /// The edge from the corner of that index to the next.
     Edge(usize),
+    /// The inside of the face.
     Face,
 }
 
@@ -46,8 +49,11 @@ impl PointDistance for Tri {
     }
 }
 
-/// The point of triangle `t` closest to `p`, and the feature it lies on.
-pub(crate) fn closest_on_triangle(p: DVec3, t: [DVec3; 3]) -> (DVec3, Feature) {
+/// The point of triangle `t` closest to `p`, and the feature it lies on
+/// (by the Voronoi regions of its corners, edges and face; not finite for
+/// some points and a triangle of no area).
+#[must_use]
+pub fn closest_on_triangle(p: DVec3, t: [DVec3; 3]) -> (DVec3, Feature) {
     let [a, b, c] = t;
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
