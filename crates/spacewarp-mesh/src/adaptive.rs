@@ -78,14 +78,16 @@
 //!   the edge from an end to w is flipped, where the flip keeps the
 //!   surface valid, and the collapse is tried again. Beyond the survey;
 //!   found by the soak test (fine seed 8, gesture 77).
-//! * **remove an end** of an edge below L_min/20 that no collapse or flip
-//!   could take away: the vertex goes and its ring is filled with the fan
+//! * **remove an end** of an edge below L_min/20 (or the shortest of a
+//!   degenerate face) whose ends share a third neighbour, where no flip
+//!   could unlink it: the vertex goes and its ring is filled with the fan
 //!   of faces from one of its neighbours that leaves every vertex three
-//!   neighbours or more, its new edges within [L_min/20, L_max], the removed vertex
-//!   within L_max/20 of the new faces and every face clear of the others
-//!   (a vertex removal keeps the link condition where the collapse cannot).
-//!   Beyond the survey; found by the soak test (fine seed 8, gesture 95: a
-//!   swirl had crushed a cluster of vertices nearly onto a line).
+//!   neighbours or more, its new edges within [L_min/20, L_max], the
+//!   removed vertex within L_max/20 of the new faces and every face clear
+//!   of the others (a vertex removal keeps the link condition where the
+//!   collapse cannot). Beyond the survey; found by the soak test (fine
+//!   seed 8, gesture 95: a swirl had crushed a cluster of vertices nearly
+//!   onto a line).
 //! * **relax** an end of an edge below L_min/20 that none of these could
 //!   remove: the vertex moves in the state before the step, in its tangent
 //!   plane, towards the middle of its neighbours or away from the near one,
@@ -1999,23 +2001,32 @@ impl AdaptiveMesh {
         false
     }
 
-    /// For a tiny edge (a, b) that no collapse or flip could take away: removes one of its ends and fills the polygon of its
-    /// neighbours with a fan of faces from one of them (a vertex removal,
-    /// which keeps the link condition where the collapse into b cannot: the
-    /// fan's apex is a vertex whose diagonals do not exist yet). A fan is
-    /// made where its diagonals lie within [L_min/20, L_max], every vertex
-    /// keeps three neighbours or more, no new face has no area, the removed
-    /// vertex lies within L_max/20 of the new faces (the surface moves by
-    /// little more) and no new face meets another where it should not
-    /// (exact predicates); of the valid fans, the one whose smallest angle is
-    /// largest. The faces' turning is not checked: where this is needed the
-    /// faces around are degenerate and their normals mean nothing. Whether
-    /// one was removed. Beyond the survey (found by the soak test, fine
-    /// seed 8, gesture 95: a swirl had crushed a cluster of vertices nearly
-    /// onto a line, its faces degenerate).
+    /// For an edge (a, b) below L_min/20, or the shortest of a degenerate
+    /// face, whose ends share a neighbour besides the two vertices opposite
+    /// it (the link condition refuses its
+    /// collapse), where no flip takes that neighbour away ([`Self::unlink`]):
+    /// removes one of its ends and fills the polygon of its neighbours with
+    /// a fan of faces from one of them (a vertex removal, which keeps the
+    /// link condition where the collapse cannot: the fan's apex is a vertex
+    /// whose diagonals do not exist yet). A fan is made where its diagonals
+    /// lie within [L_min/20, L_max], every vertex keeps three neighbours or
+    /// more, no new face has no area, the removed vertex lies within
+    /// L_max/20 of the new faces (the surface moves by little more) and no
+    /// new face meets another where it should not (exact predicates); of
+    /// the valid fans, the one whose smallest angle is largest. The faces'
+    /// turning is not checked: where this is needed the faces around are
+    /// degenerate and their normals mean nothing. Whether one was removed.
+    /// Beyond the survey (found by the soak test, fine seed 8, gesture 95: a
+    /// swirl had crushed a cluster of vertices nearly onto a line). Where
+    /// the link condition holds this is not tried: where an earlier version
+    /// made removals there too, vertices of valence 20 and more stood
+    /// around the refused edges, and fine seed 6 failed at its gesture 71.
     fn remove_end(&mut self, c: u32) -> bool {
         let (a, b) = self.edge(c);
-        [a, b].into_iter().any(|v| self.remove_vertex(v))
+        let Some([_, _, x, y]) = self.quad(c) else { return false };
+        let rb = self.ring(b);
+        let linked = self.ring(a).into_iter().any(|w| w != x && w != y && rb.contains(&w));
+        linked && [a, b].into_iter().any(|v| self.remove_vertex(v))
     }
 
     /// Removes vertex `v` and fills its ring with the best valid fan, as

@@ -50,8 +50,10 @@
 //! there are held back short of their move); tiny edges whose ends share a
 //! third neighbour, which the link condition keeps (an edge from an end to
 //! that neighbour is flipped first, where the flip is valid: fine seed 8,
-//! gesture 77). Where no such flip is valid the tiny edge stays (fine
-//! seed 8, gesture 95, below): the next thing to mend.
+//! gesture 77); and tiny edges that no collapse or flip can take away, in
+//! a cluster of vertices that a swirl crushed nearly onto a line (fine seed
+//! 8, gesture 95: an end of the edge is removed and its ring filled with a
+//! fan of faces; the dumped gesture's replay passes every check since).
 //!
 //! Figures (2-core AMD EPYC, one thread per session):
 //! * Coarse sphere, seeds 1 to 20, 50 gestures each: all 1 000 gestures
