@@ -2003,9 +2003,8 @@ impl AdaptiveMesh {
 
     /// For an edge (a, b) below L_min/20, or the shortest of a degenerate
     /// face, whose ends share a neighbour besides the two vertices opposite
-    /// it (the link condition refuses its
-    /// collapse), where no flip takes that neighbour away ([`Self::unlink`]):
-    /// removes one of its ends and fills the polygon of its neighbours with
+    /// it (the link condition refuses its collapse), where no flip takes
+    /// that neighbour away ([`Self::unlink`]): removes one of its ends and fills the polygon of its neighbours with
     /// a fan of faces from one of them (a vertex removal, which keeps the
     /// link condition where the collapse cannot: the fan's apex is a vertex
     /// whose diagonals do not exist yet). A fan is made where its diagonals
@@ -2032,8 +2031,9 @@ impl AdaptiveMesh {
     /// Removes vertex `v` and fills its ring with the best valid fan, as
     /// [`Self::remove_end`] describes; whether it did.
     fn remove_vertex(&mut self, v: u32) -> bool {
-        // Around v, face i is (v, ring[i], ring[i + 1]); its corner from
-        // ring[i] to ring[i + 1] has the twin outer[i].
+        // Around v, face i is (v, ring[i], ring[i + 1]): around[i] holds
+        // ring[i], that face, and the twin of its corner from ring[i] to
+        // ring[i + 1] (in the face outside the polygon).
         let mut around: Vec<(u32, u32, u32)> = Vec::new();
         self.for_each_outgoing(v, |e| {
             let next = 3 * (e / 3) + (e % 3 + 1) % 3;

@@ -55,26 +55,24 @@
 //! 8, gesture 95: an end of the edge is removed and its ring filled with a
 //! fan of faces; the dumped gesture's replay passes every check since).
 //!
-//! Figures (2-core AMD EPYC, one thread per session):
+//! Figures (2-core AMD EPYC, one thread per session, two sessions and CI
+//! or a fuzz run beside each other, so the times are inflated):
 //! * Coarse sphere, seeds 1 to 20, 50 gestures each: all 1 000 gestures
-//!   passed every check (13 662 to 140 584 faces at the sessions' ends;
-//!   2 gestures held 5 426 vertices back, 51 moves were redone, none
-//!   relaxed). Worst gesture 133 s and worst 132 µs per vertex moved or
-//!   edge split, collapsed or flipped, beside CI and two to three other
-//!   sessions; alone with one other session, with the code before the
-//!   unlinking flip, the same sessions took at most 73 s and 171 µs (the
-//!   first gesture of a session, on the 80-face sphere).
-//! * Fine sphere, seeds 1 to 10, 100 gestures each: seeds 1, 2, 3, 4, 6,
-//!   7, 9 and 10 passed every check after all their 800 gestures (135 368
-//!   to 428 266 faces at the end, no vertex held; seeds 3, 4, 6 and 7, two
-//!   sessions beside each other: worst gesture 22 to 83 s, worst 28 to
-//!   35 µs per unit of work). Seed 8 leaves an edge of 5.4·10⁻⁴ (below
-//!   L_min/20) after its gesture 95, a swirling pull, where the ends of
-//!   the edge share a third neighbour and no flip can take it away (the
-//!   surface is valid: closed, manifold, no crossing). Seed 5 was stopped
-//!   after 79 gestures (all passed). With the code before the unlinking
-//!   flip, seed 8 failed at its gesture 77 the same way, which the flip
-//!   mends; seeds 1 to 7 and 10 passed all their gestures then too.
+//!   passed every check (13 662 to 121 334 faces at the sessions' ends;
+//!   1 gesture held 131 vertices back, 29 moves were redone, none relaxed;
+//!   worst gesture 107 s, worst 122 µs per vertex moved or edge split,
+//!   collapsed or flipped).
+//! * Fine sphere, seeds 1 to 10, 100 gestures each. With the vertex
+//!   removal: seeds 6, 7 and 8 passed every check after all their 300
+//!   gestures (236 678 to 344 522 faces at the end, no vertex held; worst
+//!   gesture 245 s, worst 106 µs per unit of work), and seed 9 its first
+//!   71. With the code before it: seeds 1 to 7, 9 and 10 passed all
+//!   theirs (135 368 to 554 438 faces at the end; seed 5, beside one other
+//!   session: worst gesture 188 s, worst 72 µs per unit of work), and
+//!   seed 8 left an edge of 5.4·10⁻⁴ (below L_min/20) after its gesture
+//!   95, which the removal mends in the gesture's replay. The removal
+//!   changes a session's course from its first use on (seed 8's from
+//!   gesture 25), so each seed is a new sample.
 //! * Longer sessions, with earlier code: coarse seed 3 passed 118 gestures
 //!   (377 256 faces; its gesture 86 held 1 098 vertices back), fine seed 3
 //!   passed 118 (427 414 faces); by then a gesture takes minutes.
