@@ -63,8 +63,8 @@
 //!   worst gesture 107 s, worst 122 µs per vertex moved or edge split,
 //!   collapsed or flipped).
 //! * Fine sphere, seeds 1 to 10, 100 gestures each. With the vertex
-//!   removal: seeds 6, 7 and 8 passed every check after all their 300
-//!   gestures (236 678 to 344 522 faces at the end, no vertex held; worst
+//!   removal: seeds 6, 7, 8 and 10 passed every check after all their 400
+//!   gestures (135 368 to 344 522 faces at the end, no vertex held; worst
 //!   gesture 245 s, worst 106 µs per unit of work), and seed 9 its first
 //!   71. With the code before it: seeds 1 to 7, 9 and 10 passed all
 //!   theirs (135 368 to 554 438 faces at the end; seed 5, beside one other
