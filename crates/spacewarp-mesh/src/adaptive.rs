@@ -1978,11 +1978,8 @@ impl AdaptiveMesh {
     /// splits undo each other.
     fn unlink(&mut self, c: u32) -> bool {
         let (a, b) = self.edge(c);
-        let Some([_, _, x, y]) = self.quad(c) else { return false };
-        let rb = self.ring(b);
-        let shared: Vec<u32> = self.ring(a).into_iter().filter(|w| *w != x && *w != y && rb.contains(w)).collect();
         let tiny = self.params.edge_min / 20.0;
-        for w in shared {
+        for w in self.third_neighbours(c) {
             for v in [a, b] {
                 let mut corner = None;
                 self.for_each_outgoing(v, |e| {
@@ -2022,10 +2019,17 @@ impl AdaptiveMesh {
     /// around the refused edges, and fine seed 6 failed at its gesture 71.
     fn remove_end(&mut self, c: u32) -> bool {
         let (a, b) = self.edge(c);
-        let Some([_, _, x, y]) = self.quad(c) else { return false };
+        !self.third_neighbours(c).is_empty() && [a, b].into_iter().any(|v| self.remove_vertex(v))
+    }
+
+    /// The neighbours that the ends of the edge of corner `c` share besides
+    /// the two vertices opposite it (none where the link condition holds;
+    /// none on a border edge).
+    fn third_neighbours(&self, c: u32) -> Vec<u32> {
+        let (a, b) = self.edge(c);
+        let Some([_, _, x, y]) = self.quad(c) else { return Vec::new() };
         let rb = self.ring(b);
-        let linked = self.ring(a).into_iter().any(|w| w != x && w != y && rb.contains(&w));
-        linked && [a, b].into_iter().any(|v| self.remove_vertex(v))
+        self.ring(a).into_iter().filter(|w| *w != x && *w != y && rb.contains(w)).collect()
     }
 
     /// Removes vertex `v` and fills its ring with the best valid fan, as
