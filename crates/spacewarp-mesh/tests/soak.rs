@@ -55,24 +55,21 @@
 //! 8, gesture 95: an end of the edge is removed and its ring filled with a
 //! fan of faces; the dumped gesture's replay passes every check since).
 //!
-//! Figures (2-core AMD EPYC, one thread per session, two sessions and CI
-//! or a fuzz run beside each other, so the times are inflated):
+//! Figures (2-core AMD EPYC, one thread per session, two sessions, and at
+//! times CI or a fuzz run, beside each other, so the times are inflated):
 //! * Coarse sphere, seeds 1 to 20, 50 gestures each: all 1 000 gestures
 //!   passed every check (13 662 to 121 334 faces at the sessions' ends;
 //!   1 gesture held 131 vertices back, 29 moves were redone, none relaxed;
 //!   worst gesture 107 s, worst 122 µs per vertex moved or edge split,
 //!   collapsed or flipped).
-//! * Fine sphere, seeds 1 to 10, 100 gestures each. With the vertex
-//!   removal: seeds 6, 7, 8 and 10 passed every check after all their 400
-//!   gestures (135 368 to 344 522 faces at the end, no vertex held; worst
-//!   gesture 245 s, worst 106 µs per unit of work), and seed 9 its first
-//!   71. With the code before it: seeds 1 to 7, 9 and 10 passed all
-//!   theirs (135 368 to 554 438 faces at the end; seed 5, beside one other
-//!   session: worst gesture 188 s, worst 72 µs per unit of work), and
-//!   seed 8 left an edge of 5.4·10⁻⁴ (below L_min/20) after its gesture
-//!   95, which the removal mends in the gesture's replay. The removal
-//!   changes a session's course from its first use on (seed 8's from
-//!   gesture 25), so each seed is a new sample.
+//! * Fine sphere, seeds 1 to 10, 100 gestures each: all 1 000 gestures
+//!   passed every check (135 368 to 551 900 faces at the sessions' ends;
+//!   1 gesture, of seed 4, held 576 vertices back; worst gesture 250 s, of
+//!   seed 5 past 5·10⁵ faces; worst 106 µs per unit of work, of seed 7).
+//!   Before the vertex removal, seed 8 left an edge of 5.4·10⁻⁴ (below
+//!   L_min/20) after its gesture 95; the removal changes a session's course
+//!   from its first use on (seed 8's from gesture 25), so every seed was
+//!   run again with it.
 //! * Longer sessions, with earlier code: coarse seed 3 passed 118 gestures
 //!   (377 256 faces; its gesture 86 held 1 098 vertices back), fine seed 3
 //!   passed 118 (427 414 faces); by then a gesture takes minutes.
