@@ -13,7 +13,10 @@ const QUICK: Duration = Duration::from_secs(2);
 fn refused_quickly<T: std::fmt::Debug, E: std::fmt::Display>(f: impl FnOnce() -> Result<T, E>, expect: &str) {
     let t = Instant::now();
     let err = f().expect_err("must be refused").to_string();
-    assert!(t.elapsed() < QUICK, "took {:?}: {err}", t.elapsed());
+    let took = t.elapsed();
+    // With --nocapture: the measured time of each refusal.
+    eprintln!("refused in {took:?}: {err}");
+    assert!(took < QUICK, "took {took:?}: {err}");
     assert!(err.contains(expect), "`{err}` does not mention `{expect}`");
 }
 
@@ -53,6 +56,11 @@ fn recipes_asking_for_too_much() {
             build("[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0, 0, 0], radius = 0.5 }\nmotion = { translate = [0.1, 0, 0] }\nsteps = 1000000000\n")
         },
         "deform[0].steps",
+    );
+    // 2⁴⁰ control points, every axis valid alone: refused for the total.
+    refused_quickly(
+        || build("[[deform]]\nkind = \"ffd\"\nbasis = \"bspline\"\ncontrol_points = [16384, 16384, 4096]\n"),
+        "too large",
     );
     refused_quickly(
         || build("[[deform]]\nkind = \"ffd\"\nbasis = \"bspline\"\ncontrol_points = [1048576, 1048576, 2]\n"),

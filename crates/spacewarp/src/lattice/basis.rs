@@ -39,8 +39,11 @@ impl Basis {
     ///
     /// # Errors
     /// Too few or too many control points for the basis, or a degree out of range;
-    /// the field is `control_points[axis]` or `degree`.
+    /// the field is `control_points[axis]` or `degree`. A lattice of more than
+    /// [`super::ffd::MAX_CONTROL_POINTS`] in all is refused (field
+    /// `control_points`) before any axis's knots are made.
     pub fn axes(self, counts: [usize; 3]) -> Result<[AxisBasis; 3], ParamError> {
+        super::ffd::checked_total(counts)?;
         let make = |axis: usize| {
             match self {
                 Self::Bernstein => AxisBasis::bernstein(counts[axis]),

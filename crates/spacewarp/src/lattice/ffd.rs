@@ -154,6 +154,17 @@ pub(crate) fn in_unit_cube(u: DVec3) -> bool {
 /// larger ones are refused rather than exhausting memory.
 pub const MAX_CONTROL_POINTS: usize = 1 << 22;
 
+/// The number of control points of a lattice of `counts`, if at most
+/// [`MAX_CONTROL_POINTS`].
+pub(crate) fn checked_total([a, b, c]: [usize; 3]) -> Result<usize, ParamError> {
+    a.checked_mul(b).and_then(|x| x.checked_mul(c)).filter(|&n| n <= MAX_CONTROL_POINTS).ok_or_else(|| {
+        ParamError::invalid(
+            "control_points",
+            format!("a lattice of {a}×{b}×{c} control points is too large (at most {MAX_CONTROL_POINTS})"),
+        )
+    })
+}
+
 /// A validated free-form deformation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ffd {
@@ -317,13 +328,7 @@ impl Ffd {
 
     /// The number of control points, if at most [`MAX_CONTROL_POINTS`].
     fn checked_count(bases: &[AxisBasis; 3]) -> Result<usize, ParamError> {
-        let [a, b, c] = bases.each_ref().map(AxisBasis::count);
-        a.checked_mul(b).and_then(|x| x.checked_mul(c)).filter(|&n| n <= MAX_CONTROL_POINTS).ok_or_else(|| {
-            ParamError::invalid(
-                "control_points",
-                format!("a lattice of {a}×{b}×{c} control points is too large (at most {MAX_CONTROL_POINTS})"),
-            )
-        })
+        checked_total(bases.each_ref().map(AxisBasis::count))
     }
 
     fn rest_local(bases: &[AxisBasis; 3]) -> Vec<DVec3> {
