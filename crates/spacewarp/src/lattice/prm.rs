@@ -71,7 +71,6 @@ impl Default for Prm {
     }
 }
 
-/// The largest lattice a `.prm` may declare (control points in all).
 /// The largest lattice a `.prm` file may describe: 2^18 control points, far
 /// beyond what PyGeM's own FFD evaluates in reasonable time, and small enough
 /// that a short file claiming a huge lattice allocates little.
