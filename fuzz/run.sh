@@ -21,9 +21,11 @@ targets=(obj ply stl off glb xyz las recipe prm)
 # Some targets only: fuzz/run.sh SECONDS ply stl
 if [ $# -gt 1 ]; then targets=("${@:2}"); fi
 # A recipe may legitimately simulate: the skeleton example's 13 frames take
-# 0.8 s natively and several seconds under the sanitizers, twice (its handles
-# show the simulated bones): 20 s is the recipe target's hang limit, 1 s every
-# other's.
+# 0.8 s natively and 10 to 30 s under the sanitizers (27 s beside a CI run),
+# twice (its handles show the simulated bones). 20 s is the recipe target's
+# hang limit, 1 s every other's; a timeout counts only if its input is still
+# over the limit when timed alone (below), and libFuzzer's slow-unit-* reports
+# (inputs over 10 s) are not counted.
 limit() { if [ "$1" = recipe ]; then echo 20; else echo 1; fi; }
 # The las crate's writer closes itself in Drop and panics when that fails, so
 # spacewarp_mesh::stream leaks it on an error path (by design, one writer per

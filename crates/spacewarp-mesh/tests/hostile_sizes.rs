@@ -86,3 +86,26 @@ fn recipes_asking_for_too_much() {
         "deform[0].constraints",
     );
 }
+
+/// The skeleton example with `substeps`, `frame` and `cell` set.
+fn skeleton(substeps: u64, frame: u64, cell: f64) -> String {
+    let path = format!("{}/../../examples/recipes/skeleton.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(path).unwrap();
+    let set = |text: String, key: &str, value: String| {
+        let at = text.find(&format!("\n{key} = ")).unwrap_or_else(|| panic!("{key} is in the example")) + 1;
+        let end = at + text[at..].find('\n').unwrap();
+        format!("{}{key} = {value}{}", &text[..at], &text[end..])
+    };
+    let text = set(text, "substeps", substeps.to_string());
+    let text = set(text, "frame", frame.to_string());
+    set(text, "cell", cell.to_string())
+}
+
+#[test]
+fn a_skeleton_simulation_asking_for_too_much() {
+    // The example as it is builds: the edits below are what is refused.
+    build(&skeleton(4, 13, 0.15)).unwrap();
+    refused_quickly(|| build(&skeleton(1_000_000_000, 13, 0.15)), "deform[0].substeps");
+    // 10⁴ frames of a lattice near 10⁵ nodes would keep 10⁹ positions (24 GB).
+    refused_quickly(|| build(&skeleton(1, 10_000, 0.033)), "deform[0].frame");
+}

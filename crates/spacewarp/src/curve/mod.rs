@@ -722,4 +722,6 @@ pub(crate) mod spec;
 pub use axial::{minimal_rotation, Axial, FrameMethod};
 pub use blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
 pub use chang_rockwood::{ChangRockwood, KnotFrame, Recursion, MAX_KNOTS};
-pub use skeleton::{Animation, Bone, Material, SkeletonFrames, SkeletonLattice, MAX_NODES};
+pub use skeleton::{
+    Animation, Bone, Material, SkeletonFrames, SkeletonLattice, MAX_KEPT_POSITIONS, MAX_NODES, MAX_NODE_SUBSTEPS,
+};

@@ -37,6 +37,17 @@ use std::sync::Arc;
 /// The most lattice nodes.
 pub const MAX_NODES: usize = 100_000;
 
+/// The most node positions an [`Animation`] keeps, nodes × (frames + 1):
+/// 2^24, 400 MB. Longer animations of large lattices are refused rather than
+/// exhausting memory.
+pub const MAX_KEPT_POSITIONS: usize = 1 << 24;
+
+/// The most node substeps a simulation makes, nodes × frames × substeps:
+/// 2^27. Each is a share of one conjugate-gradient solve: the 1 300 nodes of
+/// `examples/recipes/skeleton.toml` take about 5 µs per node substep on one
+/// core, so the bound is about ten minutes there.
+pub const MAX_NODE_SUBSTEPS: usize = 1 << 27;
+
 /// A bone of the rest skeleton: a segment.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bone {
@@ -327,11 +338,37 @@ impl SkeletonLattice {
     /// `substeps`, from rest; the bound nodes move linearly between poses.
     ///
     /// # Errors
-    /// dt ≤ 0 (`time_step`), no substep (`substeps`), a bad pose (`poses[k]…`).
+    /// dt ≤ 0 (`time_step`), no substep (`substeps`), a bad pose (`poses[k]…`),
+    /// more frames than [`MAX_KEPT_POSITIONS`] allows for this lattice
+    /// (`frame`), or more work than [`MAX_NODE_SUBSTEPS`] (`substeps`): both
+    /// are checked before any work is done.
     pub fn simulate(self, poses: &[Vec<Affine>], dt: f64, substeps: usize) -> Result<Animation, ParamError> {
         let dt = crate::error::positive("time_step", dt)?;
         if substeps == 0 {
             return Err(ParamError::out_of_range("substeps", 0.0, "at least 1"));
+        }
+        let (nodes, frames) = (self.rest.len(), poses.len());
+        if nodes.saturating_mul(frames + 1) > MAX_KEPT_POSITIONS {
+            return Err(ParamError::out_of_range(
+                "frame",
+                frames as f64,
+                format!(
+                    "at most {} frames for a lattice of {nodes} nodes (an animation keeps at most \
+                     {MAX_KEPT_POSITIONS} node positions: use a larger cell or fewer frames)",
+                    MAX_KEPT_POSITIONS / nodes.max(1) - 1
+                ),
+            ));
+        }
+        if nodes.saturating_mul(frames).saturating_mul(substeps) > MAX_NODE_SUBSTEPS {
+            return Err(ParamError::out_of_range(
+                "substeps",
+                substeps as f64,
+                format!(
+                    "at most {} substeps for {frames} frames of {nodes} nodes (a simulation makes at most \
+                     {MAX_NODE_SUBSTEPS} node substeps: use fewer substeps or frames, or a larger cell)",
+                    MAX_NODE_SUBSTEPS / nodes.saturating_mul(frames).max(1)
+                ),
+            ));
         }
         for (k, p) in poses.iter().enumerate() {
             self.check_pose(p, &format!("poses[{k}]"))?;
@@ -801,6 +838,11 @@ mod tests {
         let l = SkeletonLattice::new(&b, bounds, 0.25, 0.1, m).unwrap();
         assert_eq!(l.clone().simulate(&[vec![]], 0.1, 1).unwrap_err().field(), "poses[0]");
         assert_eq!(l.clone().simulate(&[], 0.0, 1).unwrap_err().field(), "time_step");
+        // Work and memory bounds, checked before any step.
+        let rest = vec![Affine::IDENTITY];
+        assert_eq!(l.clone().simulate(&[rest.clone(), rest.clone()], 0.1, usize::MAX).unwrap_err().field(), "substeps");
+        let long = vec![rest; MAX_KEPT_POSITIONS / l.rest().len()];
+        assert_eq!(l.clone().simulate(&long, 0.1, 1).unwrap_err().field(), "frame");
         let squash = vec![Affine { linear: DMat3::from_diagonal(DVec3::splat(2.0)), translation: DVec3::ZERO }];
         assert_eq!(l.simulate(&[squash], 0.1, 1).unwrap_err().field(), "poses[0][0]");
     }
