@@ -2001,10 +2001,11 @@ impl AdaptiveMesh {
     /// For an edge (a, b) below L_min/20, or the shortest of a degenerate
     /// face, whose ends share a neighbour besides the two vertices opposite
     /// it (the link condition refuses its collapse), where no flip takes
-    /// that neighbour away ([`Self::unlink`]): removes one of its ends and fills the polygon of its neighbours with
-    /// a fan of faces from one of them (a vertex removal, which keeps the
-    /// link condition where the collapse cannot: the fan's apex is a vertex
-    /// whose diagonals do not exist yet). A fan is made where its diagonals
+    /// that neighbour away ([`Self::unlink`]): removes one of its ends and
+    /// fills the polygon of its neighbours with a fan of faces from one of
+    /// them (a vertex removal, which keeps the link condition where the
+    /// collapse cannot: the fan's apex is a vertex whose diagonals do not
+    /// exist yet). A fan is made where its diagonals
     /// lie within [L_min/20, L_max], every vertex keeps three neighbours or
     /// more, no new face has no area, the removed vertex lies within
     /// L_max/20 of the new faces (the surface moves by little more) and no
