@@ -2,17 +2,25 @@
 # Builds the Blender extension: the spacewarp wheel (maturin, abi3 for
 # CPython >= 3.11) bundled with the add-on into blender/dist/spacewarp-<version>.zip,
 # installable by Edit > Preferences > Get Extensions > Install from Disk.
+# SPACEWARP_WHEEL=PATH bundles that wheel instead of building one (test.sh
+# passes the one it built and tested).
 set -euo pipefail
 PYTHON="$(command -v "${PYTHON:-python3}" || echo "${PYTHON:-python3}")"
 case "$PYTHON" in /*) ;; *) PYTHON="$PWD/$PYTHON" ;; esac
 cd "$(dirname "$0")/.."
-if ! "$PYTHON" -m maturin --version >/dev/null 2>&1; then
-    echo "maturin is needed: $PYTHON -m pip install maturin" >&2
-    exit 2
-fi
 stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
-"$PYTHON" -m maturin build --release --locked -m crates/spacewarp-py/Cargo.toml -o "$stage/wheels" >&2
+if [ -n "${SPACEWARP_WHEEL:-}" ]; then
+    [ -f "$SPACEWARP_WHEEL" ] || { echo "SPACEWARP_WHEEL: no file $SPACEWARP_WHEEL" >&2; exit 2; }
+    mkdir -p "$stage/wheels"
+    cp "$SPACEWARP_WHEEL" "$stage/wheels/"
+else
+    if ! "$PYTHON" -m maturin --version >/dev/null 2>&1; then
+        echo "maturin is needed: $PYTHON -m pip install maturin" >&2
+        exit 2
+    fi
+    "$PYTHON" -m maturin build --release --locked -m crates/spacewarp-py/Cargo.toml -o "$stage/wheels" >&2
+fi
 wheel=$(basename "$(ls "$stage"/wheels/spacewarp-*.whl)")
 mkdir -p "$stage/spacewarp"
 cp blender/extension/*.py "$stage/spacewarp/"

@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v valgrind >/dev/null || { echo "needs valgrind (apt-get install valgrind)" >&2; exit 2; }
 cargo build --release --locked --bin spacewarp -q
-bin="$PWD/target/release/spacewarp"
+bin="$(cargo metadata --format-version 1 --no-deps --offline | sed -n 's/.*"target_directory":"\([^"]*\)".*/\1/p')/release/spacewarp"
 recipes=("$@")
 [ ${#recipes[@]} -gt 0 ] || recipes=(benches/recipes/*.toml)
 out=$(mktemp -d)

@@ -17,10 +17,12 @@ if ! wasm-bindgen --version 2>/dev/null | grep -qF " $version"; then
         cargo install --quiet wasm-bindgen-cli --version "=$version"
 fi
 cargo build --release --locked --target "$target" -p spacewarp-modeler --bin spacewarp-modeler
+# Where cargo put it: CARGO_TARGET_DIR, build.target-dir, or target/.
+target_dir=$(cargo metadata --format-version 1 --no-deps --offline | sed -n 's/.*"target_directory":"\([^"]*\)".*/\1/p')
 rm -rf web/dist
 mkdir -p web/dist
 wasm-bindgen --target web --no-typescript --out-dir web/dist --out-name spacewarp_modeler \
-    "target/$target/release/spacewarp-modeler.wasm"
+    "$target_dir/$target/release/spacewarp-modeler.wasm"
 wasm=web/dist/spacewarp_modeler_bg.wasm
 if [ "${WASM_OPT:-0}" = 1 ]; then
     (cd web && npm install --no-save --silent --no-audit --no-fund binaryen >/dev/null)

@@ -4,6 +4,7 @@ installs it (Get Extensions ▸ Install from Disk)."""
 
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import subprocess
@@ -37,7 +38,16 @@ _install()
 
 @pytest.fixture(scope="session")
 def cli() -> pathlib.Path:
-    path = pathlib.Path(os.environ.get("SPACEWARP_BIN", ROOT / "target" / "release" / "spacewarp"))
+    given = os.environ.get("SPACEWARP_BIN")
+    if given:
+        path = pathlib.Path(given)
+    else:
+        # Where cargo puts the workspace's builds (CARGO_TARGET_DIR, build.target-dir, or target/).
+        meta = subprocess.run(
+            ["cargo", "metadata", "--format-version", "1", "--no-deps", "--offline"],
+            cwd=ROOT, check=True, capture_output=True, text=True,
+        )
+        path = pathlib.Path(json.loads(meta.stdout)["target_directory"]) / "release" / "spacewarp"
     if not path.exists():
         subprocess.run(["cargo", "build", "--release", "--bin", "spacewarp"], cwd=ROOT, check=True)
     return path

@@ -35,7 +35,14 @@ from spacewarp import pygem
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 # Rounds of each comparison; the figure is the median of the rounds' ratios.
 ROUNDS = 7
-CLI = pathlib.Path(os.environ.get("SPACEWARP_BIN", ROOT / "target" / "release" / "spacewarp"))
+def _target_dir() -> pathlib.Path:
+    """Where cargo puts the workspace's builds (CARGO_TARGET_DIR, build.target-dir, or target/)."""
+    meta = subprocess.run(["cargo", "metadata", "--format-version", "1", "--no-deps", "--offline"],
+                          cwd=ROOT, check=True, capture_output=True, text=True)
+    return pathlib.Path(json.loads(meta.stdout)["target_directory"])
+
+
+CLI = pathlib.Path(os.environ.get("SPACEWARP_BIN") or _target_dir() / "release" / "spacewarp")
 
 
 def median_time(f, runs: int = 9, setup=None) -> float:
