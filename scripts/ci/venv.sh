@@ -5,9 +5,12 @@
 # Environments live in the cache, $SPACEWARP_CACHE/venv (by default
 # ~/.cache/spacewarp/venv), keyed by the requirement list and the Python
 # ($PYTHON, default python3): a change to either makes a new one, and the
-# older ones of that NAME are removed. pip's own download cache serves the
-# wheels (bpy's 374 MB, numpy) to a remade environment. An environment is
-# used only once it is complete: a run that stopped half-way is redone.
+# older ones of that NAME are removed. The wheels are kept too, in
+# $SPACEWARP_CACHE/wheels (`pip download` reuses a file already there), so
+# that a remade environment does not fetch bpy's 374 MB or numpy again: pip's
+# own HTTP cache is not to be relied on (behind some proxies it stores
+# nothing). An environment is used only once it is complete: a run that
+# stopped half-way is redone.
 set -euo pipefail
 name=$1
 here=$(cd "$(dirname "$0")" && pwd)
@@ -23,7 +26,10 @@ flock 9
 if [ ! -f "$dir/.complete" ]; then
     rm -rf "$dir"
     "$PYTHON" -m venv "$dir"
-    "$dir/bin/python" -m pip install --quiet --disable-pip-version-check -r "$list" >&2
+    mkdir -p "$cache/wheels"
+    "$dir/bin/python" -m pip download --quiet --disable-pip-version-check -d "$cache/wheels" -r "$list" >&2
+    "$dir/bin/python" -m pip install --quiet --disable-pip-version-check --no-index \
+        --find-links "$cache/wheels" -r "$list" >&2
     touch "$dir/.complete"
 fi
 for old in "$cache/venv/$name"-*; do
