@@ -37,17 +37,14 @@ stage_bg "Python environments" make_venvs
 # headless Chromium by playwright-core, its mesh checked against the native
 # replay. On by default where Node and Chromium are installed (Debian's
 # chromium; .ci/run installs it); SPACEWARP_WEB_TESTS=1 forces it, =0 turns it off.
-# Its build runs in the background at a low priority, beside the host's: it
-# takes the cores that the host build leaves idle (a crate's front end runs
-# on one), and cargo locks each target and profile apart.
+# It is built after the host's tests, not beside them: on 2 cores two
+# compiles at once took longer than the two in turn.
 web="${SPACEWARP_WEB_TESTS:-auto}"
 if [ "$web" = auto ]; then
     web=0
     if command -v node >/dev/null && [ -x "${CHROMIUM:-/usr/bin/chromium}" ]; then web=1; fi
 fi
-if [ "$web" = 1 ]; then
-    stage_bg "build: browser modeler (wasm32)" nice -n 10 web/build.sh
-else
+if [ "$web" != 1 ]; then
     echo "== browser modeler test: NOT RUN (needs node and chromium: apt-get install chromium nodejs npm, or SPACEWARP_WEB_TESTS=1)"
 fi
 
@@ -78,7 +75,7 @@ stage "test: Rust workspace" cargo test --workspace --locked --profile "$profile
 export SPACEWARP_BIN="$out/spacewarp"
 
 if [ "$web" = 1 ]; then
-    stage_wait "build: browser modeler (wasm32)"
+    stage "build: browser modeler (wasm32)" web/build.sh
     stage "test: browser modeler (headless Chromium)" \
         bash -c '(cd web/test && npm ci --silent --no-audit --no-fund) && node web/test/e2e.mjs'
 fi
