@@ -121,18 +121,36 @@ class SPACEWARP_OT_apply_recipe(bpy.types.Operator):
         if not meshes:
             self.report({"ERROR"}, "select one or more mesh objects")
             return {"CANCELLED"}
+        # In Edit Mode the edits live in the edit mesh until Blender writes it
+        # back (on leaving the mode), and it would then overwrite a key written
+        # in between: leave the mode, so the edits reach the mesh, and come back.
+        edit = context.mode == "EDIT_MESH"
+        if edit:
+            bpy.ops.object.mode_set(mode="OBJECT")
+        try:
+            return self._apply(context, meshes)
+        finally:
+            if edit:
+                bpy.ops.object.mode_set(mode="EDIT")
+
+    def _apply(self, context, meshes):
+        # Every result is made before any is written: an error leaves every
+        # mesh and its keys as they were.
         try:
             recipe, name = _recipe_from(self, context)
-            made = []
-            for obj in meshes:
-                if core.changes_topology(recipe):
-                    new = core.apply_as_new_object(obj, recipe, name, self.world)
-                    made.append(new.name)
-                else:
-                    core.apply_to_object(obj, recipe, name, self.world, self.per_step)
+            if core.changes_topology(recipe):
+                results = [(obj, core.deformed_mesh(obj, recipe, name, self.world)) for obj in meshes]
+            else:
+                results = [(obj, core.deformed_frames(obj, recipe, name, self.world, self.per_step)) for obj in meshes]
         except core.RecipeError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
+        made = []
+        for obj, result in results:
+            if core.changes_topology(recipe):
+                made.append(core.new_object(obj, *result, name).name)
+            else:
+                core.store_frames(obj, result, name, self.per_step)
         _remember_handles(recipe, meshes[0], self.world)
         if made:
             self.report({"INFO"}, f"{name} changes the topology: wrote new object(s) {', '.join(made)}")

@@ -81,19 +81,13 @@ def _set_key(obj: bpy.types.Object, name: str, co: np.ndarray) -> bpy.types.Shap
     return key
 
 
-def apply_to_object(
-    obj: bpy.types.Object,
-    recipe: spacewarp.Recipe,
-    name: str,
-    world: bool = False,
-    per_step: bool = False,
-    animate: bool = True,
-) -> list[str]:
-    """Stores ``recipe`` applied to ``obj``'s basis shape as the shape key
-    ``name`` (value 1), or one key per step (``name.001``, …) when
-    ``per_step``, keyed so that frame k shows step k. Returns the keys' names.
-    A recipe that changes the topology makes a new object instead (see
-    :func:`apply_as_new_object`)."""
+def deformed_frames(
+    obj: bpy.types.Object, recipe: spacewarp.Recipe, name: str, world: bool = False, per_step: bool = False
+) -> list[np.ndarray]:
+    """``obj``'s basis shape deformed by ``recipe``: one array of positions
+    (in the object's coordinates), or one per step when ``per_step``. Nothing
+    is written; a point the recipe sends to a non-finite position raises
+    :class:`RecipeError` naming it."""
     if obj.type != "MESH":
         raise RecipeError(f"{obj.name} is not a mesh")
     if changes_topology(recipe):
@@ -102,12 +96,25 @@ def apply_to_object(
     try:
         frames = recipe.apply_steps(p) if per_step else [recipe.apply(p)]
     except ValueError as e:
-        raise RecipeError(f"{name}: {e}") from None
+        raise RecipeError(f"{name} on {obj.name}: {e}") from None
+    out = [_from_space(obj, q, world) for q in frames]
+    for q in out:
+        # float32 is what Blender keeps: a position beyond its range is refused too.
+        if not np.isfinite(q.astype(np.float32)).all():
+            i = int(np.flatnonzero(~np.isfinite(q.astype(np.float32)).all(axis=1))[0])
+            raise RecipeError(f"{name} on {obj.name}: vertex {i} would move to {q[i].tolist()}, beyond what Blender stores")
+    return out
+
+
+def store_frames(obj: bpy.types.Object, frames: list[np.ndarray], name: str, per_step: bool = False, animate: bool = True) -> list[str]:
+    """Stores positions from :func:`deformed_frames` as the shape key
+    ``name`` (value 1), or one key per step (``name.001``, …) when
+    ``per_step``, keyed so that frame k shows step k. Returns the keys' names."""
     names = []
     keys = []
     for k, q in enumerate(frames):
         key_name = f"{name}.{k + 1:03d}" if per_step else name
-        key = _set_key(obj, key_name, _from_space(obj, q, world))
+        key = _set_key(obj, key_name, q)
         key.value = 0.0 if per_step else 1.0
         names.append(key_name)
         keys.append(key)
@@ -121,15 +128,35 @@ def apply_to_object(
     return names
 
 
-def apply_as_new_object(obj: bpy.types.Object, recipe: spacewarp.Recipe, name: str, world: bool = False) -> bpy.types.Object:
-    """A new mesh object: ``obj`` deformed by a recipe that changes the
-    topology (the adaptive surface, surface kinds)."""
+def apply_to_object(
+    obj: bpy.types.Object,
+    recipe: spacewarp.Recipe,
+    name: str,
+    world: bool = False,
+    per_step: bool = False,
+    animate: bool = True,
+) -> list[str]:
+    """Stores ``recipe`` applied to ``obj``'s basis shape as the shape key
+    ``name`` (value 1), or one key per step (``name.001``, …) when
+    ``per_step``, keyed so that frame k shows step k. Returns the keys' names.
+    A recipe that changes the topology makes a new object instead (see
+    :func:`apply_as_new_object`). On error nothing is written."""
+    return store_frames(obj, deformed_frames(obj, recipe, name, world, per_step), name, per_step, animate)
+
+
+def deformed_mesh(obj: bpy.types.Object, recipe: spacewarp.Recipe, name: str, world: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``obj`` deformed by a recipe that changes the topology: (vertices in
+    the object's coordinates, triangles). Nothing is written."""
     p = _to_space(obj, vertices(obj.data), world)
     try:
         v, f = spacewarp.deform_mesh(recipe, p, faces(obj.data))
     except ValueError as e:
-        raise RecipeError(f"{name}: {e}") from None
-    v = _from_space(obj, v, world)
+        raise RecipeError(f"{name} on {obj.name}: {e}") from None
+    return _from_space(obj, v, world), f
+
+
+def new_object(obj: bpy.types.Object, v: np.ndarray, f: np.ndarray, name: str) -> bpy.types.Object:
+    """A new mesh object beside ``obj`` from :func:`deformed_mesh`'s arrays."""
     mesh = bpy.data.meshes.new(f"{obj.data.name} ({name})")
     mesh.vertices.add(len(v))
     mesh.vertices.foreach_set("co", v.astype(np.float32).ravel())
@@ -145,6 +172,13 @@ def apply_as_new_object(obj: bpy.types.Object, recipe: spacewarp.Recipe, name: s
     for c in obj.users_collection:
         c.objects.link(new)
     return new
+
+
+def apply_as_new_object(obj: bpy.types.Object, recipe: spacewarp.Recipe, name: str, world: bool = False) -> bpy.types.Object:
+    """A new mesh object: ``obj`` deformed by a recipe that changes the
+    topology (the adaptive surface, surface kinds)."""
+    v, f = deformed_mesh(obj, recipe, name, world)
+    return new_object(obj, v, f, name)
 
 
 def handle_segments(recipe: spacewarp.Recipe, obj: bpy.types.Object | None, world: bool = False) -> np.ndarray:

@@ -209,3 +209,61 @@ def test_handles_become_line_segments_in_world_space(cli, tmp_path) -> None:
     segs = core.handle_segments(r, obj)
     raw = np.concatenate([h["segments"] for h in r.handles()])
     assert segs.shape == raw.shape and np.allclose(segs, raw + [1.0, 0.0, 0.0])
+
+
+def test_the_operator_works_from_edit_mode_and_its_key_survives_leaving_it(cli, tmp_path) -> None:
+    import bmesh
+
+    fresh_scene()
+    obj = mesh_object(cli, ["icosphere", "--level", "2"], "edited", tmp_path)
+    bpy.ops.object.mode_set(mode="EDIT")
+    # An edit made in Edit Mode, not yet in the mesh's vertices.
+    bm = bmesh.from_edit_mesh(obj.data)
+    bm.verts.ensure_lookup_table()
+    bm.verts[0].co.z += 0.25
+    bmesh.update_edit_mesh(obj.data)
+    recipe = RECIPES / "twist.toml"
+    assert bpy.ops.object.spacewarp_apply_recipe(filepath=str(recipe)) == {"FINISHED"}
+    assert bpy.context.mode == "EDIT_MESH", "the operator returns to Edit Mode"
+    bpy.ops.object.mode_set(mode="OBJECT")
+    edited = basis(obj)
+    original = spacewarp.read_mesh(tmp_path / "edited.ply")[0]
+    assert abs(edited[0, 2] - original[0, 2] - 0.25) < 1e-6, "the edit reached the mesh"
+    expect = spacewarp.Recipe.load(recipe).apply(edited)
+    got = key_co(obj, "twist")
+    assert np.abs(got - expect).max() < 1e-6, "the key is the recipe of the edited mesh, after leaving Edit Mode"
+    assert np.abs(got - edited).max() > 1e-3, "the key is not the basis"
+
+
+def far_triangle(name: str, far: float) -> bpy.types.Object:
+    """A triangle with a vertex `far` along x, at z = 1."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([(0.0, 0.0, 0.0), (far, 0.0, 1.0), (0.0, 0.1, 1.0)], [], [(0, 1, 2)])
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+# A taper that scales the plane z = 1 by 10^300: a point 10^10 from the axis
+# there leaves the range of floating-point numbers.
+OVERFLOW = '[[deform]]\nkind = "taper"\naxis = "z"\nrange = [-1.0, 1.0]\nscale = [1.0, 1e300]\n'
+
+
+def test_a_point_sent_to_infinity_is_refused_and_no_mesh_or_key_is_touched(cli, tmp_path) -> None:
+    fresh_scene()
+    import mathutils
+
+    fine = mesh_object(cli, ["icosphere", "--level", "1"], "fine", tmp_path)
+    # Below the taper's range, where it is the identity: this one would succeed.
+    fine.data.transform(mathutils.Matrix.Translation((0.0, 0.0, -3.0)))
+    far = far_triangle("far", 1e10)
+    select(fine, far)
+    text = bpy.data.texts.new("overflow.toml")
+    text.write(OVERFLOW)
+    before = (basis(fine), basis(far))
+    with pytest.raises(RuntimeError, match=r"point 1 \(counted from 0\), at \[10000000000, 0, 1\].*not finite"):
+        bpy.ops.object.spacewarp_apply_recipe(text_name=text.name)
+    for obj, b in zip((fine, far), before):
+        assert obj.data.shape_keys is None, f"{obj.name} got a key"
+        assert np.array_equal(basis(obj), b)

@@ -581,3 +581,32 @@ fn point_files_stream_to_the_same_bits_as_the_whole_file_path() {
         .stderr(predicate::str::contains("bad.csv:3"));
     assert!(!dir.path().join("o.ply").exists());
 }
+
+/// A taper that scales the plane z = 1 by 10^300: a point 10^10 from the axis
+/// there leaves the range of floating-point numbers. The same refusal as
+/// Python's, Blender's and the modeler's, naming the point and its input.
+#[test]
+fn a_point_sent_to_infinity_is_refused_naming_it_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let recipe = write(
+        dir.path(),
+        "overflow.toml",
+        "[[deform]]\nkind = \"taper\"\naxis = \"z\"\nrange = [-1.0, 1.0]\nscale = [1.0, 1e300]\n",
+    );
+    let named = "point 2 (counted from 0), at [10000000000, 0, 1], to [inf, 0, 1], which is not finite";
+    // A point file (streamed) and a mesh (read whole), into files that must survive.
+    let points = write(dir.path(), "in.xyz", "0.1 0.2 0.3\n0 0 1\n1e10 0 1\n0.5 0.5 -2\n");
+    let mesh = write(dir.path(), "in.obj", "v 0.1 0.2 0.3\nv 0 0 1\nv 1e10 0 1\nv 0.5 0.5 -2\nf 1 2 3\nf 1 3 4\n");
+    for (input, output) in [(&points, "out.xyz"), (&mesh, "out.obj"), (&mesh, "out.ply")] {
+        let out = write(dir.path(), output, "keep me\n");
+        sw().arg("apply")
+            .arg(&recipe)
+            .arg(input)
+            .arg("-o")
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains("overflow.toml").and(predicate::str::contains(named)));
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me\n", "{output}");
+    }
+}

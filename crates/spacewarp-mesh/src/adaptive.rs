@@ -3076,7 +3076,7 @@ mod tests {
         // Through the runner: an error that names the vertex, not an empty mesh.
         let mut runner = crate::run::Runner::new(sphere.clone(), Some(AdaptiveParams::new(0.24)));
         let err = runner.space(&Undefined).unwrap_err();
-        assert!(matches!(err, crate::run::RunError::NonFinite { .. }), "{err}");
+        assert!(matches!(err, crate::run::RunError::NonFiniteVertex { .. }), "{err}");
     }
 
     /// Survey §3.2, figure 35: the U-shape twisted in 18 steps of 10° keeps a

@@ -52,6 +52,14 @@ pub struct Mesh {
     faces: Vec<[u32; 3]>,
 }
 
+/// Vertices moved by a deformation, not yet written ([`Mesh::try_deform`]).
+struct Moved {
+    /// The vertices moved (in the support), or all.
+    inside: Option<Vec<u32>>,
+    positions: Vec<DVec3>,
+    normals: Option<Vec<DVec3>>,
+}
+
 /// What a call to [`Mesh::deform`] touched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DeformStats {
@@ -200,44 +208,79 @@ impl Mesh {
     /// Deforms the mesh: positions by f, normals by the co-matrix of J (eq. 2).
     ///
     /// Only the vertices inside the deformation's support are evaluated; the
-    /// others cannot move. Normals are not recomputed from faces.
+    /// others cannot move. Normals are not recomputed from faces. A vertex
+    /// sent to a non-finite position is kept there ([`Mesh::try_deform`]
+    /// refuses it instead).
     pub fn deform(&mut self, d: &dyn Deformation) -> DeformStats {
-        let total = self.positions.len();
-        let Some(support) = d.support() else {
-            match &mut self.normals {
-                Some(n) => {
-                    // Lengths are equal by construction.
-                    let _ = d.apply_slice_with_normals(&mut self.positions, n);
-                }
-                None => d.apply_slice(&mut self.positions),
-            }
-            return DeformStats { touched: total, total };
+        let moved = self.moved(d);
+        self.put(moved)
+    }
+
+    /// As [`Mesh::deform`], every result checked: a vertex sent to a
+    /// non-finite position is an error naming it, and the mesh is left as it
+    /// was (the policy of every front end, [`spacewarp::NonFinite`]).
+    ///
+    /// # Errors
+    /// [`spacewarp::NonFinite`], for the first such vertex.
+    pub fn try_deform(&mut self, d: &dyn Deformation) -> Result<DeformStats, spacewarp::NonFinite> {
+        let moved = self.moved(d);
+        if let Some(k) = spacewarp::first_non_finite(&moved.positions) {
+            let index = moved.inside.as_ref().map_or(k, |inside| inside[k] as usize);
+            return Err(spacewarp::NonFinite { index, input: self.positions[index], output: moved.positions[k] });
+        }
+        Ok(self.put(moved))
+    }
+
+    /// The new positions (and normals) of the vertices in `d`'s support, or of
+    /// all without one.
+    fn moved(&self, d: &dyn Deformation) -> Moved {
+        let inside: Option<Vec<u32>> = d.support().map(|support| {
+            self.positions
+                .par_iter()
+                .enumerate()
+                .filter(|(_, p)| support.contains(**p))
+                .map(|(i, _)| i as u32)
+                .collect()
+        });
+        let pick = |values: &[DVec3]| match &inside {
+            Some(inside) => inside.iter().map(|&i| values[i as usize]).collect(),
+            None => values.to_vec(),
         };
-        let inside: Vec<u32> = self
-            .positions
-            .par_iter()
-            .enumerate()
-            .filter(|(_, p)| support.contains(**p))
-            .map(|(i, _)| i as u32)
-            .collect();
-        let mut ps: Vec<DVec3> = inside.iter().map(|&i| self.positions[i as usize]).collect();
-        match &mut self.normals {
-            Some(normals) => {
-                let mut ns: Vec<DVec3> = inside.iter().map(|&i| normals[i as usize]).collect();
-                let _ = d.apply_slice_with_normals(&mut ps, &mut ns);
-                for ((&i, p), n) in inside.iter().zip(ps).zip(ns) {
-                    self.positions[i as usize] = p;
-                    normals[i as usize] = n;
-                }
+        let mut positions: Vec<DVec3> = pick(&self.positions);
+        let mut normals: Option<Vec<DVec3>> = self.normals.as_deref().map(pick);
+        match &mut normals {
+            // Lengths are equal by construction.
+            Some(ns) => {
+                let _ = d.apply_slice_with_normals(&mut positions, ns);
             }
+            None => d.apply_slice(&mut positions),
+        }
+        Moved { inside, positions, normals }
+    }
+
+    /// Writes what [`Mesh::moved`] computed.
+    fn put(&mut self, moved: Moved) -> DeformStats {
+        let total = self.positions.len();
+        match moved.inside {
             None => {
-                d.apply_slice(&mut ps);
-                for (&i, p) in inside.iter().zip(ps) {
-                    self.positions[i as usize] = p;
+                self.positions = moved.positions;
+                if moved.normals.is_some() {
+                    self.normals = moved.normals;
                 }
+                DeformStats { touched: total, total }
+            }
+            Some(inside) => {
+                for (&i, p) in inside.iter().zip(&moved.positions) {
+                    self.positions[i as usize] = *p;
+                }
+                if let (Some(normals), Some(ns)) = (&mut self.normals, &moved.normals) {
+                    for (&i, n) in inside.iter().zip(ns) {
+                        normals[i as usize] = *n;
+                    }
+                }
+                DeformStats { touched: inside.len(), total }
             }
         }
-        DeformStats { touched: inside.len(), total }
     }
 
     /// The edge–face adjacency.
@@ -399,6 +442,49 @@ impl SurfaceView for Surface<'_> {
     fn for_each_neighbour(&self, i: usize, f: &mut dyn FnMut(usize)) {
         for &j in self.neighbours.get(i).map_or(&[][..], Vec::as_slice) {
             f(j as usize);
+        }
+    }
+}
+
+#[cfg(test)]
+mod try_deform_tests {
+    use super::*;
+
+    /// Moves x > 0.5 to NaN and the rest up by x; its support is `support`.
+    #[derive(Debug)]
+    struct Astray(Option<Aabb>);
+    impl Deformation for Astray {
+        fn apply(&self, p: DVec3) -> DVec3 {
+            if p.x > 0.5 {
+                DVec3::NAN
+            } else {
+                p + DVec3::Z * p.x
+            }
+        }
+        fn support(&self) -> Option<Aabb> {
+            self.0
+        }
+    }
+
+    #[test]
+    fn a_vertex_sent_astray_is_named_and_the_mesh_is_kept() {
+        let sphere = crate::primitives::icosphere(1.0, 2);
+        let first = sphere.positions().iter().position(|p| p.x > 0.5).unwrap();
+        for support in [None, Some(Aabb::new(DVec3::splat(-2.0), DVec3::splat(2.0)))] {
+            let mut m = sphere.clone();
+            let e = m.try_deform(&Astray(support)).unwrap_err();
+            assert_eq!((e.index, e.input), (first, sphere.positions()[first]));
+            assert!(e.output.is_nan());
+            assert_eq!(m.positions(), sphere.positions(), "the mesh was changed");
+            // The unchecked path keeps the NaN; a deformation that stays finite passes.
+            let mut m = sphere.clone();
+            m.deform(&Astray(support));
+            assert!(!m.positions()[first].is_finite());
+            let shift = crate::primitives::icosphere(0.4, 2);
+            let mut small = shift.clone();
+            let stats = small.try_deform(&Astray(support)).unwrap();
+            assert_eq!(stats.total, shift.positions().len());
+            assert!(small.positions().iter().zip(shift.positions()).all(|(a, b)| *a == *b + DVec3::Z * b.x));
         }
     }
 }

@@ -27,12 +27,17 @@ pub enum RunError {
         /// Its index in the recipe.
         index: usize,
     },
-    /// The deformation sent a vertex to a non-finite position.
+    /// The deformation sent a point to a non-finite position (named by its
+    /// index and coordinates in the input).
+    #[error(transparent)]
+    NonFinite(#[from] spacewarp::NonFinite),
+    /// The deformation sent a vertex of the adaptive surface to a non-finite
+    /// position.
     #[error(
-        "the deformation sent vertex {vertex} to a non-finite position ({position}); a technique solved by \
-         iterations (EFFD's local coordinates, an inverse) that did not converge there does this"
+        "the deformation sent vertex {vertex} of the adaptive surface (numbered as in its output) to {position}, \
+         which is not finite"
     )]
-    NonFinite {
+    NonFiniteVertex {
         /// The vertex.
         vertex: usize,
         /// Where it went.
@@ -161,11 +166,25 @@ pub fn adaptive_params(
 /// Checks that every vertex of a deformed mesh is finite.
 ///
 /// # Errors
-/// [`RunError::NonFinite`] naming the first vertex that is not.
+/// [`RunError::NonFiniteVertex`] naming the first vertex that is not.
 pub fn check_finite(mesh: &Mesh) -> Result<(), RunError> {
-    match mesh.positions().iter().enumerate().find(|(_, p)| !p.is_finite()) {
-        Some((vertex, p)) => Err(RunError::NonFinite { vertex, position: *p }),
+    match spacewarp::first_non_finite(mesh.positions()) {
+        Some(vertex) => Err(RunError::NonFiniteVertex { vertex, position: mesh.positions()[vertex] }),
         None => Ok(()),
+    }
+}
+
+/// A non-finite point of a run that kept the vertices (no adaptive
+/// surface), named by its coordinates in `input` rather than before the step.
+fn as_given(e: RunError, input: &Mesh) -> RunError {
+    match e {
+        RunError::NonFinite(mut e) => {
+            if let Some(p) = input.positions().get(e.index) {
+                e.input = *p;
+            }
+            RunError::NonFinite(e)
+        }
+        e => e,
     }
 }
 
@@ -182,7 +201,8 @@ pub fn apply_inverse(
     mut tick: impl FnMut(),
 ) -> Result<Mesh, RunError> {
     let f = recipe.build_inverse()?;
-    deform_space(mesh.clone(), &f, adaptive, &mut tick)
+    let plain = adaptive.is_none();
+    deform_space(mesh.clone(), &f, adaptive, &mut tick).map_err(|e| if plain { as_given(e, mesh) } else { e })
 }
 
 /// `mesh` moved by the composed space deformations `f`, part by part, on the
@@ -218,21 +238,26 @@ pub fn apply(
             return Err(RunError::NeedsSurface { kind: s.kind(), index });
         }
     }
+    let plain = adaptive.is_none();
     let mut runner = Runner::new(mesh.clone(), adaptive);
-    for stage in recipe.stages()? {
-        match stage {
-            Stage::Space(f) => {
-                for part in f.parts() {
-                    runner.space(part.as_ref())?;
+    let mut run = || {
+        for stage in recipe.stages()? {
+            match stage {
+                Stage::Space(f) => {
+                    for part in f.parts() {
+                        runner.space(part.as_ref())?;
+                        tick();
+                    }
+                }
+                Stage::Surface(s) => {
+                    runner.surface(s.as_ref())?;
                     tick();
                 }
             }
-            Stage::Surface(s) => {
-                runner.surface(s.as_ref())?;
-                tick();
-            }
         }
-    }
+        Ok(())
+    };
+    run().map_err(|e| if plain { as_given(e, mesh) } else { e })?;
     Ok(runner.into_mesh())
 }
 
@@ -255,7 +280,7 @@ pub struct Runner {
 /// One entry in progress: its deformations applied one after the other, as
 /// the children of a `compose` entry are.
 #[derive(Clone, Debug)]
-pub struct Stroke(StrokeState);
+pub struct Stroke(StrokeState, Option<spacewarp::NonFinite>);
 
 #[derive(Clone, Debug)]
 enum StrokeState {
@@ -264,28 +289,17 @@ enum StrokeState {
 }
 
 impl Stroke {
-    /// The first vertex that a deformation of this stroke left not finite
-    /// (a map undefined there), with its position.
-    #[must_use]
-    pub fn first_non_finite(&self) -> Option<(usize, glam::DVec3)> {
-        match &self.0 {
-            StrokeState::Plain(mesh) => mesh.positions().iter().copied().enumerate().find(|(_, p)| !p.is_finite()),
-            StrokeState::Adaptive(surface) => surface.first_non_finite(),
-        }
-    }
-
-    /// What makes this stroke's surface unusable, if anything: a vertex left
-    /// not finite, or one the adaptive surface stopped refining at
-    /// ([`crate::adaptive::Stopped`]).
+    /// What makes this stroke's surface unusable, if anything: a point that
+    /// a deformation sent to a non-finite position (a plain mesh is then
+    /// left as before that deformation, and not moved again), or a vertex
+    /// the adaptive surface stopped refining at ([`crate::adaptive::Stopped`]).
     #[must_use]
     pub fn failure(&self) -> Option<RunError> {
         use crate::adaptive::Stopped;
         match &self.0 {
-            StrokeState::Plain(_) => {
-                self.first_non_finite().map(|(vertex, position)| RunError::NonFinite { vertex, position })
-            }
+            StrokeState::Plain(_) => self.1.map(RunError::NonFinite),
             StrokeState::Adaptive(surface) => surface.stopped().map(|why| match why {
-                Stopped::NonFinite { vertex, position } => RunError::NonFinite { vertex, position },
+                Stopped::NonFinite { vertex, position } => RunError::NonFiniteVertex { vertex, position },
                 Stopped::TooFar { vertex, position, limit } => RunError::TooFar { vertex, position, limit },
                 Stopped::Stretched { vertex, length, limit } => RunError::Stretched { vertex, length, limit },
             }),
@@ -296,7 +310,9 @@ impl Stroke {
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) {
         match &mut self.0 {
             StrokeState::Plain(mesh) => {
-                mesh.deform(d);
+                if self.1.is_none() {
+                    self.1 = mesh.try_deform(d).err();
+                }
             }
             StrokeState::Adaptive(surface) => {
                 surface.deform(d);
@@ -346,10 +362,11 @@ impl Runner {
     /// # Errors
     /// The adaptive surface cannot take the mesh (not closed or not manifold).
     pub fn stroke(&self) -> Result<Stroke, RunError> {
-        Ok(Stroke(match self.adaptive {
+        let state = match self.adaptive {
             Some(params) => StrokeState::Adaptive(Box::new(AdaptiveMesh::new(&self.mesh, params)?)),
             None => StrokeState::Plain(self.mesh.clone()),
-        }))
+        };
+        Ok(Stroke(state, None))
     }
 
     /// Ends an entry: its surface becomes the current mesh.

@@ -74,14 +74,10 @@ pub enum StreamError {
     /// The output cannot be written (or cannot hold a result).
     #[error(transparent)]
     Write(#[from] WriteError),
-    /// The deformation sent a point to a non-finite position.
-    #[error("point {index} (from 0) moved to {position}, which is not finite")]
-    NonFinite {
-        /// The point, counted from 0 in the input.
-        index: u64,
-        /// Where it went.
-        position: DVec3,
-    },
+    /// The deformation sent a point to a non-finite position: its index
+    /// (counted from 0 in the whole input) and coordinates in the input.
+    #[error(transparent)]
+    NonFinite(#[from] spacewarp::NonFinite),
 }
 
 /// What a run did.
@@ -227,23 +223,26 @@ struct Chunk {
 
 /// Moves a chunk's points (and normals) as [`Mesh::deform`] moves a point set.
 fn deform_chunk(c: &mut Chunk, f: &Compose) -> Result<(), StreamError> {
-    let not_finite = |e: crate::MeshError, first: u64| match e {
-        crate::MeshError::NotFinite { vertex, value } => {
-            StreamError::NonFinite { index: first + vertex as u64, position: DVec3::from_array(value) }
-        }
-        other => StreamError::Write(WriteError { path: String::new(), message: other.to_string() }),
-    };
-    let mut mesh = Mesh::points(std::mem::take(&mut c.positions)).map_err(|e| not_finite(e, c.first))?;
+    let first = usize::try_from(c.first).unwrap_or(usize::MAX);
+    // The readers refuse non-finite input, so this is not reached.
+    let not_finite =
+        |e: crate::MeshError| StreamError::Write(WriteError { path: String::new(), message: e.to_string() });
+    let mut mesh = Mesh::points(std::mem::take(&mut c.positions)).map_err(not_finite)?;
     if !c.normals.is_empty() {
-        mesh = mesh.with_normals(std::mem::take(&mut c.normals)).map_err(|e| not_finite(e, c.first))?;
+        mesh = mesh.with_normals(std::mem::take(&mut c.normals)).map_err(not_finite)?;
     }
+    // The input's coordinates name a point that a later part sends astray.
+    let given = (f.parts().len() > 1).then(|| mesh.positions().to_vec());
     for part in f.parts() {
-        mesh.deform(part.as_ref());
+        mesh.try_deform(part.as_ref()).map_err(|mut e| {
+            if let Some(p) = given.as_ref().and_then(|g| g.get(e.index)) {
+                e.input = *p;
+            }
+            e.index = first.saturating_add(e.index);
+            StreamError::NonFinite(e)
+        })?;
     }
     let (positions, normals, _) = mesh.into_parts();
-    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-        return Err(StreamError::NonFinite { index: c.first + i as u64, position: *p });
-    }
     c.positions = positions;
     c.normals = normals.unwrap_or_default();
     Ok(())

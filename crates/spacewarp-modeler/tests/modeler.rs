@@ -685,3 +685,31 @@ fn a_frame_the_adaptive_surface_cannot_follow_drops_the_drag_and_keeps_the_mesh(
     assert!(same(s.mesh(), &before), "the mesh of before the drag is kept");
     assert_eq!(s.history(), history);
 }
+
+/// A frame that sends a point to infinity (a taper scaling the plane z = 1 by
+/// 10^300, on a mesh with a vertex 10^10 from the axis there) is refused
+/// with the library's message, the one the command line, Python and Blender
+/// give: the point's index and coordinates. The mesh of before the drag and
+/// the history are kept.
+#[test]
+fn a_frame_that_sends_a_point_to_infinity_is_refused_naming_it() {
+    let positions = vec![DVec3::new(0.1, 0.2, 0.3), DVec3::new(0.0, 0.0, 1.0), DVec3::new(1e10, 0.0, 1.0)];
+    let mesh = spacewarp_mesh::Mesh::new(positions, vec![[0, 1, 2]]).unwrap();
+    let mut s = spacewarp_modeler::Session::from_mesh(mesh, "far.obj", false).unwrap();
+    let before = s.mesh().clone();
+    let history = s.history();
+    let taper =
+        Recipe::from_toml("[[deform]]\nkind = \"taper\"\naxis = \"z\"\nrange = [-1.0, 1.0]\nscale = [1.0, 1e300]\n")
+            .unwrap()
+            .deform[0]
+            .clone();
+    s.begin_labelled("gesture").unwrap();
+    let e = s.frame(vec![taper]).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "the deformation sent point 2 (counted from 0), at [10000000000, 0, 1], to [inf, 0, 1], which is not finite"
+    );
+    assert!(!s.dragging(), "the drag is dropped");
+    assert!(same(s.mesh(), &before), "the mesh of before the drag is kept");
+    assert_eq!(s.history(), history);
+}

@@ -113,9 +113,9 @@ fn pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
 
 /// Runs `job` without the GIL, on `threads` threads or rayon's global pool.
 fn run<R: Send>(py: Python<'_>, threads: Option<usize>, job: impl FnOnce() -> R + Send) -> PyResult<R> {
+    check_threads(threads)?;
     match threads {
-        None => Ok(py.detach(job)),
-        Some(0) => Err(value_error("threads must be at least 1")),
+        None | Some(0) => Ok(py.detach(job)),
         Some(n) => {
             let p = pool(n)?;
             Ok(py.detach(move || p.install(job)))
@@ -144,19 +144,24 @@ fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str, convert: bool) -> PyRes
             )))
         }
         _ => {
+            // Real numbers only: numpy would drop an imaginary part, read
+            // booleans as 0 and 1, and parse strings.
             let np = py.import("numpy")?;
-            let a = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
+            let a = np.call_method1("asarray", (obj,)).map_err(|e| {
                 PyTypeError::new_err(format!("{name} must be an array of numbers of shape (n, 3): {e}"))
             })?;
+            let kind: char = a.getattr("dtype")?.getattr("kind")?.extract()?;
+            if !matches!(kind, 'f' | 'i' | 'u') {
+                let dtype = a.getattr("dtype")?.str()?.to_string();
+                return Err(PyTypeError::new_err(format!(
+                    "{name} must hold real numbers (float or integer); its dtype is {dtype}"
+                )));
+            }
+            let a = a.call_method1("astype", ("float64",))?;
             a.cast::<PyUntypedArray>()?.clone()
         }
     };
-    let arr = if convert && !well_strided(&arr) {
-        let np = py.import("numpy")?;
-        np.call_method1("ascontiguousarray", (&arr,))?.cast::<PyUntypedArray>()?.clone()
-    } else {
-        arr
-    };
+    let arr = if convert && !well_strided(&arr) { packed(&arr)? } else { arr };
     let shape = arr.shape();
     if shape.len() != 2 || shape[1] != 3 {
         let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
@@ -167,6 +172,14 @@ fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str, convert: bool) -> PyRes
         )));
     }
     Ok(arr)
+}
+
+/// A C-ordered, aligned copy of `arr` (numpy's `require`): an array that is
+/// contiguous but not aligned (a block unpickled from a byte buffer, say) is
+/// copied too, which `ascontiguousarray` would return as it is.
+fn packed<'py>(arr: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let np = arr.py().import("numpy")?;
+    Ok(np.call_method1("require", (arr, arr.dtype(), ["C", "A"]))?.cast::<PyUntypedArray>()?.clone())
 }
 
 /// Whether the array's strides are whole elements and its data aligned, as
@@ -190,14 +203,45 @@ fn not_finite(name: &str, i: usize, p: DVec3) -> PyErr {
     value_error(format!("{name}[{i}] is not finite: ({}, {}, {})", p.x, p.y, p.z))
 }
 
-/// Deforms the rows of `input` into the C-ordered `out` (3 values per row).
-fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T]) -> Option<usize> {
-    // Each chunk is checked as it is copied, while it is in cache; the first
-    // non-finite row found is returned (the output is then discarded). A
-    // float64 chunk is deformed in a buffer that stays in cache, then written
-    // out by stores that bypass the caches: a plain store would first read
-    // each line of the new array, half again the memory traffic of deforming
-    // in place (most of the time of the kernels that memory bounds).
+/// A row a deformation could not take: its input is not finite
+/// (`output` None), or the deformation sent it to `output`, not finite.
+#[derive(Clone, Copy, Debug)]
+struct BadRow {
+    index: usize,
+    output: Option<DVec3>,
+}
+
+impl BadRow {
+    /// The error, naming the row of `input`.
+    fn error<T: Real>(self, input: &ArrayView2<T>) -> PyErr {
+        let p = row(input, self.index);
+        match self.output {
+            None => not_finite("points", self.index, p),
+            Some(out) => sent_astray(self.index, p, out),
+        }
+    }
+}
+
+/// The first row of `values` (3 per row, from row `start`) that is not finite.
+fn first_bad_row<T: Real>(values: &[T], start: usize) -> Option<BadRow> {
+    if all_finite(values) {
+        return None;
+    }
+    let k = values.chunks(3).position(|r| !all_finite(r))?;
+    let output = DVec3::new(values[3 * k].to_f64(), values[3 * k + 1].to_f64(), values[3 * k + 2].to_f64());
+    Some(BadRow { index: start + k, output: Some(output) })
+}
+
+/// Deforms the rows of `input` into the C-ordered `out` (3 values per row);
+/// the first row that is not finite, in the input or (unless `keep`) after
+/// the deformation, in the output's type. The output is to be discarded then.
+fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T], keep: bool) -> Option<BadRow> {
+    // Each chunk is checked as it is copied, while it is in cache, and again
+    // after it is deformed. A float64 chunk is deformed in a buffer that
+    // stays in cache, then written out by stores that bypass the caches: a
+    // plain store would first read each line of the new array, half again the
+    // memory traffic of deforming in place (most of the time of the kernels
+    // that memory bounds).
     let contiguous = input.as_slice();
     out.par_chunks_mut(3 * CHUNK)
         .enumerate()
@@ -207,12 +251,19 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
             if let Some(src) = contiguous {
                 let src = &src[3 * start..3 * (start + n)];
                 if !all_finite(src) {
-                    return (start..start + n).find(|&i| !row(input, i).is_finite());
+                    return (start..start + n)
+                        .find(|&i| !row(input, i).is_finite())
+                        .map(|index| BadRow { index, output: None });
                 }
                 buf.clear();
                 buf.extend_from_slice(src);
                 if let Some(points) = T::as_points_mut(buf) {
                     f.apply_chunk(points);
+                    if !keep {
+                        if let Some(bad) = first_bad_row(buf, start) {
+                            return Some(bad);
+                        }
+                    }
                     match (T::as_f64_mut(o), T::as_f64_mut(buf)) {
                         (Some(o), Some(values)) => spacewarp::math::simd::stream_copy(o, values),
                         _ => o.copy_from_slice(buf),
@@ -220,20 +271,25 @@ fn deform_into<T: Real>(f: &dyn Deformation, input: &ArrayView2<T>, out: &mut [T
                     return None;
                 }
             }
-            let mut buf: Vec<DVec3> = (start..start + n).map(|i| row(input, i)).collect();
-            if let Some(k) = buf.iter().position(|p| !p.is_finite()) {
-                return Some(start + k);
+            let mut points: Vec<DVec3> = (start..start + n).map(|i| row(input, i)).collect();
+            if let Some(k) = points.iter().position(|p| !p.is_finite()) {
+                return Some(BadRow { index: start + k, output: None });
             }
-            f.apply_chunk(&mut buf);
-            for (k, p) in buf.iter().enumerate() {
+            f.apply_chunk(&mut points);
+            for (k, p) in points.iter().enumerate() {
                 o[3 * k] = T::from_f64(p.x);
                 o[3 * k + 1] = T::from_f64(p.y);
                 o[3 * k + 2] = T::from_f64(p.z);
             }
-            None
+            // Checked in the output's type: a finite f64 may round to an infinite f32.
+            if keep {
+                None
+            } else {
+                first_bad_row(o, start)
+            }
         })
         .flatten()
-        .min()
+        .min_by_key(|b| b.index)
 }
 
 /// Deforms the rows of `view` in place, in any layout.
@@ -255,6 +311,21 @@ fn deform_in_place<T: Real>(f: &dyn Deformation, mut view: ArrayViewMut2<T>) {
             chunk[[k, 0]] = T::from_f64(p.x);
             chunk[[k, 1]] = T::from_f64(p.y);
             chunk[[k, 2]] = T::from_f64(p.z);
+        }
+    });
+}
+
+/// Writes C-ordered rows (3 values each) into `view`, in any layout.
+fn write_rows<T: Real>(values: &[T], mut view: ArrayViewMut2<T>) {
+    if let Some(s) = view.as_slice_mut() {
+        s.par_chunks_mut(3 * CHUNK).zip(values.par_chunks(3 * CHUNK)).for_each(|(d, v)| d.copy_from_slice(v));
+        return;
+    }
+    view.axis_chunks_iter_mut(Axis(0), CHUNK).into_par_iter().enumerate().for_each(|(c, mut chunk)| {
+        for k in 0..chunk.nrows() {
+            for a in 0..3 {
+                chunk[[k, a]] = values[3 * (c * CHUNK + k) + a];
+            }
         }
     });
 }
@@ -304,11 +375,34 @@ impl Recipe {
     }
 }
 
+/// The most threads a call may ask for, per hardware thread of the machine.
+const THREADS_PER_CPU: usize = 4;
+
 fn check_threads(threads: Option<usize>) -> PyResult<()> {
-    if threads == Some(0) {
-        return Err(value_error("threads must be at least 1"));
+    let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    match threads {
+        Some(0) => Err(value_error("threads must be at least 1")),
+        Some(n) if n > THREADS_PER_CPU * cpus => Err(value_error(format!(
+            "threads = {n} is more than {THREADS_PER_CPU} per hardware thread of this machine ({cpus}): at most {}",
+            THREADS_PER_CPU * cpus
+        ))),
+        _ => Ok(()),
     }
-    Ok(())
+}
+
+/// What a call does with a point the deformation sends to a non-finite
+/// position: refuse the call (`"raise"`, the default) or return it (`"keep"`).
+fn keep_nonfinite(nonfinite: &str) -> PyResult<bool> {
+    match nonfinite {
+        "raise" => Ok(false),
+        "keep" => Ok(true),
+        other => Err(value_error(format!("nonfinite must be \"raise\" or \"keep\", got {other:?}"))),
+    }
+}
+
+/// The library's error for point `index` (at `input`) sent to `output`.
+fn sent_astray(index: usize, input: DVec3, output: DVec3) -> PyErr {
+    value_error(spacewarp::NonFinite { index, input, output })
 }
 
 macro_rules! with_real {
@@ -402,15 +496,18 @@ impl Recipe {
     }
 
     /// f(points): a new (n, 3) array of the same float type (float64 for
-    /// other input).
-    #[pyo3(signature = (points, threads = None))]
+    /// other real input). A point the deformation sends to a non-finite
+    /// position raises ValueError naming it, unless `nonfinite="keep"`.
+    #[pyo3(signature = (points, threads = None, nonfinite = "raise"))]
     fn apply<'py>(
         &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         threads: Option<usize>,
+        nonfinite: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
         check_threads(threads)?;
+        let keep = keep_nonfinite(nonfinite)?;
         let f = self.space()?;
         let arr = float_array(points, "points", true)?;
         with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
@@ -425,26 +522,35 @@ impl Recipe {
             let bad = {
                 let mut rw = out.readwrite();
                 let slice = rw.as_slice_mut().map_err(value_error)?;
-                run(py, threads, || deform_into(&*f, &view, slice))?
+                run(py, threads, || deform_into(&*f, &view, slice, keep))?
             };
-            if let Some(i) = bad {
-                return Err(not_finite("points", i, row(&view, i)));
+            if let Some(bad) = bad {
+                return Err(bad.error(&view));
             }
             Ok(out.into_any())
         })
     }
 
     /// Deforms `points` in place (a writeable float64 or float32 array of
-    /// shape (n, 3), any layout); nothing is changed when an error is raised.
-    #[pyo3(signature = (points, threads = None))]
-    fn apply_inplace<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, threads: Option<usize>) -> PyResult<()> {
+    /// shape (n, 3), any layout); nothing is changed when an error is raised,
+    /// a point sent to a non-finite position included (unless
+    /// `nonfinite="keep"`, which also deforms in place without a buffer).
+    #[pyo3(signature = (points, threads = None, nonfinite = "raise"))]
+    fn apply_inplace<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+        nonfinite: &str,
+    ) -> PyResult<()> {
         check_threads(threads)?;
+        let keep = keep_nonfinite(nonfinite)?;
         let f = self.space()?;
         let arr = float_array(points, "points", false)?;
         if !well_strided(&arr) {
             // Deformed in a packed copy, then written back through numpy.
-            let copy = py.import("numpy")?.call_method1("ascontiguousarray", (&arr,))?;
-            self.apply_inplace(py, &copy, threads)?;
+            let copy = packed(&arr)?;
+            self.apply_inplace(py, &copy, threads, nonfinite)?;
             arr.set_item(py.Ellipsis(), copy)?;
             return Ok(());
         }
@@ -453,30 +559,44 @@ impl Recipe {
                 value_error(format!("points cannot be deformed in place: {e} (is it a read-only array or view?)"))
             })?;
             let view = rw.as_array_mut();
-            // Checked, then deformed, without the GIL and on the threads asked for.
-            let bad = run(py, threads, || {
-                let bad = first_non_finite(&view.view());
-                if bad.is_none() {
-                    deform_in_place(&*f, view);
+            // Checked, then deformed, without the GIL and on the threads asked
+            // for: into a buffer, written back when every row is finite.
+            let bad = run(py, threads, || -> Option<(usize, DVec3, Option<DVec3>)> {
+                if keep {
+                    let bad = first_non_finite(&view.view());
+                    if bad.is_none() {
+                        deform_in_place(&*f, view);
+                    }
+                    return bad.map(|(index, p)| (index, p, None));
                 }
-                bad
+                let mut out = vec![T::from_f64(0.0); 3 * view.nrows()];
+                if let Some(bad) = deform_into(&*f, &view.view(), &mut out, false) {
+                    return Some((bad.index, row(&view.view(), bad.index), bad.output));
+                }
+                write_rows(&out, view);
+                None
             })?;
             match bad {
-                Some((i, p)) => Err(not_finite("points", i, p)),
                 None => Ok(()),
+                Some((index, p, None)) => Err(not_finite("points", index, p)),
+                Some((index, p, Some(out))) => Err(sent_astray(index, p, out)),
             }
         })
     }
 
     /// J(f, p) at every point: an (n, 3, 3) array, J[i, r, c] = ∂f_r/∂x_c.
-    #[pyo3(signature = (points, threads = None))]
+    /// A Jacobian that is not finite raises ValueError naming its point,
+    /// unless `nonfinite="keep"`.
+    #[pyo3(signature = (points, threads = None, nonfinite = "raise"))]
     fn jacobian<'py>(
         &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         threads: Option<usize>,
+        nonfinite: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
         check_threads(threads)?;
+        let keep = keep_nonfinite(nonfinite)?;
         let f = self.space()?;
         let arr = float_array(points, "points", true)?;
         with_real!(arr, T => |a: Bound<'py, PyArray2<T>>| -> PyResult<Bound<'py, PyAny>> {
@@ -484,36 +604,53 @@ impl Recipe {
             let view = ro.as_array();
             check_finite(&view, "points")?;
             let out = PyArray3::<T>::zeros(py, [view.nrows(), 3, 3], false);
-            {
+            let bad = {
                 let mut rw = out.readwrite();
                 let slice = rw.as_slice_mut().map_err(value_error)?;
                 run(py, threads, || {
-                    slice.par_chunks_mut(9).enumerate().for_each(|(i, o)| {
-                        let m = f.jacobian(row(&view, i));
-                        for r in 0..3 {
-                            for c in 0..3 {
-                                o[3 * r + c] = T::from_f64(m.col(c)[r]);
+                    slice
+                        .par_chunks_mut(9)
+                        .enumerate()
+                        .filter_map(|(i, o)| {
+                            let m = f.jacobian(row(&view, i));
+                            for r in 0..3 {
+                                for c in 0..3 {
+                                    o[3 * r + c] = T::from_f64(m.col(c)[r]);
+                                }
                             }
-                        }
-                    });
-                })?;
+                            (!keep && !all_finite(o)).then_some(i)
+                        })
+                        .min()
+                })?
+            };
+            if let Some(i) = bad {
+                let p = row(&view, i);
+                return Err(value_error(format!(
+                    "the Jacobian at point {i} (counted from 0), at [{}, {}, {}], is not finite",
+                    p.x, p.y, p.z
+                )));
             }
             Ok(out.into_any())
         })
     }
 
-    /// (f(points), the deformed unit normals by eq. 2): two new arrays.
-    #[pyo3(signature = (points, normals, threads = None))]
+    /// (f(points), the deformed unit normals by eq. 2): two new arrays. A
+    /// point or normal that is not finite after the deformation raises
+    /// ValueError naming the point, unless `nonfinite="keep"`.
+    #[pyo3(signature = (points, normals, threads = None, nonfinite = "raise"))]
     fn apply_with_normals<'py>(
         &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         normals: &Bound<'py, PyAny>,
         threads: Option<usize>,
+        nonfinite: &str,
     ) -> PyResult<Bound<'py, PyTuple>> {
         check_threads(threads)?;
+        let keep = keep_nonfinite(nonfinite)?;
         let f = self.space()?;
-        let mut ps = read_points(points, "points")?;
+        let given = read_points(points, "points")?;
+        let mut ps = given.clone();
         let mut ns = read_points(normals, "normals")?;
         if ps.len() != ns.len() {
             return Err(value_error(format!(
@@ -523,6 +660,18 @@ impl Recipe {
             )));
         }
         run(py, threads, || f.apply_slice_with_normals(&mut ps, &mut ns))?.map_err(value_error)?;
+        if !keep {
+            if let Some(i) = spacewarp::first_non_finite(&ps) {
+                return Err(sent_astray(i, given[i], ps[i]));
+            }
+            if let Some(i) = spacewarp::first_non_finite(&ns) {
+                let p = given[i];
+                return Err(value_error(format!(
+                    "the deformed normal at point {i} (counted from 0), at [{}, {}, {}], is not finite",
+                    p.x, p.y, p.z
+                )));
+            }
+        }
         let f32_in = points.cast::<PyUntypedArray>().is_ok_and(|a| a.dtype().is_equiv_to(&numpy::dtype::<f32>(py)));
         let out = if f32_in {
             (points_array::<f32>(py, &ps).into_any(), points_array::<f32>(py, &ns).into_any())
@@ -534,38 +683,48 @@ impl Recipe {
 
     /// The positions after every step, in order: one (n, 3) float64 array per
     /// step of a stepped entry (sweepers, repaired DMFFD, …) and per other
-    /// entry; the last is `apply(points)`.
-    #[pyo3(signature = (points, threads = None))]
+    /// entry; the last is `apply(points)`. A point sent to a non-finite
+    /// position raises ValueError naming it, unless `nonfinite="keep"`.
+    #[pyo3(signature = (points, threads = None, nonfinite = "raise"))]
     fn apply_steps<'py>(
         &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         threads: Option<usize>,
+        nonfinite: &str,
     ) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
         check_threads(threads)?;
+        let keep = keep_nonfinite(nonfinite)?;
         let f = self.space()?;
         let start = read_points(points, "points")?;
         let frames = run(py, threads, move || {
-            let mut current = start;
+            let mut current = start.clone();
             let mut frames = Vec::new();
+            let mut step = |d: &dyn Deformation, frames: &mut Vec<Vec<DVec3>>| {
+                d.apply_slice(&mut current);
+                if !keep {
+                    if let Some(i) = spacewarp::first_non_finite(&current) {
+                        return Err(spacewarp::NonFinite { index: i, input: start[i], output: current[i] });
+                    }
+                }
+                frames.push(current.clone());
+                Ok(())
+            };
             for part in f.parts() {
                 match part.as_stepped() {
                     Some(st) => {
                         for k in 0..st.step_count() {
-                            if let Some(step) = st.step(k) {
-                                step.apply_slice(&mut current);
-                                frames.push(current.clone());
+                            if let Some(d) = st.step(k) {
+                                step(d, &mut frames)?;
                             }
                         }
                     }
-                    None => {
-                        part.apply_slice(&mut current);
-                        frames.push(current.clone());
-                    }
+                    None => step(part.as_ref(), &mut frames)?,
                 }
             }
-            frames
-        })?;
+            Ok::<_, spacewarp::NonFinite>(frames)
+        })?
+        .map_err(value_error)?;
         Ok(frames.iter().map(|f| points_array::<f64>(py, f)).collect())
     }
 
@@ -896,6 +1055,17 @@ fn deform_mesh<'py>(
     }
 }
 
+/// An icosphere (the recipes' `[start]` shape): (vertices, faces), 10·4^level
+/// + 2 vertices on the sphere of `radius` about the origin.
+#[pyfunction]
+#[pyo3(signature = (radius = 1.0, level = 3))]
+fn icosphere(py: Python<'_>, radius: f64, level: u32) -> PyResult<Bound<'_, PyTuple>> {
+    let spec = spacewarp::recipe::StartSpec::Icosphere { radius, level };
+    let mesh = spacewarp_mesh::run::start_mesh(&spec, std::path::Path::new(".")).map_err(value_error)?;
+    let (v, f) = mesh_arrays(py, &mesh);
+    PyTuple::new(py, [v.into_any(), f.into_any()])
+}
+
 /// The threads a call without `threads=` deforms on: `RAYON_NUM_THREADS`
 /// when set when the package is first used, else one per CPU.
 #[pyfunction]
@@ -916,6 +1086,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(deform_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(icosphere, m)?)?;
     m.add("CHUNK", CHUNK)?;
     Ok(())
 }

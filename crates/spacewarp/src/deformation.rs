@@ -109,6 +109,45 @@ pub struct LengthMismatch {
     pub normals: usize,
 }
 
+/// A point that a deformation sent to a position that is not finite.
+///
+/// This is the one policy of every front end for such a result (a map
+/// undefined there, or a point sent beyond the range of `f64`): the command
+/// line, Python, Blender and the modeler refuse it with this error, naming
+/// the point by its index and its coordinates as given, and write nothing.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("the deformation sent point {index} (counted from 0), at {input}, to {output}, which is not finite")]
+pub struct NonFinite {
+    /// The point's index among those given.
+    pub index: usize,
+    /// Its coordinates as given.
+    pub input: DVec3,
+    /// Where the deformation sent it.
+    pub output: DVec3,
+}
+
+/// The index of the first point that is not finite (in parallel).
+#[must_use]
+pub fn first_non_finite(points: &[DVec3]) -> Option<usize> {
+    let bad = points.par_chunks(CHUNK).position_first(|c| c.iter().any(|p| !p.is_finite()))?;
+    let start = bad * CHUNK;
+    points[start..].iter().position(|p| !p.is_finite()).map(|k| start + k)
+}
+
+/// f(points), in parallel, every result checked: the error names the first
+/// point sent to a non-finite position ([`NonFinite`]).
+///
+/// # Errors
+/// [`NonFinite`], for the first such point.
+pub fn apply_checked(f: &(impl Deformation + ?Sized), points: &[DVec3]) -> Result<Vec<DVec3>, NonFinite> {
+    let mut out = points.to_vec();
+    f.apply_slice(&mut out);
+    match first_non_finite(&out) {
+        Some(index) => Err(NonFinite { index, input: points[index], output: out[index] }),
+        None => Ok(out),
+    }
+}
+
 /// A deformation made of small steps f_0 … f_{s−1}, applied in order (eq. 1).
 ///
 /// Sweepers (eq. 48), simultaneous sweepers (eq. 61), swirling-sweepers
@@ -221,4 +260,44 @@ impl<D: Deformation + ?Sized> Deformation for Box<D> {
 #[must_use]
 pub fn in_support(support: Option<&Aabb>, p: DVec3) -> bool {
     support.is_none_or(|b| b.contains(p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sends x > 1 to infinity.
+    #[derive(Debug)]
+    struct Overflow;
+    impl Deformation for Overflow {
+        fn apply(&self, p: DVec3) -> DVec3 {
+            if p.x > 1.0 {
+                p * f64::MAX * 2.0
+            } else {
+                p * 2.0
+            }
+        }
+    }
+
+    #[test]
+    fn apply_checked_names_the_first_point_astray_across_chunks() {
+        let mut points = vec![DVec3::new(0.5, 0.0, 0.0); 3 * CHUNK + 7];
+        for i in [2 * CHUNK + 5, CHUNK + 3, 3 * CHUNK + 6] {
+            points[i] = DVec3::new(2.0, 1.0, 0.0);
+        }
+        let e = apply_checked(&Overflow, &points).unwrap_err();
+        assert_eq!((e.index, e.input), (CHUNK + 3, DVec3::new(2.0, 1.0, 0.0)));
+        assert!(e.output.x.is_infinite());
+        assert_eq!(first_non_finite(&[DVec3::ZERO, DVec3::NAN]), Some(1));
+        assert_eq!(first_non_finite(&[]), None);
+        let fine = apply_checked(&Overflow, &points[..CHUNK]).unwrap();
+        assert!(fine.iter().all(|p| *p == DVec3::new(1.0, 0.0, 0.0)));
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "the deformation sent point {} (counted from 0), at [2, 1, 0], to [inf, inf, 0], which is not finite",
+                CHUNK + 3
+            )
+        );
+    }
 }

@@ -58,6 +58,12 @@
 //! Conventions: `f64` throughout, `glam`'s `DVec3`/`DMat3`; angles are radians
 //! in the API and degrees in recipes; parameters are validated when a
 //! deformation is built ([`ParamError`]), after which evaluation cannot fail.
+//! Every kind is defined everywhere in space (a point outside a lattice's
+//! cells or a tool's reach is left as it is); what can still give a
+//! non-finite point is arithmetic overflow, a point sent beyond the range of
+//! `f64` by parameters that allow it (a taper by 10³⁰⁰). Every front end
+//! refuses such a result the same way, with [`NonFinite`] naming the point
+//! ([`apply_checked`], `spacewarp_mesh::Mesh::try_deform`).
 //!
 //! Written here rather than taken from a crate: the deformations themselves
 //! (with the volumetric subdivision of SFFD), a branch-free sine/cosine kernel
@@ -129,8 +135,8 @@ pub mod tool;
 
 pub use aabb::Aabb;
 pub use deformation::{
-    central_difference, comatrix, deform_normal, in_support, Deformation, Identity, LengthMismatch, Stepped,
-    SurfaceDeformation, SurfaceView, CHUNK,
+    apply_checked, central_difference, comatrix, deform_normal, first_non_finite, in_support, Deformation, Identity,
+    LengthMismatch, NonFinite, Stepped, SurfaceDeformation, SurfaceView, CHUNK,
 };
 pub use error::ParamError;
 

@@ -161,10 +161,60 @@ pub const MAX_RECIPE_BYTES: usize = 16 << 20;
 /// A TOML error as "TOML parse error at line L, column C: what", its source
 /// line shown only when short (a generated line can be megabytes long).
 fn parse_message(text: &str, e: &toml::de::Error) -> String {
-    let Some(span) = e.span() else {
-        return e.message().to_string();
-    };
-    let mut start = span.start.min(text.len());
+    match e.span() {
+        Some(span) => with_position(text, span.start, e.message().trim_end()),
+        None => e.message().to_string(),
+    }
+}
+
+/// A clearer message for an entry of valid TOML that its kind refuses (an
+/// unknown variant, a wrong type): the kind's fields are read through the
+/// entry's `kind` tag, which loses the parser's position, so the entry is
+/// read again as its kind's parameters alone, for the field's path and the
+/// line of its value. `None` when no entry fails that way.
+fn entry_message(text: &str) -> Option<String> {
+    let value: toml::Table = toml::from_str(text).ok()?;
+    let entries = value.get("deform")?.as_array()?;
+    for (i, entry) in entries.iter().enumerate() {
+        let mut table = entry.as_table()?.clone();
+        let Some(toml::Value::String(kind)) = table.remove("kind") else { continue };
+        let Err((path, message)) = Spec::check_fields(&kind, toml::Value::Table(table)) else { continue };
+        let field = if path == "." { format!("deform[{i}]") } else { format!("deform[{i}].{path}") };
+        let doc = toml_edit::ImDocument::parse(text).ok()?;
+        let entry = doc.get("deform").and_then(|d| d.get(i));
+        let span = entry.and_then(|e| field_span(e, &path)).or_else(|| entry.and_then(toml_edit::Item::span));
+        let message = format!("`{field}`: {message}");
+        return Some(match span {
+            Some(span) => with_position(text, span.start, &message),
+            None => message,
+        });
+    }
+    None
+}
+
+/// Where in the text the value at `path` (`a.b[2]`) of `item` lies.
+fn field_span(item: &toml_edit::Item, path: &str) -> Option<std::ops::Range<usize>> {
+    let mut at = item;
+    let mut span = item.span();
+    for part in path.split('.') {
+        let (key, indices) = part.split_once('[').map_or((part, ""), |(k, rest)| (k, rest));
+        if !key.is_empty() {
+            at = at.get(key)?;
+            span = at.span().or(span);
+        }
+        for index in indices.split('[').filter(|s| !s.is_empty()) {
+            let n: usize = index.trim_end_matches(']').parse().ok()?;
+            at = at.get(n)?;
+            span = at.span().or(span);
+        }
+    }
+    span
+}
+
+/// `message` after "TOML parse error at line L, column C" of byte `start`,
+/// with its source line when short.
+fn with_position(text: &str, start: usize, message: &str) -> String {
+    let mut start = start.min(text.len());
     while !text.is_char_boundary(start) {
         start -= 1;
     }
@@ -174,9 +224,9 @@ fn parse_message(text: &str, e: &toml::de::Error) -> String {
     let column = before[line_start..].chars().count() + 1;
     let source = text[line_start..].lines().next().unwrap_or("");
     if source.chars().count() <= 120 {
-        format!("TOML parse error at line {line}, column {column}\n  | {source}\n{}", e.message().trim_end())
+        format!("TOML parse error at line {line}, column {column}\n  | {source}\n{message}")
     } else {
-        format!("TOML parse error at line {line}, column {column}: {}", e.message().trim_end())
+        format!("TOML parse error at line {line}, column {column}: {message}")
     }
 }
 
@@ -192,7 +242,8 @@ impl Recipe {
                 text.len()
             )));
         }
-        toml::from_str(text).map_err(|e| RecipeError::Parse(parse_message(text, &e)))
+        toml::from_str(text)
+            .map_err(|e| RecipeError::Parse(entry_message(text).unwrap_or_else(|| parse_message(text, &e))))
     }
 
     /// The recipe as TOML text.
@@ -430,6 +481,17 @@ macro_rules! registry {
             pub fn kind(&self) -> &'static str {
                 match self {
                     $(Self::$variant(_) => $name,)*
+                }
+            }
+
+            /// Reads `fields` (an entry without its `kind`) as the parameters
+            /// of `kind`: the path of the field at fault and what is wrong.
+            fn check_fields(kind: &str, fields: toml::Value) -> Result<(), (String, String)> {
+                match kind {
+                    $($name => serde_path_to_error::deserialize::<_, $spec>(fields)
+                        .map(|_| ())
+                        .map_err(|e| (e.path().to_string(), e.inner().to_string().trim_end().to_string())),)*
+                    _ => Ok(()),
                 }
             }
 
@@ -1040,6 +1102,27 @@ mod tests {
         assert!(e.to_string().contains("angle_deg"), "{e}");
         let e = Recipe::from_toml("[[deform]]\nkind = \"twist\"\nangle_deg = nan").unwrap();
         assert!(matches!(e.build(), Err(ParamError::NotFinite { .. })));
+    }
+
+    /// A value that the entry's kind refuses is named by its field and the
+    /// line of the value, not by the entry's first line.
+    #[test]
+    fn a_bad_value_names_its_field_and_its_line() {
+        let cases = [
+            ("[[deform]]\nkind = \"twist\"\naxis = \"q\"\nrange = [0.0, 1.0]\nangle_deg = 9\n", 3, "deform[0].axis"),
+            ("[[deform]]\nkind = \"twist\"\naxis = \"z\"\nrange = [0.0, 1.0]\nangle_deg = \"x\"\n", 5, "deform[0].angle_deg"),
+            (
+                "[[deform]]\nkind = \"twist\"\nangle_deg = 1.0\n\n[[deform]]\nkind = \"inflate\"\ncenter = [0.0, 0.0, 0.0]\ntool = { shape = \"sphere\", radius = \"big\" }\n",
+                8,
+                "deform[1].tool",
+            ),
+            ("[[deform]]\nkind = \"taper\"\nrange = [0.0, 1.0]\nscale = [1.0, 2.0, 3.0]\n", 4, "deform[0].scale"),
+        ];
+        for (text, line, field) in cases {
+            let e = Recipe::from_toml(text).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("TOML parse error at line {line}, column ")), "{e}");
+            assert!(e.contains(&format!("`{field}")), "{e}");
+        }
     }
 
     #[test]

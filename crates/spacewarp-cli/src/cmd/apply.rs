@@ -87,7 +87,10 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         RunError::Adaptive(e) => Failure::Input(format!("{input_name}: {e}")),
         e @ RunError::NeedsSurface { .. } => Failure::Input(format!("{input_name}: {e}")),
         e @ RunError::Param(_) => in_recipe(&e),
-        e @ (RunError::NonFinite { .. } | RunError::TooFar { .. } | RunError::Stretched { .. }) => {
+        e @ (RunError::NonFinite(_)
+        | RunError::NonFiniteVertex { .. }
+        | RunError::TooFar { .. }
+        | RunError::Stretched { .. }) => {
             Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display()))
         }
         e => Failure::Internal(e.to_string()),
@@ -127,7 +130,7 @@ fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Ou
     bar.finish_and_clear();
     match result {
         Ok(_) => Ok(()),
-        Err(e @ stream::StreamError::NonFinite { .. }) => {
+        Err(e @ stream::StreamError::NonFinite(_)) => {
             Err(Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display())))
         }
         Err(e) => Err(super::input(e)),

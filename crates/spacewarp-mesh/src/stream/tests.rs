@@ -436,7 +436,9 @@ fn a_point_sent_to_infinity_is_named_and_the_old_output_is_kept() {
     std::fs::write(&output, "old\n").unwrap();
     let f = Compose::new(vec![Box::new(Scale(1e10))]);
     let e = deform_file(&input, &output, &f, Options { chunk: 1, ..Options::default() }, &|_| {}).unwrap_err();
-    assert!(matches!(e, StreamError::NonFinite { index: 1, .. }), "{e}");
+    let StreamError::NonFinite(e) = e else { panic!("{e}") };
+    assert_eq!((e.index, e.input), (1, DVec3::new(1e300, 0.0, 0.0)), "{e}");
+    assert!(e.output.x.is_infinite());
     assert_eq!(std::fs::read_to_string(&output).unwrap(), "old\n");
 }
 

@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as _np
 
 from . import _native
-from ._native import Recipe, default_threads, deform_mesh, read_mesh
+from ._native import Recipe, default_threads, deform_mesh, icosphere, read_mesh
 
 __all__ = [
     "Recipe",
@@ -42,6 +42,7 @@ __all__ = [
     "read_mesh",
     "write_mesh",
     "deform_mesh",
+    "icosphere",
     "kinds",
     "schema",
     "default_threads",

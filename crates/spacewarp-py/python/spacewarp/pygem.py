@@ -56,6 +56,22 @@ def _points(x: Any, name: str) -> np.ndarray:
     return a
 
 
+def _integers(value: Any, name: str) -> np.ndarray:
+    """``value`` as an array of integers: integers (Python's or numpy's) and
+    floats with an integral value pass; other floats (2.5), booleans, strings
+    and other objects raise TypeError naming ``name``."""
+    a = np.asarray(value)
+    kind = a.dtype.kind
+    # numpy reads [2, 2, True] as integers: a boolean among them is refused.
+    if isinstance(value, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        kind = "b"
+    if kind in "iu":
+        return a.astype(int)
+    if kind == "f" and bool(np.all(np.isfinite(a))) and bool(np.all(a == np.round(a))):
+        return a.astype(int)
+    raise TypeError(f"{name} must be integers; got {value!r}")
+
+
 def _rotation(angles_deg: Any) -> np.ndarray:
     """Rx(ax)·Ry(ay)·Rz(az), column vectors: PyGeM's rotation of the box."""
     ax, ay, az = np.radians(np.asarray(angles_deg, dtype=np.float64))
@@ -119,7 +135,7 @@ class FFD(_Cached, Deformation):
 
     @n_control_points.setter
     def n_control_points(self, npts: Any) -> None:
-        n = np.array(npts, dtype=int)
+        n = _integers(npts, "n_control_points")
         if n.shape != (3,) or np.any(n < 2):
             raise ValueError(f"n_control_points must be three integers ≥ 2; got {npts}")
         self._n_control_points = n

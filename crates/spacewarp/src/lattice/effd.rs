@@ -13,33 +13,16 @@
 //! The artist then moves control points: each gets a vector v, and a point p
 //! of a cell moves by Σ B(s) v (eq. 24 with the vectors in place of the
 //! points), where s are p's local coordinates. Because cells are not boxes,
-//! s = X⁻¹(p) is found by a damped Newton iteration (started from the cell's
-//! centre and, failing that, from 8 points near its corners). A point the
-//! iteration cannot place is an error ([`EffdError::NotConverged`]) from
-//! [`Effd::locate`] and [`Effd::try_apply`], never a silently wrong point;
-//! through the [`Deformation`] trait, which cannot fail, it maps to NaN, which
-//! the command line reports. Cells whose map is inverted or degenerate at any
-//! of 27 sample points are refused when the lattice is built.
+//! s = X⁻¹(p) is found by a bracketed search ([`Effd::locate`]): a damped
+//! Newton iteration from the cell's centre, and where that fails, a
+//! subdivision of the cell's control net that proves, piece by piece, where
+//! p cannot be. A point outside every cell (inside a cell's bounding box
+//! above a curved face, say) is left unchanged, exactly. Cells whose map is
+//! inverted or degenerate at any of 27 sample points are refused when the
+//! lattice is built.
 
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
-
-/// Why a point could not be placed in the lattice.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum EffdError {
-    /// Newton's iteration did not converge in a cell whose bounds hold the point.
-    #[error("the local coordinates of {point} in EFFD cell {cell} did not converge in {iterations} iterations (residual {residual:.3e})")]
-    NotConverged {
-        /// The point.
-        point: DVec3,
-        /// The cell tried.
-        cell: usize,
-        /// The iterations allowed.
-        iterations: usize,
-        /// The distance |X(s) − p| left.
-        residual: f64,
-    },
-}
 
 /// A lattice of tricubic Bézier cells with control vectors.
 #[derive(Clone, Debug, PartialEq)]
@@ -193,7 +176,8 @@ impl Effd {
         Self::from_cells(&out)
     }
 
-    /// The same lattice with at most `n` Newton iterations per start (default 50).
+    /// The same lattice with at most `n` Newton iterations per start (default
+    /// 50); the search by subdivision places every point whatever `n`.
     #[must_use]
     pub fn with_iterations(mut self, n: usize) -> Self {
         self.iterations = n.max(1);
@@ -268,74 +252,157 @@ impl Effd {
     /// The local coordinates of `p`: its cell and s ∈ [0, 1]³ with X(s) = p,
     /// or `None` when p lies in no cell.
     ///
-    /// # Errors
-    /// [`EffdError::NotConverged`] when p lies within a cell's bounds, no cell
-    /// holds it, and the iteration failed in one of them.
-    pub fn locate(&self, p: DVec3) -> Result<Option<(usize, DVec3)>, EffdError> {
-        let mut failure = None;
-        for (c, b) in self.bounds.iter().enumerate() {
-            if !b.contains(p) {
+    /// The cells whose bounds hold p are tried first by Newton's iteration
+    /// from their centres (the common case: p well inside a cell). Where that
+    /// does not place p, each such cell is searched by subdividing its control
+    /// net ([`Effd::search`]), which either finds s or proves that p lies
+    /// outside the cell: a point outside every cell is `None`, never an error.
+    #[must_use]
+    pub fn locate(&self, p: DVec3) -> Option<(usize, DVec3)> {
+        let holding = || self.bounds.iter().enumerate().filter(move |(_, b)| b.contains(p)).map(|(c, _)| c);
+        holding()
+            .find_map(|c| self.newton(c, p, DVec3::splat(0.5), DVec3::splat(-0.5), DVec3::splat(1.5)).map(|s| (c, s)))
+            .or_else(|| holding().find_map(|c| self.search(c, p).map(|s| (c, s))))
+    }
+
+    /// Newton's iteration for X(s) = p in `cell` from `start`, s kept in
+    /// [lo, hi]: s (clamped to the cell) when it converges inside the cell.
+    fn newton(&self, cell: usize, p: DVec3, start: DVec3, lo: DVec3, hi: DVec3) -> Option<DVec3> {
+        let (s, r) =
+            crate::math::solve::newton3(|s| self.map(cell, s), p, start, lo, hi, self.tolerance, self.iterations);
+        let inside = s.cmpge(DVec3::splat(-SLACK)).all() && s.cmple(DVec3::splat(1.0 + SLACK)).all();
+        (r <= 10.0 * self.tolerance && inside).then(|| s.clamp(DVec3::ZERO, DVec3::ONE))
+    }
+
+    /// The bracketed search for s in `cell`, by Bézier subdivision.
+    ///
+    /// A piece of the cell (a box of local coordinates) maps inside the convex
+    /// hull of its own 64 control points, which de Casteljau's algorithm gives
+    /// (each split halves the box along u, v and w). A piece is dropped when a
+    /// plane separates p from its control points: the planes normal to the
+    /// axes (its bounding box) and to the gradients of u, v and w at its
+    /// centre (which cut thin pieces along a curved face closely). This is a
+    /// proof that the piece does not hold p. A piece that is not dropped is
+    /// tried by Newton's iteration from its centre, when the linear map at its
+    /// centre puts p near it, then split. When no piece is left p lies outside
+    /// the cell. Pieces stop splitting at 2⁻³⁰ of the cell, where the map is
+    /// affine to rounding and Newton's iteration decides.
+    fn search(&self, cell: usize, p: DVec3) -> Option<DVec3> {
+        const MAX_DEPTH: u32 = 30;
+        let idx = &self.cells[cell];
+        let net: [DVec3; 64] = std::array::from_fn(|n| self.points[idx[n] as usize]);
+        let mut stack = vec![(net, DVec3::ZERO, 1.0_f64, 0_u32)];
+        while let Some((net, lo, width, depth)) = stack.pop() {
+            let centre = lo + DVec3::splat(0.5 * width);
+            let (x, j) = self.map(cell, centre);
+            let gradients = (j.determinant().abs() > f64::MIN_POSITIVE).then(|| j.inverse().transpose());
+            if self.separated(&net, p, gradients) {
                 continue;
             }
-            match self.solve(c, p) {
-                Ok(Some(s)) => return Ok(Some((c, s))),
-                Ok(None) => {}
-                Err(e) => failure = failure.or(Some(e)),
+            // Where the linear map at the centre puts p, in local coordinates:
+            // Newton's iteration is tried when that is near the piece and not
+            // clearly outside the cell (the linear map errs by about the
+            // square of the piece's width).
+            let near = gradients.is_some_and(|g| {
+                let s = centre + g.transpose() * (p - x);
+                let reach = width + SLACK;
+                (s - centre).abs().max_element() <= width
+                    && s.cmpge(DVec3::splat(-reach)).all()
+                    && s.cmple(DVec3::splat(1.0 + reach)).all()
+            });
+            if near || depth == MAX_DEPTH {
+                let reach = DVec3::splat(0.5 * width);
+                let from = (lo - reach).max(DVec3::splat(-SLACK));
+                let to = (lo + DVec3::splat(width) + reach).min(DVec3::splat(1.0 + SLACK));
+                if let Some(s) = self.newton(cell, p, centre, from, to) {
+                    return Some(s);
+                }
+            }
+            if depth < MAX_DEPTH {
+                let half = 0.5 * width;
+                for (n, child) in split8(&net).into_iter().enumerate() {
+                    let offset =
+                        DVec3::new(f64::from(n as u32 & 1), f64::from((n as u32 >> 1) & 1), f64::from(n as u32 >> 2));
+                    stack.push((child, lo + offset * half, half, depth + 1));
+                }
             }
         }
-        failure.map_or(Ok(None), Err)
+        None
     }
 
-    /// Newton's iteration for X(s) = p in `cell`: Ok(Some(s)) inside the cell,
-    /// Ok(None) when it converges outside, Err when it does not converge.
-    fn solve(&self, cell: usize, p: DVec3) -> Result<Option<DVec3>, EffdError> {
-        const SLACK: f64 = 1e-9;
-        let mut best = f64::INFINITY;
-        let starts = std::iter::once(DVec3::splat(0.5)).chain(
-            (0..8).map(|n| DVec3::new(f64::from(n & 1), f64::from((n >> 1) & 1), f64::from(n >> 2)) * 0.8 + 0.1),
-        );
-        for start in starts {
-            let (s, r) = crate::math::solve::newton3(
-                |s| self.map(cell, s),
-                p,
-                start,
-                DVec3::splat(-0.5),
-                DVec3::splat(1.5),
-                self.tolerance,
-                self.iterations,
-            );
-            best = best.min(r);
-            if r <= self.tolerance * 10.0 {
-                let inside = s.cmpge(DVec3::splat(-SLACK)).all() && s.cmple(DVec3::splat(1.0 + SLACK)).all();
-                return Ok(inside.then(|| s.clamp(DVec3::ZERO, DVec3::ONE)));
+    /// Whether a plane separates `p` from the control points `net`, by more
+    /// than the lattice's tolerance: normal to an axis, or to one of the
+    /// `gradients` (the columns).
+    fn separated(&self, net: &[DVec3; 64], p: DVec3, gradients: Option<DMat3>) -> bool {
+        let apart = |n: DVec3| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for c in net {
+                let d = c.dot(n);
+                lo = lo.min(d);
+                hi = hi.max(d);
             }
-        }
-        Err(EffdError::NotConverged { point: p, cell, iterations: self.iterations, residual: best })
+            let at = p.dot(n);
+            let margin = 10.0 * self.tolerance * n.length();
+            at < lo - margin || at > hi + margin
+        };
+        [DVec3::X, DVec3::Y, DVec3::Z].into_iter().any(apart)
+            || gradients.is_some_and(|g| [g.x_axis, g.y_axis, g.z_axis].into_iter().any(apart))
     }
 
-    /// f(p), or the error of a point the iteration could not place.
-    ///
-    /// # Errors
-    /// As [`Effd::locate`].
-    pub fn try_apply(&self, p: DVec3) -> Result<DVec3, EffdError> {
+    /// f(p).
+    #[must_use]
+    pub fn displaced(&self, p: DVec3) -> DVec3 {
         if !self.support.is_some_and(|b| b.contains(p)) {
-            return Ok(p);
+            return p;
         }
-        Ok(match self.locate(p)? {
+        match self.locate(p) {
             Some((c, s)) => {
                 let idx = &self.cells[c];
                 p + tricubic(|n| self.vectors[idx[n] as usize], s).0
             }
             None => p,
-        })
+        }
     }
 }
 
+/// Local coordinates this far outside [0, 1] still count as inside a cell
+/// (and are clamped to it): the rounding of Newton's iteration at a face.
+const SLACK: f64 = 1e-9;
+
+/// The control nets of the 8 halves of a tricubic Bézier piece (de
+/// Casteljau's algorithm at 1/2 along each axis), child n at offset
+/// (n & 1, n >> 1 & 1, n >> 2) halves.
+fn split8(net: &[DVec3; 64]) -> [[DVec3; 64]; 8] {
+    // Splits the 16 cubics along `axis` (stride 16, 4 or 1 in the index).
+    fn split(net: &[DVec3; 64], stride: usize) -> ([DVec3; 64], [DVec3; 64]) {
+        let (mut a, mut b) = ([DVec3::ZERO; 64], [DVec3::ZERO; 64]);
+        for base in (0..64).filter(|n| (n / stride) % 4 == 0) {
+            let c = [net[base], net[base + stride], net[base + 2 * stride], net[base + 3 * stride]];
+            let (m01, m12, m23) = ((c[0] + c[1]) * 0.5, (c[1] + c[2]) * 0.5, (c[2] + c[3]) * 0.5);
+            let (m012, m123) = ((m01 + m12) * 0.5, (m12 + m23) * 0.5);
+            let mid = (m012 + m123) * 0.5;
+            [a[base], a[base + stride], a[base + 2 * stride], a[base + 3 * stride]] = [c[0], m01, m012, mid];
+            [b[base], b[base + stride], b[base + 2 * stride], b[base + 3 * stride]] = [mid, m123, m23, c[3]];
+        }
+        (a, b)
+    }
+    let mut out = [[DVec3::ZERO; 64]; 8];
+    let (u0, u1) = split(net, 16);
+    for (i, u) in [u0, u1].iter().enumerate() {
+        let (v0, v1) = split(u, 4);
+        for (j, v) in [v0, v1].iter().enumerate() {
+            let (w0, w1) = split(v, 1);
+            out[i | j << 1] = w0;
+            out[i | j << 1 | 4] = w1;
+        }
+    }
+    out
+}
+
 impl Deformation for Effd {
-    /// f(p); NaN for a point whose local coordinates did not converge (see
-    /// [`Effd::try_apply`] for the error).
+    /// f(p): p moved by its cell's vectors, p itself outside every cell.
     fn apply(&self, p: DVec3) -> DVec3 {
-        self.try_apply(p).unwrap_or(DVec3::NAN)
+        self.displaced(p)
     }
 
     /// J = I + (∂V/∂s)(∂X/∂s)⁻¹.
@@ -344,13 +411,12 @@ impl Deformation for Effd {
             return DMat3::IDENTITY;
         }
         match self.locate(p) {
-            Ok(Some((c, s))) => {
+            Some((c, s)) => {
                 let idx = &self.cells[c];
                 let dv = tricubic(|n| self.vectors[idx[n] as usize], s).1;
                 DMat3::IDENTITY + dv * self.map(c, s).1.inverse()
             }
-            Ok(None) => DMat3::IDENTITY,
-            Err(_) => DMat3::from_cols(DVec3::NAN, DVec3::NAN, DVec3::NAN),
+            None => DMat3::IDENTITY,
         }
     }
 
@@ -406,7 +472,7 @@ mod tests {
             for n in 0..343 {
                 let s = DVec3::new(f64::from(n % 7), f64::from((n / 7) % 7), f64::from(n / 49)) / 6.0;
                 let (p, _) = e.map(c, s);
-                let (cell, t) = e.locate(p).unwrap().expect("inside");
+                let (cell, t) = e.locate(p).expect("inside");
                 assert!((e.map(cell, t).0 - p).length() < 1e-10, "cell {c} s {s:?}");
                 if cell == c {
                     assert!((t - s).length() < 1e-8, "cell {c}: {s:?} -> {t:?}");
@@ -414,7 +480,7 @@ mod tests {
             }
         }
         // Points outside every cell are not located.
-        assert_eq!(e.locate(DVec3::new(-1.0, 0.5, 0.5)).unwrap(), None);
+        assert_eq!(e.locate(DVec3::new(-1.0, 0.5, 0.5)), None);
     }
 
     #[test]
@@ -458,16 +524,85 @@ mod tests {
         }
     }
 
+    /// One Newton step per start is too few to converge from a cell's
+    /// centre; the subdivision brings a start close enough that it does.
     #[test]
-    fn non_convergence_is_an_error_not_a_wrong_point() {
+    fn one_newton_step_per_start_still_places_every_point() {
         let e = pair().with_iterations(1);
-        let (p, _) = e.map(1, DVec3::new(0.93, 0.07, 0.91));
-        let mut e = e;
-        let far_corner = e.point_of(1, 3, 3, 3).unwrap();
-        e.set_vector(far_corner, DVec3::new(0.0, 0.0, 0.1)).unwrap();
-        let err = e.try_apply(p).unwrap_err();
-        assert!(err.to_string().contains("did not converge in 1 iterations"), "{err}");
-        assert!(e.apply(p).is_nan());
+        for c in 0..e.cell_count() {
+            for n in 0..27 {
+                let s = (DVec3::new(f64::from(n % 3), f64::from((n / 3) % 3), f64::from(n / 9)) * 0.4 + 0.1)
+                    .min(DVec3::ONE);
+                let (p, _) = e.map(c, s);
+                let (cell, t) = e.locate(p).expect("inside");
+                assert!((e.map(cell, t).0 - p).length() < 1e-10, "cell {c} s {s:?}");
+            }
+        }
+    }
+
+    /// The outward direction at local `s` of a cell's boundary: the sum of
+    /// the outward gradients of the coordinates at 0 or 1.
+    fn outward(e: &Effd, cell: usize, s: DVec3) -> DVec3 {
+        let g = e.map(cell, s).1.inverse().transpose();
+        let mut n = DVec3::ZERO;
+        for (a, col) in [g.x_axis, g.y_axis, g.z_axis].into_iter().enumerate() {
+            if s[a] == 0.0 {
+                n -= col.normalize();
+            } else if s[a] == 1.0 {
+                n += col.normalize();
+            }
+        }
+        n.normalize()
+    }
+
+    /// Points just outside every face, edge and corner of the lattice's
+    /// boundary are outside every cell: unchanged, bit for bit, even where
+    /// the boundary's control points move; points just inside move.
+    #[test]
+    fn points_just_outside_the_cells_are_unchanged_exactly() {
+        let mut e = pair();
+        for i in 0..e.control_points().len() {
+            let t = i as f64;
+            e.set_vector(i, DVec3::new((t * 0.7).sin(), (t * 1.3).cos(), 0.5 + 0.5 * (t * 0.4).sin()) * 0.1).unwrap();
+        }
+        let grid = [0.0, 0.013, 0.25, 0.5, 0.77, 0.99, 1.0];
+        let mut outside = 0;
+        for c in 0..2 {
+            for (a, b, d) in itertools_product(&grid) {
+                let s = DVec3::new(a, b, d);
+                let on_boundary = s.to_array().iter().any(|&x| x == 0.0 || x == 1.0);
+                // The face the two cells share is not the lattice's boundary.
+                let shared = if c == 0 { s.x == 1.0 } else { s.x == 0.0 };
+                if !on_boundary || shared {
+                    continue;
+                }
+                let (x, _) = e.map(c, s);
+                let n = outward(&e, c, s);
+                // Beyond the slack of 1e-9 in local coordinates (SLACK), which counts as on the face.
+                for delta in [1e-7, 1e-5, 1e-3, 3e-2] {
+                    let q = x + n * delta;
+                    assert_eq!(e.locate(q), None, "cell {c} s {s:?} δ {delta}");
+                    let f = e.apply(q);
+                    assert_eq!(f.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{q:?}");
+                    assert_eq!(e.jacobian(q), DMat3::IDENTITY);
+                    outside += 1;
+                    if delta > 1e-3 {
+                        // Farther in, a sheared cell's point near another face may leave it.
+                        continue;
+                    }
+                    let inner = x - n * delta;
+                    let (cell, t) =
+                        e.locate(inner).unwrap_or_else(|| panic!("{inner:?} just inside cell {c} at {s:?} δ {delta}"));
+                    assert!((e.map(cell, t).0 - inner).length() < 1e-10);
+                    assert!((e.apply(inner) - inner).length() > 1e-3, "{inner:?} did not move");
+                }
+            }
+        }
+        assert!(outside > 400, "{outside}");
+    }
+
+    fn itertools_product(g: &[f64]) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        g.iter().flat_map(move |&a| g.iter().flat_map(move |&b| g.iter().map(move |&c| (a, b, c))))
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub(crate) mod sffd;
 pub(crate) mod spec;
 
 pub use basis::{AxisBasis, Basis, Values, MAX_ORDER};
-pub use effd::{Effd, EffdError};
+pub use effd::Effd;
 pub use ffd::{Ffd, LatticeBox, MAX_CONTROL_POINTS};
 pub use foldover::{certify, gain_dodgson, Fold, Test};
 pub use prm::{Prm, PrmError};
