@@ -158,9 +158,11 @@ fn adaptive_apply_refines_a_long_pull() {
 }
 
 /// A taper of 10⁵ (edges stretched past 1024 L_max) or of 10³⁰⁰, twice
-/// (vertices beyond the grid's reach), under the adaptive surface: exit 2
-/// at once, with the recipe's name and the reason, and nothing written
-/// (the second ran for minutes, every vertex in one cell of the grid).
+/// (vertices beyond the grid's reach), a twist of 1.43·10¹⁰ degrees (a motion
+/// no surface follows: it ran for ever) or a step past a budget, under the
+/// adaptive surface: exit 2 at once, with the recipe's name, the entry where
+/// known and the reason, and nothing written (the second ran for minutes,
+/// every vertex in one cell of the grid).
 #[test]
 fn an_adaptive_run_the_surface_cannot_follow_is_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -169,6 +171,23 @@ fn an_adaptive_run_the_surface_cannot_follow_is_refused() {
     let cases = [
         ("stretch.toml", format!("{start}{}", taper("1e5")), "stretched an edge at vertex"),
         ("far.toml", format!("{start}{}{}", taper("1e300"), taper("1e300")), "beyond the adaptive surface's reach"),
+        // The second entry twists by 1.43·10¹⁰ degrees: refused, naming it.
+        (
+            "wound.toml",
+            format!(
+                "{start}{}[[deform]]\nkind = \"twist\"\naxis = \"y\"\nrange = [-1.0, 1.0]\nangle_deg = 1.43e10\n",
+                taper("1.1")
+            ),
+            "deform[1]: a motion the adaptive surface cannot follow",
+        ),
+        // A budget of 64 new faces a step, passed by a 360° twist.
+        (
+            "budget.toml",
+            format!(
+                "{start}[adaptive]\nedge_max = 0.3\nstep_faces = 64\n\n[[deform]]\nkind = \"twist\"\naxis = \"y\"\nrange = [-1.0, 1.0]\nangle_deg = 360.0\n"
+            ),
+            "deform[0]: the adaptive surface's refinement would make more faces than `adaptive.step_faces` = 64",
+        ),
     ];
     for (name, text, reason) in cases {
         let recipe = write(dir.path(), name, &text);

@@ -72,6 +72,39 @@ pub enum RunError {
         /// The longest edge the surface refines.
         limit: f64,
     },
+    /// The refinement came to an edge that the step stretched more than the
+    /// adaptive surface follows.
+    #[error(
+        "{}a motion the adaptive surface cannot follow: the deformation took the middle of an edge at vertex \
+         {vertex} {reach:.3e} from one of its ends, more than twice the {length:.3e} between the ends (refining \
+         would not end); use smaller steps (a smaller angle or distance per entry), or deform without the \
+         adaptive surface",
+        entry_prefix(*.entry)
+    )]
+    Unresolved {
+        /// The recipe entry, where known.
+        entry: Option<usize>,
+        /// The vertex.
+        vertex: usize,
+        /// The length of the edge's image.
+        length: f64,
+        /// The distance from the middle's image to the farther end.
+        reach: f64,
+    },
+    /// A step's refinement would pass a budget of the adaptive surface.
+    #[error(
+        "{}the adaptive surface's refinement would make more faces than `adaptive.{field}` = {limit} allows; raise \
+         it in the recipe's [adaptive] table, raise edge_max, or use smaller steps",
+        entry_prefix(*.entry)
+    )]
+    Budget {
+        /// The recipe entry, where known.
+        entry: Option<usize>,
+        /// The `[adaptive]` field: `step_faces` or `max_faces`.
+        field: &'static str,
+        /// Its value.
+        limit: usize,
+    },
     /// A surface deformation wrote the wrong number of positions (a bug).
     #[error("a surface deformation returned {normals} positions for {points} vertices")]
     Surface {
@@ -80,6 +113,24 @@ pub enum RunError {
         /// Positions returned.
         normals: usize,
     },
+}
+
+fn entry_prefix(entry: Option<usize>) -> String {
+    entry.map(|i| format!("deform[{i}]: ")).unwrap_or_default()
+}
+
+impl RunError {
+    /// The error, naming the recipe entry `index` where it can.
+    #[must_use]
+    pub fn in_entry(self, index: usize) -> Self {
+        match self {
+            Self::Unresolved { entry: None, vertex, length, reach } => {
+                Self::Unresolved { entry: Some(index), vertex, length, reach }
+            }
+            Self::Budget { entry: None, field, limit } => Self::Budget { entry: Some(index), field, limit },
+            e => e,
+        }
+    }
 }
 
 /// Reads a recipe file, and the mesh tools and PyGeM `.prm` files it names
@@ -241,16 +292,20 @@ pub fn apply(
     let plain = adaptive.is_none();
     let mut runner = Runner::new(mesh.clone(), adaptive);
     let mut run = || {
+        // Stages hold the entries in order, one part each.
+        let mut index = 0;
         for stage in recipe.stages()? {
             match stage {
                 Stage::Space(f) => {
                     for part in f.parts() {
-                        runner.space(part.as_ref())?;
+                        runner.space(part.as_ref()).map_err(|e| e.in_entry(index))?;
+                        index += 1;
                         tick();
                     }
                 }
                 Stage::Surface(s) => {
-                    runner.surface(s.as_ref())?;
+                    runner.surface(s.as_ref()).map_err(|e| e.in_entry(index))?;
+                    index += 1;
                     tick();
                 }
             }
@@ -302,6 +357,10 @@ impl Stroke {
                 Stopped::NonFinite { vertex, position } => RunError::NonFiniteVertex { vertex, position },
                 Stopped::TooFar { vertex, position, limit } => RunError::TooFar { vertex, position, limit },
                 Stopped::Stretched { vertex, length, limit } => RunError::Stretched { vertex, length, limit },
+                Stopped::Unresolved { vertex, length, reach } => {
+                    RunError::Unresolved { entry: None, vertex, length, reach }
+                }
+                Stopped::Budget { field, limit } => RunError::Budget { entry: None, field, limit },
             }),
         }
     }
@@ -415,7 +474,7 @@ impl Runner {
             }
             None => {
                 let f = spec.build().map_err(|e| e.at(&format!("deform[{index}]")))?;
-                self.space(f.as_ref())
+                self.space(f.as_ref()).map_err(|e| e.in_entry(index))
             }
         }
     }

@@ -257,6 +257,9 @@ fn step_supports(f: &dyn Deformation) -> Vec<spacewarp::Aabb> {
 /// checked in each of the `supports` (the steps' supports: where the surface
 /// adapts).
 fn failed_check(surface: &AdaptiveMesh, supports: &[spacewarp::Aabb], edge_max: f64, edge_min: f64) -> Option<String> {
+    if let Err(e) = surface.check_indices() {
+        return Some(e);
+    }
     let out = surface.to_mesh();
     let topo = out.topology();
     if !(topo.is_closed() && topo.is_manifold(&out)) {

@@ -504,7 +504,14 @@ impl Session {
 /// their defaults.
 #[must_use]
 pub fn detail_spec(edge_max: f64) -> AdaptiveSpec {
-    AdaptiveSpec { edge_max, edge_min: None, angle_max_deg: 20.0, angle_min_deg: 5.0 }
+    AdaptiveSpec {
+        edge_max,
+        edge_min: None,
+        angle_max_deg: 20.0,
+        angle_min_deg: 5.0,
+        max_faces: None,
+        step_faces: None,
+    }
 }
 
 impl Session {

@@ -167,3 +167,29 @@ def test_unaligned_arrays_are_copied_not_read_out_of_alignment() -> None:
     assert np.array_equal(t.jacobian(u[:10]), t.jacobian(p[:10]))
     t.apply_inplace(u)
     assert np.array_equal(u, t.apply(p))
+
+
+def test_the_adaptive_surface_refuses_a_motion_it_cannot_follow_and_a_step_past_its_budget():
+    v, f = spacewarp.icosphere(level=2)
+    # A twist of 1.43e10 degrees in one entry: refused at once, naming it.
+    wound = spacewarp.Recipe.from_toml(
+        '[[deform]]\nkind = "taper"\nscale = [1.1, 1.1]\n\n'
+        '[[deform]]\nkind = "twist"\naxis = "y"\nrange = [-1.0, 1.0]\nangle_deg = 1.43e10\n'
+    )
+    with pytest.raises(ValueError, match=re.escape("deform[1]: a motion the adaptive surface cannot follow")):
+        spacewarp.deform_mesh(wound, v, f, adaptive=0.1)
+    # A budget of 64 new faces a step, which a 360-degree twist passes.
+    budget = spacewarp.Recipe.from_toml(
+        "[adaptive]\nedge_max = 0.3\nstep_faces = 64\n\n"
+        '[[deform]]\nkind = "twist"\naxis = "y"\nrange = [-1.0, 1.0]\nangle_deg = 360.0\n'
+    )
+    with pytest.raises(ValueError, match=re.escape("`adaptive.step_faces` = 64")):
+        spacewarp.deform_mesh(budget, v, f)
+    with pytest.raises(ValueError, match=re.escape("`adaptive.max_faces` = 1 is out of range")):
+        spacewarp.deform_mesh(
+            spacewarp.Recipe.from_toml(
+                '[adaptive]\nedge_max = 0.3\nmax_faces = 1\n\n[[deform]]\nkind = "twist"\nangle_deg = 1.0\n'
+            ),
+            v,
+            f,
+        )

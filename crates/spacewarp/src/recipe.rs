@@ -130,6 +130,15 @@ pub struct AdaptiveSpec {
     /// θ_min: collapse only when the normals differ by less (degrees, default 5).
     #[serde(default = "default_angle_min")]
     pub angle_min_deg: f64,
+    /// The most faces the surface may have (default 10 000 000, about 2 GB):
+    /// a step whose refinement would pass it is refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_faces: Option<usize>,
+    /// The most faces one step's refinement may make (default 1 000 000; two
+    /// a split): past it the step is refused. A gesture's steps are small;
+    /// raise it for one large step on a coarse mesh.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_faces: Option<usize>,
 }
 
 fn default_angle_max() -> f64 {

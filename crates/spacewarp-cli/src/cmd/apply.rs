@@ -90,7 +90,9 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         e @ (RunError::NonFinite(_)
         | RunError::NonFiniteVertex { .. }
         | RunError::TooFar { .. }
-        | RunError::Stretched { .. }) => {
+        | RunError::Stretched { .. }
+        | RunError::Unresolved { .. }
+        | RunError::Budget { .. }) => {
             Failure::Input(format!("{}: {e}; input {input_name}; nothing was written", a.recipe.display()))
         }
         e => Failure::Internal(e.to_string()),

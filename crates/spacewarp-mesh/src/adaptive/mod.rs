@@ -131,6 +131,9 @@ use rustc_hash::{FxHashMap, FxHashSet};
 use spacewarp::math::real::acos;
 use spacewarp::{Aabb, Deformation};
 
+mod index;
+use index::{FaceIndex, Grid};
+
 const NONE: u32 = u32::MAX;
 
 /// How many times a step's move may be undone and made again after splitting
@@ -181,7 +184,36 @@ pub enum Stopped {
         /// The longest edge the surface refines.
         limit: f64,
     },
+    /// A motion the surface cannot follow: the step took the middle of an
+    /// edge at the vertex `reach` from one of the edge's ends, more than
+    /// twice the `length` of the edge's image. Splitting the edge would not
+    /// shorten it (a smooth map takes the middle near the middle of the
+    /// image: a half is longer than the whole only where the step turns the
+    /// edge's ends by more than 240° about each other, as a twist of 10¹⁰
+    /// degrees does to every edge).
+    Unresolved {
+        /// The vertex.
+        vertex: usize,
+        /// The length of the edge's image.
+        length: f64,
+        /// The distance from the middle's image to the farther end.
+        reach: f64,
+    },
+    /// The refinement of one step would pass a budget of the surface's
+    /// ([`AdaptiveParams::step_faces`] or [`AdaptiveParams::max_faces`]).
+    Budget {
+        /// The `[adaptive]` field of the budget: `step_faces` or `max_faces`.
+        field: &'static str,
+        /// Its value.
+        limit: usize,
+    },
 }
+
+/// The default of [`AdaptiveParams::max_faces`]: about 2 GB of surface.
+pub const DEFAULT_MAX_FACES: usize = 10_000_000;
+
+/// The default of [`AdaptiveParams::step_faces`].
+pub const DEFAULT_STEP_FACES: usize = 1_000_000;
 
 /// Parameters of the adaptive surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -194,13 +226,26 @@ pub struct AdaptiveParams {
     pub angle_max: f64,
     /// θ_min in radians: collapse only when the normals differ by less (default 5°).
     pub angle_min: f64,
+    /// The most faces the surface may have ([`DEFAULT_MAX_FACES`]): a step
+    /// whose refinement would pass it is refused ([`Stopped::Budget`]).
+    pub max_faces: usize,
+    /// The most faces one step's refinement may make ([`DEFAULT_STEP_FACES`];
+    /// two a split): past it the step is refused ([`Stopped::Budget`]).
+    pub step_faces: usize,
 }
 
 impl AdaptiveParams {
     /// The defaults for a longest edge `edge_max`.
     #[must_use]
     pub fn new(edge_max: f64) -> Self {
-        Self { edge_max, edge_min: edge_max / 2.0, angle_max: 20f64.to_radians(), angle_min: 5f64.to_radians() }
+        Self {
+            edge_max,
+            edge_min: edge_max / 2.0,
+            angle_max: 20f64.to_radians(),
+            angle_min: 5f64.to_radians(),
+            max_faces: DEFAULT_MAX_FACES,
+            step_faces: DEFAULT_STEP_FACES,
+        }
     }
 
     /// The parameters of a recipe's `[adaptive]` table.
@@ -211,6 +256,8 @@ impl AdaptiveParams {
             edge_min: s.edge_min.unwrap_or(s.edge_max / 2.0),
             angle_max: s.angle_max_deg.to_radians(),
             angle_min: s.angle_min_deg.to_radians(),
+            max_faces: s.max_faces.unwrap_or(DEFAULT_MAX_FACES),
+            step_faces: s.step_faces.unwrap_or(DEFAULT_STEP_FACES),
         }
     }
 
@@ -232,6 +279,13 @@ impl AdaptiveParams {
         if !(self.angle_min.is_finite() && self.angle_min >= 0.0 && self.angle_min <= self.angle_max) {
             return bad("angle_min_deg", self.angle_min.to_degrees());
         }
+        // (Two faces a split: a budget below two allows none.)
+        if self.max_faces < 2 {
+            return bad("max_faces", self.max_faces as f64);
+        }
+        if self.step_faces < 2 {
+            return bad("step_faces", self.step_faces as f64);
+        }
         Ok(())
     }
 }
@@ -241,7 +295,7 @@ impl AdaptiveParams {
 #[non_exhaustive]
 pub enum AdaptiveError {
     /// A parameter out of range.
-    #[error("`{field}` = {value} is out of range: lengths must be positive with edge_min < edge_max, angles positive with angle_min <= angle_max")]
+    #[error("`{field}` = {value} is out of range: lengths must be positive with edge_min < edge_max, angles positive with angle_min <= angle_max, budgets of faces at least 2")]
     Param {
         /// The field.
         field: &'static str,
@@ -249,7 +303,7 @@ pub enum AdaptiveError {
         value: f64,
     },
     /// A parameter of a recipe's `[adaptive]` table out of range.
-    #[error("`adaptive.{field}` = {value} is out of range: lengths must be positive with edge_min < edge_max, angles positive with angle_min_deg <= angle_max_deg")]
+    #[error("`adaptive.{field}` = {value} is out of range: lengths must be positive with edge_min < edge_max, angles positive with angle_min_deg <= angle_max_deg, budgets of faces at least 2")]
     RecipeParam {
         /// The field of the `[adaptive]` table.
         field: &'static str,
@@ -311,60 +365,6 @@ impl std::ops::AddAssign for AdaptiveStats {
     }
 }
 
-/// A uniform grid of vertex indices.
-#[derive(Clone, Debug)]
-struct Grid {
-    cell: f64,
-    cells: FxHashMap<(i32, i32, i32), Vec<u32>>,
-}
-
-impl Grid {
-    fn key(&self, p: DVec3) -> (i32, i32, i32) {
-        let k = (p / self.cell).floor();
-        (k.x as i32, k.y as i32, k.z as i32)
-    }
-    fn insert(&mut self, v: u32, p: DVec3) {
-        let k = self.key(p);
-        self.cells.entry(k).or_default().push(v);
-    }
-    fn remove(&mut self, v: u32, p: DVec3) {
-        let k = self.key(p);
-        if let Some(c) = self.cells.get_mut(&k) {
-            if let Some(i) = c.iter().position(|&x| x == v) {
-                c.swap_remove(i);
-            }
-        }
-    }
-    fn moved(&mut self, v: u32, from: DVec3, to: DVec3) {
-        if self.key(from) != self.key(to) {
-            self.remove(v, from);
-            self.insert(v, to);
-        }
-    }
-    /// Candidates in the box (a superset: whole cells).
-    fn query(&self, b: &Aabb, out: &mut Vec<u32>) {
-        let (lo, hi) = (self.key(b.min()), self.key(b.max()));
-        let count = (i64::from(hi.0 - lo.0) + 1) * (i64::from(hi.1 - lo.1) + 1) * (i64::from(hi.2 - lo.2) + 1);
-        if count > self.cells.len() as i64 {
-            for (k, c) in &self.cells {
-                if (lo.0..=hi.0).contains(&k.0) && (lo.1..=hi.1).contains(&k.1) && (lo.2..=hi.2).contains(&k.2) {
-                    out.extend_from_slice(c);
-                }
-            }
-            return;
-        }
-        for i in lo.0..=hi.0 {
-            for j in lo.1..=hi.1 {
-                for k in lo.2..=hi.2 {
-                    if let Some(c) = self.cells.get(&(i, j, k)) {
-                        out.extend_from_slice(c);
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// A closed triangle mesh that refines and decimates itself under deformation.
 #[derive(Clone, Debug)]
 pub struct AdaptiveMesh {
@@ -385,13 +385,14 @@ pub struct AdaptiveMesh {
     grid: Grid,
     /// Vertices whose two states differ during the current step.
     dirty: Vec<u32>,
-    /// The faces that may have an edge longer than 1.7 L_max (a superset).
-    /// The intersection tests find the faces that reach a box through their
-    /// vertices within L_max of it, which finds every face whose edges are at
-    /// most √3 L_max long (a triangle with a point x and no vertex within e of
-    /// x has an edge longer than √3 e); these are looked at apart (coarse
-    /// regions that no step has refined yet).
-    long_faces: FxHashSet<u32>,
+    /// The live faces by their boxes, kept up to date by every change of
+    /// a face's corners: the intersection tests' broad phase.
+    boxes: FaceIndex,
+    /// The number of live faces.
+    live_faces: usize,
+    /// Faces made by the current step's splits (against
+    /// [`AdaptiveParams::step_faces`]).
+    made: usize,
     /// Whether a step gave a vertex a position that is not finite (a map
     /// undefined there), or one the surface cannot refine around
     /// ([`Stopped`]). The surface is then only moved, not refined: the
@@ -530,6 +531,7 @@ impl AdaptiveMesh {
         let pos = m.positions().to_vec();
         let nrm = m.normals().map(<[DVec3]>::to_vec).unwrap_or_default();
         let faces = m.faces().to_vec();
+        let live_faces = faces.len();
         // Closed, manifold and consistently oriented, checked on the half-edges
         // (one pass, no per-edge lists): every directed edge once, each with
         // its reverse, and the faces around every vertex one fan.
@@ -561,7 +563,7 @@ impl AdaptiveMesh {
                 vertex_face[v as usize] = f as u32;
             }
         }
-        let mut grid = Grid { cell: params.edge_max, cells: FxHashMap::default() };
+        let mut grid = Grid::new(params.edge_max);
         for (i, p) in pos.iter().enumerate() {
             grid.insert(i as u32, *p);
         }
@@ -578,39 +580,90 @@ impl AdaptiveMesh {
             twin,
             grid,
             dirty: Vec::new(),
-            long_faces: FxHashSet::default(),
+            boxes: FaceIndex::new(params.edge_max),
+            live_faces,
+            made: 0,
             undefined: false,
             beyond: None,
             held: FxHashSet::default(),
         }
-        .with_long_faces())
+        .indexed())
     }
 
-    /// The mesh with its long faces listed.
-    fn with_long_faces(mut self) -> Self {
-        self.long_faces = (0..self.faces.len() as u32).filter(|&f| self.is_long(f)).collect();
+    /// The mesh with its faces indexed by their boxes.
+    fn indexed(mut self) -> Self {
+        for f in 0..self.faces.len() as u32 {
+            self.reindex(f);
+        }
         self
     }
 
-    /// Whether the live face has an edge longer than 1.7 L_max.
-    fn is_long(&self, face: u32) -> bool {
+    /// Brings the face's entry in the index up to date (out of it if it
+    /// is no longer alive).
+    fn reindex(&mut self, face: u32) {
         let f = face as usize;
-        self.face_alive[f] && {
-            let [a, b, c] = self.faces[f].map(|v| self.pos[v as usize]);
-            let l = 1.7 * self.params.edge_max;
-            (a - b).length_squared().max((b - c).length_squared()).max((c - a).length_squared()) > l * l
+        let corners = self.face_alive[f].then(|| self.faces[f].map(|v| self.pos[v as usize]));
+        self.boxes.update(face, corners);
+    }
+
+    /// Brings the entries of the faces around `v` up to date.
+    fn reindex_around(&mut self, v: u32) {
+        let f0 = self.vertex_face[v as usize];
+        if f0 == NONE {
+            return;
+        }
+        let mut around = [0u32; 16];
+        let mut more = Vec::new();
+        let mut n = 0;
+        self.for_each_outgoing(v, |e| {
+            if n < around.len() {
+                around[n] = e / 3;
+                n += 1;
+            } else {
+                more.push(e / 3);
+            }
+        });
+        for &face in around[..n].iter().chain(&more) {
+            self.reindex(face);
         }
     }
 
-    /// Lists the long faces around the vertex `v`.
-    fn note_long_around(&mut self, v: u32) {
-        let mut long = std::mem::take(&mut self.long_faces);
-        self.for_each_outgoing(v, |e| {
-            if self.is_long(e / 3) {
-                long.insert(e / 3);
+    /// Whether the vertex grid holds each live vertex once, in its cell,
+    /// and the face index each live face once, where its box says, and
+    /// nothing else: the surface's indices agree with its geometry. For
+    /// tests; it costs a pass over the mesh.
+    ///
+    /// # Errors
+    /// The first vertex or face out of place.
+    #[doc(hidden)]
+    pub fn check_indices(&self) -> Result<(), String> {
+        let mut count = vec![0u32; self.pos.len()];
+        for (k, c) in &self.grid.cells {
+            for &v in c {
+                count[v as usize] += 1;
+                if !self.vertex_alive[v as usize] {
+                    return Err(format!("vertex {v} is not alive but in the grid"));
+                }
+                let at = (self.pos[v as usize] / self.grid.cell).floor();
+                if (at.x as i32, at.y as i32, at.z as i32) != *k {
+                    return Err(format!("vertex {v} at {:?} is in the grid's cell {k:?}", self.pos[v as usize]));
+                }
             }
-        });
-        self.long_faces = long;
+        }
+        if let Some(v) = (0..self.pos.len()).find(|&v| count[v] != u32::from(self.vertex_alive[v])) {
+            return Err(format!("vertex {v} (alive: {}) is {} times in the grid", self.vertex_alive[v], count[v]));
+        }
+        for f in 0..self.faces.len() {
+            let corners = self.face_alive[f].then(|| self.faces[f].map(|v| self.pos[v as usize]));
+            if !self.boxes.holds(f as u32, corners) {
+                return Err(format!("face {f} (alive: {}) is not where its box says", self.face_alive[f]));
+            }
+        }
+        let alive = self.face_alive.iter().filter(|a| **a).count();
+        if self.boxes.len() != alive {
+            return Err(format!("the face index lists {} faces, {alive} are alive", self.boxes.len()));
+        }
+        Ok(())
     }
 
     /// The parameters.
@@ -660,7 +713,7 @@ impl AdaptiveMesh {
     /// Number of live faces.
     #[must_use]
     pub fn face_count(&self) -> usize {
-        self.face_alive.iter().filter(|a| **a).count()
+        self.live_faces
     }
 
     /// Applies a deformation: step by step if it is stepped, else as one step.
@@ -682,6 +735,7 @@ impl AdaptiveMesh {
     /// One step f_k: move the vertices in its support, then split and collapse.
     pub fn step(&mut self, f: &dyn Deformation) -> AdaptiveStats {
         self.held.clear();
+        self.made = 0;
         let mut touched = self.in_step_support(f);
         if self.undefined {
             self.move_vertices(f, &touched);
@@ -700,13 +754,7 @@ impl AdaptiveMesh {
                 self.undefined = true;
                 return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
             }
-            let mut long = std::mem::take(&mut self.long_faces);
-            long.retain(|&f| self.is_long(f));
-            self.long_faces = long;
-            for &v in &touched {
-                self.note_long_around(v);
-            }
-            if let Some(why) = self.beyond_reach(&touched) {
+            if let Some(why) = self.beyond_reach(&touched).or_else(|| self.first_unresolved(f, &touched)) {
                 self.undefined = true;
                 self.beyond = Some(why);
                 return AdaptiveStats { steps: 1, moved: touched.len(), splits: presplits, ..AdaptiveStats::default() };
@@ -736,6 +784,11 @@ impl AdaptiveMesh {
             AdaptiveStats { steps: 1, moved: touched.len(), redone_moves: redone, held, ..AdaptiveStats::default() };
         let before = self.pos.len();
         stats.splits = presplits + self.refine(f, &touched);
+        if self.undefined {
+            // Past a budget, or a motion the surface cannot follow: the step
+            // is refused ([`Self::stopped`]), its surface dropped.
+            return stats;
+        }
         let mut around: Vec<u32> = touched.clone();
         around.extend((before..self.pos.len()).map(|v| v as u32));
         let mut refused = Vec::new();
@@ -821,7 +874,7 @@ impl AdaptiveMesh {
             self.nrm[i] = post_n;
             self.prev_pos[i] = pre;
             self.dirty.push(v);
-            self.note_long_around(v);
+            self.reindex_around(v);
             relaxed += 1;
         }
         relaxed
@@ -854,13 +907,17 @@ impl AdaptiveMesh {
             self.pos[i] = p;
             self.nrm[i] = n;
         }
+        for &v in touched {
+            self.reindex_around(v);
+        }
     }
 
     /// The first of the moved vertices (by their order in `touched`) that
     /// lies beyond [`MAX_REACH`] L_max of the origin, else the lowest-numbered
     /// end of an edge that the step lengthened beyond [`MAX_STRETCH`] L_max,
-    /// if any. Such an edge's faces are long (over 1.7 L_max): the list of
-    /// long faces, brought up to date after the move, holds them.
+    /// if any. Such an edge's faces have boxes of a side over MAX_STRETCH/√3
+    /// L_max: the face index, brought up to date by the move, lists them
+    /// apart from the short ones.
     fn beyond_reach(&self, touched: &[u32]) -> Option<Stopped> {
         let (far, long) = (MAX_REACH * self.params.edge_max, MAX_STRETCH * self.params.edge_max);
         if let Some(&v) = touched.par_iter().find_first(|&&v| self.pos[v as usize].abs().max_element() >= far) {
@@ -874,7 +931,9 @@ impl AdaptiveMesh {
                 (after > long && after > (self.prev_pos[a] - self.prev_pos[b]).length()).then_some((a.min(b), after))
             })
         };
-        let edges = self.long_faces.iter().filter(|&&f| self.face_alive[f as usize]).flat_map(|&f| stretched(f));
+        let mut large = Vec::new();
+        self.boxes.larger_than(0.5 * long, |f| large.push(f));
+        let edges = large.into_iter().filter(|&f| self.face_alive[f as usize]).flat_map(stretched);
         edges.min_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1))).map(|(vertex, length)| Stopped::Stretched {
             vertex,
             length,
@@ -887,6 +946,10 @@ impl AdaptiveMesh {
     /// it cannot refine, numbered as in [`Self::to_mesh`].
     #[must_use]
     pub fn stopped(&self) -> Option<Stopped> {
+        if !self.undefined {
+            // Every non-finite position sets it (a move's, or a new vertex's).
+            return None;
+        }
         if let Some((vertex, position)) = self.first_non_finite() {
             return Some(Stopped::NonFinite { vertex, position });
         }
@@ -895,6 +958,9 @@ impl AdaptiveMesh {
             Stopped::TooFar { vertex, position, limit } => Stopped::TooFar { vertex: compact(vertex), position, limit },
             Stopped::Stretched { vertex, length, limit } => {
                 Stopped::Stretched { vertex: compact(vertex), length, limit }
+            }
+            Stopped::Unresolved { vertex, length, reach } => {
+                Stopped::Unresolved { vertex: compact(vertex), length, reach }
             }
             other => other,
         })
@@ -948,6 +1014,10 @@ impl AdaptiveMesh {
                     self.pos[i] = at;
                     self.nrm[i] = from_n.lerp(to_n, t).normalize_or(from_n);
                 }
+                let held: Vec<u32> = full.keys().copied().collect();
+                for &v in &held {
+                    self.reindex_around(v);
+                }
                 // Only the faces at held vertices changed since the full
                 // test: a pair of the others met before the hold, and then
                 // its corners would be held.
@@ -957,10 +1027,6 @@ impl AdaptiveMesh {
                 }
                 let crossing = faces_of(self.crossings_of(changed));
                 if crossing.is_empty() {
-                    let held: Vec<u32> = full.keys().copied().collect();
-                    for &v in &held {
-                        self.note_long_around(v);
-                    }
                     self.held.extend(held);
                     return full.len();
                 }
@@ -982,6 +1048,9 @@ impl AdaptiveMesh {
             self.grid.moved(v, self.pos[i], self.prev_pos[i]);
             self.pos[i] = self.prev_pos[i];
             self.nrm[i] = self.prev_nrm[i];
+        }
+        for &v in touched {
+            self.reindex_around(v);
         }
     }
 
@@ -1012,31 +1081,11 @@ impl AdaptiveMesh {
         let corners = |face: u32| self.faces[face as usize].map(|x| self.pos[x as usize]);
         let bounds = |t: [DVec3; 3]| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
         let Some(region) = Aabb::from_points(moved.iter().flat_map(|&f| corners(f))) else { return Vec::new() };
-        // A face that reaches the moved faces has a vertex within L_max of
-        // them, unless it is listed as long.
+        // The faces whose boxes meet the region with a margin of L_max (the
+        // margin only sets the sweep's axis and columns below).
         let reach = region.expanded(self.params.edge_max);
-        let mut near = Vec::new();
-        self.grid.query(&reach, &mut near);
-        // Each face once: from the first of its corners in reach (the moved
-        // faces among them, whose corners all are).
-        let within = |v: u32| reach.contains(self.pos[v as usize]);
         let mut faces: Vec<u32> = Vec::new();
-        for v in near {
-            if self.vertex_alive[v as usize] && within(v) {
-                self.for_each_outgoing(v, |e| {
-                    let (face, k) = ((e / 3) as usize, (e % 3) as usize);
-                    if !self.faces[face][..k].iter().any(|&x| within(x)) {
-                        faces.push(e / 3);
-                    }
-                });
-            }
-        }
-        faces.extend(
-            self.long_faces
-                .iter()
-                .copied()
-                .filter(|&f| self.face_alive[f as usize] && !self.faces[f as usize].iter().any(|&x| within(x))),
-        );
+        self.boxes.query(&reach, |f| faces.push(f));
         moved.sort_unstable();
         moved.dedup();
         struct Item {
@@ -1164,6 +1213,9 @@ impl AdaptiveMesh {
                 continue;
             }
             let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
+            if self.over_budget() {
+                break;
+            }
             let m = self.push_vertex(pre, pre_n, pre, pre_n);
             self.split(e, m);
             splits += 1;
@@ -1325,7 +1377,63 @@ impl AdaptiveMesh {
         self.vertex_alive.push(true);
         self.vertex_face.push(NONE);
         self.grid.insert(v, post);
+        // The map is undefined there: the surface is only moved from now on.
+        self.undefined |= !post.is_finite();
         v
+    }
+
+    /// Whether one more split would pass a budget ([`AdaptiveParams::step_faces`],
+    /// [`AdaptiveParams::max_faces`]); if so the surface stops
+    /// ([`Stopped::Budget`]) and the step is refused.
+    fn over_budget(&mut self) -> bool {
+        let over = if self.made + 2 > self.params.step_faces {
+            Some(("step_faces", self.params.step_faces))
+        } else if self.live_faces + 2 > self.params.max_faces {
+            Some(("max_faces", self.params.max_faces))
+        } else {
+            None
+        };
+        if let Some((field, limit)) = over {
+            self.undefined = true;
+            self.beyond = Some(Stopped::Budget { field, limit });
+        }
+        over.is_some() || self.undefined
+    }
+
+    /// Whether the image `at` of the middle of the edge (a, b) lies more
+    /// than twice the edge's image from one of its ends: a motion the surface
+    /// cannot follow ([`Stopped::Unresolved`]). Edges shorter than L_max/20
+    /// after the step are not judged (their middles' offsets are within the
+    /// surface's tolerance).
+    fn unresolved(&self, a: u32, b: u32, at: DVec3) -> Option<Stopped> {
+        let (pa, pb) = (self.pos[a as usize], self.pos[b as usize]);
+        let length = (pa - pb).length();
+        let reach = (at - pa).length().max((at - pb).length());
+        (length > self.params.edge_max / 20.0 && reach > 2.0 * length).then_some(Stopped::Unresolved {
+            vertex: a.min(b) as usize,
+            length,
+            reach,
+        })
+    }
+
+    /// The first edge around the moved vertices that the step stretched (its
+    /// image over L_max, or twice as long as before) and that the surface
+    /// cannot follow ([`Self::unresolved`], with the image of the edge's
+    /// middle before the step), if any: checked after the move, before the
+    /// tests of crossing faces, which cost the square of the faces on a
+    /// surface so scrambled.
+    fn first_unresolved(&self, f: &dyn Deformation, touched: &[u32]) -> Option<Stopped> {
+        let edges = self.edges_around(touched);
+        edges.par_iter().find_map_first(|&c| {
+            let (a, b) = self.edge(c);
+            let (i, j) = (a as usize, b as usize);
+            let after = (self.pos[i] - self.pos[j]).length();
+            let before = (self.prev_pos[i] - self.prev_pos[j]).length();
+            if !(after > self.params.edge_max || after > 2.0 * before) {
+                return None;
+            }
+            self.unresolved(a, b, f.apply(0.5 * (self.prev_pos[i] + self.prev_pos[j])))
+        })
     }
 
     /// Whether the edge (a, b) is in the step's support: an end lies inside it,
@@ -1406,8 +1514,16 @@ impl AdaptiveMesh {
                 continue;
             }
             let (mut pre, mut pre_n, mut post, mut post_n) = self.new_vertex(f, a as usize, b as usize);
+            if let Some(why) = self.unresolved(a, b, post) {
+                self.undefined = true;
+                self.beyond = Some(why);
+                break;
+            }
             if self.would_be_tiny(c, post) || self.straddles_a_jump(a as usize, b as usize, post) {
                 continue;
+            }
+            if self.over_budget() {
+                break;
             }
             if self.split_intersects(c, post) {
                 // The image of the curve's point would cross a nearby sheet
@@ -1494,6 +1610,9 @@ impl AdaptiveMesh {
             let e = self.longest_edge_path(c);
             // Before the move the two states agree: the curve is the current one.
             let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
+            if self.over_budget() {
+                break;
+            }
             let m = self.push_vertex(pre, pre_n, pre, pre_n);
             self.split(e, m);
             splits += 1;
@@ -1570,6 +1689,8 @@ impl AdaptiveMesh {
         self.faces[f2] = [v1, m, w];
         self.faces.push([m, v1, v2]);
         self.faces.push([m, v0, w]);
+        self.live_faces += 2;
+        self.made += 2;
         self.face_alive.extend([true, true]);
         self.twin.extend([NONE; 6]);
         let c3 = |face: usize, slot: usize| (3 * face + slot) as u32;
@@ -1588,10 +1709,8 @@ impl AdaptiveMesh {
         for (v, face) in [(v0, f), (v1, n1), (v2, f), (w, f2), (m, f)] {
             self.vertex_face[v as usize] = face as u32;
         }
-        for face in [n1, n2] {
-            if self.is_long(face as u32) {
-                self.long_faces.insert(face as u32);
-            }
+        for face in [f, f2, n1, n2] {
+            self.reindex(face as u32);
         }
     }
 
@@ -1816,20 +1935,13 @@ impl AdaptiveMesh {
                 }
             }
         }
-        let mut near = Vec::new();
-        // A face that reaches the box has a vertex within L_max of it, unless
-        // it is listed as long.
-        let reach = bbox.expanded(self.params.edge_max);
-        self.grid.query(&reach, &mut near);
-        near.retain(|&v| reach.contains(self.pos[v as usize]));
-        let mut seen: FxHashSet<u32> = FxHashSet::default();
-        // The face's box first (most faces near the box miss it), then each
-        // face once, then the exact tests.
-        let crosses = |face: u32, seen: &mut FxHashSet<u32>| {
+        // The face's box first (most faces near the box miss it), then the
+        // exact tests.
+        let crosses = |face: u32| {
             let t = self.faces[face as usize].map(|x| if x == rename.0 { rename.1 } else { x });
             let q = t.map(|x| self.pos[x as usize]);
             let (qlo, qhi) = (q[0].min(q[1]).min(q[2]), q[0].max(q[1]).max(q[2]));
-            if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all() && seen.insert(face)) {
+            if !(qlo.cmple(bbox.max()).all() && bbox.min().cmple(qhi).all()) {
                 return false;
             }
             new.iter().any(|(_, ids, p)| {
@@ -1839,28 +1951,13 @@ impl AdaptiveMesh {
         };
         let candidate =
             |face: u32| self.face_alive[face as usize] && !removed.contains(&face) && !new.iter().any(|m| m.0 == face);
-        for &v in &near {
-            if !self.vertex_alive[v as usize] {
-                continue;
+        let mut hit = false;
+        self.boxes.query(&bbox, |face| {
+            if !hit && candidate(face) && crosses(face) {
+                hit = true;
             }
-            let mut hit = false;
-            self.for_each_outgoing(v, |e| {
-                let face = e / 3;
-                if !hit && candidate(face) && crosses(face, &mut seen) {
-                    hit = true;
-                }
-            });
-            if hit {
-                return true;
-            }
-        }
-        // Faces longer than √3 L_max may reach the box with no vertex near it.
-        for &face in &self.long_faces {
-            if candidate(face) && crosses(face, &mut seen) {
-                return true;
-            }
-        }
-        false
+        });
+        hit
     }
 
     /// Flips the edges around `vs` whose two faces have an angle under 10°
@@ -2092,6 +2189,7 @@ impl AdaptiveMesh {
         for &id in &ids[n - 2..] {
             self.face_alive[id as usize] = false;
         }
+        self.live_faces -= 2;
         let mut half: FxHashMap<(u32, u32), u32> = FxHashMap::default();
         for (t, &id) in tris.iter().zip(&ids) {
             self.faces[id as usize] = *t;
@@ -2115,8 +2213,8 @@ impl AdaptiveMesh {
         self.vertex_alive[v as usize] = false;
         self.vertex_face[v as usize] = NONE;
         self.grid.remove(v, pv);
-        for r in ring {
-            self.note_long_around(r);
+        for &id in &ids {
+            self.reindex(id);
         }
         true
     }
@@ -2148,6 +2246,8 @@ impl AdaptiveMesh {
         for (v, face) in [(a, f), (b, f2), (x, f), (y, f)] {
             self.vertex_face[v as usize] = face as u32;
         }
+        self.reindex(f as u32);
+        self.reindex(f2 as u32);
     }
 
     fn tri_normal(&self, p: [DVec3; 3]) -> DVec3 {
@@ -2183,6 +2283,7 @@ impl AdaptiveMesh {
         let opp2 = self.faces[f2][(k2 + 2) % 3];
         self.face_alive[f] = false;
         self.face_alive[f2] = false;
+        self.live_faces -= 2;
         for face in b_faces {
             if self.face_alive[face as usize] {
                 for x in &mut self.faces[face as usize] {
@@ -2204,8 +2305,11 @@ impl AdaptiveMesh {
         self.nrm[ai] = post_n;
         self.prev_pos[ai] = pre;
         self.prev_nrm[ai] = pre_n;
+        self.undefined |= !post.is_finite();
         self.dirty.push(a);
-        self.note_long_around(a);
+        self.reindex(f as u32);
+        self.reindex(f2 as u32);
+        self.reindex_around(a);
     }
 
     /// The lengths of the live edges with both ends in `b` (all edges for `None`).
@@ -2946,7 +3050,8 @@ mod tests {
     /// step's cap, and 8 GB before).
     #[test]
     fn a_lattice_that_cuts_the_sphere_refines_a_little_and_stops() {
-        let recipe = spacewarp::recipe::Recipe::from_toml(include_str!("../../../examples/recipes/ffd.toml")).unwrap();
+        let recipe =
+            spacewarp::recipe::Recipe::from_toml(include_str!("../../../../examples/recipes/ffd.toml")).unwrap();
         let sphere = crate::primitives::icosphere(1.0, 3);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.2)).unwrap();
         let stats = am.deform(&recipe.build().unwrap());
@@ -2976,7 +3081,7 @@ mod tests {
     #[test]
     fn the_skeleton_example_on_a_sphere_larger_than_its_lattice_stays_finite() {
         let recipe =
-            spacewarp::recipe::Recipe::from_toml(include_str!("../../../examples/recipes/skeleton.toml")).unwrap();
+            spacewarp::recipe::Recipe::from_toml(include_str!("../../../../examples/recipes/skeleton.toml")).unwrap();
         let sphere = crate::primitives::icosphere(1.0, 3);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.24)).unwrap();
         let stats = am.deform(&recipe.build().unwrap());
@@ -3024,7 +3129,7 @@ mod tests {
                 Stopped::TooFar { position, limit, .. } => {
                     assert!(!stretched && limit == MAX_REACH * 0.3 && position.y > limit);
                 }
-                Stopped::NonFinite { .. } => panic!("{why:?}"),
+                Stopped::NonFinite { .. } | Stopped::Unresolved { .. } | Stopped::Budget { .. } => panic!("{why:?}"),
             }
             // Later steps only move it.
             assert_eq!(am.step(&Affine(glam::DAffine3::from_scale(DVec3::splat(0.5)))).splits, 0);
@@ -3086,7 +3191,7 @@ mod tests {
     #[test]
     fn the_twisted_u_shape_stays_valid_with_no_edge_below_the_bound() {
         let recipe =
-            spacewarp::recipe::Recipe::from_toml(include_str!("../../../examples/recipes/adaptive_twist.toml"))
+            spacewarp::recipe::Recipe::from_toml(include_str!("../../../../examples/recipes/adaptive_twist.toml"))
                 .unwrap();
         let params = AdaptiveParams::from_spec(recipe.adaptive.as_ref().unwrap());
         let mut am = AdaptiveMesh::new(&primitives::u_shape(32), params).unwrap();
@@ -3125,30 +3230,123 @@ mod tests {
     }
 }
 #[cfg(test)]
+mod budget_tests {
+    use super::*;
+
+    fn twist(angle_deg: f64) -> spacewarp::combine::Compose {
+        let recipe =
+            format!("[[deform]]\nkind = \"twist\"\naxis = \"y\"\nrange = [-1.0, 1.0]\nangle_deg = {angle_deg}\n");
+        spacewarp::recipe::Recipe::from_toml(&recipe).unwrap().build().unwrap()
+    }
+
+    /// A twist of 1.43·10¹⁰ degrees in one step scrambles every edge (its
+    /// ends turned by random angles): no refinement follows it, and it is
+    /// refused after the move, before any test of crossing faces (whose
+    /// cost on such a surface is the square of its faces: it ran for ever).
+    /// A twist of 720° in one step is followed.
+    #[test]
+    fn a_motion_no_surface_follows_is_refused_and_one_it_can_is_followed() {
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let params = AdaptiveParams::new(0.1);
+        let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+        // (Its long edges are split before the move; nothing after it.)
+        let stats = am.step(&twist(1.43e10));
+        assert_eq!((stats.collapses, stats.flips), (0, 0), "{stats:?}");
+        match am.stopped() {
+            Some(Stopped::Unresolved { vertex, length, reach }) => {
+                assert!(vertex < sphere.vertex_count() && length > 0.005 && reach > 2.0 * length);
+            }
+            other => panic!("{other:?}"),
+        }
+        let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+        let stats = am.step(&twist(720.0));
+        assert_eq!(am.stopped(), None, "{stats:?}");
+        assert!(stats.splits > 1000, "{stats:?}");
+        let lengths = am.edge_lengths(None);
+        assert!(lengths.iter().all(|&l| l <= 0.1 * 1.000_001), "the twisted surface is refined to L_max");
+    }
+
+    /// A step past `step_faces` or `max_faces` is refused, naming the
+    /// budget, and the faces it made stay within it; the same step within
+    /// the budgets is followed.
+    #[test]
+    fn a_step_past_a_budget_is_refused() {
+        let sphere = crate::primitives::icosphere(1.0, 2);
+        let base = AdaptiveParams::new(0.2);
+        let full = {
+            let mut am = AdaptiveMesh::new(&sphere, base).unwrap();
+            let stats = am.step(&twist(360.0));
+            assert_eq!(am.stopped(), None);
+            assert_eq!(am.check_indices(), Ok(()));
+            (stats.splits, am.face_count())
+        };
+        assert!(full.0 > 100, "{full:?}");
+        let faces = sphere.faces().len();
+        for (params, field, limit) in [
+            (AdaptiveParams { step_faces: 64, ..base }, "step_faces", 64),
+            (AdaptiveParams { max_faces: faces + 50, ..base }, "max_faces", faces + 50),
+        ] {
+            let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+            am.step(&twist(360.0));
+            assert_eq!(am.stopped(), Some(Stopped::Budget { field, limit }));
+            assert!(am.face_count() <= faces + 64, "{}", am.face_count());
+            let mut runner = crate::run::Runner::new(sphere.clone(), Some(params));
+            let err = runner.space(&twist(360.0)).unwrap_err();
+            assert!(err.to_string().contains(&format!("`adaptive.{field}` = {limit}")), "{err}");
+            assert_eq!(runner.mesh().positions(), sphere.positions(), "the mesh is kept");
+        }
+        // (Its faces peak before the collapses: at most two a split.)
+        let roomy = AdaptiveParams { step_faces: 2 * full.0, max_faces: faces + 2 * full.0, ..base };
+        let mut am = AdaptiveMesh::new(&sphere, roomy).unwrap();
+        am.step(&twist(360.0));
+        assert_eq!(am.stopped(), None);
+        assert_eq!(am.face_count(), full.1);
+    }
+
+    /// Budgets below two faces are refused when the parameters are checked,
+    /// and a recipe's `[adaptive]` table sets both.
+    #[test]
+    fn budgets_are_validated_and_read_from_the_recipe() {
+        for params in [
+            AdaptiveParams { max_faces: 1, ..AdaptiveParams::new(0.1) },
+            AdaptiveParams { step_faces: 0, ..AdaptiveParams::new(0.1) },
+        ] {
+            assert!(matches!(params.validate(), Err(AdaptiveError::Param { .. })), "{params:?}");
+        }
+        let recipe = spacewarp::recipe::Recipe::from_toml(
+            "[adaptive]\nedge_max = 0.1\nmax_faces = 5000\nstep_faces = 300\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 1.0\n",
+        )
+        .unwrap();
+        let params = AdaptiveParams::from_spec(recipe.adaptive.as_ref().unwrap());
+        assert_eq!((params.max_faces, params.step_faces), (5000, 300));
+        let defaults = AdaptiveParams::new(0.1);
+        assert_eq!((defaults.max_faces, defaults.step_faces), (DEFAULT_MAX_FACES, DEFAULT_STEP_FACES));
+    }
+}
+
+#[cfg(test)]
 mod grid_tests {
     use super::*;
     #[test]
-    fn grid_holds_each_vertex_once() {
+    fn indices_agree_with_the_geometry_after_every_step() {
         use spacewarp::blend::Sweeper;
         use spacewarp::math::screw::AffineLog;
         use spacewarp::tool::{Field, Tool};
         let sphere = crate::primitives::icosphere(1.0, 3);
         let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.15)).unwrap();
+        assert_eq!(am.check_indices(), Ok(()));
         let h = DVec3::new(0.0035, -0.636, 0.912).normalize();
         let field = Field::new(Tool::ball(h, 0.175).unwrap(), 0.35).unwrap();
         let f = Sweeper::new(field, AffineLog::translation(h * 0.48), None, false).unwrap();
         for k in 0..f.steps().len() {
-            am.step(&f.steps()[k]);
-            let mut count = vec![0; am.pos.len()];
-            for c in am.grid.cells.values() {
-                for &v in c {
-                    count[v as usize] += 1;
-                }
-            }
-            for (v, n) in count.iter().enumerate() {
-                let want = usize::from(am.vertex_alive[v]);
-                assert_eq!(*n, want, "step {k}: vertex {v} (alive {}) is {n} times in the grid", am.vertex_alive[v]);
-            }
+            let stats = am.step(&f.steps()[k]);
+            assert_eq!(am.check_indices(), Ok(()), "step {k}: {stats:?}");
         }
+        // A twist in one step: long faces, splits, collapses and flips.
+        let recipe = "[[deform]]\nkind = \"twist\"\naxis = \"y\"\nrange = [-1.0, 1.0]\nangle_deg = 180.0\n";
+        let twist = spacewarp::recipe::Recipe::from_toml(recipe).unwrap().build().unwrap();
+        let stats = am.step(&twist);
+        assert!(stats.splits > 0 && stats.collapses > 0, "{stats:?}");
+        assert_eq!(am.check_indices(), Ok(()), "{stats:?}");
     }
 }
