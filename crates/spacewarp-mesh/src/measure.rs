@@ -68,24 +68,46 @@ pub fn edge_length_list(mesh: &Mesh) -> Vec<f64> {
 /// page's mesh with the native replay by it.
 #[must_use]
 pub fn fingerprint(mesh: &Mesh) -> u64 {
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h = (h ^ u64::from(b)).wrapping_mul(PRIME);
-        }
-    };
+    let mut h = Fnv1a::default();
     for p in mesh.positions() {
         for c in p.to_array() {
-            eat(&c.to_bits().to_le_bytes());
+            h.eat(&c.to_bits().to_le_bytes());
         }
     }
     for f in mesh.faces() {
         for i in f {
-            eat(&i.to_le_bytes());
+            h.eat(&i.to_le_bytes());
         }
     }
-    h
+    h.finish()
+}
+
+/// The 64-bit FNV-1a hash, the same on every machine: [`fingerprint`]'s,
+/// and the modeler's checkpoints'. Written by hand: eight lines, and a
+/// crate's hash may change between its versions.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    /// Adds bytes.
+    pub fn eat(&mut self, bytes: &[u8]) {
+        const PRIME: u64 = 0x0000_0100_0000_01b3;
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(PRIME);
+        }
+    }
+
+    /// The hash of the bytes so far.
+    #[must_use]
+    pub fn finish(self) -> u64 {
+        self.0
+    }
 }
 
 struct Tri {

@@ -379,6 +379,34 @@ impl Stroke {
         }
     }
 
+    /// The adaptive surface, when the runner has it on.
+    #[must_use]
+    pub fn surface(&self) -> Option<&AdaptiveMesh> {
+        match &self.0 {
+            StrokeState::Plain(_) => None,
+            StrokeState::Adaptive(s) => Some(s),
+        }
+    }
+
+    /// The slots of the adaptive surface changed since the last call
+    /// ([`AdaptiveMesh::take_changes`]); `None` without the adaptive surface,
+    /// where every vertex may move and none is made or removed.
+    pub fn take_changes(&mut self) -> Option<crate::adaptive::Changes> {
+        match &mut self.0 {
+            StrokeState::Plain(_) => None,
+            StrokeState::Adaptive(s) => Some(s.take_changes()),
+        }
+    }
+
+    /// The plain mesh being moved, without the adaptive surface.
+    #[must_use]
+    pub fn plain(&self) -> Option<&Mesh> {
+        match &self.0 {
+            StrokeState::Plain(m) => Some(m),
+            StrokeState::Adaptive(_) => None,
+        }
+    }
+
     /// The surface now, as a compact mesh with the deformation's normals.
     #[must_use]
     pub fn mesh(&self) -> Mesh {

@@ -1,6 +1,6 @@
 //! One frame of a grab drag in the modeler, on icospheres of 40 962 and
 //! 163 842 vertices: the frame's sweeper on the gesture's adaptive surface,
-//! the compact mesh with its normals, and the vertex buffer — what
+//! and the display's slots that it changed — what
 //! `spacewarp-modeler --replay --bench` times frame by frame. Also the press
 //! (the gesture's adaptive surface made from the mesh) and the release (the
 //! step recorded with its undo difference).
@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
                 || started(&session),
                 |s| {
                     let _ = s.drag(&brush, step);
-                    spacewarp_modeler::viewport::vertex_bytes(s.mesh()).len()
+                    s.display_mut().take_dirty()
                 },
                 BatchSize::LargeInput,
             )

@@ -106,7 +106,6 @@ pub struct App {
     hover: Option<Hit>,
     files: Option<FileBrowser>,
     gpu: Option<Gpu>,
-    uploaded: Option<(usize, usize, *const glam::DVec3)>,
     frame_ms: f64,
     f_key: Option<(Pos2, bool, bool)>,
     quit_ok: bool,
@@ -183,7 +182,6 @@ impl App {
             hover: None,
             files: None,
             gpu: None,
-            uploaded: None,
             frame_ms: 0.0,
             f_key: None,
             quit_ok: false,
@@ -237,7 +235,8 @@ impl App {
         }
         match open(path, self.adaptive) {
             Ok(s) => {
-                self.message = format!("opened {}", path.display());
+                let how = if s.opened_from_checkpoint() { " (from its checkpoint)" } else { "" };
+                self.message = format!("opened {}{how}", path.display());
                 self.replace(s, is_session(path).then(|| path.to_path_buf()));
             }
             Err(e) => self.error = Some(e),
@@ -582,7 +581,7 @@ impl App {
         if self.brush.ellipsoid {
             ui.add(egui::Slider::new(&mut self.brush.flatten, 0.2..=3.0).text("Flatten"));
         }
-        let scale = self.session.mesh().bounding_box().map_or(1.0, |b| b.size().max_element().max(1e-9));
+        let scale = self.session.display().bounds().map_or(1.0, |b| b.size().max_element().max(1e-9));
         match &mut self.screen_radius {
             Some(px) => {
                 ui.add(egui::Slider::new(px, 4.0..=400.0).logarithmic(true).suffix(" px").text("Radius (F, [ ])"));
@@ -680,11 +679,15 @@ impl App {
 
     fn status_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
-            let m = self.session.mesh();
-            ui.label(format!("vertices {}", m.vertex_count()));
-            ui.label(format!("faces {}", m.faces().len()));
+            let [vertices, faces] = self.session.display().counts();
+            ui.label(format!("vertices {vertices}"));
+            ui.label(format!("faces {faces}"));
             ui.label(format!("volume {:.3} %", 100.0 * self.session.relative_volume()));
             ui.label(format!("frame {:.1} ms", self.frame_ms));
+            if let Some(u) = self.uploads() {
+                ui.label(format!("sent {:.1} KiB", u.last as f64 / 1024.0))
+                    .on_hover_text("what the last frame that changed the mesh sent the GPU");
+            }
             ui.label(format!("gestures {}", self.session.entries().len()));
             if self.session.unsaved() {
                 ui.label("unsaved");
@@ -855,16 +858,12 @@ impl App {
         let painter = ui.painter_at(rect);
         match (&mut self.gpu, frame.wgpu_render_state()) {
             (Some(gpu), Some(rs)) => {
-                let m = self.session.mesh();
-                let key = (m.vertex_count(), m.faces().len(), m.positions().as_ptr());
-                if self.uploaded != Some(key) {
-                    gpu.upload(rs, m);
-                    self.uploaded = Some(key);
-                }
+                gpu.sync(rs, self.session.display_mut(), self.wireframe);
                 let ppp = ui.ctx().pixels_per_point();
                 let px = [(rect.width() * ppp).round() as u32, (rect.height() * ppp).round() as u32];
-                let half = m.bounding_box().map_or(2.0, |b| (b.size().max_element() * 1.5).max(0.5));
-                let z = m.bounding_box().map_or(0.0, |b| b.min().z);
+                let bounds = self.session.display().bounds();
+                let half = bounds.map_or(2.0, |b| (b.size().max_element() * 1.5).max(0.5));
+                let z = bounds.map_or(0.0, |b| b.min().z);
                 let lines = grid_and_axes(half, 12, z, self.grid, self.grid);
                 let scene = Scene {
                     view_proj: self.camera.view_proj(vsize.x / vsize.y),
@@ -876,7 +875,13 @@ impl App {
                 let id = gpu.render(rs, px, &scene);
                 painter.image(id, rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
             }
-            _ => {
+            (gpu, _) => {
+                // Nothing draws it: what changed need not be kept for a GPU
+                // (one that comes back gets everything).
+                let _ = self.session.display_mut().take_dirty();
+                if let Some(gpu) = gpu {
+                    gpu.forget_geometry();
+                }
                 painter.rect_filled(rect, 0.0, Color32::from_rgb(41, 43, 48));
                 painter.text(
                     rect.center_top() + Vec2::new(0.0, 12.0),
@@ -935,7 +940,7 @@ impl App {
             }
         }
         // The mirror planes.
-        if let Some(b) = self.session.mesh().bounding_box() {
+        if let Some(b) = self.session.display().bounds() {
             let (lo, hi) = (b.min() - b.size() * 0.1, b.max() + b.size() * 0.1);
             for axis in 0..3 {
                 if !self.brush.mirror[axis] {
@@ -1134,6 +1139,12 @@ impl App {
         } else {
             ctx.request_repaint();
         }
+    }
+
+    /// What the viewport sent the GPU of the mesh (`None` without a GPU renderer).
+    #[must_use]
+    pub fn uploads(&self) -> Option<crate::viewport::Uploads> {
+        self.gpu.as_ref().map(Gpu::uploads)
     }
 
     /// Whether quitting now would lose work (the window then asks first).

@@ -9,7 +9,8 @@
 //!
 //! Layers: [`session`], [`gesture`], [`undo`], [`camera`] and [`pick`] know
 //! nothing of the window; [`app`] turns mouse and keys into their calls and
-//! [`viewport`] draws on wgpu. [`replay`] runs a session's frames without a
+//! [`viewport`] draws on wgpu what [`display`] keeps by slot (a frame
+//! sends the GPU what it changed). [`replay`] runs a session's frames without a
 //! window, for the benchmark; [`web`] (on `wasm32` only) is the browser's
 //! front end. Written by hand here: the gesture mapping, the
 //! undo differences and the turntable camera (what the modeler is about);
@@ -17,6 +18,8 @@
 
 pub mod app;
 pub mod camera;
+pub mod checkpoint;
+pub mod display;
 pub mod files;
 pub mod gesture;
 pub mod pick;

@@ -52,6 +52,12 @@ mod native {
         /// With --script: the number of gestures.
         #[arg(long, default_value_t = 50)]
         gestures: usize,
+        /// With --script: the tool's radius (its influence reaches 2.25 times
+        /// that; 0.2 covers 5 % of the unit sphere). Scale it by the square
+        /// root of the vertex count's ratio to touch as many vertices on a
+        /// finer sphere: 0.05 on 655 362 vertices touches what 0.2 does on 40 962.
+        #[arg(long, default_value_t = 0.2, value_name = "R", value_parser = tool_radius)]
+        tool_radius: f64,
         /// Orbit the camera for this many frames in the window, print the frame rate
         /// as JSON and close (the viewport's benchmark; open a large mesh with it).
         #[arg(long, value_name = "FRAMES")]
@@ -62,6 +68,14 @@ mod native {
         recovery: Option<PathBuf>,
     }
 
+    fn tool_radius(s: &str) -> Result<f64, String> {
+        match s.parse::<f64>() {
+            Ok(r) if r > 0.0 && r <= 1.0 => Ok(r),
+            Ok(r) => Err(format!("{r} is not in (0, 1] (the unit sphere's radius)")),
+            Err(e) => Err(e.to_string()),
+        }
+    }
+
     pub fn main() -> ExitCode {
         let cli = Cli::parse();
         if let Some(path) = &cli.script {
@@ -69,7 +83,7 @@ mod native {
                 Some(mesh) => spacewarp_modeler::Session::open_mesh(mesh, true),
                 None => spacewarp_modeler::Session::sphere(cli.level, true),
             };
-            let scripted = start.and_then(|s| replay::scripted_on(s, cli.gestures, 12, false, 1));
+            let scripted = start.and_then(|s| replay::scripted_on(s, cli.gestures, 12, false, 1, cli.tool_radius));
             return match scripted.and_then(|mut s| s.save(path)) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => fail(&e.to_string()),

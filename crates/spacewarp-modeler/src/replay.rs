@@ -30,6 +30,11 @@ pub struct Report {
     pub press_ms: [f64; 2],
     /// Releasing it: the gesture recorded, the undo step computed (median, max).
     pub release_ms: [f64; 2],
+    /// What a frame sends the GPU, in bytes (median, max): the display's
+    /// written slots (vertices and triangles, [`crate::display::Dirty`]).
+    pub upload_bytes: [f64; 2],
+    /// The whole display's bytes at the end, to compare.
+    pub display_bytes: usize,
     /// The undo history's memory per step, in bytes (mean).
     pub undo_bytes_per_step: usize,
     /// Threads the deformations ran on.
@@ -64,7 +69,8 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
     let first = session.mesh().vertex_count();
     let mut times = Vec::new();
     let (mut press, mut release) = (Vec::new(), Vec::new());
-    let mut sink = 0usize;
+    let mut uploads = Vec::new();
+    let _ = session.display_mut().take_dirty();
     for (i, spec) in recipe.deform.iter().enumerate() {
         match spec {
             Spec::Compose(c) => {
@@ -74,7 +80,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
                 for child in &c.children {
                     let t0 = web_time::Instant::now();
                     session.frame(vec![child.clone()]).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
-                    sink ^= crate::viewport::vertex_bytes(session.mesh()).len();
+                    uploads.push(sent(&mut session));
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
                 let t0 = web_time::Instant::now();
@@ -85,13 +91,12 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
                 let t0 = web_time::Instant::now();
                 let one = Recipe { deform: vec![other.clone()], adaptive: None, start: None };
                 session.apply_recipe(&one).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
-                sink ^= crate::viewport::vertex_bytes(session.mesh()).len();
+                uploads.push(sent(&mut session));
                 times.push(t0.elapsed().as_secs_f64() * 1e3);
             }
         }
         each(&session);
     }
-    std::hint::black_box(sink);
     let mut sorted = times.clone();
     sorted.sort_by(f64::total_cmp);
     let report = Report {
@@ -103,10 +108,19 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
         max_ms: sorted.last().copied().unwrap_or(0.0),
         press_ms: median_max(press),
         release_ms: median_max(release),
+        upload_bytes: median_max(uploads),
+        display_bytes: std::mem::size_of_val(session.display().vertices())
+            + std::mem::size_of_val(session.display().triangles()),
         undo_bytes_per_step: session.history_bytes() / session.history().0.max(1),
         threads: rayon::current_num_threads(),
     };
     Ok((session, report))
+}
+
+/// What the display would send the GPU now (its written slots), in bytes.
+fn sent(session: &mut Session) -> f64 {
+    let d = session.display_mut().take_dirty();
+    d.bytes(session.display()) as f64
 }
 
 /// A small deterministic generator (SplitMix64), so that scripted sessions
@@ -150,12 +164,13 @@ pub fn scripted(
     pull_only: bool,
     seed: u64,
 ) -> Result<Session, SessionError> {
-    scripted_on(Session::sphere(level, true)?, gestures, frames, pull_only, seed)
+    scripted_on(Session::sphere(level, true)?, gestures, frames, pull_only, seed, 0.2)
 }
 
 /// [`scripted`] gestures on a given session's shape (a unit sphere of any
-/// sampling): the tool's radius is 0.2 and its influence reaches 0.45, the
-/// cap of (1 − cos 0.45)/2 ≈ 5 % of the sphere.
+/// sampling), with a tool of `radius`: its influence reaches 2.25 times
+/// that (for 0.2, the cap of (1 − cos 0.45)/2 ≈ 5 % of the sphere), and each
+/// frame's motion is in proportion to it.
 ///
 /// # Errors
 /// A gesture the library refuses (a bug).
@@ -165,9 +180,11 @@ pub fn scripted_on(
     frames: usize,
     pull_only: bool,
     seed: u64,
+    radius: f64,
 ) -> Result<Session, SessionError> {
     let mut rng = Rng::new(seed);
-    let mut brush = Brush { radius: 0.2, strength: 1.25, ..Brush::default() };
+    let mut brush = Brush { radius, strength: 1.25, ..Brush::default() };
+    let k = radius / 0.2;
     for g in 0..gestures {
         brush.kind = if pull_only { ToolKind::Pull } else { ToolKind::ALL[g % 4] };
         let dir = rng.direction();
@@ -183,8 +200,8 @@ pub fn scripted_on(
         session.begin(&brush, center)?;
         for _ in 0..frames {
             let motion = match brush.kind {
-                ToolKind::Grab => FrameMotion::Translate((tangent * 0.6 + dir * 0.8) * 0.012),
-                ToolKind::Pull => FrameMotion::Translate(dir * 0.012 + tangent * 0.006),
+                ToolKind::Grab => FrameMotion::Translate((tangent * 0.6 + dir * 0.8) * (0.012 * k)),
+                ToolKind::Pull => FrameMotion::Translate((dir * 0.012 + tangent * 0.006) * k),
                 ToolKind::Rotate => FrameMotion::Rotate { axis: dir, angle_deg: 3.0 },
                 ToolKind::Scale => FrameMotion::Scale(1.01),
             };

@@ -4,6 +4,7 @@
 //! that the command line (`spacewarp apply SESSION.toml -o out.obj`) replays
 //! it bit for bit: both run entries through [`spacewarp_mesh::run::Runner`].
 
+use crate::display::Display;
 use crate::gesture::{Brush, FrameMotion};
 use crate::undo::MeshDelta;
 use glam::DVec3;
@@ -49,7 +50,10 @@ pub struct Session {
     start_volume: f64,
     adaptive: Option<AdaptiveSpec>,
     runner: Runner,
+    /// The mesh after the last step (during a drag: before the drag).
     mesh: Mesh,
+    /// What the viewport shows: the mesh, or during a drag the drag's surface.
+    display: Display,
     entries: Vec<Spec>,
     undo: Vec<Step>,
     redo: Vec<Step>,
@@ -58,6 +62,8 @@ pub struct Session {
     revision: u64,
     /// The revision last saved (None: never).
     saved: Option<u64>,
+    /// Whether the session was reopened from its checkpoint, not replayed.
+    from_checkpoint: bool,
 }
 
 /// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
@@ -118,6 +124,7 @@ impl Session {
             start_volume: measure::volume(&mesh),
             adaptive,
             runner: Runner::new(mesh.clone(), params),
+            display: Display::new(&mesh),
             mesh,
             entries: Vec::new(),
             undo: Vec::new(),
@@ -125,6 +132,7 @@ impl Session {
             live: None,
             revision: 0,
             saved: None,
+            from_checkpoint: false,
         }
     }
 
@@ -175,14 +183,50 @@ impl Session {
         Self::with_mesh(StartSpec::File(file.to_string()), Path::new("."), mesh, spec)
     }
 
-    /// A saved session (a recipe with a `[start]`), replayed.
+    /// A saved session (a recipe with a `[start]`): read from its
+    /// checkpoint ([`crate::checkpoint`]) when there is one for these
+    /// gestures, else replayed.
     ///
     /// # Errors
     /// The file cannot be read, is no valid recipe, has no `[start]`, or an
-    /// entry cannot be applied; the message names the file.
+    /// entry cannot be applied; the message names the file. A checkpoint
+    /// that cannot be used is passed over (the session is replayed).
     pub fn open_session(path: &Path) -> Result<Self, SessionError> {
         let recipe = spacewarp_mesh::run::read_recipe(path).map_err(SessionError::File)?;
-        Self::from_recipe(&recipe, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
+        let (name, dir) = (path.display().to_string(), path.parent().unwrap_or(Path::new(".")));
+        if let Some(s) = Self::from_checkpoint(&recipe, &crate::checkpoint::path_for(path), dir) {
+            return Ok(s);
+        }
+        Self::from_recipe(&recipe, &name, dir)
+    }
+
+    /// The session of `recipe` from the checkpoint at `file`, if it stands
+    /// for these gestures and is sound; else `None` (replay it).
+    fn from_checkpoint(recipe: &Recipe, file: &Path, dir: &Path) -> Option<Self> {
+        let start = recipe.start.clone()?;
+        let key = crate::checkpoint::key(recipe, dir).ok()?;
+        let found = crate::checkpoint::read(file, key).ok()??;
+        let params = match &recipe.adaptive {
+            Some(spec) => {
+                let p = AdaptiveParams::from_spec(spec);
+                p.validate().ok()?;
+                Some(p)
+            }
+            None => None,
+        };
+        let mut s = Self::assemble(start, dir, found.mesh, recipe.adaptive.clone(), params);
+        s.start_volume = found.start_volume;
+        s.entries.clone_from(&recipe.deform);
+        s.saved = Some(s.revision);
+        s.from_checkpoint = true;
+        Some(s)
+    }
+
+    /// Whether the session was read from its checkpoint when it was opened
+    /// (else it was replayed, or never saved).
+    #[must_use]
+    pub fn opened_from_checkpoint(&self) -> bool {
+        self.from_checkpoint
     }
 
     /// A session from its text (`name` is what messages call it; files it
@@ -227,6 +271,7 @@ impl Session {
             }
         }
         self.commit(before_runner.mesh(), recipe.deform.clone());
+        self.display = Display::new(&self.mesh);
         Ok(())
     }
 
@@ -236,6 +281,7 @@ impl Session {
             self.entries.push(spec.clone());
         }
         self.mesh = self.runner.mesh().clone();
+        self.display = Display::new(&self.mesh);
         Ok(())
     }
 
@@ -304,7 +350,18 @@ impl Session {
             return Err(SessionError::Run(e.to_string()));
         }
         live.children.extend(specs);
-        self.mesh = live.stroke.mesh();
+        match live.stroke.take_changes() {
+            Some(changes) => {
+                if let Some(surface) = live.stroke.surface() {
+                    self.display.follow(surface, &changes);
+                }
+            }
+            None => {
+                if let Some(mesh) = live.stroke.plain() {
+                    self.display.follow_all(mesh);
+                }
+            }
+        }
         Ok(true)
     }
 
@@ -329,19 +386,25 @@ impl Session {
     pub fn end(&mut self) {
         let Some(live) = self.live.take() else { return };
         if live.children.is_empty() {
-            self.mesh = self.runner.mesh().clone();
             return;
         }
-        let before = self.runner.mesh().clone();
+        // The display renumbers as the compacted surface will.
+        let afresh = live.stroke.surface().is_some_and(|s| self.display.settle(s));
+        let before = std::mem::take(&mut self.mesh);
         self.runner.finish(live.stroke);
         let entry = Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children });
         self.commit(&before, vec![entry]);
+        if afresh {
+            self.display = Display::new(&self.mesh);
+        }
     }
 
     /// Drops a drag in progress: the mesh is as before it.
     pub fn cancel(&mut self) {
-        if self.live.take().is_some() {
-            self.mesh = self.runner.mesh().clone();
+        if let Some(live) = self.live.take() {
+            if !live.children.is_empty() {
+                self.display = Display::new(&self.mesh);
+            }
         }
     }
 
@@ -362,6 +425,7 @@ impl Session {
         self.revision += 1;
         self.redo.push(Step { mesh: MeshDelta::new(&after, &self.mesh), entries: step.entries });
         self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
+        self.display = Display::new(&self.mesh);
         true
     }
 
@@ -375,6 +439,7 @@ impl Session {
         self.entries.extend(step.entries);
         self.revision += 1;
         self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
+        self.display = Display::new(&self.mesh);
         true
     }
 
@@ -390,16 +455,40 @@ impl Session {
         self.undo.iter().chain(&self.redo).map(|s| s.mesh.bytes()).sum()
     }
 
-    /// The mesh as shown (during a drag, the drag's surface).
+    /// The mesh after the last step; during a drag, the mesh before it
+    /// (what the drag started from, and what cancelling it keeps). The
+    /// drag's surface is [`Self::display`], or [`Self::current_mesh`].
     #[must_use]
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
 
-    /// The volume relative to the start mesh's.
+    /// The mesh as shown, during a drag the drag's surface as a compact
+    /// mesh (it costs a pass over the surface).
+    #[must_use]
+    pub fn current_mesh(&self) -> Mesh {
+        match &self.live {
+            Some(live) if !live.children.is_empty() => live.stroke.mesh(),
+            _ => self.mesh.clone(),
+        }
+    }
+
+    /// What the viewport shows, by slot ([`Display`]): the mesh, or during
+    /// a drag the drag's surface.
+    #[must_use]
+    pub fn display(&self) -> &Display {
+        &self.display
+    }
+
+    /// The display, to take what changed in it ([`Display::take_dirty`]).
+    pub fn display_mut(&mut self) -> &mut Display {
+        &mut self.display
+    }
+
+    /// The volume shown relative to the start mesh's.
     #[must_use]
     pub fn relative_volume(&self) -> f64 {
-        measure::volume(&self.mesh) / self.start_volume
+        self.display.volume() / self.start_volume
     }
 
     /// The session's entries (its gestures and applied recipes).
@@ -451,15 +540,23 @@ impl Session {
         ))
     }
 
-    /// Writes the session, atomically.
+    /// Writes the session, atomically, and its checkpoint beside it (the
+    /// mesh after the last gesture, [`crate::checkpoint`]).
     ///
     /// # Errors
-    /// The file cannot be written (named).
+    /// A file cannot be written (named). The session is saved when only
+    /// the checkpoint could not be written.
     pub fn save(&mut self, path: &Path) -> Result<(), SessionError> {
         let text = self.to_toml(path.parent())?;
         spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))?;
         self.saved = Some(self.revision);
-        Ok(())
+        // The key of the recipe as it will be read back: parsed from the text just written.
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let recipe = spacewarp_mesh::run::recipe_from_text(&text, dir)
+            .map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
+        let key = crate::checkpoint::key(&recipe, dir).map_err(SessionError::File)?;
+        crate::checkpoint::write(&crate::checkpoint::path_for(path), key, self.start_volume, &self.mesh)
+            .map_err(SessionError::File)
     }
 
     /// Writes the session to a recovery file (absolute paths), atomically.
@@ -526,12 +623,14 @@ impl Session {
             adaptive: self.adaptive.clone(),
             runner: self.runner.clone(),
             mesh: self.mesh.clone(),
+            display: self.display.clone(),
             entries: self.entries.clone(),
             undo: Vec::new(),
             redo: Vec::new(),
             live: self.live.clone(),
             revision: self.revision,
             saved: self.saved,
+            from_checkpoint: self.from_checkpoint,
         }
     }
 

@@ -7,10 +7,10 @@
 //! egui's render pass has, and the same code draws in the window, in the
 //! browser and in the test harness's offscreen renderer.
 
+use crate::display::{Dirty, Display, Vertex};
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
 use glam::{DMat4, DVec3};
-use spacewarp_mesh::Mesh;
 use wgpu::util::DeviceExt;
 
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -18,13 +18,6 @@ const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 /// Lines are pulled this far towards the eye (in normalised depth) so that
 /// the wireframe wins over the faces it lies on.
 const WIRE_DEPTH_OFFSET: f32 = 2e-4;
-
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Vertex {
-    pos: [f32; 3],
-    normal: [f32; 3],
-}
 
 /// A vertex of a line: position and colour (linear RGBA).
 #[repr(C)]
@@ -85,6 +78,14 @@ struct LineOut { @builtin(position) clip: vec4<f32>, @location(0) color: vec4<f3
 }
 
 @fragment fn fs_line(i: LineOut) -> @location(0) vec4<f32> { return i.color; }
+
+@vertex fn vs_wire(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>) -> LineOut {
+    var o: LineOut;
+    o.clip = u.view_proj * vec4<f32>(pos, 1.0);
+    o.clip.z = o.clip.z - u.flags.y * o.clip.w;
+    o.color = vec4<f32>(0.1, 0.1, 0.12, 0.55);
+    return o;
+}
 ";
 
 struct Target {
@@ -95,22 +96,68 @@ struct Target {
     id: egui::TextureId,
 }
 
+/// The display's arrays on the GPU, with room to grow: the vertices, the
+/// triangles (three indices a slot) and, while the wireframe is shown, its
+/// lines (six indices a triangle slot, into the same vertices: the slot's
+/// edges from a lower to a higher index, each edge of a closed mesh once).
 struct Geometry {
     vertices: wgpu::Buffer,
+    vertex_room: usize,
     triangles: wgpu::Buffer,
-    triangle_count: u32,
-    edge_vertices: wgpu::Buffer,
-    edge_count: u32,
+    triangle_room: usize,
+    triangle_slots: u32,
+    /// The wireframe's lines, when they agree with the triangles.
+    wire: Option<wgpu::Buffer>,
+}
+
+/// What the viewport sent the GPU of the mesh.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Uploads {
+    /// Bytes in the last frame that sent any (vertices, triangles, wireframe).
+    pub last: usize,
+    /// Bytes in all, since the viewport was made.
+    pub total: u64,
+    /// Frames that sent everything (a new mesh, or arrays grown past their room).
+    pub whole: u64,
 }
 
 /// The viewport's GPU resources.
 pub struct Gpu {
     mesh_pipeline: wgpu::RenderPipeline,
     line_pipeline: wgpu::RenderPipeline,
+    wire_pipeline: wgpu::RenderPipeline,
     uniforms: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     target: Option<Target>,
     geometry: Option<Geometry>,
+    uploads: Uploads,
+}
+
+/// Slots closer than this are sent in one write (the slots between them too).
+const MERGE_GAP: u32 = 4;
+
+fn merged(ranges: &[std::ops::Range<u32>]) -> Vec<std::ops::Range<u32>> {
+    let mut out: Vec<std::ops::Range<u32>> = Vec::new();
+    for r in ranges {
+        match out.last_mut() {
+            Some(last) if r.start <= last.end + MERGE_GAP => last.end = last.end.max(r.end),
+            _ => out.push(r.clone()),
+        }
+    }
+    out
+}
+
+/// The wireframe's six indices for a triangle slot.
+fn wire_of(t: [u32; 3]) -> [u32; 6] {
+    let mut out = [t[0]; 6];
+    for k in 0..3 {
+        let (a, b) = (t[k], t[(k + 1) % 3]);
+        if a < b {
+            out[2 * k] = a;
+            out[2 * k + 1] = b;
+        }
+    }
+    out
 }
 
 /// What one frame draws.
@@ -226,7 +273,7 @@ impl Gpu {
             &layout,
             &shader,
             ("vs_mesh", "fs_mesh"),
-            &[Some(mesh_layout)],
+            &[Some(mesh_layout.clone())],
             wgpu::PrimitiveTopology::TriangleList,
             false,
         );
@@ -239,36 +286,132 @@ impl Gpu {
             wgpu::PrimitiveTopology::LineList,
             true,
         );
-        Self { mesh_pipeline, line_pipeline, uniforms, bind_group, target: None, geometry: None }
+        let wire_pipeline = pipeline(
+            device,
+            &layout,
+            &shader,
+            ("vs_wire", "fs_line"),
+            &[Some(mesh_layout)],
+            wgpu::PrimitiveTopology::LineList,
+            true,
+        );
+        Self {
+            mesh_pipeline,
+            line_pipeline,
+            wire_pipeline,
+            uniforms,
+            bind_group,
+            target: None,
+            geometry: None,
+            uploads: Uploads::default(),
+        }
     }
 
-    /// Uploads a mesh: positions and normals as f32, triangles, and its edges.
-    pub fn upload(&mut self, rs: &egui_wgpu::RenderState, mesh: &Mesh) {
-        let vertices = vertex_buffer(mesh);
-        let device = &rs.device;
-        let triangles: Vec<u32> = mesh.faces().iter().flatten().copied().collect();
-        let mut edges: Vec<LineVertex> = Vec::with_capacity(mesh.faces().len() * 3);
-        let color = [0.1, 0.1, 0.12, 0.55];
-        for f in mesh.faces() {
-            for k in 0..3 {
-                let (a, b) = (f[k], f[(k + 1) % 3]);
-                // Each edge of a closed mesh is in two faces, once each way: draw it once.
-                if a < b {
-                    edges.push(LineVertex { pos: vertices[a as usize].pos, color });
-                    edges.push(LineVertex { pos: vertices[b as usize].pos, color });
+    /// Drops the mesh's buffers: the next [`Self::sync`] sends everything.
+    pub fn forget_geometry(&mut self) {
+        self.geometry = None;
+    }
+
+    /// What the viewport sent the GPU so far.
+    #[must_use]
+    pub fn uploads(&self) -> Uploads {
+        self.uploads
+    }
+
+    /// Sends the GPU what changed in the display since the last call
+    /// ([`Display::take_dirty`]): the written slots' ranges, or everything
+    /// when the display is new or its arrays outgrew the buffers (which are
+    /// then made with twice the room). The wireframe's lines are kept only
+    /// while `wireframe` is on, and made again when it is turned on.
+    pub fn sync(&mut self, rs: &egui_wgpu::RenderState, display: &mut Display, wireframe: bool) {
+        let dirty = display.take_dirty();
+        let (vertices, triangles) = (display.vertices(), display.triangles());
+        let fits = self
+            .geometry
+            .as_ref()
+            .is_some_and(|g| vertices.len() <= g.vertex_room && triangles.len() <= g.triangle_room);
+        let mut sent = 0usize;
+        if dirty.all || !fits {
+            self.geometry = Some(Self::make_geometry(rs, vertices, triangles));
+            sent += std::mem::size_of_val(vertices) + std::mem::size_of_val(triangles);
+            self.uploads.whole += 1;
+        } else if let Some(g) = &mut self.geometry {
+            sent += Self::write_ranges(rs, g, &dirty, vertices, triangles);
+        }
+        if let Some(g) = &mut self.geometry {
+            g.triangle_slots = triangles.len() as u32;
+            if !wireframe {
+                g.wire = None;
+            } else if g.wire.is_none() {
+                let wire: Vec<[u32; 6]> = triangles.iter().map(|t| wire_of(*t)).collect();
+                let mut padded = vec![[0u32; 6]; g.triangle_room];
+                padded[..wire.len()].copy_from_slice(&wire);
+                g.wire = Some(rs.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("wireframe"),
+                    contents: bytemuck::cast_slice(&padded),
+                    usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST,
+                }));
+                sent += std::mem::size_of_val(wire.as_slice());
+            } else if let Some(wire) = &g.wire {
+                for r in merged(&dirty.triangles) {
+                    let w: Vec<[u32; 6]> =
+                        triangles[r.start as usize..r.end as usize].iter().map(|t| wire_of(*t)).collect();
+                    rs.queue.write_buffer(wire, u64::from(r.start) * 24, bytemuck::cast_slice(&w));
+                    sent += std::mem::size_of_val(w.as_slice());
                 }
             }
         }
-        let buffer = |label: &str, contents: &[u8], usage| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+        if sent > 0 {
+            self.uploads.last = sent;
+            self.uploads.total += sent as u64;
+        }
+    }
+
+    /// Buffers for the display's arrays with twice their room, filled.
+    fn make_geometry(rs: &egui_wgpu::RenderState, vertices: &[Vertex], triangles: &[[u32; 3]]) -> Geometry {
+        let device = &rs.device;
+        let (vertex_room, triangle_room) = ((2 * vertices.len()).max(64), (2 * triangles.len()).max(64));
+        let buffer = |label: &str, size: usize, usage| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size as u64,
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         };
-        self.geometry = Some(Geometry {
-            vertices: buffer("vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX),
-            triangles: buffer("triangles", bytemuck::cast_slice(&triangles), wgpu::BufferUsages::INDEX),
-            triangle_count: triangles.len() as u32,
-            edge_vertices: buffer("edges", bytemuck::cast_slice(&edges), wgpu::BufferUsages::VERTEX),
-            edge_count: edges.len() as u32,
-        });
+        let g = Geometry {
+            vertices: buffer("vertices", vertex_room * std::mem::size_of::<Vertex>(), wgpu::BufferUsages::VERTEX),
+            vertex_room,
+            triangles: buffer("triangles", triangle_room * 12, wgpu::BufferUsages::INDEX),
+            triangle_room,
+            triangle_slots: triangles.len() as u32,
+            wire: None,
+        };
+        rs.queue.write_buffer(&g.vertices, 0, bytemuck::cast_slice(vertices));
+        rs.queue.write_buffer(&g.triangles, 0, bytemuck::cast_slice(triangles));
+        g
+    }
+
+    /// Writes the dirty ranges (merged across small gaps); the bytes sent.
+    fn write_ranges(
+        rs: &egui_wgpu::RenderState,
+        g: &Geometry,
+        dirty: &Dirty,
+        vertices: &[Vertex],
+        triangles: &[[u32; 3]],
+    ) -> usize {
+        let mut sent = 0;
+        for r in merged(&dirty.vertices) {
+            let bytes: &[u8] = bytemuck::cast_slice(&vertices[r.start as usize..r.end as usize]);
+            rs.queue.write_buffer(&g.vertices, u64::from(r.start) * std::mem::size_of::<Vertex>() as u64, bytes);
+            sent += bytes.len();
+        }
+        for r in merged(&dirty.triangles) {
+            let bytes: &[u8] = bytemuck::cast_slice(&triangles[r.start as usize..r.end as usize]);
+            rs.queue.write_buffer(&g.triangles, u64::from(r.start) * 12, bytes);
+            sent += bytes.len();
+        }
+        sent
     }
 
     /// Renders the scene into a texture of `size` pixels; returns its egui id.
@@ -349,11 +492,11 @@ impl Gpu {
                 pass.set_pipeline(&self.mesh_pipeline);
                 pass.set_vertex_buffer(0, g.vertices.slice(..));
                 pass.set_index_buffer(g.triangles.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..g.triangle_count, 0, 0..1);
-                if scene.wireframe && g.edge_count > 0 {
-                    pass.set_pipeline(&self.line_pipeline);
-                    pass.set_vertex_buffer(0, g.edge_vertices.slice(..));
-                    pass.draw(0..g.edge_count, 0..1);
+                pass.draw_indexed(0..3 * g.triangle_slots, 0, 0..1);
+                if let (true, Some(wire)) = (scene.wireframe, &g.wire) {
+                    pass.set_pipeline(&self.wire_pipeline);
+                    pass.set_index_buffer(wire.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..6 * g.triangle_slots, 0, 0..1);
                 }
             }
             if let Some(lines) = &lines {
@@ -366,25 +509,6 @@ impl Gpu {
         let _ = &target.color;
         target.id
     }
-}
-
-fn vertex_buffer(mesh: &Mesh) -> Vec<Vertex> {
-    let normals = mesh.normals();
-    mesh.positions()
-        .iter()
-        .enumerate()
-        .map(|(i, p)| Vertex {
-            pos: f32x3(*p),
-            normal: f32x3(normals.and_then(|n| n.get(i)).copied().unwrap_or(DVec3::Z)),
-        })
-        .collect()
-}
-
-/// The vertex buffer's bytes for a mesh (what an upload sends): the replay
-/// benchmark times this with the deformation.
-#[must_use]
-pub fn vertex_bytes(mesh: &Mesh) -> Vec<u8> {
-    bytemuck::cast_slice(&vertex_buffer(mesh)).to_vec()
 }
 
 /// The ground grid (the plane z = `z`, `n` lines each way over `half` around

@@ -678,7 +678,8 @@ fn a_frame_the_adaptive_surface_cannot_follow_drops_the_drag_and_keeps_the_mesh(
     };
     s.begin_labelled("gesture").unwrap();
     assert!(s.frame(vec![taper(1.1)]).unwrap(), "the first frame moves the surface");
-    assert!(!same(s.mesh(), &before));
+    assert!(!same(&s.current_mesh(), &before));
+    assert!(same(s.mesh(), &before), "during a drag, the mesh is the one it started from");
     let e = s.frame(vec![taper(1e5)]).unwrap_err().to_string();
     assert!(e.starts_with("the deformation stretched an edge at vertex "), "{e}");
     assert!(!s.dragging(), "the drag is dropped");
@@ -712,4 +713,58 @@ fn a_frame_that_sends_a_point_to_infinity_is_refused_naming_it() {
     assert!(!s.dragging(), "the drag is dropped");
     assert!(same(s.mesh(), &before), "the mesh of before the drag is kept");
     assert_eq!(s.history(), history);
+}
+
+/// A saved session reopens from its checkpoint: the mesh the replay gives,
+/// bit for bit, normals included, and the next gesture gives the same
+/// result on both. A checkpoint is what is read (one with the right key and
+/// another mesh gives that mesh); one that stands for other gestures, or a
+/// damaged one, is passed over and the session replayed.
+#[test]
+fn a_saved_session_reopens_from_its_checkpoint_and_replays_without_one() {
+    use spacewarp_modeler::checkpoint;
+    use spacewarp_modeler::gesture::{Brush, FrameMotion};
+    use spacewarp_modeler::Session;
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = spacewarp_modeler::replay::scripted(3, 3, 4, false, 5).unwrap();
+    let path = dir.path().join("s.toml");
+    s.save(&path).unwrap();
+    let ck = checkpoint::path_for(&path);
+    assert_eq!(ck, dir.path().join("s.toml.checkpoint"));
+    let mut reopened = Session::open_session(&path).unwrap();
+    assert!(reopened.opened_from_checkpoint());
+    assert!(same(reopened.mesh(), s.mesh()));
+    let cli = cli_replay(&path);
+    assert_eq!((reopened.mesh().positions(), reopened.mesh().faces()), (cli.positions(), cli.faces()));
+    assert_eq!(reopened.to_toml(Some(dir.path())).unwrap(), s.to_toml(Some(dir.path())).unwrap());
+    // The display's volume is a sum kept up to date face by face: equal up to rounding.
+    assert!((reopened.relative_volume() - s.relative_volume()).abs() < 1e-12);
+    assert!(!reopened.unsaved());
+    // The next gesture, on the checkpoint's session and on the live one.
+    let brush = Brush { radius: 0.3, ..Brush::default() };
+    for t in [&mut reopened, &mut s] {
+        t.begin(&brush, DVec3::new(0.0, 0.6, 0.8)).unwrap();
+        t.drag(&brush, FrameMotion::Translate(DVec3::new(0.0, 0.03, 0.04))).unwrap();
+        t.end();
+    }
+    assert!(same(reopened.mesh(), s.mesh()), "the next gesture agrees");
+    // A checkpoint with the right key is read as it is.
+    let recipe = run::read_recipe(&path).unwrap();
+    let key = checkpoint::key(&recipe, dir.path()).unwrap();
+    let other = spacewarp_mesh::primitives::icosphere(1.0, 1);
+    checkpoint::write(&ck, key, 1.0, &other).unwrap();
+    let read = Session::open_session(&path).unwrap();
+    assert!(read.opened_from_checkpoint() && read.mesh().positions() == other.positions());
+    // Damaged: replayed.
+    std::fs::write(&ck, b"not a checkpoint").unwrap();
+    let replayed = Session::open_session(&path).unwrap();
+    assert!(!replayed.opened_from_checkpoint());
+    assert_eq!(replayed.mesh().positions(), cli_replay(&path).positions());
+    // Other gestures (one undone, the file rewritten without its checkpoint): replayed.
+    s.save(&path).unwrap();
+    s.undo();
+    std::fs::write(&path, s.to_toml(Some(dir.path())).unwrap()).unwrap();
+    let edited = Session::open_session(&path).unwrap();
+    assert!(!edited.opened_from_checkpoint());
+    assert!(same(edited.mesh(), s.mesh()));
 }

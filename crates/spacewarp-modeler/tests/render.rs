@@ -66,6 +66,63 @@ fn the_viewport_draws_the_shaded_sphere_where_the_camera_projects_it() {
     assert_ne!(wired.as_raw(), img.as_raw());
 }
 
+/// A gesture's frames send the GPU the slots they changed, a small part of
+/// the mesh (a tool reaching 5 % of a 40 962-vertex sphere), with the
+/// wireframe shown too; and the picture after it is the one that sending
+/// the whole mesh gives.
+#[test]
+fn a_gesture_sends_what_it_changed_and_draws_what_sending_everything_draws() {
+    use glam::DVec3;
+    use spacewarp_modeler::display::Display;
+    use spacewarp_modeler::gesture::{Brush, FrameMotion};
+    let dir = tempfile::tempdir().unwrap();
+    let options =
+        Options { open: None, recovery: Some(dir.path().join("recovery.toml")), level: 6, orbit_frames: None };
+    let mut h =
+        Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    h.state_mut().wireframe = true;
+    h.run();
+    let first = h.state().uploads().expect("a wgpu adapter (install mesa-vulkan-drivers)");
+    assert_eq!(first.whole, 1, "the first frame sends the mesh");
+    let d = h.state().session.display();
+    // Vertices, triangles and the wireframe's lines (six indices a triangle).
+    let whole = std::mem::size_of_val(d.vertices()) + 3 * std::mem::size_of_val(d.triangles());
+    let brush = Brush { radius: 0.2, strength: 1.25, ..Brush::default() };
+    let top = DVec3::new(0.3, 0.2, 0.9).normalize();
+    h.state_mut().session.begin(&brush, top).unwrap();
+    for frame in 0..6 {
+        h.state_mut().session.drag(&brush, FrameMotion::Translate(top * 0.012)).unwrap();
+        // One frame: a drag keeps the window repainting.
+        h.step();
+        let u = h.state().uploads().unwrap();
+        assert_eq!(u.whole, 1, "frame {frame} sent the whole mesh");
+        assert!(u.last * 8 < whole, "frame {frame} sent {} of {whole} bytes", u.last);
+    }
+    h.state_mut().session.end();
+    h.run();
+    assert_eq!(h.state().uploads().unwrap().whole, 1, "the release sends nothing whole");
+    let followed = h.render().unwrap();
+    let app = h.state_mut();
+    *app.session.display_mut() = Display::new(&app.session.mesh().clone());
+    h.run();
+    assert_eq!(h.state().uploads().unwrap().whole, 2);
+    let sent = h.render().unwrap();
+    let ppp = sent.width() as f32 / 900.0;
+    let rect = h.get_by_label("Viewport").rect();
+    let (mut differ, mut total) = (0, 0);
+    let mut y = rect.min.y + 1.0;
+    while y < rect.max.y - 1.0 {
+        let mut x = rect.min.x + 1.0;
+        while x < rect.max.x - 1.0 {
+            total += 1;
+            differ += usize::from(differs(pixel(&followed, x, y, ppp), pixel(&sent, x, y, ppp)));
+            x += 1.0;
+        }
+        y += 1.0;
+    }
+    assert!(differ * 500 <= total, "{differ} of {total} pixels differ");
+}
+
 #[test]
 fn snapshot_of_an_orthographic_wireframe_view_of_a_gesture() {
     let dir = tempfile::tempdir().unwrap();

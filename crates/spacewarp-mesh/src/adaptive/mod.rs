@@ -116,13 +116,14 @@
 //! midpoint where the curve bulges more at a crease): the halves stay near or
 //! above the collapse threshold L_min/20 and the refinement terminates.
 //!
-//! Vertices are found through a uniform grid of cell L_max, kept up to date under
-//! moves, splits and collapses, so that a step costs what it touches; the
-//! faces with an edge longer than 1.7 L_max (coarse regions no step has
-//! refined, which can reach a box with no vertex near it) are listed apart for
-//! the intersection tests. The mesh is a corner table (three vertices per
-//! face, and for every corner the opposite corner across its edge); it must
-//! be closed and manifold.
+//! Vertices are found through a uniform grid of cell L_max, and faces by
+//! their boxes through a hierarchy of grids (`index.rs`), both kept up to
+//! date under moves, splits, collapses and flips, so that a step costs what
+//! it touches, a long face no more than a short one. Every change is also
+//! journaled by slot ([`AdaptiveMesh::take_changes`]), so that a viewer
+//! sends only what a step changed. The mesh is a corner table (three
+//! vertices per face, and for every corner the opposite corner across its
+//! edge); it must be closed and manifold.
 
 use crate::Mesh;
 use glam::DVec3;
@@ -407,6 +408,87 @@ pub struct AdaptiveMesh {
     /// the step is not f of their state before it, so edges at them are
     /// split, and collapsed, at their middle in both states.
     held: FxHashSet<u32>,
+    /// The slots changed since the last [`AdaptiveMesh::take_changes`].
+    journal: Journal,
+    /// The number of live vertices.
+    live_vertices: usize,
+}
+
+/// The slots of an [`AdaptiveMesh`] that changed since the last
+/// [`AdaptiveMesh::take_changes`], each listed once, in the order of their
+/// first change: what a viewer must send again to show the surface.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Changes {
+    /// Vertices made or moved (position or normal).
+    pub vertices: Vec<u32>,
+    /// Faces made, removed, or whose corners were renamed or moved.
+    pub faces: Vec<u32>,
+}
+
+impl Changes {
+    /// Whether nothing changed.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.vertices.is_empty() && self.faces.is_empty()
+    }
+}
+
+/// Collects [`Changes`], each slot once: a flag per slot, set while listed.
+#[derive(Clone, Debug, Default)]
+struct Journal {
+    vertex_listed: Vec<bool>,
+    face_listed: Vec<bool>,
+    changes: Changes,
+}
+
+fn list_once(listed: &mut Vec<bool>, list: &mut Vec<u32>, i: u32) {
+    let k = i as usize;
+    if k >= listed.len() {
+        listed.resize((k + 1).max(2 * listed.len()), false);
+    }
+    if !listed[k] {
+        listed[k] = true;
+        list.push(i);
+    }
+}
+
+impl Journal {
+    fn vertex(&mut self, v: u32) {
+        list_once(&mut self.vertex_listed, &mut self.changes.vertices, v);
+    }
+
+    fn face(&mut self, f: u32) {
+        list_once(&mut self.face_listed, &mut self.changes.faces, f);
+    }
+
+    fn take(&mut self) -> Changes {
+        let changes = std::mem::take(&mut self.changes);
+        for &v in &changes.vertices {
+            self.vertex_listed[v as usize] = false;
+        }
+        for &f in &changes.faces {
+            self.face_listed[f as usize] = false;
+        }
+        changes
+    }
+}
+
+/// The arrays of an [`AdaptiveMesh`] by slot, removed vertices and faces
+/// included (flagged dead): a viewer mirrors these and sends again only
+/// the slots [`AdaptiveMesh::take_changes`] lists. [`AdaptiveMesh::to_mesh`]
+/// keeps the live slots in this order.
+#[derive(Clone, Copy, Debug)]
+pub struct Slots<'a> {
+    /// Positions (after the last step).
+    pub positions: &'a [DVec3],
+    /// The deformation's normals (eq. 2).
+    pub normals: &'a [DVec3],
+    /// Whether each vertex slot is live.
+    pub vertex_alive: &'a [bool],
+    /// Faces, three vertex slots each.
+    pub faces: &'a [[u32; 3]],
+    /// Whether each face slot is live.
+    pub face_alive: &'a [bool],
 }
 
 /// The faces of `pairs`, each once, sorted.
@@ -586,6 +668,8 @@ impl AdaptiveMesh {
             undefined: false,
             beyond: None,
             held: FxHashSet::default(),
+            journal: Journal::default(),
+            live_vertices: 0,
         }
         .indexed())
     }
@@ -595,12 +679,15 @@ impl AdaptiveMesh {
         for f in 0..self.faces.len() as u32 {
             self.reindex(f);
         }
+        self.journal = Journal::default();
+        self.live_vertices = self.vertex_alive.iter().filter(|a| **a).count();
         self
     }
 
     /// Brings the face's entry in the index up to date (out of it if it
     /// is no longer alive).
     fn reindex(&mut self, face: u32) {
+        self.journal.face(face);
         let f = face as usize;
         let corners = self.face_alive[f].then(|| self.faces[f].map(|v| self.pos[v as usize]));
         self.boxes.update(face, corners);
@@ -714,6 +801,32 @@ impl AdaptiveMesh {
     #[must_use]
     pub fn face_count(&self) -> usize {
         self.live_faces
+    }
+
+    /// Number of live vertices.
+    #[must_use]
+    pub fn vertex_count(&self) -> usize {
+        self.live_vertices
+    }
+
+    /// The surface's arrays by slot, dead ones included.
+    #[must_use]
+    pub fn slots(&self) -> Slots<'_> {
+        Slots {
+            positions: &self.pos,
+            normals: &self.nrm,
+            vertex_alive: &self.vertex_alive,
+            faces: &self.faces,
+            face_alive: &self.face_alive,
+        }
+    }
+
+    /// The slots changed since the last call (or since the surface was
+    /// made), each once; the list starts afresh. A step costs what it
+    /// touches, and so does this: a viewer that sends only these slots
+    /// sends what a gesture changed, not the mesh.
+    pub fn take_changes(&mut self) -> Changes {
+        self.journal.take()
     }
 
     /// Applies a deformation: step by step if it is stepped, else as one step.
@@ -872,6 +985,7 @@ impl AdaptiveMesh {
             self.grid.moved(v, self.pos[i], post);
             self.pos[i] = post;
             self.nrm[i] = post_n;
+            self.journal.vertex(v);
             self.prev_pos[i] = pre;
             self.dirty.push(v);
             self.reindex_around(v);
@@ -903,6 +1017,10 @@ impl AdaptiveMesh {
             let i = v as usize;
             self.prev_pos[i] = self.pos[i];
             self.prev_nrm[i] = self.nrm[i];
+            if self.pos[i] != p || self.nrm[i] != n {
+                // A vertex of the support box that the map leaves in place is not listed.
+                self.journal.vertex(v);
+            }
             self.grid.moved(v, self.pos[i], p);
             self.pos[i] = p;
             self.nrm[i] = n;
@@ -1013,6 +1131,7 @@ impl AdaptiveMesh {
                     self.grid.moved(v, self.pos[i], at);
                     self.pos[i] = at;
                     self.nrm[i] = from_n.lerp(to_n, t).normalize_or(from_n);
+                    self.journal.vertex(v);
                 }
                 let held: Vec<u32> = full.keys().copied().collect();
                 for &v in &held {
@@ -1048,6 +1167,7 @@ impl AdaptiveMesh {
             self.grid.moved(v, self.pos[i], self.prev_pos[i]);
             self.pos[i] = self.prev_pos[i];
             self.nrm[i] = self.prev_nrm[i];
+            self.journal.vertex(v);
         }
         for &v in touched {
             self.reindex_around(v);
@@ -1377,6 +1497,8 @@ impl AdaptiveMesh {
         self.vertex_alive.push(true);
         self.vertex_face.push(NONE);
         self.grid.insert(v, post);
+        self.journal.vertex(v);
+        self.live_vertices += 1;
         // The map is undefined there: the surface is only moved from now on.
         self.undefined |= !post.is_finite();
         v
@@ -2211,6 +2333,7 @@ impl AdaptiveMesh {
             }
         }
         self.vertex_alive[v as usize] = false;
+        self.live_vertices -= 1;
         self.vertex_face[v as usize] = NONE;
         self.grid.remove(v, pv);
         for &id in &ids {
@@ -2303,6 +2426,8 @@ impl AdaptiveMesh {
         let ai = a as usize;
         self.pos[ai] = post;
         self.nrm[ai] = post_n;
+        self.journal.vertex(a);
+        self.live_vertices -= 1;
         self.prev_pos[ai] = pre;
         self.prev_nrm[ai] = pre_n;
         self.undefined |= !post.is_finite();
@@ -3348,5 +3473,65 @@ mod grid_tests {
         let stats = am.step(&twist);
         assert!(stats.splits > 0 && stats.collapses > 0, "{stats:?}");
         assert_eq!(am.check_indices(), Ok(()), "{stats:?}");
+    }
+
+    /// A mirror of the slots that copies only what [`AdaptiveMesh::take_changes`]
+    /// lists after each step equals the surface after every step (so a viewer
+    /// that sends only those slots shows the surface), each slot is listed
+    /// once, and a small tool's steps list a small part of the mesh.
+    #[test]
+    fn the_changes_a_step_lists_are_all_that_changed() {
+        use spacewarp::blend::Sweeper;
+        use spacewarp::math::screw::AffineLog;
+        use spacewarp::tool::{Field, Tool};
+        let sphere = crate::primitives::icosphere(1.0, 4);
+        let mut am = AdaptiveMesh::new(&sphere, AdaptiveParams::new(0.06)).unwrap();
+        assert!(am.take_changes().is_empty(), "a new surface lists nothing");
+        let s = am.slots();
+        let (mut pos, mut nrm, mut faces, mut alive) =
+            (s.positions.to_vec(), s.normals.to_vec(), s.faces.to_vec(), s.face_alive.to_vec());
+        let h = DVec3::new(0.3, -0.5, 0.8).normalize();
+        let field = Field::new(Tool::ball(h, 0.05).unwrap(), 0.1).unwrap();
+        let f = Sweeper::new(field, AffineLog::translation(h * 0.2), None, false).unwrap();
+        let (mut listed, mut collapses) = (0, 0);
+        for (k, step) in f.steps().iter().enumerate() {
+            collapses += am.step(step).collapses;
+            let changes = am.take_changes();
+            let mut once = changes.vertices.clone();
+            once.sort_unstable();
+            once.dedup();
+            assert_eq!(once.len(), changes.vertices.len(), "step {k}: a vertex listed twice");
+            let s = am.slots();
+            pos.resize(s.positions.len(), DVec3::NAN);
+            nrm.resize(s.positions.len(), DVec3::NAN);
+            faces.resize(s.faces.len(), [NONE; 3]);
+            alive.resize(s.faces.len(), false);
+            for &v in &changes.vertices {
+                pos[v as usize] = s.positions[v as usize];
+                nrm[v as usize] = s.normals[v as usize];
+            }
+            for &g in &changes.faces {
+                faces[g as usize] = s.faces[g as usize];
+                alive[g as usize] = s.face_alive[g as usize];
+            }
+            assert_eq!(alive, s.face_alive, "step {k}");
+            for (g, t) in s.faces.iter().enumerate() {
+                if s.face_alive[g] {
+                    assert_eq!(faces[g], *t, "step {k}: face {g}");
+                }
+            }
+            for (v, p) in s.positions.iter().enumerate() {
+                if s.vertex_alive[v] {
+                    assert_eq!((pos[v], nrm[v]), (*p, s.normals[v]), "step {k}: vertex {v}");
+                }
+            }
+            listed += changes.vertices.len();
+            let live = s.vertex_alive.iter().filter(|a| **a).count();
+            assert_eq!(am.vertex_count(), live, "step {k}");
+        }
+        assert!(collapses > 0 && am.slots().positions.len() > sphere.vertex_count(), "the pull refines and decimates");
+        // The tool's reach (0.15 about a path of 0.2) holds a few per cent of the vertices.
+        let per_step = listed / f.steps().len();
+        assert!(per_step * 10 < am.vertex_count(), "{per_step} vertices listed a step of {}", am.vertex_count());
     }
 }
