@@ -456,9 +456,9 @@ impl Runner {
         Ok(Stroke(state, None))
     }
 
-    /// Ends an entry: its surface becomes the current mesh.
-    pub fn finish(&mut self, stroke: Stroke) {
-        self.mesh = stroke.into_mesh();
+    /// Ends an entry: its surface becomes the current mesh. Returns the mesh before it.
+    pub fn finish(&mut self, stroke: Stroke) -> Mesh {
+        std::mem::replace(&mut self.mesh, stroke.into_mesh())
     }
 
     /// Moves the surface by a space deformation, as one entry.
@@ -474,7 +474,7 @@ impl Runner {
         if let Some(e) = stroke.failure() {
             return Err(e);
         }
-        self.finish(stroke);
+        let _before = self.finish(stroke);
         Ok(())
     }
 

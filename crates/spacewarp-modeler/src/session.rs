@@ -40,6 +40,8 @@ struct Live {
     children: Vec<Spec>,
     label: String,
     center: DVec3,
+    /// The adaptive surface's vertex and face slots that a frame changed.
+    changed: [Vec<bool>; 2],
 }
 
 /// The session.
@@ -49,9 +51,9 @@ pub struct Session {
     start_dir: PathBuf,
     start_volume: f64,
     adaptive: Option<AdaptiveSpec>,
+    /// The mesh after the last step (during a drag: before the drag) and
+    /// the adaptive surface's parameters.
     runner: Runner,
-    /// The mesh after the last step (during a drag: before the drag).
-    mesh: Mesh,
     /// What the viewport shows: the mesh, or during a drag the drag's surface.
     display: Display,
     entries: Vec<Spec>,
@@ -123,9 +125,8 @@ impl Session {
             start_dir: dir.to_path_buf(),
             start_volume: measure::volume(&mesh),
             adaptive,
-            runner: Runner::new(mesh.clone(), params),
             display: Display::new(&mesh),
-            mesh,
+            runner: Runner::new(mesh, params),
             entries: Vec::new(),
             undo: Vec::new(),
             redo: Vec::new(),
@@ -270,8 +271,9 @@ impl Session {
                 return Err(SessionError::Run(e.to_string()));
             }
         }
-        self.commit(before_runner.mesh(), recipe.deform.clone());
-        self.display = Display::new(&self.mesh);
+        let delta = MeshDelta::new(before_runner.mesh(), self.runner.mesh());
+        self.commit(delta, recipe.deform.clone());
+        self.display = Display::new(self.runner.mesh());
         Ok(())
     }
 
@@ -280,16 +282,15 @@ impl Session {
             self.runner.entry(spec, i).map_err(|e| SessionError::Run(e.to_string()))?;
             self.entries.push(spec.clone());
         }
-        self.mesh = self.runner.mesh().clone();
-        self.display = Display::new(&self.mesh);
+        self.display = Display::new(self.runner.mesh());
         Ok(())
     }
 
-    /// Records a step: `before` is the mesh before it, the runner's the one after.
-    fn commit(&mut self, before: &Mesh, entries: Vec<Spec>) {
+    /// Records a step: `before` is the mesh before it as a difference from
+    /// the runner's, the one after.
+    fn commit(&mut self, before: MeshDelta, entries: Vec<Spec>) {
         self.revision += 1;
-        self.mesh = self.runner.mesh().clone();
-        self.undo.push(Step { mesh: MeshDelta::new(before, &self.mesh), entries: entries.clone() });
+        self.undo.push(Step { mesh: before, entries: entries.clone() });
         self.entries.extend(entries);
         self.redo.clear();
     }
@@ -352,6 +353,15 @@ impl Session {
         live.children.extend(specs);
         match live.stroke.take_changes() {
             Some(changes) => {
+                for (list, slots) in live.changed.iter_mut().zip([&changes.vertices, &changes.faces]) {
+                    for &i in slots {
+                        let i = i as usize;
+                        if list.len() <= i {
+                            list.resize((i + 1).max(2 * list.len()), false);
+                        }
+                        list[i] = true;
+                    }
+                }
                 if let Some(surface) = live.stroke.surface() {
                     self.display.follow(surface, &changes);
                 }
@@ -372,7 +382,13 @@ impl Session {
     pub fn begin_labelled(&mut self, label: &str) -> Result<(), SessionError> {
         self.cancel();
         let stroke = self.runner.stroke().map_err(|e| SessionError::Run(e.to_string()))?;
-        self.live = Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO });
+        self.live = Some(Live {
+            stroke,
+            children: Vec::new(),
+            label: label.to_string(),
+            center: DVec3::ZERO,
+            changed: [Vec::new(), Vec::new()],
+        });
         Ok(())
     }
 
@@ -388,14 +404,20 @@ impl Session {
         if live.children.is_empty() {
             return;
         }
-        // The display renumbers as the compacted surface will.
-        let afresh = live.stroke.surface().is_some_and(|s| self.display.settle(s));
-        let before = std::mem::take(&mut self.mesh);
-        self.runner.finish(live.stroke);
+        // The display renumbers as the compacted surface will, and the undo
+        // step is found from the slots the drag changed.
+        let surface = live.stroke.surface();
+        let afresh = surface.is_some_and(|s| self.display.settle(s));
+        let known = surface.map(|s| {
+            let [v, f] = &live.changed;
+            MeshDelta::of_stroke(self.runner.mesh(), &s.slots(), [v, f])
+        });
+        let before = self.runner.finish(live.stroke);
+        let delta = known.unwrap_or_else(|| MeshDelta::new(&before, self.runner.mesh()));
         let entry = Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children });
-        self.commit(&before, vec![entry]);
+        self.commit(delta, vec![entry]);
         if afresh {
-            self.display = Display::new(&self.mesh);
+            self.display = Display::new(self.runner.mesh());
         }
     }
 
@@ -403,7 +425,7 @@ impl Session {
     pub fn cancel(&mut self) {
         if let Some(live) = self.live.take() {
             if !live.children.is_empty() {
-                self.display = Display::new(&self.mesh);
+                self.display = Display::new(self.runner.mesh());
             }
         }
     }
@@ -418,14 +440,13 @@ impl Session {
     pub fn undo(&mut self) -> bool {
         self.cancel();
         let Some(step) = self.undo.pop() else { return false };
-        let Ok(before) = step.mesh.apply(&self.mesh) else { return false };
-        let after = std::mem::replace(&mut self.mesh, before);
+        let Ok(before) = step.mesh.apply(self.runner.mesh()) else { return false };
         let n = self.entries.len() - step.entries.len();
         self.entries.truncate(n);
         self.revision += 1;
-        self.redo.push(Step { mesh: MeshDelta::new(&after, &self.mesh), entries: step.entries });
-        self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
-        self.display = Display::new(&self.mesh);
+        self.redo.push(Step { mesh: MeshDelta::new(self.runner.mesh(), &before), entries: step.entries });
+        self.display = Display::new(&before);
+        self.runner = Runner::new(before, self.runner.adaptive());
         true
     }
 
@@ -433,13 +454,12 @@ impl Session {
     pub fn redo(&mut self) -> bool {
         self.cancel();
         let Some(step) = self.redo.pop() else { return false };
-        let Ok(after) = step.mesh.apply(&self.mesh) else { return false };
-        let before = std::mem::replace(&mut self.mesh, after);
-        self.undo.push(Step { mesh: MeshDelta::new(&before, &self.mesh), entries: step.entries.clone() });
+        let Ok(after) = step.mesh.apply(self.runner.mesh()) else { return false };
+        self.undo.push(Step { mesh: MeshDelta::new(self.runner.mesh(), &after), entries: step.entries.clone() });
         self.entries.extend(step.entries);
         self.revision += 1;
-        self.runner = Runner::new(self.mesh.clone(), self.runner.adaptive());
-        self.display = Display::new(&self.mesh);
+        self.display = Display::new(&after);
+        self.runner = Runner::new(after, self.runner.adaptive());
         true
     }
 
@@ -460,7 +480,7 @@ impl Session {
     /// drag's surface is [`Self::display`], or [`Self::current_mesh`].
     #[must_use]
     pub fn mesh(&self) -> &Mesh {
-        &self.mesh
+        self.runner.mesh()
     }
 
     /// The mesh as shown, during a drag the drag's surface as a compact
@@ -469,7 +489,7 @@ impl Session {
     pub fn current_mesh(&self) -> Mesh {
         match &self.live {
             Some(live) if !live.children.is_empty() => live.stroke.mesh(),
-            _ => self.mesh.clone(),
+            _ => self.runner.mesh().clone(),
         }
     }
 
@@ -555,7 +575,7 @@ impl Session {
         let recipe = spacewarp_mesh::run::recipe_from_text(&text, dir)
             .map_err(|e| SessionError::File(format!("{}: {e}", path.display())))?;
         let key = crate::checkpoint::key(&recipe, dir).map_err(SessionError::File)?;
-        crate::checkpoint::write(&crate::checkpoint::path_for(path), key, self.start_volume, &self.mesh)
+        crate::checkpoint::write(&crate::checkpoint::path_for(path), key, self.start_volume, self.runner.mesh())
             .map_err(SessionError::File)
     }
 
@@ -593,7 +613,8 @@ impl Session {
     /// # Errors
     /// The file cannot be written, or the format is unknown (named).
     pub fn export(&self, path: &Path) -> Result<(), SessionError> {
-        spacewarp_mesh::io::write(&self.mesh, path, Default::default()).map_err(|e| SessionError::File(e.to_string()))
+        spacewarp_mesh::io::write(self.runner.mesh(), path, Default::default())
+            .map_err(|e| SessionError::File(e.to_string()))
     }
 }
 
@@ -622,7 +643,6 @@ impl Session {
             start_volume: self.start_volume,
             adaptive: self.adaptive.clone(),
             runner: self.runner.clone(),
-            mesh: self.mesh.clone(),
             display: self.display.clone(),
             entries: self.entries.clone(),
             undo: Vec::new(),

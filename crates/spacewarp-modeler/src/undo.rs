@@ -10,6 +10,7 @@
 
 use glam::DVec3;
 use rustc_hash::FxHashMap;
+use spacewarp_mesh::adaptive::Slots;
 use spacewarp_mesh::Mesh;
 use std::hash::Hash;
 
@@ -72,17 +73,15 @@ fn decode<T: Copy>(ops: &[Op<T>], base: &[T]) -> Option<Vec<T>> {
 /// A vertex as bits: position and normal (bit patterns compare exactly, NaN included).
 type VertexBits = [u64; 6];
 
+/// Vertex `v` of `mesh` as bits (a zero normal where it has none).
+fn bits_of(mesh: &Mesh, v: usize) -> VertexBits {
+    let p = mesh.positions()[v];
+    let n = mesh.normals().and_then(|n| n.get(v)).copied().unwrap_or(DVec3::ZERO);
+    [p.x.to_bits(), p.y.to_bits(), p.z.to_bits(), n.x.to_bits(), n.y.to_bits(), n.z.to_bits()]
+}
+
 fn vertex_bits(mesh: &Mesh) -> Vec<VertexBits> {
-    let zero = [DVec3::ZERO];
-    let normals = mesh.normals().unwrap_or(&zero);
-    mesh.positions()
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let n = normals.get(i).copied().unwrap_or(DVec3::ZERO);
-            [p.x.to_bits(), p.y.to_bits(), p.z.to_bits(), n.x.to_bits(), n.y.to_bits(), n.z.to_bits()]
-        })
-        .collect()
+    (0..mesh.vertex_count()).map(|v| bits_of(mesh, v)).collect()
 }
 
 /// The base's faces renamed into the target's vertex indices, through the
@@ -119,6 +118,59 @@ impl MeshDelta {
         let vertices = encode(&vertex_bits(target), &vertex_bits(base));
         let faces = encode(target.faces(), &renamed_faces(&vertices, base));
         Self { vertices, faces, has_normals: target.normals().is_some() }
+    }
+
+    /// The mesh before a drag on the adaptive surface, as a difference from
+    /// the mesh after it, from what the drag knows: `before` is the mesh the
+    /// drag's surface was made from (its slot i is `before`'s vertex i and
+    /// face i), `slots` the surface at the end (whose live slots, in order,
+    /// are the mesh after it, [`spacewarp_mesh::adaptive::AdaptiveMesh::to_mesh`]),
+    /// and `changed` the vertex and face slots that any frame of the drag
+    /// listed ([`spacewarp_mesh::adaptive::AdaptiveMesh::take_changes`]; a
+    /// slot past the end of a list is unchanged). A live vertex that no frame
+    /// changed is copied from the mesh after, and so is a live face that no
+    /// frame changed with its three corners copied: runs, found without
+    /// comparing or hashing a single value, in a pass over the slots'
+    /// flags. The rest is kept as it was. It rebuilds `before` bit for bit
+    /// by [`Self::apply`] on the mesh after, as [`Self::new`]'s does.
+    #[must_use]
+    pub fn of_stroke(before: &Mesh, slots: &Slots<'_>, changed: [&[bool]; 2]) -> Self {
+        let unchanged = |list: &[bool], i: usize| !list.get(i).copied().unwrap_or(false);
+        let ranks = |alive: &[bool], n: usize| {
+            let mut rank = Vec::with_capacity(n);
+            let mut r = 0u32;
+            for &a in &alive[..n.min(alive.len())] {
+                rank.push(if a { r } else { u32::MAX });
+                r += u32::from(a);
+            }
+            rank
+        };
+        fn push<T: Copy>(ops: &mut Vec<Op<T>>, from: Option<u32>, value: T) {
+            match (from, ops.last_mut()) {
+                (Some(f), Some(Op::Copy { from, len })) if *from + *len == f => *len += 1,
+                (Some(f), _) => ops.push(Op::Copy { from: f, len: 1 }),
+                (None, Some(Op::Lit(v))) => v.push(value),
+                (None, _) => ops.push(Op::Lit(vec![value])),
+            }
+        }
+        let (n, f) = (before.vertex_count(), before.faces().len());
+        let vertex_rank = ranks(slots.vertex_alive, n);
+        let copied = |v: usize| vertex_rank.get(v).is_some_and(|&r| r != u32::MAX) && unchanged(changed[0], v);
+        let mut vertices = Vec::new();
+        for v in 0..n {
+            let copy = copied(v).then(|| vertex_rank.get(v).copied()).flatten();
+            let value = if copy.is_some() { [0; 6] } else { bits_of(before, v) };
+            push(&mut vertices, copy, value);
+        }
+        let face_rank = ranks(slots.face_alive, f);
+        let mut faces = Vec::new();
+        for (g, t) in before.faces().iter().enumerate() {
+            let copy = face_rank.get(g).is_some_and(|&r| r != u32::MAX)
+                && unchanged(changed[1], g)
+                && t.iter().all(|&v| copied(v as usize));
+            push(&mut faces, copy.then(|| face_rank[g]), *t);
+        }
+        Self { vertices, faces, has_normals: before.normals().is_some() }
     }
 
     /// The target mesh, rebuilt from `base` (the mesh it was made against).
@@ -197,5 +249,47 @@ mod tests {
         let back = d.apply(&base).unwrap();
         assert_eq!(back.faces(), target.faces());
         assert!(d.bytes() < 2000, "{}", d.bytes());
+    }
+
+    /// The difference a drag records from its slots rebuilds the mesh before
+    /// it bit for bit, from the mesh after it, and holds no more than the
+    /// one found by comparing the meshes (twice that, at most).
+    #[test]
+    fn a_strokes_difference_rebuilds_the_mesh_before_it() {
+        use spacewarp::blend::Sweeper;
+        use spacewarp::math::screw::AffineLog;
+        use spacewarp::tool::{Field, Tool};
+        use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};
+        let mut before = icosphere(1.0, 4);
+        before.recompute_normals();
+        for h in [DVec3::new(0.3, -0.5, 0.8), DVec3::X, DVec3::new(0.25, -0.45, 0.85)] {
+            let h = h.normalize();
+            let mut surface = AdaptiveMesh::new(&before, AdaptiveParams::new(0.06)).unwrap();
+            let (mut cv, mut cf) = (Vec::new(), Vec::new());
+            let field = Field::new(Tool::ball(h, 0.05).unwrap(), 0.1).unwrap();
+            let f = Sweeper::new(field, AffineLog::translation(h * 0.2), None, false).unwrap();
+            for step in f.steps() {
+                surface.step(step);
+                let c = surface.take_changes();
+                for (list, slots) in [(&mut cv, &c.vertices), (&mut cf, &c.faces)] {
+                    for &i in slots {
+                        if list.len() <= i as usize {
+                            list.resize(i as usize + 1, false);
+                        }
+                        list[i as usize] = true;
+                    }
+                }
+            }
+            let after = surface.to_mesh();
+            let d = MeshDelta::of_stroke(&before, &surface.slots(), [&cv, &cf]);
+            let back = d.apply(&after).unwrap();
+            assert_eq!(back.positions(), before.positions());
+            assert_eq!(back.normals(), before.normals());
+            assert_eq!(back.faces(), before.faces());
+            let compared = MeshDelta::new(&before, &after);
+            assert!(d.bytes() <= 2 * compared.bytes(), "{} against {}", d.bytes(), compared.bytes());
+            assert!(d.bytes() * 2 < 48 * before.vertex_count(), "less than half the mesh: {}", d.bytes());
+            before = after;
+        }
     }
 }
