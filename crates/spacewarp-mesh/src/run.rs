@@ -365,17 +365,17 @@ impl Stroke {
         }
     }
 
-    /// Moves the surface by a space deformation (step by step if it is stepped).
-    pub fn space(&mut self, d: &dyn spacewarp::Deformation) {
+    /// Moves the surface by a space deformation (step by step if it is
+    /// stepped); what the adaptive surface did, when it is on.
+    pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Option<crate::adaptive::AdaptiveStats> {
         match &mut self.0 {
             StrokeState::Plain(mesh) => {
                 if self.1.is_none() {
                     self.1 = mesh.try_deform(d).err();
                 }
+                None
             }
-            StrokeState::Adaptive(surface) => {
-                surface.deform(d);
-            }
+            StrokeState::Adaptive(surface) => Some(surface.deform(d)),
         }
     }
 
@@ -470,7 +470,7 @@ impl Runner {
     /// then kept as it was).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
         let mut stroke = self.stroke()?;
-        stroke.space(d);
+        let _stats = stroke.space(d);
         if let Some(e) = stroke.failure() {
             return Err(e);
         }

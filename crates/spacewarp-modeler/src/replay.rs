@@ -33,6 +33,16 @@ pub struct Report {
     /// What a frame sends the GPU, in bytes (median, max): the display's
     /// written slots (vertices and triangles, [`crate::display::Dirty`]).
     pub upload_bytes: [f64; 2],
+    /// The adaptive surface's work per frame (median over the frames):
+    /// vertices moved, summed over the frame's steps, and edges split,
+    /// collapsed or flipped.
+    pub moved_per_frame: f64,
+    /// Edges split, collapsed or flipped per frame (median).
+    pub ops_per_frame: f64,
+    /// A frame's time over its vertices moved plus its edge operations, in
+    /// microseconds (median over the frames that did any): the cost of one
+    /// such unit of work, the validity and collision tests included.
+    pub us_per_unit: f64,
     /// The whole display's bytes at the end, to compare.
     pub display_bytes: usize,
     /// The undo history's memory per step, in bytes (mean).
@@ -70,6 +80,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
     let mut times = Vec::new();
     let (mut press, mut release) = (Vec::new(), Vec::new());
     let mut uploads = Vec::new();
+    let (mut moved, mut edge_ops, mut per_unit) = (Vec::new(), Vec::new(), Vec::new());
     let _ = session.display_mut().take_dirty();
     for (i, spec) in recipe.deform.iter().enumerate() {
         match spec {
@@ -81,7 +92,15 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
                     let t0 = web_time::Instant::now();
                     session.frame(vec![child.clone()]).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
                     uploads.push(sent(&mut session));
-                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                    let ms = t0.elapsed().as_secs_f64() * 1e3;
+                    times.push(ms);
+                    let st = session.frame_stats();
+                    let ops = st.splits + st.collapses + st.flips;
+                    moved.push(st.moved as f64);
+                    edge_ops.push(ops as f64);
+                    if st.moved + ops > 0 {
+                        per_unit.push(ms * 1e3 / (st.moved + ops) as f64);
+                    }
                 }
                 let t0 = web_time::Instant::now();
                 session.end();
@@ -109,6 +128,9 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
         press_ms: median_max(press),
         release_ms: median_max(release),
         upload_bytes: median_max(uploads),
+        moved_per_frame: median_max(moved)[0],
+        ops_per_frame: median_max(edge_ops)[0],
+        us_per_unit: median_max(per_unit)[0],
         display_bytes: std::mem::size_of_val(session.display().vertices())
             + std::mem::size_of_val(session.display().triangles()),
         undo_bytes_per_step: session.history_bytes() / session.history().0.max(1),

@@ -9,7 +9,7 @@ use crate::gesture::{Brush, FrameMotion};
 use crate::undo::MeshDelta;
 use glam::DVec3;
 use spacewarp::recipe::{AdaptiveSpec, ComposeSpec, Recipe, Spec, StartSpec};
-use spacewarp_mesh::adaptive::AdaptiveParams;
+use spacewarp_mesh::adaptive::{AdaptiveParams, AdaptiveStats};
 use spacewarp_mesh::run::{Runner, Stroke};
 use spacewarp_mesh::{measure, Mesh};
 use std::path::{Path, PathBuf};
@@ -66,6 +66,8 @@ pub struct Session {
     saved: Option<u64>,
     /// Whether the session was reopened from its checkpoint, not replayed.
     from_checkpoint: bool,
+    /// What the adaptive surface did in the last frame of a drag.
+    frame_stats: AdaptiveStats,
 }
 
 /// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
@@ -134,6 +136,7 @@ impl Session {
             revision: 0,
             saved: None,
             from_checkpoint: false,
+            frame_stats: AdaptiveStats::default(),
         }
     }
 
@@ -342,9 +345,13 @@ impl Session {
             }
             built.push(s.build().map_err(|e| SessionError::Run(e.to_string()))?);
         }
+        let mut stats = AdaptiveStats::default();
         for f in &built {
-            live.stroke.space(f.as_ref());
+            if let Some(s) = live.stroke.space(f.as_ref()) {
+                stats += s;
+            }
         }
+        self.frame_stats = stats;
         if let Some(e) = live.stroke.failure() {
             // The stroke's surface means nothing now: the drag is dropped, the mesh kept.
             self.cancel();
@@ -428,6 +435,13 @@ impl Session {
                 self.display = Display::new(self.runner.mesh());
             }
         }
+    }
+
+    /// What the adaptive surface did in the last frame of a drag (zero
+    /// without the adaptive surface).
+    #[must_use]
+    pub fn frame_stats(&self) -> AdaptiveStats {
+        self.frame_stats
     }
 
     /// Whether a drag is in progress.
@@ -651,6 +665,7 @@ impl Session {
             revision: self.revision,
             saved: self.saved,
             from_checkpoint: self.from_checkpoint,
+            frame_stats: self.frame_stats,
         }
     }
 

@@ -129,7 +129,7 @@ use crate::Mesh;
 use glam::DVec3;
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap, FxHashSet};
-use spacewarp::math::real::acos;
+use spacewarp::math::real::{acos, cos};
 use spacewarp::{Aabb, Deformation};
 
 mod index;
@@ -412,6 +412,8 @@ pub struct AdaptiveMesh {
     journal: Journal,
     /// The number of live vertices.
     live_vertices: usize,
+    /// cos θ_max and cos θ_min ([`angle_beyond`]).
+    cos_angle: [f64; 2],
 }
 
 /// The slots of an [`AdaptiveMesh`] that changed since the last
@@ -505,8 +507,75 @@ fn middle(pos: &[DVec3], nrm: &[DVec3], i: usize, j: usize) -> (DVec3, DVec3) {
     (0.5 * (pos[i] + pos[j]), (nrm[i] + nrm[j]).try_normalize().unwrap_or(nrm[i]))
 }
 
-fn angle(a: DVec3, b: DVec3) -> f64 {
-    acos(a.dot(b).clamp(-1.0, 1.0))
+/// Whether the angle between the unit vectors `a` and `b`,
+/// acos(a·b) (a·b clamped to [−1, 1]), exceeds `theta` (or equals it, with
+/// `or_equal`), where `cos_theta` is cos θ to within 1e-15: the same answer,
+/// bit for bit, without the arc cosine (a software one, for the same bits on
+/// every machine, and a twentieth of a frame's time) except within 1e-12 of
+/// the threshold. There the arc cosine decides as before; elsewhere the
+/// cosine does: acos has a slope of at least 1 and is computed within an
+/// ulp (under 5e-16 for angles up to π), so a cosine more than 1e-12 from
+/// cos θ puts the computed angle on the same side of θ as the true one.
+fn angle_beyond(a: DVec3, b: DVec3, theta: f64, cos_theta: f64, or_equal: bool) -> bool {
+    let d = a.dot(b);
+    if d.is_nan() {
+        return false;
+    }
+    let x = d.clamp(-1.0, 1.0);
+    if x < cos_theta - 1e-12 {
+        true
+    } else if x > cos_theta + 1e-12 {
+        false
+    } else if or_equal {
+        acos(x) >= theta
+    } else {
+        acos(x) > theta
+    }
+}
+
+/// For every corner 3f + k of `faces` (the edge from faces[f][k] to
+/// faces[f][k+1]), the corner of the reverse edge; `None` when a directed
+/// edge is in two faces or has no reverse (a boundary, or faces not
+/// consistently oriented). The corners are sorted by the vertex they leave
+/// (a counting sort), and each edge's reverse is looked for among those
+/// leaving its end: no hashing, which made this most of the cost of
+/// [`AdaptiveMesh::new`] on large meshes.
+fn twins(faces: &[[u32; 3]], vertices: usize) -> Option<Vec<u32>> {
+    let end = |c: u32| faces[(c / 3) as usize][(c % 3 + 1) as usize % 3];
+    let mut start = vec![0u32; vertices + 1];
+    for t in faces {
+        for &v in t {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for v in 0..vertices {
+        start[v + 1] += start[v];
+    }
+    let mut leaving = vec![0u32; 3 * faces.len()];
+    let mut fill = start.clone();
+    for (f, t) in faces.iter().enumerate() {
+        for (k, &v) in t.iter().enumerate() {
+            leaving[fill[v as usize] as usize] = (3 * f + k) as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    let from = |v: u32| &leaving[start[v as usize] as usize..start[v as usize + 1] as usize];
+    for v in 0..vertices as u32 {
+        let out = from(v);
+        for (i, &c) in out.iter().enumerate() {
+            if out[i + 1..].iter().any(|&d| end(d) == end(c)) {
+                return None;
+            }
+        }
+    }
+    let mut twin = vec![NONE; 3 * faces.len()];
+    for (f, t) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            twin[3 * f + k] = *from(b).iter().find(|&&d| end(d) == a)?;
+        }
+    }
+    Some(twin)
 }
 
 /// Whether the faces around every vertex form one fan: walking from a face
@@ -606,10 +675,15 @@ impl AdaptiveMesh {
         if mesh.faces().is_empty() {
             return Err(not_closed());
         }
-        let mut m = mesh.clone();
-        if m.normals().is_none() {
+        let with_normals;
+        let m = if mesh.normals().is_some() {
+            mesh
+        } else {
+            let mut m = mesh.clone();
             m.recompute_normals();
-        }
+            with_normals = m;
+            &with_normals
+        };
         let pos = m.positions().to_vec();
         let nrm = m.normals().map(<[DVec3]>::to_vec).unwrap_or_default();
         let faces = m.faces().to_vec();
@@ -617,25 +691,7 @@ impl AdaptiveMesh {
         // Closed, manifold and consistently oriented, checked on the half-edges
         // (one pass, no per-edge lists): every directed edge once, each with
         // its reverse, and the faces around every vertex one fan.
-        let mut corner_of: FxHashMap<(u32, u32), u32> = FxHashMap::default();
-        corner_of.reserve(3 * faces.len());
-        for (f, t) in faces.iter().enumerate() {
-            for k in 0..3 {
-                if corner_of.insert((t[k], t[(k + 1) % 3]), (3 * f + k) as u32).is_some() {
-                    return Err(not_closed());
-                }
-            }
-        }
-        let mut twin = vec![NONE; 3 * faces.len()];
-        for (f, t) in faces.iter().enumerate() {
-            for k in 0..3 {
-                match corner_of.get(&(t[(k + 1) % 3], t[k])) {
-                    Some(&c) => twin[3 * f + k] = c,
-                    None => return Err(not_closed()),
-                }
-            }
-        }
-        drop(corner_of);
+        let twin = twins(&faces, pos.len()).ok_or_else(not_closed)?;
         if !single_fans(&faces, &twin, pos.len()) {
             return Err(not_closed());
         }
@@ -670,6 +726,7 @@ impl AdaptiveMesh {
             held: FxHashSet::default(),
             journal: Journal::default(),
             live_vertices: 0,
+            cos_angle: [cos(params.angle_max), cos(params.angle_min)],
         }
         .indexed())
     }
@@ -1379,15 +1436,22 @@ impl AdaptiveMesh {
 
     /// The corners of the edges around the live vertices `vs`, each edge once.
     fn edges_around(&self, vs: &[u32]) -> Vec<u32> {
-        let mut seen: FxHashSet<(u32, u32)> = FxHashSet::default();
+        // An edge between two of `vs` is listed from the one that comes first.
+        let mut first: FxHashMap<u32, usize> = FxHashMap::default();
+        first.reserve(vs.len());
+        for (i, &v) in vs.iter().enumerate() {
+            if self.vertex_alive[v as usize] {
+                first.entry(v).or_insert(i);
+            }
+        }
         let mut out = Vec::new();
-        for &v in vs {
-            if !self.vertex_alive[v as usize] {
+        for (i, &v) in vs.iter().enumerate() {
+            if first.get(&v) != Some(&i) {
                 continue;
             }
             self.for_each_outgoing(v, |c| {
-                let (a, b) = self.edge(c);
-                if seen.insert((a.min(b), a.max(b))) {
+                let b = self.edge(c).1;
+                if first.get(&b).is_none_or(|&j| j >= i) {
                     out.push(c);
                 }
             });
@@ -1439,7 +1503,7 @@ impl AdaptiveMesh {
         if len < p.edge_min / 5.0 {
             return false;
         }
-        if angle(self.nrm[a], self.nrm[b]) > p.angle_max {
+        if angle_beyond(self.nrm[a], self.nrm[b], p.angle_max, self.cos_angle[0], false) {
             return true;
         }
         let c = fictitious_vertex(self.pos[a], self.nrm[a], self.pos[b], self.nrm[b]);
@@ -1452,7 +1516,7 @@ impl AdaptiveMesh {
         if len < p.edge_min / 20.0 {
             return true;
         }
-        if len >= p.edge_min || angle(self.nrm[a], self.nrm[b]) >= p.angle_min {
+        if len >= p.edge_min || angle_beyond(self.nrm[a], self.nrm[b], p.angle_min, self.cos_angle[1], true) {
             return false;
         }
         let c = fictitious_vertex(self.pos[a], self.nrm[a], self.pos[b], self.nrm[b]);
@@ -3533,5 +3597,31 @@ mod grid_tests {
         // The tool's reach (0.15 about a path of 0.2) holds a few per cent of the vertices.
         let per_step = listed / f.steps().len();
         assert!(per_step * 10 < am.vertex_count(), "{per_step} vertices listed a step of {}", am.vertex_count());
+    }
+
+    /// The corners' twins, found by sorting, are those a map of the directed
+    /// edges gives; a repeated or unmatched edge is refused.
+    #[test]
+    fn twins_are_the_reverse_edges() {
+        let m = crate::primitives::icosphere(1.0, 3);
+        let faces = m.faces();
+        let twin = twins(faces, m.vertex_count()).unwrap();
+        let mut of: FxHashMap<(u32, u32), u32> = FxHashMap::default();
+        for (f, t) in faces.iter().enumerate() {
+            for k in 0..3 {
+                of.insert((t[k], t[(k + 1) % 3]), (3 * f + k) as u32);
+            }
+        }
+        for (f, t) in faces.iter().enumerate() {
+            for k in 0..3 {
+                assert_eq!(twin[3 * f + k], of[&(t[(k + 1) % 3], t[k])]);
+            }
+        }
+        let mut open = faces.to_vec();
+        open.pop();
+        assert!(twins(&open, m.vertex_count()).is_none(), "a hole");
+        let mut twice = faces.to_vec();
+        twice.push(faces[0]);
+        assert!(twins(&twice, m.vertex_count()).is_none(), "a face twice");
     }
 }
