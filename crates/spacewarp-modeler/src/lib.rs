@@ -7,7 +7,7 @@
 //! `compose` entry per gesture (one child per frame of the drag).
 //! `spacewarp apply SESSION.toml -o out.obj` replays it bit for bit.
 //!
-//! Layers: [`session`], [`gesture`], [`undo`], [`camera`] and [`pick`] know
+//! Layers: [`session`] (with its [`checkpoint`]s), [`gesture`], [`undo`], [`camera`] and [`pick`] know
 //! nothing of the window; [`app`] turns mouse and keys into their calls and
 //! [`viewport`] draws on wgpu what [`display`] keeps by slot (a frame
 //! sends the GPU what it changed). [`replay`] runs a session's frames without a
