@@ -330,12 +330,16 @@ pub fn apply(
 pub struct Runner {
     mesh: Mesh,
     adaptive: Option<AdaptiveParams>,
+    /// The adaptive surface that [`AdaptiveMesh::new`] makes of `mesh`,
+    /// when the last entry left it: that entry's surface, compacted
+    /// ([`AdaptiveMesh::compact`]), so the next entry starts from it at once.
+    ready: Option<Box<AdaptiveMesh>>,
 }
 
 /// One entry in progress: its deformations applied one after the other, as
 /// the children of a `compose` entry are.
 #[derive(Clone, Debug)]
-pub struct Stroke(StrokeState, Option<spacewarp::NonFinite>);
+pub struct Stroke(StrokeState, Option<spacewarp::NonFinite>, bool);
 
 #[derive(Clone, Debug)]
 enum StrokeState {
@@ -368,6 +372,7 @@ impl Stroke {
     /// Moves the surface by a space deformation (step by step if it is
     /// stepped); what the adaptive surface did, when it is on.
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Option<crate::adaptive::AdaptiveStats> {
+        self.2 = true;
         match &mut self.0 {
             StrokeState::Plain(mesh) => {
                 if self.1.is_none() {
@@ -415,13 +420,6 @@ impl Stroke {
             StrokeState::Adaptive(s) => s.to_mesh(),
         }
     }
-
-    fn into_mesh(self) -> Mesh {
-        match self.0 {
-            StrokeState::Plain(m) => m,
-            StrokeState::Adaptive(s) => s.to_mesh(),
-        }
-    }
 }
 
 impl Runner {
@@ -429,7 +427,7 @@ impl Runner {
     /// decimate it between their steps.
     #[must_use]
     pub fn new(mesh: Mesh, adaptive: Option<AdaptiveParams>) -> Self {
-        Self { mesh, adaptive }
+        Self { mesh, adaptive, ready: None }
     }
 
     /// The adaptive surface's parameters, if it is on.
@@ -444,21 +442,47 @@ impl Runner {
         &self.mesh
     }
 
-    /// Starts an entry on the current mesh.
+    /// Starts an entry on the current mesh: on the adaptive surface the
+    /// last entry left when there is one (the surface of the mesh, made
+    /// without the cost of a new one), else on a new one.
     ///
     /// # Errors
     /// The adaptive surface cannot take the mesh (not closed or not manifold).
-    pub fn stroke(&self) -> Result<Stroke, RunError> {
+    pub fn stroke(&mut self) -> Result<Stroke, RunError> {
         let state = match self.adaptive {
-            Some(params) => StrokeState::Adaptive(Box::new(AdaptiveMesh::new(&self.mesh, params)?)),
+            Some(params) => StrokeState::Adaptive(match self.ready.take() {
+                Some(surface) => surface,
+                None => Box::new(AdaptiveMesh::new(&self.mesh, params)?),
+            }),
             None => StrokeState::Plain(self.mesh.clone()),
         };
-        Ok(Stroke(state, None))
+        Ok(Stroke(state, None, false))
     }
 
-    /// Ends an entry: its surface becomes the current mesh. Returns the mesh before it.
+    /// Ends an entry: its surface becomes the current mesh (and, compacted,
+    /// the next entry's surface). Returns the mesh before it.
     pub fn finish(&mut self, stroke: Stroke) -> Mesh {
-        std::mem::replace(&mut self.mesh, stroke.into_mesh())
+        let mesh = match stroke.0 {
+            StrokeState::Plain(m) => m,
+            StrokeState::Adaptive(mut s) => {
+                let mesh = s.to_mesh();
+                if s.stopped().is_none() {
+                    s.compact();
+                    self.ready = Some(s);
+                }
+                mesh
+            }
+        };
+        std::mem::replace(&mut self.mesh, mesh)
+    }
+
+    /// Drops an entry that was started and never moved ([`Stroke::space`]
+    /// not called): the mesh stays, and so does its adaptive surface, for
+    /// the next entry.
+    pub fn put_back(&mut self, stroke: Stroke) {
+        if let (StrokeState::Adaptive(s), false) = (stroke.0, stroke.2) {
+            self.ready = Some(s);
+        }
     }
 
     /// Moves the surface by a space deformation, as one entry.
@@ -483,6 +507,7 @@ impl Runner {
     /// # Errors
     /// A surface deformation that returns the wrong number of positions (a bug).
     pub fn surface(&mut self, s: &dyn spacewarp::SurfaceDeformation) -> Result<(), RunError> {
+        self.ready = None;
         self.mesh.deform_surface(s).map_err(|e| RunError::Surface { points: e.points, normals: e.normals })
     }
 

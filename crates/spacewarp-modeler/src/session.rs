@@ -409,6 +409,7 @@ impl Session {
     pub fn end(&mut self) {
         let Some(live) = self.live.take() else { return };
         if live.children.is_empty() {
+            self.runner.put_back(live.stroke);
             return;
         }
         // The display renumbers as the compacted surface will, and the undo
@@ -431,7 +432,9 @@ impl Session {
     /// Drops a drag in progress: the mesh is as before it.
     pub fn cancel(&mut self) {
         if let Some(live) = self.live.take() {
-            if !live.children.is_empty() {
+            if live.children.is_empty() {
+                self.runner.put_back(live.stroke);
+            } else {
                 self.display = Display::new(self.runner.mesh());
             }
         }

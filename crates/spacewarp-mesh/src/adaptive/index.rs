@@ -60,6 +60,19 @@ impl Grid {
             self.insert(v, to);
         }
     }
+    /// Renames every listed vertex v to `map[v]`, with each cell's list in
+    /// increasing order and no cell left empty: the grid that inserting the
+    /// renamed vertices in order makes.
+    pub(super) fn renumber(&mut self, map: &[u32]) {
+        self.cells.retain(|_, c| !c.is_empty());
+        for c in self.cells.values_mut() {
+            for v in c.iter_mut() {
+                *v = map[*v as usize];
+            }
+            c.sort_unstable();
+        }
+    }
+
     /// Candidates in the box (a superset: whole cells).
     pub(super) fn query(&self, b: &Aabb, out: &mut Vec<u32>) {
         let (lo, hi) = (self.key(b.min()), self.key(b.max()));
@@ -150,6 +163,34 @@ impl FaceIndex {
             bounds: Vec::new(),
             apart: Vec::new(),
         }
+    }
+
+    /// Renames every face f to `map[f]` (`u32::MAX` for faces no longer
+    /// alive, which the index no longer lists), `live` faces in all, with
+    /// each cell's list and the faces kept apart in increasing order: the
+    /// index that updating the renamed faces in order makes.
+    pub(super) fn renumber(&mut self, map: &[u32], live: usize) {
+        let rename = |list: &mut Vec<u32>| {
+            for f in list.iter_mut() {
+                *f = map[*f as usize];
+            }
+            list.sort_unstable();
+        };
+        for level in &mut self.levels {
+            level.cells.retain(|_, c| !c.is_empty());
+            level.cells.values_mut().for_each(rename);
+        }
+        rename(&mut self.apart);
+        let mut slots = vec![NOWHERE; live];
+        let mut bounds = vec![(DVec3::ZERO, DVec3::ZERO); live];
+        for (old, &new) in map.iter().enumerate() {
+            if let (Some(s), Some(b)) = (slots.get_mut(new as usize), bounds.get_mut(new as usize)) {
+                *s = self.slots[old];
+                *b = self.bounds[old];
+            }
+        }
+        self.slots = slots;
+        self.bounds = bounds;
     }
 
     /// The side of the cells of `level`.
@@ -326,6 +367,21 @@ impl FaceIndex {
     pub(super) fn len(&self) -> usize {
         self.levels.iter().map(|l| l.faces).sum::<usize>() + self.apart.len()
     }
+}
+
+/// The indices' contents in a form that compares equal when they list the
+/// same things in the same order (hash maps sorted by key), for tests.
+#[cfg(test)]
+pub(super) fn canonical(grid: &Grid, boxes: &FaceIndex) -> String {
+    let mut cells: Vec<_> = grid.cells.iter().filter(|(_, c)| !c.is_empty()).collect();
+    cells.sort_unstable_by_key(|(k, _)| **k);
+    let mut out = format!("grid {} {cells:?}\n", grid.cell);
+    for (l, level) in boxes.levels.iter().enumerate() {
+        let mut cells: Vec<_> = level.cells.iter().collect();
+        cells.sort_unstable_by_key(|(k, _)| **k);
+        out += &format!("level {l}: {} {cells:?}\n", level.faces);
+    }
+    out + &format!("slots {:?}\nbounds {:?}\napart {:?}", boxes.slots, boxes.bounds, boxes.apart)
 }
 
 #[cfg(test)]

@@ -854,6 +854,67 @@ impl AdaptiveMesh {
         }
     }
 
+    /// Renumbers the surface in place as [`Self::to_mesh`] numbers it (the
+    /// live vertices and faces in order), between steps: the state that
+    /// [`Self::new`] makes from that mesh, field for field (a test checks
+    /// it), so that the next entry can start from it at once. Passes over
+    /// the arrays and the indices' lists, without the hashing that a new
+    /// surface costs (most of a modeler gesture's press on a large mesh).
+    pub fn compact(&mut self) {
+        let ranks = |alive: &[bool]| {
+            let mut r = 0u32;
+            alive
+                .iter()
+                .map(|&a| {
+                    let x = if a { r } else { NONE };
+                    r += u32::from(a);
+                    x
+                })
+                .collect::<Vec<u32>>()
+        };
+        let (vmap, fmap) = (ranks(&self.vertex_alive), ranks(&self.face_alive));
+        let keep = |v: &mut Vec<DVec3>, alive: &[bool]| {
+            let mut i = 0;
+            v.retain(|_| {
+                i += 1;
+                alive[i - 1]
+            });
+        };
+        keep(&mut self.pos, &self.vertex_alive);
+        keep(&mut self.nrm, &self.vertex_alive);
+        self.prev_pos.clone_from(&self.pos);
+        self.prev_nrm.clone_from(&self.nrm);
+        let mut faces = Vec::with_capacity(self.live_faces);
+        let mut twin = Vec::with_capacity(3 * self.live_faces);
+        for (f, t) in self.faces.iter().enumerate() {
+            if self.face_alive[f] {
+                faces.push(t.map(|v| vmap[v as usize]));
+                for k in 0..3 {
+                    let c = self.twin[3 * f + k];
+                    twin.push(3 * fmap[(c / 3) as usize] + c % 3);
+                }
+            }
+        }
+        let mut vertex_face = vec![NONE; self.pos.len()];
+        for (f, t) in faces.iter().enumerate() {
+            for &v in t {
+                vertex_face[v as usize] = f as u32;
+            }
+        }
+        self.vertex_alive = vertex_face.iter().map(|&f| f != NONE).collect();
+        self.vertex_face = vertex_face;
+        self.face_alive = vec![true; faces.len()];
+        self.faces = faces;
+        self.twin = twin;
+        self.grid.renumber(&vmap);
+        self.boxes.renumber(&fmap, self.faces.len());
+        self.live_vertices = self.vertex_alive.iter().filter(|a| **a).count();
+        self.dirty.clear();
+        self.held.clear();
+        self.made = 0;
+        self.journal = Journal::default();
+    }
+
     /// Number of live faces.
     #[must_use]
     pub fn face_count(&self) -> usize {
@@ -3097,7 +3158,7 @@ mod tests {
         Ok(())
     }
 
-    fn gesture(kind: u8, h: DVec3, d: DVec3, r: f64) -> Box<dyn Deformation> {
+    pub(super) fn gesture(kind: u8, h: DVec3, d: DVec3, r: f64) -> Box<dyn Deformation> {
         match kind % 3 {
             0 => Box::new(SwirlingSweeper::new(h, d, r, 8, SwirlMethod::Split, None).unwrap()),
             1 => {
@@ -3623,5 +3684,61 @@ mod grid_tests {
         let mut twice = faces.to_vec();
         twice.push(faces[0]);
         assert!(twins(&twice, m.vertex_count()).is_none(), "a face twice");
+    }
+
+    /// A compacted surface is, field for field, the surface that its mesh
+    /// makes ([`AdaptiveMesh::new`] of [`AdaptiveMesh::to_mesh`]), and a chain
+    /// of gestures continued on the compacted surface gives, bit for bit,
+    /// the meshes of a chain that makes a new surface for each gesture.
+    #[test]
+    fn a_compacted_surface_is_the_one_its_mesh_makes() {
+        let state = |m: &AdaptiveMesh| {
+            format!(
+                "{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?} {} {} {}\n{}",
+                m.pos,
+                m.nrm,
+                m.prev_pos,
+                m.prev_nrm,
+                m.vertex_alive,
+                m.vertex_face,
+                m.faces,
+                m.face_alive,
+                m.twin,
+                m.dirty,
+                m.live_faces,
+                m.live_vertices,
+                m.made,
+                index::canonical(&m.grid, &m.boxes)
+            )
+        };
+        let params = AdaptiveParams::new(0.15);
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let mut kept = AdaptiveMesh::new(&sphere, params).unwrap();
+        let mut rebuilt = kept.clone();
+        let gestures =
+            [(0u8, 0.3, 0.5, 0.8, 0.4), (1, 0.31, 0.52, 0.79, 0.5), (2, -0.6, 0.1, 0.7, 0.3), (1, 0.9, 0.1, 0.1, 0.5)];
+        let (mut collapses, mut splits) = (0, 0);
+        for (g, &(kind, x, y, z, len)) in gestures.iter().enumerate() {
+            let h = DVec3::new(x, y, z).normalize();
+            let d = (h + DVec3::new(z, x, y) * 0.5).normalize() * len;
+            let f = super::tests::gesture(kind, h, d, 0.35);
+            let stats = kept.deform(f.as_ref());
+            (collapses, splits) = (collapses + stats.collapses, splits + stats.splits);
+            rebuilt.deform(f.as_ref());
+            assert!(kept.stopped().is_none());
+            let mesh = kept.to_mesh();
+            let fresh = AdaptiveMesh::new(&mesh, params).unwrap();
+            kept.compact();
+            assert_eq!(state(&kept), state(&fresh), "gesture {g}");
+            assert_eq!(kept.to_mesh().positions(), mesh.positions(), "gesture {g}");
+            assert_eq!(kept.check_indices(), Ok(()));
+            rebuilt = AdaptiveMesh::new(&rebuilt.to_mesh(), params).unwrap();
+            let (a, b) = (kept.to_mesh(), rebuilt.to_mesh());
+            assert!(
+                a.positions() == b.positions() && a.faces() == b.faces() && a.normals() == b.normals(),
+                "gesture {g}"
+            );
+        }
+        assert!(collapses > 0 && splits > 0, "the gestures refine and decimate");
     }
 }
