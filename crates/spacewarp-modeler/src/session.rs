@@ -40,8 +40,6 @@ struct Live {
     children: Vec<Spec>,
     label: String,
     center: DVec3,
-    /// The adaptive surface's vertex and face slots that a frame changed.
-    changed: [Vec<bool>; 2],
 }
 
 /// The session.
@@ -360,15 +358,6 @@ impl Session {
         live.children.extend(specs);
         match live.stroke.take_changes() {
             Some(changes) => {
-                for (list, slots) in live.changed.iter_mut().zip([&changes.vertices, &changes.faces]) {
-                    for &i in slots {
-                        let i = i as usize;
-                        if list.len() <= i {
-                            list.resize((i + 1).max(2 * list.len()), false);
-                        }
-                        list[i] = true;
-                    }
-                }
                 if let Some(surface) = live.stroke.surface() {
                     self.display.follow(surface, &changes);
                 }
@@ -389,13 +378,7 @@ impl Session {
     pub fn begin_labelled(&mut self, label: &str) -> Result<(), SessionError> {
         self.cancel();
         let stroke = self.runner.stroke().map_err(|e| SessionError::Run(e.to_string()))?;
-        self.live = Some(Live {
-            stroke,
-            children: Vec::new(),
-            label: label.to_string(),
-            center: DVec3::ZERO,
-            changed: [Vec::new(), Vec::new()],
-        });
+        self.live = Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO });
         Ok(())
     }
 
@@ -416,10 +399,7 @@ impl Session {
         // step is found from the slots the drag changed.
         let surface = live.stroke.surface();
         let afresh = surface.is_some_and(|s| self.display.settle(s));
-        let known = surface.map(|s| {
-            let [v, f] = &live.changed;
-            MeshDelta::of_stroke(self.runner.mesh(), &s.slots(), [v, f])
-        });
+        let known = surface.map(|s| MeshDelta::of_stroke(self.runner.mesh(), &s.slots(), s.changed_since_made()));
         let before = self.runner.finish(live.stroke);
         let delta = known.unwrap_or_else(|| MeshDelta::new(&before, self.runner.mesh()));
         let entry = Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children });

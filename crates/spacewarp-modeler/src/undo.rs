@@ -126,8 +126,8 @@ impl MeshDelta {
     /// face i), `slots` the surface at the end (whose live slots, in order,
     /// are the mesh after it, [`spacewarp_mesh::adaptive::AdaptiveMesh::to_mesh`]),
     /// and `changed` the vertex and face slots that any frame of the drag
-    /// listed ([`spacewarp_mesh::adaptive::AdaptiveMesh::take_changes`]; a
-    /// slot past the end of a list is unchanged). A live vertex that no frame
+    /// changed ([`spacewarp_mesh::adaptive::AdaptiveMesh::changed_since_made`];
+    /// a slot past the end of a list is unchanged). A live vertex that no frame
     /// changed is copied from the mesh after, and so is a live face that no
     /// frame changed with its three corners copied: runs, found without
     /// comparing or hashing a single value, in a pass over the slots'
@@ -265,23 +265,15 @@ mod tests {
         for h in [DVec3::new(0.3, -0.5, 0.8), DVec3::X, DVec3::new(0.25, -0.45, 0.85)] {
             let h = h.normalize();
             let mut surface = AdaptiveMesh::new(&before, AdaptiveParams::new(0.06)).unwrap();
-            let (mut cv, mut cf) = (Vec::new(), Vec::new());
             let field = Field::new(Tool::ball(h, 0.05).unwrap(), 0.1).unwrap();
             let f = Sweeper::new(field, AffineLog::translation(h * 0.2), None, false).unwrap();
             for step in f.steps() {
                 surface.step(step);
-                let c = surface.take_changes();
-                for (list, slots) in [(&mut cv, &c.vertices), (&mut cf, &c.faces)] {
-                    for &i in slots {
-                        if list.len() <= i as usize {
-                            list.resize(i as usize + 1, false);
-                        }
-                        list[i as usize] = true;
-                    }
-                }
+                // What the modeler's display takes each frame; the record of the whole gesture stays.
+                let _ = surface.take_changes();
             }
             let after = surface.to_mesh();
-            let d = MeshDelta::of_stroke(&before, &surface.slots(), [&cv, &cf]);
+            let d = MeshDelta::of_stroke(&before, &surface.slots(), surface.changed_since_made());
             let back = d.apply(&after).unwrap();
             assert_eq!(back.positions(), before.positions());
             assert_eq!(back.normals(), before.normals());

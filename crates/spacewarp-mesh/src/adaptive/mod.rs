@@ -441,15 +441,22 @@ struct Journal {
     vertex_listed: Vec<bool>,
     face_listed: Vec<bool>,
     changes: Changes,
+    /// Every vertex and face slot changed since the surface was made or
+    /// compacted ([`AdaptiveMesh::changed_since_made`]).
+    ever: [Vec<bool>; 2],
+}
+
+fn mark(flags: &mut Vec<bool>, i: u32) {
+    let k = i as usize;
+    if k >= flags.len() {
+        flags.resize((k + 1).max(2 * flags.len()), false);
+    }
+    flags[k] = true;
 }
 
 fn list_once(listed: &mut Vec<bool>, list: &mut Vec<u32>, i: u32) {
-    let k = i as usize;
-    if k >= listed.len() {
-        listed.resize((k + 1).max(2 * listed.len()), false);
-    }
-    if !listed[k] {
-        listed[k] = true;
+    if !listed.get(i as usize).copied().unwrap_or(false) {
+        mark(listed, i);
         list.push(i);
     }
 }
@@ -457,10 +464,12 @@ fn list_once(listed: &mut Vec<bool>, list: &mut Vec<u32>, i: u32) {
 impl Journal {
     fn vertex(&mut self, v: u32) {
         list_once(&mut self.vertex_listed, &mut self.changes.vertices, v);
+        mark(&mut self.ever[0], v);
     }
 
     fn face(&mut self, f: u32) {
         list_once(&mut self.face_listed, &mut self.changes.faces, f);
+        mark(&mut self.ever[1], f);
     }
 
     fn take(&mut self) -> Changes {
@@ -945,6 +954,15 @@ impl AdaptiveMesh {
     /// sends what a gesture changed, not the mesh.
     pub fn take_changes(&mut self) -> Changes {
         self.journal.take()
+    }
+
+    /// Flags of the vertex and face slots that any step changed since the
+    /// surface was made or compacted, whatever [`Self::take_changes`] has
+    /// handed out (a slot past the end of a list is unchanged): what an undo
+    /// record of the whole gesture needs.
+    #[must_use]
+    pub fn changed_since_made(&self) -> [&[bool]; 2] {
+        [&self.journal.ever[0], &self.journal.ever[1]]
     }
 
     /// Applies a deformation: step by step if it is stepped, else as one step.
