@@ -11,7 +11,7 @@
 //! nothing of the window; [`app`] turns mouse and keys into their calls and
 //! [`viewport`] draws on wgpu what [`display`] keeps by slot (a frame
 //! sends the GPU what it changed). [`replay`] runs a session's frames without a
-//! window, for the benchmark; [`web`] (on `wasm32` only) is the browser's
+//! window, for the benchmark; `web` (on `wasm32` only) is the browser's
 //! front end. Written by hand here: the gesture mapping, the
 //! undo differences and the turntable camera (what the modeler is about);
 //! everything else is egui, eframe and wgpu.

@@ -32,9 +32,10 @@ mod native {
     struct Cli {
         /// A mesh (.obj .ply .stl .off .glb) or a saved session (.toml) to open; default: a sphere.
         file: Option<PathBuf>,
-        /// The icosphere level of the start sphere (1–7).
-        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=7))]
-        level: u32,
+        /// The icosphere level of the start sphere (1–7; default 5, or in the
+        /// window the level last set there).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=7))]
+        level: Option<u32>,
         /// Replay a session's gestures frame by frame without a window.
         #[arg(long, value_name = "SESSION")]
         replay: Option<PathBuf>,
@@ -66,6 +67,11 @@ mod native {
         /// $XDG_STATE_HOME or ~/.local/state, or $SPACEWARP_MODELER_RECOVERY).
         #[arg(long)]
         recovery: Option<PathBuf>,
+        /// The settings file, read at start and written at exit: the tool,
+        /// the view's switches, new spheres' level and detail (default:
+        /// under $XDG_CONFIG_HOME or ~/.config, or $SPACEWARP_MODELER_SETTINGS).
+        #[arg(long, value_name = "FILE")]
+        settings: Option<PathBuf>,
     }
 
     fn tool_radius(s: &str) -> Result<f64, String> {
@@ -81,7 +87,7 @@ mod native {
         if let Some(path) = &cli.script {
             let start = match &cli.file {
                 Some(mesh) => spacewarp_modeler::Session::open_mesh(mesh, true),
-                None => spacewarp_modeler::Session::sphere(cli.level, true),
+                None => spacewarp_modeler::Session::sphere(cli.level.unwrap_or(5), true),
             };
             let scripted = start.and_then(|s| replay::scripted_on(s, cli.gestures, 12, false, 1, cli.tool_radius));
             return match scripted.and_then(|mut s| s.save(path)) {
@@ -117,7 +123,8 @@ mod native {
         let options = Options {
             open: cli.file,
             recovery: cli.recovery.or_else(app::default_recovery),
-            level: cli.level,
+            settings: cli.settings.or_else(app::default_settings_file),
+            level: cli.level.unwrap_or(0),
             orbit_frames: cli.orbit_bench,
         };
         let native = eframe::NativeOptions {

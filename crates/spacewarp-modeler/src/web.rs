@@ -65,7 +65,8 @@ pub fn start() {
             status(&document, "this page has no canvas #spacewarp-canvas");
             return;
         };
-        let options = Options { open: None, recovery: None, level: level_from_address(), orbit_frames: None };
+        let options =
+            Options { open: None, recovery: None, settings: None, level: level_from_address(), orbit_frames: None };
         let started = eframe::WebRunner::new()
             .start(canvas, eframe::WebOptions::default(), Box::new(|cc| Ok(Box::new(App::new(cc, options)))))
             .await;
@@ -230,7 +231,7 @@ pub(crate) fn publish(app: &App, frame_ms: f64) {
     STATE.with(|s| {
         let mut s = s.borrow_mut();
         s.ready = true;
-        let dragging = app.session.dragging();
+        let dragging = app.doc.session.dragging();
         if dragging && !s.dragging {
             s.drag_frames.clear();
         }
@@ -238,21 +239,21 @@ pub(crate) fn publish(app: &App, frame_ms: f64) {
             s.drag_frames.push(frame_ms);
         }
         s.dragging = dragging;
-        let r = app.view_rect;
+        let r = app.view.rect;
         s.viewport = [r.min.x, r.min.y, r.width(), r.height()];
-        s.renderer.clone_from(&app.renderer);
-        s.error = app.error.clone().unwrap_or_default();
-        s.message.clone_from(&app.message);
-        s.unsaved = app.session.unsaved();
+        s.renderer.clone_from(&app.view.renderer);
+        s.error = app.status.error.clone().unwrap_or_default();
+        s.message.clone_from(&app.status.message);
+        s.unsaved = app.doc.session.unsaved();
         // A new session starts its revisions again: the generation tells them apart.
-        let revision = Some((app.generation, app.session.revision()));
+        let revision = Some((app.doc.generation, app.doc.session.revision()));
         if !dragging && s.revision != revision {
-            let mesh = app.session.mesh();
+            let mesh = app.doc.session.mesh();
             s.positions = mesh.positions().iter().flat_map(|p| p.to_array()).collect();
             s.faces = mesh.faces().iter().flatten().copied().collect();
             s.hash = format!("{:016x}", spacewarp_mesh::measure::fingerprint(mesh));
-            s.session = app.session.to_toml(None).unwrap_or_else(|e| format!("# {e}"));
-            s.gestures = app.session.entries().len();
+            s.session = app.doc.session.to_toml(None).unwrap_or_else(|e| format!("# {e}"));
+            s.gestures = app.doc.session.entries().len();
             s.revision = revision;
             s.publications += 1;
         }

@@ -16,7 +16,7 @@ fn harness(options: Options) -> Harness<'static, App> {
 }
 
 fn sphere_options(level: u32, dir: &Path) -> Options {
-    Options { open: None, recovery: Some(dir.join("recovery.toml")), level, orbit_frames: None }
+    Options { open: None, recovery: Some(dir.join("recovery.toml")), settings: None, level, orbit_frames: None }
 }
 
 fn viewport_rect(h: &Harness<'_, App>) -> egui::Rect {
@@ -78,13 +78,13 @@ fn a_grab_moves_the_vertices_near_the_pick_and_leaves_far_ones_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(sphere_options(3, dir.path()));
     h.run();
-    let before = h.state().session.mesh().clone();
+    let before = h.state().doc.session.mesh().clone();
     let rect = viewport_rect(&h);
-    let reach = h.state().brush.radius * (1.0 + h.state().brush.strength);
+    let reach = h.state().settings.brush.radius * (1.0 + h.state().settings.brush.strength);
     drag(&mut h, rect.center(), Vec2::new(0.0, -60.0), 8, Modifiers::NONE);
     let app = h.state();
-    assert_eq!(app.session.entries().len(), 1, "one gesture, one entry");
-    let after = app.session.mesh().clone();
+    assert_eq!(app.doc.session.entries().len(), 1, "one gesture, one entry");
+    let after = app.doc.session.mesh().clone();
     // The pick point is where the viewport's centre ray meets the sphere: the eye side.
     let eye = app.camera.eye();
     let pick = eye.normalize();
@@ -109,27 +109,27 @@ fn undo_restores_the_mesh_bit_for_bit_and_redo_reapplies_it() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(sphere_options(3, dir.path()));
     h.run();
-    let start = h.state().session.mesh().clone();
+    let start = h.state().doc.session.mesh().clone();
     let rect = viewport_rect(&h);
     drag(&mut h, rect.center(), Vec2::new(40.0, -50.0), 6, Modifiers::NONE);
-    let one = h.state().session.mesh().clone();
+    let one = h.state().doc.session.mesh().clone();
     drag(&mut h, rect.center() + Vec2::new(-30.0, 20.0), Vec2::new(-30.0, 30.0), 6, Modifiers::NONE);
-    let two = h.state().session.mesh().clone();
+    let two = h.state().doc.session.mesh().clone();
     assert!(!same(&start, &one) && !same(&one, &two));
     h.get_by_label("Undo").click();
     h.run();
-    assert!(same(h.state().session.mesh(), &one), "undo restores the first gesture's mesh");
+    assert!(same(h.state().doc.session.mesh(), &one), "undo restores the first gesture's mesh");
     h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
     h.run();
-    assert!(same(h.state().session.mesh(), &start), "Ctrl-Z restores the sphere");
-    assert_eq!(h.state().session.entries().len(), 0);
+    assert!(same(h.state().doc.session.mesh(), &start), "Ctrl-Z restores the sphere");
+    assert_eq!(h.state().doc.session.entries().len(), 0);
     h.get_by_label("Redo").click();
     h.run();
-    assert!(same(h.state().session.mesh(), &one));
+    assert!(same(h.state().doc.session.mesh(), &one));
     h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, egui::Key::Z);
     h.run();
-    assert!(same(h.state().session.mesh(), &two), "redo re-applies the second gesture");
-    assert_eq!(h.state().session.entries().len(), 2);
+    assert!(same(h.state().doc.session.mesh(), &two), "redo re-applies the second gesture");
+    assert_eq!(h.state().doc.session.entries().len(), 2);
 }
 
 /// The largest distance from a vertex's mirror image (x → −x) to the nearest vertex.
@@ -158,19 +158,19 @@ fn mirror_x_gives_a_symmetric_mesh() {
             h.get_by_label("Adaptive surface").click();
             h.run();
         }
-        assert_eq!(h.state().session.adaptive().is_some(), adaptive);
+        assert_eq!(h.state().doc.session.adaptive().is_some(), adaptive);
         h.get_by_label("Mirror X").click();
         h.run();
-        assert!(h.state().brush.mirror[0]);
+        assert!(h.state().settings.brush.mirror[0]);
         let rect = viewport_rect(&h);
         drag(&mut h, rect.center() + Vec2::new(50.0, -20.0), Vec2::new(30.0, -40.0), 6, Modifiers::NONE);
         drag(&mut h, rect.center() + Vec2::new(-40.0, 30.0), Vec2::new(0.0, 40.0), 6, Modifiers::NONE);
-        let m = h.state().session.mesh().clone();
-        assert_eq!(h.state().session.entries().len(), 2);
+        let m = h.state().doc.session.mesh().clone();
+        assert_eq!(h.state().doc.session.entries().len(), 2);
         let sphere = spacewarp_mesh::primitives::icosphere(1.0, 3);
         assert!((measure::volume(&m) - measure::volume(&sphere)).abs() > 1e-3, "the gestures changed the shape");
         let worst = asymmetry(&m);
-        match h.state().session.adaptive() {
+        match h.state().doc.session.adaptive() {
             None => assert!(worst <= 1e-12, "the mirror image of some vertex is {worst} from the nearest vertex"),
             Some(a) => assert!(worst <= a.edge_max, "asymmetry {worst} beyond the sampling {}", a.edge_max),
         }
@@ -193,7 +193,7 @@ fn a_saved_session_replays_identically_through_the_command_line() {
     h.get_by_label("Grab (G)").click();
     h.run();
     drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::CTRL);
-    assert_eq!(h.state().session.entries().len(), 5);
+    assert_eq!(h.state().doc.session.entries().len(), 5);
     // Save through the menu and the in-app file browser.
     h.get_by_label("File").click();
     h.run();
@@ -207,10 +207,10 @@ fn a_saved_session_replays_identically_through_the_command_line() {
     h.run();
     h.get_by_label("Save").click();
     h.run();
-    assert!(path.exists(), "saved: {:?}", h.state().error);
-    assert!(!h.state().session.unsaved());
+    assert!(path.exists(), "saved: {:?}", h.state().status.error);
+    assert!(!h.state().doc.session.unsaved());
     let replayed = cli_replay(&path);
-    let shown = h.state().session.mesh();
+    let shown = h.state().doc.session.mesh();
     assert_eq!(replayed.positions(), shown.positions(), "vertex arrays");
     assert_eq!(replayed.faces(), shown.faces(), "face arrays");
     // Opening the session replays it too.
@@ -227,7 +227,7 @@ fn a_bad_file_shows_its_error_and_keeps_the_mesh() {
     h.run();
     let rect = viewport_rect(&h);
     drag(&mut h, rect.center(), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
-    let before = h.state().session.mesh().clone();
+    let before = h.state().doc.session.mesh().clone();
     h.get_by_label("File").click();
     h.run();
     h.get_by_label("Open…").click();
@@ -238,11 +238,11 @@ fn a_bad_file_shows_its_error_and_keeps_the_mesh() {
     h.run();
     h.get_by_label("Open").click();
     h.run();
-    let error = h.state().error.clone().expect("an error is shown");
+    let error = h.state().status.error.clone().expect("an error is shown");
     assert!(error.contains("bad.obj") && error.contains('3'), "names the file and the line: {error}");
     assert!(h.query_by_label_contains("bad.obj").is_some(), "the error is in the window");
-    assert!(same(h.state().session.mesh(), &before), "the current mesh is kept");
-    assert_eq!(h.state().session.entries().len(), 1, "and its gesture");
+    assert!(same(h.state().doc.session.mesh(), &before), "the current mesh is kept");
+    assert_eq!(h.state().doc.session.entries().len(), 1, "and its gesture");
 }
 
 #[test]
@@ -252,7 +252,7 @@ fn an_invalid_recipe_in_the_panel_shows_its_field_path_and_a_valid_one_applies()
     h.run();
     h.get_by_label("Recipe panel").click();
     h.run();
-    h.state_mut().recipe_text = "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 1.0], radius = -0.2 }\nmotion = { translate = [0.0, 0.0, 0.5] }\n".into();
+    h.state_mut().recipe.text = "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 1.0], radius = -0.2 }\nmotion = { translate = [0.0, 0.0, 0.5] }\n".into();
     h.run();
     assert!(
         h.query_by_label_contains("deform[0].tool.radius").is_some(),
@@ -264,13 +264,13 @@ fn an_invalid_recipe_in_the_panel_shows_its_field_path_and_a_valid_one_applies()
     h.get_by_label("Recipe TOML").type_text("[[[ nonsense");
     h.run();
     assert!(h.state().recipe_problem().is_some_and(|p| p.contains("line")));
-    h.state_mut().recipe_text = spacewarp_modeler::app::EXAMPLE_RECIPE.into();
+    h.state_mut().recipe.text = spacewarp_modeler::app::EXAMPLE_RECIPE.into();
     h.run();
-    let before = h.state().session.mesh().clone();
+    let before = h.state().doc.session.mesh().clone();
     h.get_by_label("Apply recipe").click();
     h.run();
-    assert_eq!(h.state().session.entries().len(), 1);
-    assert!(!same(&before, h.state().session.mesh()));
+    assert_eq!(h.state().doc.session.entries().len(), 1);
+    assert!(!same(&before, h.state().doc.session.mesh()));
 }
 
 #[test]
@@ -307,14 +307,15 @@ fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
     assert!(k < full.deform.len() || status.success(), "killed mid-way: {k} of {}", full.deform.len());
     assert_eq!(saved.deform[..], full.deform[..k], "every gesture before the kill, as it was");
     // The next start offers to restore it; restoring gives the mesh of those gestures.
-    let mut h = harness(Options { open: None, recovery: Some(recovery.clone()), level: 3, orbit_frames: None });
+    let mut h =
+        harness(Options { open: None, recovery: Some(recovery.clone()), settings: None, level: 3, orbit_frames: None });
     h.run();
     assert!(h.state().offers_restore());
     h.get_by_label("Restore").click();
     h.run();
-    assert_eq!(h.state().session.entries().len(), k);
+    assert_eq!(h.state().doc.session.entries().len(), k);
     let expected = cli_replay(&recovery);
-    assert_eq!(h.state().session.mesh().positions(), expected.positions());
+    assert_eq!(h.state().doc.session.mesh().positions(), expected.positions());
 }
 
 /// The session of the README: 50 gestures made by scripted drags through the
@@ -326,7 +327,7 @@ fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
         let dir = tempfile::tempdir().unwrap();
         let mut h = harness(sphere_options(4, dir.path()));
         h.run();
-        h.state_mut().brush.radius = 0.18;
+        h.state_mut().settings.brush.radius = 0.18;
         let rect = viewport_rect(&h);
         let tools = ["Grab (G)", "Rotate (R)", "Scale (S)", "Pull (P)"];
         let mut rng = spacewarp_modeler::replay::Rng::new(11);
@@ -346,16 +347,16 @@ fn fifty_scripted_gestures_replay_exactly_and_pulls_keep_the_volume() {
                 h.run();
             }
         }
-        assert_eq!(h.state().session.entries().len(), 50, "every drag made a gesture");
+        assert_eq!(h.state().doc.session.entries().len(), 50, "every drag made a gesture");
         let path = dir.path().join("fifty.toml");
         h.state_mut().save_session(&path);
-        let shown = h.state().session.mesh().clone();
+        let shown = h.state().doc.session.mesh().clone();
         let replayed = cli_replay(&path);
         assert_eq!(replayed.positions(), shown.positions());
         assert_eq!(replayed.faces(), shown.faces());
         assert_eq!(measure::self_intersections(&shown), 0, "no self-intersection (pull only: {pull_only})");
         if pull_only {
-            let v = h.state().session.relative_volume();
+            let v = h.state().doc.session.relative_volume();
             assert!((v - 1.0).abs() <= 1e-3, "volume {v}");
         }
         if std::env::var_os("SPACEWARP_KEEP_SESSION").is_some() {
@@ -415,7 +416,7 @@ fn the_wheel_zooms_a_right_drag_orbits_and_a_trackpad_orbits() {
     });
     h.run();
     assert!(h.state().camera.yaw != yaw, "a right-drag orbits");
-    assert_eq!(h.state().session.entries().len(), 0, "and does not model");
+    assert_eq!(h.state().doc.session.entries().len(), 0, "and does not model");
     // F frames all: the sphere's box again.
     h.state_mut().camera.distance = 50.0;
     h.key_press(egui::Key::F);
@@ -430,7 +431,7 @@ fn quitting_with_unsaved_work_asks_first() {
     h.run();
     let rect = viewport_rect(&h);
     drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::NONE);
-    assert!(h.state().session.unsaved());
+    assert!(h.state().doc.session.unsaved());
     assert!(dir.path().join("recovery.toml").exists(), "autosaved after the gesture");
     h.input_mut().viewports.entry(egui::ViewportId::ROOT).or_default().events.push(egui::ViewportEvent::Close);
     h.run();
@@ -455,23 +456,23 @@ fn a_radius_in_screen_pixels_becomes_world_units_where_the_cursor_meets_the_surf
     let rect = viewport_rect(&h);
     h.hover_at(rect.center());
     h.run();
-    let px = h.state().screen_radius.expect("screen radius on");
+    let px = h.state().settings.screen_radius.expect("screen radius on");
     let app = h.state();
     let hit_depth = app.camera.eye().length() - 1.0;
     let per_px = app.camera.world_per_pixel(app.camera.eye().normalize(), f64::from(rect.height()));
     assert!(hit_depth > 0.0);
     assert!(
-        (app.brush.radius - px * per_px).abs() < 0.02 * app.brush.radius,
+        (app.settings.brush.radius - px * per_px).abs() < 0.02 * app.settings.brush.radius,
         "{} vs {}",
-        app.brush.radius,
+        app.settings.brush.radius,
         px * per_px
     );
     // Zooming in makes the same pixels fewer world units.
-    let r0 = app.brush.radius;
+    let r0 = app.settings.brush.radius;
     h.state_mut().camera.distance *= 0.5;
     h.hover_at(rect.center() + Vec2::new(1.0, 0.0));
     h.run();
-    assert!(h.state().brush.radius < 0.8 * r0);
+    assert!(h.state().settings.brush.radius < 0.8 * r0);
 }
 
 #[test]
@@ -482,18 +483,18 @@ fn a_recipe_file_opens_in_the_recipe_panel_with_its_files_and_applies() {
     let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/recipes/sweeper_mesh.toml");
     h.state_mut().open(&recipe);
     h.run();
-    assert!(h.state().recipe_panel, "shown in the recipe panel");
+    assert!(h.state().settings.recipe_panel, "shown in the recipe panel");
     assert_eq!(h.state().recipe_problem(), None, "its mesh tool is read relative to the recipe");
     assert!(h.query_by_label("valid recipe").is_some());
-    let before = h.state().session.mesh().clone();
+    let before = h.state().doc.session.mesh().clone();
     h.get_by_label("Apply recipe").click();
     h.run();
-    assert_eq!(h.state().session.entries().len(), 1);
-    assert!(!same(&before, h.state().session.mesh()));
+    assert_eq!(h.state().doc.session.entries().len(), 1);
+    assert!(!same(&before, h.state().doc.session.mesh()));
     // The session stays replayable: the mesh tool is inline in the saved session.
     let path = dir.path().join("s.toml");
     h.state_mut().save_session(&path);
-    assert_eq!(cli_replay(&path).positions(), h.state().session.mesh().positions());
+    assert_eq!(cli_replay(&path).positions(), h.state().doc.session.mesh().positions());
 }
 
 #[derive(Debug)]
@@ -522,21 +523,21 @@ fn a_dropped_mesh_opens_and_a_dropped_bad_file_keeps_the_mesh() {
     h.run();
     h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(cube.clone())));
     h.run();
-    assert_eq!(h.state().session.mesh().vertex_count(), 8, "{:?}", h.state().error);
+    assert_eq!(h.state().doc.session.mesh().vertex_count(), 8, "{:?}", h.state().status.error);
     let bad = dir.path().join("bad.stl");
     std::fs::write(&bad, "solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 zero\n").unwrap();
     h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(bad)));
     h.run();
-    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("bad.stl")), "{:?}", h.state().error);
-    assert_eq!(h.state().session.mesh().vertex_count(), 8, "the cube stays");
+    assert!(h.state().status.error.as_deref().is_some_and(|e| e.contains("bad.stl")), "{:?}", h.state().status.error);
+    assert_eq!(h.state().doc.session.mesh().vertex_count(), 8, "the cube stays");
     // As the browser gives them: a name and bytes, no path.
     h.state_mut().new_sphere();
     let bytes = std::fs::read(&cube).unwrap();
     h.state_mut().open_bytes("cube.off", &bytes);
-    assert_eq!(h.state().session.mesh().vertex_count(), 8, "{:?}", h.state().error);
+    assert_eq!(h.state().doc.session.mesh().vertex_count(), 8, "{:?}", h.state().status.error);
     h.state_mut().open_bytes("cube.off", b"OFF\n8 12 0\n0 0 0\n");
-    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("cube.off")), "{:?}", h.state().error);
-    assert_eq!(h.state().session.mesh().vertex_count(), 8);
+    assert!(h.state().status.error.as_deref().is_some_and(|e| e.contains("cube.off")), "{:?}", h.state().status.error);
+    assert_eq!(h.state().doc.session.mesh().vertex_count(), 8);
 }
 
 #[test]
@@ -548,24 +549,24 @@ fn a_session_and_a_recipe_given_as_bytes_open_as_from_their_files() {
     drag(&mut h, rect.center(), Vec2::new(30.0, -20.0), 4, Modifiers::NONE);
     let path = dir.path().join("s.toml");
     h.state_mut().save_session(&path);
-    let modeled = h.state().session.mesh().clone();
+    let modeled = h.state().doc.session.mesh().clone();
     // A session's bytes (the browser's file input gives no path) replay to the same mesh.
     h.state_mut().new_sphere();
     h.state_mut().open_bytes("s.toml", &std::fs::read(&path).unwrap());
-    assert_eq!(h.state().session.mesh().positions(), modeled.positions(), "{:?}", h.state().error);
-    assert_eq!(h.state().session.entries().len(), 1);
-    assert!(!h.state().session.unsaved(), "a session just opened is saved");
+    assert_eq!(h.state().doc.session.mesh().positions(), modeled.positions(), "{:?}", h.state().status.error);
+    assert_eq!(h.state().doc.session.entries().len(), 1);
+    assert!(!h.state().doc.session.unsaved(), "a session just opened is saved");
     // A recipe without [start] goes to the recipe panel; the mesh stays.
     h.state_mut().open_bytes("twist.toml", spacewarp_modeler::app::EXAMPLE_RECIPE.replace("60.0", "45.0").as_bytes());
-    assert!(h.state().recipe_text.contains("45.0") && h.state().recipe_panel);
-    assert_eq!(h.state().session.mesh().positions(), modeled.positions());
+    assert!(h.state().recipe.text.contains("45.0") && h.state().settings.recipe_panel);
+    assert_eq!(h.state().doc.session.mesh().positions(), modeled.positions());
     // A bad session names itself and its line; the mesh stays.
     h.state_mut().open_bytes("broken.toml", b"deform = []\n[start.icosphere]\nlevel = 3\nradius = -1.0\n");
-    let e = h.state().error.clone().unwrap_or_default();
+    let e = h.state().status.error.clone().unwrap_or_default();
     assert!(e.contains("broken.toml") && e.contains("radius"), "{e}");
-    assert_eq!(h.state().session.mesh().positions(), modeled.positions());
+    assert_eq!(h.state().doc.session.mesh().positions(), modeled.positions());
     h.state_mut().open_bytes("latin1.toml", b"# caf\xe9\n");
-    assert!(h.state().error.as_deref().is_some_and(|e| e.contains("latin1.toml") && e.contains("UTF-8")));
+    assert!(h.state().status.error.as_deref().is_some_and(|e| e.contains("latin1.toml") && e.contains("UTF-8")));
 }
 
 /// More than 100 steps of history, each restored bit for bit.
@@ -636,26 +637,30 @@ fn every_fuzzed_file_is_refused_with_the_librarys_message_or_opened() {
             let path = dir.path().join(format!("{stem}.{format}"));
             std::fs::copy(&src, &path).unwrap();
             app.new_sphere();
-            app.error = None;
-            let before = app.session.mesh().clone();
+            app.status.error = None;
+            let before = app.doc.session.mesh().clone();
             app.open(&path);
             let name = path.file_name().unwrap().to_str().unwrap();
             match spacewarp_mesh::io::read(&path) {
                 Err(e) => {
                     refused += 1;
-                    assert_eq!(app.error.as_deref(), Some(e.to_string().as_str()), "{name}");
+                    assert_eq!(app.status.error.as_deref(), Some(e.to_string().as_str()), "{name}");
                     assert!(e.to_string().contains(name), "the message names the file: {e}");
-                    assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                    assert!(same(app.doc.session.mesh(), &before), "{name}: the mesh is kept");
                 }
                 Ok(mesh) if mesh.faces().is_empty() => {
-                    assert!(app.error.as_deref().is_some_and(|e| e.contains(name)), "{name}: {:?}", app.error);
-                    assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                    assert!(
+                        app.status.error.as_deref().is_some_and(|e| e.contains(name)),
+                        "{name}: {:?}",
+                        app.status.error
+                    );
+                    assert!(same(app.doc.session.mesh(), &before), "{name}: the mesh is kept");
                 }
-                Ok(mesh) => match &app.error {
-                    None => assert_eq!(app.session.mesh().positions(), mesh.positions(), "{name}"),
+                Ok(mesh) => match &app.status.error {
+                    None => assert_eq!(app.doc.session.mesh().positions(), mesh.positions(), "{name}"),
                     Some(e) => {
                         assert!(e.contains(name), "{name}: {e}");
-                        assert!(same(app.session.mesh(), &before), "{name}: the mesh is kept");
+                        assert!(same(app.doc.session.mesh(), &before), "{name}: the mesh is kept");
                     }
                 },
             }
@@ -767,4 +772,42 @@ fn a_saved_session_reopens_from_its_checkpoint_and_replays_without_one() {
     let edited = Session::open_session(&path).unwrap();
     assert!(!edited.opened_from_checkpoint());
     assert!(same(edited.mesh(), s.mesh()));
+}
+
+/// What the user set is written at exit and found again at the next start
+/// (the tool, the view's switches, the new sphere's level); a settings file
+/// that does not parse is named in the status bar and the defaults used.
+#[test]
+fn settings_set_in_one_run_are_found_in_the_next_and_a_bad_file_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("config/settings.toml");
+    let options =
+        |level| Options { open: None, recovery: None, settings: Some(file.clone()), level, orbit_frames: None };
+    let mut first = App::headless(options(0));
+    assert_eq!(first.doc.session.mesh().vertex_count(), 10 * 4usize.pow(5) + 2, "level 5 by default");
+    first.settings.wireframe = true;
+    first.settings.level = 3;
+    first.settings.brush.kind = spacewarp_modeler::gesture::ToolKind::Rotate;
+    first.settings.brush.mirror = [true, false, false];
+    first.settings.screen_radius = Some(55.0);
+    first.save_settings();
+    assert!(first.status.error.is_none(), "{:?}", first.status.error);
+
+    let second = App::headless(options(0));
+    assert!(second.status.error.is_none(), "{:?}", second.status.error);
+    // (The world radius is fitted to each mesh opened.)
+    let mut expected = first.settings.clone();
+    expected.brush.radius = second.settings.brush.radius;
+    assert_eq!(second.settings, expected);
+    assert_eq!(second.doc.session.mesh().vertex_count(), 10 * 4usize.pow(3) + 2, "the level set last time");
+    let third = App::headless(options(2));
+    assert_eq!(third.doc.session.mesh().vertex_count(), 10 * 4usize.pow(2) + 2, "a level given at start wins");
+
+    std::fs::write(&file, "wireframe = 3\n").unwrap();
+    let fourth = App::headless(options(0));
+    let e = fourth.status.error.clone().unwrap_or_default();
+    assert!(e.contains("settings.toml") && e.contains("line 1"), "{e}");
+    let mut defaults = spacewarp_modeler::app::Settings::default();
+    defaults.brush.radius = fourth.settings.brush.radius;
+    assert_eq!(fourth.settings, defaults);
 }

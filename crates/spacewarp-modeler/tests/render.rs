@@ -12,7 +12,8 @@ use glam::DVec2;
 use spacewarp_modeler::{App, Options};
 
 fn harness(dir: &std::path::Path) -> Harness<'static, App> {
-    let options = Options { open: None, recovery: Some(dir.join("recovery.toml")), level: 4, orbit_frames: None };
+    let options =
+        Options { open: None, recovery: Some(dir.join("recovery.toml")), settings: None, level: 4, orbit_frames: None };
     Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options))
 }
 
@@ -60,7 +61,7 @@ fn the_viewport_draws_the_shaded_sphere_where_the_camera_projects_it() {
     let lum = |p: [u8; 4]| u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
     assert!(lum(center) > lum(rim), "centre {center:?} rim {rim:?}");
     // The wireframe overlay changes the picture.
-    h.state_mut().wireframe = true;
+    h.state_mut().settings.wireframe = true;
     h.run();
     let wired = h.render().unwrap();
     assert_ne!(wired.as_raw(), img.as_raw());
@@ -76,34 +77,39 @@ fn a_gesture_sends_what_it_changed_and_draws_what_sending_everything_draws() {
     use spacewarp_modeler::display::Display;
     use spacewarp_modeler::gesture::{Brush, FrameMotion};
     let dir = tempfile::tempdir().unwrap();
-    let options =
-        Options { open: None, recovery: Some(dir.path().join("recovery.toml")), level: 6, orbit_frames: None };
+    let options = Options {
+        open: None,
+        recovery: Some(dir.path().join("recovery.toml")),
+        settings: None,
+        level: 6,
+        orbit_frames: None,
+    };
     let mut h =
         Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
-    h.state_mut().wireframe = true;
+    h.state_mut().settings.wireframe = true;
     h.run();
     let first = h.state().uploads().expect("a wgpu adapter (install mesa-vulkan-drivers)");
     assert_eq!(first.whole, 1, "the first frame sends the mesh");
-    let d = h.state().session.display();
+    let d = h.state().doc.session.display();
     // Vertices, triangles and the wireframe's lines (six indices a triangle).
     let whole = std::mem::size_of_val(d.vertices()) + 3 * std::mem::size_of_val(d.triangles());
     let brush = Brush { radius: 0.2, strength: 1.25, ..Brush::default() };
     let top = DVec3::new(0.3, 0.2, 0.9).normalize();
-    h.state_mut().session.begin(&brush, top).unwrap();
+    h.state_mut().doc.session.begin(&brush, top).unwrap();
     for frame in 0..6 {
-        h.state_mut().session.drag(&brush, FrameMotion::Translate(top * 0.012)).unwrap();
+        h.state_mut().doc.session.drag(&brush, FrameMotion::Translate(top * 0.012)).unwrap();
         // One frame: a drag keeps the window repainting.
         h.step();
         let u = h.state().uploads().unwrap();
         assert_eq!(u.whole, 1, "frame {frame} sent the whole mesh");
         assert!(u.last * 8 < whole, "frame {frame} sent {} of {whole} bytes", u.last);
     }
-    h.state_mut().session.end();
+    h.state_mut().doc.session.end();
     h.run();
     assert_eq!(h.state().uploads().unwrap().whole, 1, "the release sends nothing whole");
     let followed = h.render().unwrap();
     let app = h.state_mut();
-    *app.session.display_mut() = Display::new(&app.session.mesh().clone());
+    *app.doc.session.display_mut() = Display::new(&app.doc.session.mesh().clone());
     h.run();
     assert_eq!(h.state().uploads().unwrap().whole, 2);
     let sent = h.render().unwrap();
@@ -133,12 +139,12 @@ fn snapshot_of_an_orthographic_wireframe_view_of_a_gesture() {
         use spacewarp_modeler::gesture::{Brush, FrameMotion};
         let app = h.state_mut();
         let brush = Brush { radius: 0.3, ..Brush::default() };
-        app.session.begin(&brush, DVec3::new(0.0, 0.0, 1.0)).unwrap();
+        app.doc.session.begin(&brush, DVec3::new(0.0, 0.0, 1.0)).unwrap();
         for _ in 0..6 {
-            app.session.drag(&brush, FrameMotion::Translate(DVec3::new(0.03, 0.0, 0.06))).unwrap();
+            app.doc.session.drag(&brush, FrameMotion::Translate(DVec3::new(0.03, 0.0, 0.06))).unwrap();
         }
-        app.session.end();
-        app.wireframe = true;
+        app.doc.session.end();
+        app.settings.wireframe = true;
         app.camera.ortho = true;
         app.camera.yaw = 0.3;
         app.camera.pitch = 0.2;
@@ -156,12 +162,18 @@ fn snapshot_of_an_orthographic_wireframe_view_of_a_gesture() {
 fn screenshot() {
     let dir = tempfile::tempdir().unwrap();
     let open = std::env::var_os("SPACEWARP_SESSION").map(std::path::PathBuf::from);
-    let options = Options { open, recovery: Some(dir.path().join("recovery.toml")), level: 5, orbit_frames: None };
+    let options = Options {
+        open,
+        recovery: Some(dir.path().join("recovery.toml")),
+        settings: None,
+        level: 5,
+        orbit_frames: None,
+    };
     let mut h =
         Harness::builder().with_size(Vec2::new(1280.0, 760.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
     h.run();
-    h.state_mut().brush.mirror[0] = true;
-    h.state_mut().recipe_panel = true;
+    h.state_mut().settings.brush.mirror[0] = true;
+    h.state_mut().settings.recipe_panel = true;
     h.run();
     let rect = h.get_by_label("Viewport").rect();
     h.hover_at(rect.center() + Vec2::new(60.0, -70.0));

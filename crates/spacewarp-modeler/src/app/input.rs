@@ -1,0 +1,320 @@
+//! Input: keys, and in the viewport the camera's moves (orbit, pan, zoom,
+//! by mouse, wheel or trackpad), picking, and the tool's gestures; files
+//! dropped on the window.
+
+use super::*;
+use crate::gesture::{FrameMotion, ToolKind};
+use crate::pick::{pick, Hit};
+use eframe::egui::{Key, Modifiers, Pos2, Sense, Vec2};
+use glam::{DVec2, DVec3};
+use spacewarp::math::real::exp;
+
+/// What the mouse is doing in the viewport.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) enum Drag {
+    #[default]
+    None,
+    Tool {
+        last: Pos2,
+        normal: DVec3,
+    },
+    Orbit,
+    Pan,
+}
+
+/// What the mouse and keys are doing.
+#[derive(Debug, Default)]
+pub(super) struct Input {
+    pub(super) drag: Drag,
+    /// Where the cursor meets the surface.
+    pub(super) hover: Option<Hit>,
+    /// The F key held: where it went down, whether with Shift, whether the mouse moved since.
+    pub(super) f_key: Option<(Pos2, bool, bool)>,
+}
+
+impl App {
+    pub(super) fn keys(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let cmd_z = egui::KeyboardShortcut::new(Modifiers::COMMAND, Key::Z);
+        let cmd_shift_z = egui::KeyboardShortcut::new(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
+        let cmd_y = egui::KeyboardShortcut::new(Modifiers::COMMAND, Key::Y);
+        let cmd_s = egui::KeyboardShortcut::new(Modifiers::COMMAND, Key::S);
+        if ctx.input_mut(|i| i.consume_shortcut(&cmd_shift_z) || i.consume_shortcut(&cmd_y)) {
+            self.redo();
+        }
+        if ctx.input_mut(|i| i.consume_shortcut(&cmd_z)) {
+            self.undo();
+        }
+        if ctx.input_mut(|i| i.consume_shortcut(&cmd_s)) {
+            self.ask_save(false);
+        }
+        ctx.input(|i| {
+            if i.modifiers.command {
+                return;
+            }
+            for (key, kind) in [
+                (Key::G, ToolKind::Grab),
+                (Key::R, ToolKind::Rotate),
+                (Key::S, ToolKind::Scale),
+                (Key::P, ToolKind::Pull),
+            ] {
+                if i.key_pressed(key) {
+                    self.settings.brush.kind = kind;
+                }
+            }
+            for (axis, key) in [Key::X, Key::Y, Key::Z].into_iter().enumerate() {
+                if i.key_pressed(key) {
+                    self.settings.brush.mirror[axis] = !self.settings.brush.mirror[axis];
+                }
+            }
+            if i.key_pressed(Key::W) {
+                self.settings.wireframe = !self.settings.wireframe;
+            }
+            if i.key_pressed(Key::O) {
+                self.camera.ortho = !self.camera.ortho;
+            }
+            for (key, k) in [(Key::OpenBracket, 1.0 / 1.15), (Key::CloseBracket, 1.15)] {
+                if i.key_pressed(key) {
+                    match &mut self.settings.screen_radius {
+                        Some(px) => *px *= k,
+                        None => self.settings.brush.radius *= k,
+                    }
+                }
+            }
+        });
+        // F: tapped, frame all; held while the mouse moves, the radius (Shift: the strength).
+        let (f_down, f_pressed, pos, shift, dx) = ctx.input(|i| {
+            (
+                i.key_down(Key::F),
+                i.key_pressed(Key::F),
+                i.pointer.hover_pos().unwrap_or_default(),
+                i.modifiers.shift,
+                i.pointer.delta().x,
+            )
+        });
+        if f_pressed && self.input.f_key.is_none() {
+            self.input.f_key = Some((pos, shift, false));
+        }
+        if let Some((start, strength, moved)) = &mut self.input.f_key {
+            if f_down && dx != 0.0 {
+                *moved = true;
+                let k = exp(f64::from(dx) * 0.01);
+                if *strength {
+                    self.settings.brush.strength = (self.settings.brush.strength * k).clamp(0.05, 8.0);
+                } else if let Some(px) = &mut self.settings.screen_radius {
+                    *px = (*px * k).clamp(2.0, 2000.0);
+                } else {
+                    self.settings.brush.radius *= k;
+                }
+            }
+            let _ = start;
+            if !f_down {
+                if !*moved {
+                    self.frame_all();
+                }
+                self.input.f_key = None;
+            }
+        }
+    }
+
+    /// The viewport: camera moves, picking, and the tool's gestures; then [`Self::draw`].
+    pub(super) fn viewport(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
+        let size = ui.available_size().max(Vec2::splat(16.0));
+        let (rect, response) = ui.allocate_exact_size(size, Sense::click_and_drag());
+        self.view.rect = rect;
+        response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "Viewport"));
+        let vsize = DVec2::new(f64::from(rect.width()), f64::from(rect.height()));
+        let local = |p: Pos2| DVec2::new(f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y));
+        let (modifiers, zoom, pointer, wheels) = ui.input(|i| {
+            let wheels: Vec<(bool, Vec2)> = i
+                .events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::MouseWheel { unit, delta, modifiers, source, .. }
+                        if !modifiers.ctrl && !modifiers.command =>
+                    {
+                        // Fingers on a trackpad (or, when the platform does not say, scrolling by points).
+                        let fingers = match source {
+                            egui::MouseWheelSource::Trackpad | egui::MouseWheelSource::Momentum => true,
+                            egui::MouseWheelSource::Wheel => false,
+                            egui::MouseWheelSource::Unknown => *unit == egui::MouseWheelUnit::Point,
+                        };
+                        let points = match unit {
+                            egui::MouseWheelUnit::Point => 1.0,
+                            egui::MouseWheelUnit::Line => 40.0,
+                            egui::MouseWheelUnit::Page => 400.0,
+                        };
+                        Some((fingers, *delta * points))
+                    }
+                    _ => None,
+                })
+                .collect();
+            (i.modifiers, i.zoom_delta(), i.pointer.clone(), wheels)
+        });
+        if response.contains_pointer() {
+            // A mouse wheel zooms; a trackpad's two fingers orbit (with Shift, pan);
+            // a pinch or Ctrl-wheel zooms.
+            for (fingers, delta) in wheels {
+                let d = DVec2::new(f64::from(delta.x), f64::from(delta.y));
+                match fingers {
+                    true if modifiers.shift => self.camera.pan(-d, vsize.y),
+                    true => self.camera.orbit(-d),
+                    false => self.camera.zoom(exp(d.y * 0.0025)),
+                }
+            }
+            if zoom != 1.0 {
+                self.camera.zoom(f64::from(zoom));
+            }
+        }
+        let hover_pos = pointer.hover_pos().filter(|p| rect.contains(*p));
+        self.input.hover = match (self.input.drag, hover_pos) {
+            // During a drag the tool is where the session has it: no pick.
+            (Drag::None, Some(p)) => pick(self.doc.session.mesh(), &self.camera.ray(local(p), vsize)),
+            _ => None,
+        };
+        if let (Some(px), Some(h), false) = (self.settings.screen_radius, self.input.hover, self.doc.session.dragging())
+        {
+            self.settings.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
+        }
+        if response.drag_started() {
+            let press = pointer.press_origin().unwrap_or(rect.center());
+            let primary = pointer.button_down(egui::PointerButton::Primary);
+            let middle = pointer.button_down(egui::PointerButton::Middle);
+            let hit = pick(self.doc.session.mesh(), &self.camera.ray(local(press), vsize));
+            self.input.drag = if middle || (!primary && modifiers.shift) {
+                Drag::Pan
+            } else if primary {
+                if let (Some(px), Some(h)) = (self.settings.screen_radius, hit) {
+                    self.settings.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
+                }
+                match hit {
+                    Some(h) if !modifiers.alt => match self.doc.session.begin(&self.settings.brush, h.point) {
+                        Ok(()) => Drag::Tool { last: press, normal: h.normal },
+                        Err(e) => {
+                            self.status.error = Some(e.to_string());
+                            Drag::None
+                        }
+                    },
+                    _ => Drag::Orbit,
+                }
+            } else {
+                Drag::Orbit
+            };
+        }
+        if response.dragged() {
+            let delta = response.drag_delta();
+            match self.input.drag {
+                Drag::Orbit => self.camera.orbit(DVec2::new(f64::from(delta.x), f64::from(delta.y))),
+                Drag::Pan => self.camera.pan(DVec2::new(f64::from(delta.x), f64::from(delta.y)), vsize.y),
+                Drag::Tool { last, normal } => {
+                    if let Some(now) = pointer.interact_pos() {
+                        let d = now - last;
+                        if d != Vec2::ZERO {
+                            let motion = self.motion(d, normal, modifiers, vsize.y);
+                            if let Err(e) = self.doc.session.drag(&self.settings.brush, motion) {
+                                self.status.error = Some(e.to_string());
+                            }
+                            self.input.drag = Drag::Tool { last: now, normal };
+                        }
+                    }
+                }
+                Drag::None => {}
+            }
+        }
+        if response.drag_stopped() {
+            if let Drag::Tool { .. } = self.input.drag {
+                self.doc.session.end();
+                self.autosave();
+            }
+            self.input.drag = Drag::None;
+        }
+        self.draw(ui, frame, rect, vsize);
+    }
+
+    /// The frame's motion of the tool for a mouse motion `d` (points).
+    pub(super) fn motion(&self, d: Vec2, normal: DVec3, modifiers: Modifiers, height: f64) -> FrameMotion {
+        let center = self.doc.session.tool_center().unwrap_or(self.camera.target);
+        let s = self.camera.world_per_pixel(center, height);
+        let (right, up) = self.camera.right_up();
+        let (dx, dy) = (f64::from(d.x), f64::from(d.y));
+        match self.settings.brush.kind {
+            ToolKind::Grab | ToolKind::Pull => {
+                if modifiers.ctrl && self.settings.brush.kind == ToolKind::Grab {
+                    FrameMotion::Translate(normal * (-dy * s))
+                } else {
+                    FrameMotion::Translate((right * dx - up * dy) * s)
+                }
+            }
+            ToolKind::Rotate => FrameMotion::Rotate { axis: -self.camera.forward(), angle_deg: -dx * 0.5 },
+            ToolKind::Scale => {
+                let k = exp(-dy * 0.004);
+                FrameMotion::Scale(if modifiers.ctrl { 1.0 / k } else { k })
+            }
+        }
+    }
+
+    /// Opens a file dropped on the window.
+    #[cfg(not(target_arch = "wasm32"))]
+    pub(super) fn dropped(&mut self, f: std::sync::Arc<dyn egui::DroppedFile>) {
+        let path = f.path().to_path_buf();
+        if path.is_file() {
+            self.open(&path);
+            return;
+        }
+        match f.bytes() {
+            Ok(bytes) => self.open_bytes(&path.to_string_lossy(), &bytes),
+            Err(e) => self.status.error = Some(format!("{}: {e}", path.display())),
+        }
+    }
+
+    /// Files dropped in the browser arrive asynchronously: they are read
+    /// into the page's inbox, which the next frames open.
+    #[cfg(target_arch = "wasm32")]
+    pub(super) fn dropped(&mut self, f: std::sync::Arc<dyn egui::DroppedFile>) {
+        self.status.message = format!("{}: reading…", f.path().display());
+        crate::web::read_dropped(f);
+    }
+
+    /// Opens the files the page has read, and runs the commands its scripts sent.
+    #[cfg(target_arch = "wasm32")]
+    pub(super) fn web_inbox(&mut self) {
+        use spacewarp_mesh::io::Format;
+        for (name, bytes) in crate::web::take_inbox() {
+            match bytes {
+                Ok(bytes) => self.open_bytes(&name, &bytes),
+                Err(e) => self.status.error = Some(e),
+            }
+        }
+        for command in crate::web::take_commands() {
+            let (verb, arg) = command.split_once(':').unwrap_or((command.as_str(), ""));
+            match verb {
+                "save" => self.ask_save(false),
+                "undo" => self.undo(),
+                "redo" => self.redo(),
+                "frame" => self.frame_all(),
+                "new" => {
+                    if let Ok(level) = arg.parse::<u32>() {
+                        self.settings.level = level.clamp(1, 7);
+                    }
+                    self.new_sphere();
+                }
+                "adaptive" => self.settings.adaptive = arg != "off",
+                "recipe" => {
+                    self.recipe.text = arg.to_string();
+                    self.recipe.dir = PathBuf::from(".");
+                    self.apply_recipe_text();
+                }
+                "export" => match Format::from_path(Path::new(&format!("m.{arg}"))) {
+                    Some(format) => self.ask_export(format),
+                    None => self.status.error = Some(format!("export:{arg}: unknown mesh format")),
+                },
+                _ => {
+                    self.status.error =
+                        Some(format!("unknown command {verb:?} (save, undo, redo, frame, adaptive:on|off, new[:LEVEL], recipe:TEXT, export:EXT)"));
+                }
+            }
+        }
+    }
+}
