@@ -25,6 +25,7 @@
 //! faces that share a vertex must not meet beyond it, faces that share an
 //! edge must not lie folded flat on each other.
 
+use super::index::floor_i64;
 use super::*;
 
 /// The faces of `pairs`, each once, sorted.
@@ -178,7 +179,7 @@ impl AdaptiveMesh {
         // sweep's order, and a pair is tested in the column that holds the
         // larger of their lower corners (once).
         let side = 2.0 * self.params.edge_max;
-        let column = |y: f64, z: f64| ((y / side).floor() as i64, (z / side).floor() as i64);
+        let column = |y: f64, z: f64| (floor_i64(y / side), floor_i64(z / side));
         let mut columns: FxHashMap<(i64, i64), Vec<usize>> = FxHashMap::default();
         for (n, i) in items.iter().enumerate() {
             let (lo, hi) = (column(i.lo.y, i.lo.z), column(i.hi.y, i.hi.z));

@@ -51,6 +51,10 @@ impl AdaptiveMesh {
         let Some([a, b, x, y]) = self.quad(c) else { return false };
         let p = |v: u32| self.pos[v as usize];
         let (pa, pb, px, py) = (p(a), p(b), p(x), p(y));
+        // Most pairs are well shaped: told so without the arc tangent.
+        if angles_clearly_above_10_degrees([pa, pb, px]) && angles_clearly_above_10_degrees([pb, pa, py]) {
+            return false;
+        }
         let before = min_angle([pa, pb, px]).min(min_angle([pb, pa, py]));
         // Only slivers: a well-shaped pair is left as it is.
         if before > 10_f64.to_radians() {

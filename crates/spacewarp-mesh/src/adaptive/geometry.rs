@@ -77,6 +77,26 @@ pub(super) fn min_angle(t: [DVec3; 3]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Whether every angle of a triangle is, as [`min_angle`] computes it,
+/// above 10° — decided without the arc tangent wherever the angle is more
+/// than 1e-9 rad from 10°, and `false` (undecided) there, so that a caller
+/// that then computes [`min_angle`] gets the same answer, bit for bit, as
+/// one that always does. The angle at a corner is atan2(s, c) of the same
+/// s = |u × v| and c = u·v; s cos 10° − c sin 10° = r sin(φ − 10°) with
+/// r = |(s, c)|, so a value above 1e-9 (|s| + |c|) — far beyond the
+/// rounding of the products, and of the arc tangent's ulp — puts φ above
+/// 10°. A degenerate or non-finite triangle is undecided.
+pub(super) fn angles_clearly_above_10_degrees(t: [DVec3; 3]) -> bool {
+    // cos 10° and sin 10° (to the last digit that matters here: the margin is 1e-9).
+    const COS: f64 = 0.984_807_753_012_208;
+    const SIN: f64 = 0.173_648_177_666_930_33;
+    (0..3).all(|i| {
+        let (u, v) = (t[(i + 1) % 3] - t[i], t[(i + 2) % 3] - t[i]);
+        let (s, c) = (u.cross(v).length(), u.dot(v));
+        s * COS - c * SIN > 1e-9 * (s.abs() + c.abs())
+    })
+}
+
 /// The distance between the segments pq and rs.
 pub(super) fn segment_distance(p: DVec3, q: DVec3, r: DVec3, s: DVec3) -> f64 {
     let (d1, d2, w) = (q - p, s - r, p - r);
@@ -175,6 +195,36 @@ impl AdaptiveMesh {
 #[cfg(test)]
 mod tests {
     use super::super::*;
+
+    #[test]
+    fn the_fast_test_of_angles_agrees_with_min_angle() {
+        // Triangles whose smallest angle sweeps through 10°, and random ones.
+        let threshold = 10f64.to_radians();
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut decided = 0;
+        for k in 0..20_000 {
+            let t = if k < 10_000 {
+                let angle = threshold * (0.9 + 0.2 * k as f64 / 10_000.0);
+                let (a, b) = (DVec3::ZERO, DVec3::new(1.0, 0.0, 0.0));
+                [a, b, DVec3::new(0.5, 0.5 * angle.tan(), 0.0)]
+            } else {
+                [(); 3].map(|()| DVec3::new(next(), next(), next()) * 2.0 - 1.0)
+            };
+            let exact = min_angle(t) > threshold;
+            if angles_clearly_above_10_degrees(t) {
+                decided += 1;
+                assert!(exact, "{t:?}: {}", min_angle(t).to_degrees());
+            }
+        }
+        assert!(decided > 5_000, "{decided}");
+        let degenerate = [DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        assert!(!angles_clearly_above_10_degrees(degenerate));
+        assert!(!angles_clearly_above_10_degrees([DVec3::NAN, DVec3::X, DVec3::Y]));
+    }
 
     #[test]
     fn fictitious_vertex_lies_on_the_circle_for_sphere_normals() {

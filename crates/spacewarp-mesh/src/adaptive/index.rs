@@ -27,6 +27,19 @@ const ABSENT: u8 = u8::MAX;
 /// (2³⁰ L_max, [`super::MAX_REACH`]), faces are listed apart.
 const LEVELS: usize = 40;
 
+/// ⌊x⌋ as an integer, saturated (NaN gives 0): `x.floor() as i64`, without
+/// a call to the floor function (the x86-64 baseline has no instruction
+/// for it, and every query computes six). A float whose truncation is
+/// above it is negative and not whole, so ⌊x⌋ is one less.
+pub(super) fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 /// A uniform grid of vertex indices, of cell L_max.
 #[derive(Clone, Debug)]
 pub(super) struct Grid {
@@ -39,8 +52,9 @@ impl Grid {
         Self { cell, cells: FxHashMap::default() }
     }
     fn key(&self, p: DVec3) -> (i32, i32, i32) {
-        let k = (p / self.cell).floor();
-        (k.x as i32, k.y as i32, k.z as i32)
+        let k = p / self.cell;
+        let cell = |x: f64| floor_i64(x).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
+        (cell(k.x), cell(k.y), cell(k.z))
     }
     pub(super) fn insert(&mut self, v: u32, p: DVec3) {
         let k = self.key(p);
@@ -144,9 +158,16 @@ pub(super) struct FaceIndex {
 /// Whether a slot stands for the list kept apart.
 const APART: u8 = LEVELS as u8;
 
-/// The cells of a key range, in order.
-fn cells(lo: Key, hi: Key) -> impl Iterator<Item = Key> {
-    (lo.0..=hi.0).flat_map(move |i| (lo.1..=hi.1).flat_map(move |j| (lo.2..=hi.2).map(move |k| (i, j, k))))
+/// Calls `visit` with the cells of a key range, in order (loops, not a
+/// chain of iterators: this is the index's innermost loop).
+fn for_each_cell(lo: Key, hi: Key, mut visit: impl FnMut(Key)) {
+    for i in lo.0..=hi.0 {
+        for j in lo.1..=hi.1 {
+            for k in lo.2..=hi.2 {
+                visit((i, j, k));
+            }
+        }
+    }
 }
 
 fn in_range(k: Key, lo: Key, hi: Key) -> bool {
@@ -201,9 +222,8 @@ impl FaceIndex {
     }
 
     fn key(p: DVec3, cell: f64) -> Key {
-        let k = (p / cell).floor();
-        // `as` saturates (and sends NaN to 0): no key overflows.
-        (k.x as i64, k.y as i64, k.z as i64)
+        let k = p / cell;
+        (floor_i64(k.x), floor_i64(k.y), floor_i64(k.z))
     }
 
     /// Where a face of box (lo, hi) goes.
@@ -257,9 +277,7 @@ impl FaceIndex {
             l => {
                 let level = &mut self.levels[l as usize];
                 level.faces += 1;
-                for k in cells(want.lo, want.hi) {
-                    level.cells.entry(k).or_default().push(face);
-                }
+                for_each_cell(want.lo, want.hi, |k| level.cells.entry(k).or_default().push(face));
             }
         }
         self.slots[f] = want;
@@ -277,14 +295,14 @@ impl FaceIndex {
             l => {
                 let level = &mut self.levels[l as usize];
                 level.faces -= 1;
-                for k in cells(slot.lo, slot.hi) {
+                for_each_cell(slot.lo, slot.hi, |k| {
                     if let Some(list) = level.cells.get_mut(&k) {
                         drop_from(list);
                         if list.is_empty() {
                             level.cells.remove(&k);
                         }
                     }
-                }
+                });
             }
         }
     }
@@ -323,11 +341,11 @@ impl FaceIndex {
                 }
                 continue;
             }
-            for k in cells(lo, hi) {
+            for_each_cell(lo, hi, |k| {
                 if let Some(list) = level.cells.get(&k) {
                     report(k, list);
                 }
-            }
+            });
         }
         self.apart.iter().for_each(|&f| visit(f));
     }
@@ -359,7 +377,11 @@ impl FaceIndex {
             && match have.level {
                 ABSENT => true,
                 APART => once(Some(&self.apart)),
-                l => cells(have.lo, have.hi).all(|k| once(self.levels[l as usize].cells.get(&k))),
+                l => {
+                    let mut all = true;
+                    for_each_cell(have.lo, have.hi, |k| all &= once(self.levels[l as usize].cells.get(&k)));
+                    all
+                }
             }
     }
 
@@ -382,6 +404,37 @@ pub(super) fn canonical(grid: &Grid, boxes: &FaceIndex) -> String {
         out += &format!("level {l}: {} {cells:?}\n", level.faces);
     }
     out + &format!("slots {:?}\nbounds {:?}\napart {:?}", boxes.slots, boxes.bounds, boxes.apart)
+}
+
+#[cfg(test)]
+mod floor_tests {
+    use super::floor_i64;
+
+    #[test]
+    fn floor_i64_is_floor_then_a_saturating_cast() {
+        let mut xs = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0f64.powi(52) + 0.5, -(2.0f64.powi(53)) - 2.0];
+        xs.extend([
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            9.3e18,
+            -9.3e18,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ]);
+        xs.extend([-(2.0f64.powi(63)), 2.0f64.powi(63), -(1.0 - f64::EPSILON / 2.0), 1.0 - f64::EPSILON / 2.0]);
+        let mut seed = 3u64;
+        for _ in 0..10_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            xs.push(f64::from_bits(seed));
+            xs.push((seed >> 11) as f64 / 1024.0 - 4.5e12);
+        }
+        for x in xs {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x:e}");
+        }
+    }
 }
 
 #[cfg(test)]

@@ -95,7 +95,7 @@ mod fixtures;
 mod tests;
 
 pub use geometry::fictitious_vertex;
-use geometry::{middle, min_angle, segment_distance};
+use geometry::{angles_clearly_above_10_degrees, middle, min_angle, segment_distance};
 use index::{FaceIndex, Grid};
 use journal::Journal;
 pub use journal::{Changes, Slots};
