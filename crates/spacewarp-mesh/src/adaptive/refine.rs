@@ -20,6 +20,7 @@
 //!   ([`Stopped::Budget`]).
 
 use super::*;
+use std::ops::ControlFlow;
 
 impl AdaptiveMesh {
     /// Splits the too-long edges around `touched`, and the edges the splits make.
@@ -141,12 +142,11 @@ impl AdaptiveMesh {
             // sliver, which the move could turn over.
             let e = self.longest_edge_path(c);
             // Before the move the two states agree: the curve is the current one.
-            let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
-            if self.over_budget() {
-                break;
-            }
-            let m = self.push_vertex(pre, pre_n, pre, pre_n);
-            self.split(e, m);
+            let m = match self.split_before_move(e) {
+                ControlFlow::Break(()) => break,
+                ControlFlow::Continue(None) => continue,
+                ControlFlow::Continue(Some(m)) => m,
+            };
             splits += 1;
             if splits > limit {
                 break;
@@ -160,6 +160,19 @@ impl AdaptiveMesh {
             queue.extend(around.into_iter().map(|c| key(self, c)));
         }
         splits
+    }
+
+    /// Splits the edge of corner `e` before the move, at
+    /// [`Self::split_point_before_move`] (both states agree there): the new
+    /// vertex, `None` where the edge has no such point, `Break` past a budget.
+    fn split_before_move(&mut self, e: u32) -> ControlFlow<(), Option<u32>> {
+        let Some((pre, pre_n)) = self.split_point_before_move(e) else { return ControlFlow::Continue(None) };
+        if self.over_budget() {
+            return ControlFlow::Break(());
+        }
+        let m = self.push_vertex(pre, pre_n, pre, pre_n);
+        self.split(e, m);
+        ControlFlow::Continue(Some(m))
     }
 
     /// Splits the longest edge of each of the `faces` (along Rivara's
@@ -182,13 +195,11 @@ impl AdaptiveMesh {
             if self.twin[e as usize] == NONE || !self.in_support(support.as_ref(), a, b) {
                 continue;
             }
-            let Some((pre, pre_n)) = self.split_point_before_move(e) else { continue };
-            if self.over_budget() {
-                break;
+            match self.split_before_move(e) {
+                ControlFlow::Break(()) => break,
+                ControlFlow::Continue(None) => continue,
+                ControlFlow::Continue(Some(_)) => splits += 1,
             }
-            let m = self.push_vertex(pre, pre_n, pre, pre_n);
-            self.split(e, m);
-            splits += 1;
         }
         splits
     }

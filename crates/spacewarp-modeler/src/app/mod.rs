@@ -58,13 +58,19 @@ pub struct Options {
 /// (else under `~/.local/state`), or `SPACEWARP_MODELER_RECOVERY`.
 #[must_use]
 pub fn default_recovery() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("SPACEWARP_MODELER_RECOVERY") {
+    user_file("SPACEWARP_MODELER_RECOVERY", "XDG_STATE_HOME", ".local/state", "recovery.toml")
+}
+
+/// The file `name` of the modeler's folder under the XDG base folder `xdg`
+/// (else `~/home_dir`), or the path the variable `own` names.
+fn user_file(own: &str, xdg: &str, home_dir: &str, name: &str) -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os(own) {
         return Some(PathBuf::from(p));
     }
-    let state = std::env::var_os("XDG_STATE_HOME")
+    let base = std::env::var_os(xdg)
         .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")))?;
-    Some(state.join("spacewarp-modeler").join("recovery.toml"))
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(home_dir)))?;
+    Some(base.join("spacewarp-modeler").join(name))
 }
 
 /// What the status bar tells.

@@ -55,13 +55,7 @@ impl Default for Settings {
 /// (else under `~/.config`), or `SPACEWARP_MODELER_SETTINGS`.
 #[must_use]
 pub fn default_settings_file() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("SPACEWARP_MODELER_SETTINGS") {
-        return Some(PathBuf::from(p));
-    }
-    let config = std::env::var_os("XDG_CONFIG_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
-    Some(config.join("spacewarp-modeler").join("settings.toml"))
+    super::user_file("SPACEWARP_MODELER_SETTINGS", "XDG_CONFIG_HOME", ".config", "settings.toml")
 }
 
 impl Settings {
