@@ -378,6 +378,9 @@ pub struct AdaptiveMesh {
     journal: Journal,
     /// The number of live vertices.
     live_vertices: usize,
+    /// For each vertex slot, its first position in the list that
+    /// [`Self::edges_around`] is walking; [`NONE`] between its calls.
+    first_at: Vec<u32>,
     /// cos θ_max and cos θ_min ([`angle_beyond`]).
     cos_angle: [f64; 2],
 }
@@ -457,6 +460,7 @@ impl AdaptiveMesh {
             journal: Journal::default(),
             live_vertices: 0,
             cos_angle: [cos(params.angle_max), cos(params.angle_min)],
+            first_at: Vec::new(),
         }
         .indexed())
     }

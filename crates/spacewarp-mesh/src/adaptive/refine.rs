@@ -384,7 +384,8 @@ mod tests {
         assert_eq!(measure::self_intersections(&out), 0);
         let support = step.support();
         let mut checked = 0;
-        for c in surface.edges_around(&surface.in_step_support(step)) {
+        let around = surface.in_step_support(step);
+        for c in surface.edges_around(&around) {
             let (a, b) = surface.edge(c);
             let (pa, pb) = (surface.pos[a as usize], surface.pos[b as usize]);
             if (pa - pb).length() <= params.edge_max || !surface.in_support(support.as_ref(), a, b) {

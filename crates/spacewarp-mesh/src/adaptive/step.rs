@@ -190,7 +190,7 @@ impl AdaptiveMesh {
     /// middle before the step), if any: checked after the move, before the
     /// tests of crossing faces, which cost the square of the faces on a
     /// surface so scrambled.
-    pub(super) fn first_unresolved(&self, f: &dyn Deformation, touched: &[u32]) -> Option<Stopped> {
+    pub(super) fn first_unresolved(&mut self, f: &dyn Deformation, touched: &[u32]) -> Option<Stopped> {
         let edges = self.edges_around(touched);
         edges.par_iter().find_map_first(|&c| {
             let (a, b) = self.edge(c);

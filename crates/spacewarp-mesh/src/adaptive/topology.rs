@@ -159,27 +159,37 @@ impl AdaptiveMesh {
     }
 
     /// The corners of the edges around the live vertices `vs`, each edge once.
-    pub(super) fn edges_around(&self, vs: &[u32]) -> Vec<u32> {
-        // An edge between two of `vs` is listed from the one that comes first.
-        let mut first: FxHashMap<u32, usize> = FxHashMap::default();
-        first.reserve(vs.len());
+    pub(super) fn edges_around(&mut self, vs: &[u32]) -> Vec<u32> {
+        // An edge between two of `vs` is listed from the one that comes
+        // first: each live vertex's first position, in a flag array by slot
+        // (no hashing: this runs several times a step over every vertex it
+        // moved), cleared again before returning.
+        let mut first = std::mem::take(&mut self.first_at);
+        if first.len() < self.pos.len() {
+            first.resize(self.pos.len(), NONE);
+        }
         for (i, &v) in vs.iter().enumerate() {
-            if self.vertex_alive[v as usize] {
-                first.entry(v).or_insert(i);
+            if self.vertex_alive[v as usize] && first[v as usize] == NONE {
+                first[v as usize] = i as u32;
             }
         }
         let mut out = Vec::new();
         for (i, &v) in vs.iter().enumerate() {
-            if first.get(&v) != Some(&i) {
+            let i = i as u32;
+            if first[v as usize] != i {
                 continue;
             }
             self.for_each_outgoing(v, |c| {
-                let b = self.edge(c).1;
-                if first.get(&b).is_none_or(|&j| j >= i) {
+                let j = first[self.edge(c).1 as usize];
+                if j == NONE || j >= i {
                     out.push(c);
                 }
             });
         }
+        for &v in vs {
+            first[v as usize] = NONE;
+        }
+        self.first_at = first;
         out
     }
 
