@@ -245,13 +245,23 @@ impl FaceIndex {
         Slot { level: level as u8, lo: Self::key(lo, cell), hi: Self::key(hi, cell) }
     }
 
-    fn slot_of_corners(&self, t: Option<[DVec3; 3]>) -> Slot {
-        match t {
-            None => NOWHERE,
-            // (min and max would skip a NaN corner.)
-            Some(t) if !t.iter().all(|p| p.is_finite()) => Slot { level: APART, ..NOWHERE },
-            Some(t) => self.slot_of(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])),
+    /// The box of a face's corners.
+    fn box_of(t: [DVec3; 3]) -> (DVec3, DVec3) {
+        (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]))
+    }
+
+    /// Where a face with corners `t` and box `b` (theirs) goes.
+    fn slot_of_face(&self, t: [DVec3; 3], (lo, hi): (DVec3, DVec3)) -> Slot {
+        // (min and max would skip a NaN corner.)
+        if t.iter().all(|p| p.is_finite()) {
+            self.slot_of(lo, hi)
+        } else {
+            Slot { level: APART, ..NOWHERE }
         }
+    }
+
+    fn slot_of_corners(&self, t: Option<[DVec3; 3]>) -> Slot {
+        t.map_or(NOWHERE, |t| self.slot_of_face(t, Self::box_of(t)))
     }
 
     /// Puts the face with corners `t` where its box says, or takes it out
@@ -262,10 +272,14 @@ impl FaceIndex {
             self.slots.resize(f + 1, NOWHERE);
             self.bounds.resize(f + 1, (DVec3::ZERO, DVec3::ZERO));
         }
-        if let Some(t) = t {
-            self.bounds[f] = (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
-        }
-        let want = self.slot_of_corners(t);
+        // The box once: kept for queries, and it places the face.
+        let want = match t {
+            None => NOWHERE,
+            Some(t) => {
+                self.bounds[f] = Self::box_of(t);
+                self.slot_of_face(t, self.bounds[f])
+            }
+        };
         let have = self.slots[f];
         if want == have {
             return;
