@@ -298,7 +298,8 @@ pub fn apply(
             match stage {
                 Stage::Space(f) => {
                     for part in f.parts() {
-                        runner.space(part.as_ref()).map_err(|e| e.in_entry(index))?;
+                        let edge_max = recipe.deform.get(index).and_then(entry_edge_max);
+                        runner.space_at(part.as_ref(), edge_max).map_err(|e| e.in_entry(index))?;
                         index += 1;
                         tick();
                     }
@@ -314,6 +315,15 @@ pub fn apply(
     };
     run().map_err(|e| if plain { as_given(e, mesh) } else { e })?;
     Ok(runner.into_mesh())
+}
+
+/// The adaptive surface's L_max that an entry asks for itself (a `compose`
+/// entry's `edge_max`: the detail of one modeler gesture).
+fn entry_edge_max(spec: &spacewarp::recipe::Spec) -> Option<f64> {
+    match spec {
+        spacewarp::recipe::Spec::Compose(c) => c.edge_max,
+        _ => None,
+    }
 }
 
 /// A recipe applied one entry at a time: the command line runs whole recipes
@@ -449,10 +459,33 @@ impl Runner {
     /// # Errors
     /// The adaptive surface cannot take the mesh (not closed or not manifold).
     pub fn stroke(&mut self) -> Result<Stroke, RunError> {
-        let state = match self.adaptive {
+        self.stroke_at(None)
+    }
+
+    /// The adaptive surface's parameters with L_max = `edge_max` (L_min
+    /// scaled with it), as a `compose` entry's `edge_max` asks.
+    ///
+    /// # Errors
+    /// The parameters that come out of range (named `edge_max`).
+    pub fn params_at(&self, edge_max: Option<f64>) -> Result<Option<AdaptiveParams>, RunError> {
+        let (Some(mut p), Some(e)) = (self.adaptive, edge_max) else { return Ok(self.adaptive) };
+        p.edge_min *= e / p.edge_max;
+        p.edge_max = e;
+        p.validate()?;
+        Ok(Some(p))
+    }
+
+    /// As [`Self::stroke`], on an adaptive surface of L_max = `edge_max`
+    /// ([`Self::params_at`]; `None`: the runner's own). The last entry's
+    /// surface serves when it has these parameters; else a new one is made.
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh, or `edge_max` is out of range.
+    pub fn stroke_at(&mut self, edge_max: Option<f64>) -> Result<Stroke, RunError> {
+        let state = match self.params_at(edge_max)? {
             Some(params) => StrokeState::Adaptive(match self.ready.take() {
-                Some(surface) => surface,
-                None => Box::new(AdaptiveMesh::new(&self.mesh, params)?),
+                Some(surface) if *surface.params() == params => surface,
+                _ => Box::new(AdaptiveMesh::new(&self.mesh, params)?),
             }),
             None => StrokeState::Plain(self.mesh.clone()),
         };
@@ -493,7 +526,16 @@ impl Runner {
     /// what the adaptive surface can refine ([`Stroke::failure`]; the mesh is
     /// then kept as it was).
     pub fn space(&mut self, d: &dyn spacewarp::Deformation) -> Result<(), RunError> {
-        let mut stroke = self.stroke()?;
+        self.space_at(d, None)
+    }
+
+    /// As [`Self::space`], on an adaptive surface of L_max = `edge_max`
+    /// ([`Self::stroke_at`]).
+    ///
+    /// # Errors
+    /// As [`Self::space`], and an `edge_max` out of range.
+    pub fn space_at(&mut self, d: &dyn spacewarp::Deformation, edge_max: Option<f64>) -> Result<(), RunError> {
+        let mut stroke = self.stroke_at(edge_max)?;
         let _stats = stroke.space(d);
         if let Some(e) = stroke.failure() {
             return Err(e);
@@ -527,7 +569,7 @@ impl Runner {
             }
             None => {
                 let f = spec.build().map_err(|e| e.at(&format!("deform[{index}]")))?;
-                self.space(f.as_ref()).map_err(|e| e.in_entry(index))
+                self.space_at(f.as_ref(), entry_edge_max(spec)).map_err(|e| e.in_entry(index))
             }
         }
     }

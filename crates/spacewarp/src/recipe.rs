@@ -34,7 +34,7 @@
 pub use crate::blend::spec::*;
 use crate::combine::{Blend, Compose, ConstantWeight, RadialWeight, WeightField};
 pub use crate::curve::spec::*;
-use crate::error::{finite, finite3};
+use crate::error::{finite, finite3, positive};
 use crate::handle::Handle;
 pub use crate::lattice::spec::*;
 use crate::math::falloff::Falloff;
@@ -686,12 +686,20 @@ pub struct ComposeSpec {
     pub label: Option<String>,
     /// The space deformations, first to last (at least one).
     pub children: Vec<Spec>,
+    /// L_max of the adaptive surface (§3.2) while this entry runs, in place
+    /// of the `[adaptive]` table's (L_min scaled with it): the detail of
+    /// one gesture. Without the adaptive surface it is not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_max: Option<f64>,
 }
 
 impl KindSpec for ComposeSpec {
     fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
         if self.children.is_empty() {
             return Err(ParamError::invalid("children", "give at least one child"));
+        }
+        if let Some(e) = self.edge_max {
+            positive("edge_max", e)?;
         }
         let mut parts = Vec::with_capacity(self.children.len());
         for (i, c) in self.children.iter().enumerate() {

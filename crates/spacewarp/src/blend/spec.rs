@@ -18,7 +18,7 @@ use crate::lattice::foldover;
 use crate::lattice::spec::{default_degree, lattice_box};
 use crate::math::swirl::Swirl;
 use crate::motion::MotionSpec;
-use crate::tool::{Field, Tool as SweepTool, ToolSpec};
+use crate::tool::{Field, Profile, Tool as SweepTool, ToolSpec};
 use crate::{Deformation, ParamError};
 use glam::DVec3;
 use schemars::JsonSchema;
@@ -26,6 +26,10 @@ use serde::{Deserialize, Serialize};
 
 fn default_lambda() -> f64 {
     0.5
+}
+
+fn is_default<T: Default + PartialEq>(t: &T) -> bool {
+    *t == T::default()
 }
 
 /// Parameters of `kind = "sweeper"`.
@@ -37,6 +41,10 @@ pub struct SweeperSpec {
     /// λ of eq. 46: the thickness over which the tool's effect falls to 0 (length, > 0; default 0.5).
     #[serde(default = "default_lambda")]
     pub lambda: f64,
+    /// How the effect falls across λ: "smooth" (eq. 46's μ, default), "cos2"
+    /// (eq. 12), "poly2" or "poly4" ((1 − x²)^k, eq. 7–9).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub falloff: Profile,
     /// The motion M.
     pub motion: MotionSpec,
     /// Force the number of steps s (default: eq. 49's bound with a 10% margin).
@@ -56,6 +64,9 @@ pub struct ToolMotionSpec {
     /// λ of eq. 46 (default 0.5).
     #[serde(default = "default_lambda")]
     pub lambda: f64,
+    /// How its effect falls across λ (as `sweeper`'s `falloff`).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub falloff: Profile,
     /// Its motion.
     pub motion: MotionSpec,
 }
@@ -811,8 +822,9 @@ impl WiresSpec {
     }
 }
 
-fn field(tool: &ToolSpec, lambda: f64) -> Result<Field, ParamError> {
-    Field::new(SweepTool::try_from(tool).map_err(|e| e.at("tool"))?, positive("lambda", lambda)?)
+fn field(tool: &ToolSpec, lambda: f64, falloff: Profile) -> Result<Field, ParamError> {
+    Ok(Field::new(SweepTool::try_from(tool).map_err(|e| e.at("tool"))?, positive("lambda", lambda)?)?
+        .with_profile(falloff))
 }
 
 /// The path of a point under a motion, sampled.
@@ -833,7 +845,7 @@ fn tool_handles(tool: &ToolSpec, motion: &MotionSpec, at: &str) -> Vec<Handle> {
 
 impl KindSpec for SweeperSpec {
     fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
-        let f = field(&self.tool, self.lambda)?;
+        let f = field(&self.tool, self.lambda, self.falloff)?;
         let log = self.motion.log().map_err(|e| e.at("motion"))?;
         Ok(Box::new(Sweeper::new(f, log, self.steps, self.allow_foldover)?))
     }
@@ -854,7 +866,7 @@ impl KindSpec for SweepersSpec {
             .map(|(i, t)| -> Result<_, ParamError> {
                 let at = format!("tools[{i}]");
                 Ok((
-                    field(&t.tool, t.lambda).map_err(|e| e.at(&at))?,
+                    field(&t.tool, t.lambda, t.falloff).map_err(|e| e.at(&at))?,
                     t.motion.log().map_err(|e| e.at(&format!("{at}.motion")))?,
                 ))
             })

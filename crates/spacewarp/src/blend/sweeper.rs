@@ -234,6 +234,30 @@ mod tests {
         }
     }
 
+    /// Eq. 49's bound with each profile's own slope: every profile's sweeper
+    /// is foldover-free at its chosen number of steps, its step Jacobians
+    /// agree with finite differences, and a profile with a steeper slope
+    /// takes more steps.
+    #[test]
+    fn every_profile_sweeps_without_folding() {
+        use crate::tool::Profile;
+        let pts = cloud(20_000, DVec3::new(0.1, 0.0, 0.2), 1.3);
+        for profile in Profile::ALL {
+            let f = field().with_profile(profile);
+            for log in motions(0.8, -0.6, 0.5) {
+                let s = Sweeper::new(f.clone(), log, None, false).unwrap();
+                let worst = pts.iter().map(|p| s.jacobian(*p).determinant()).fold(f64::INFINITY, f64::min);
+                assert!(worst > 0.0, "{profile:?} {log:?}: min det {worst}");
+                for p in pts.iter().step_by(2000) {
+                    check_jacobian(&s, *p, 1e-5).unwrap();
+                }
+            }
+        }
+        let log = AffineLog::translation(DVec3::new(0.0, 0.0, 2.0));
+        let steps = |p: Profile| Sweeper::new(field().with_profile(p), log, None, false).unwrap().steps().len();
+        assert!(steps(Profile::Poly4) > steps(Profile::Cos2), "(1 − x²)⁴ is steeper than cos²");
+    }
+
     #[test]
     fn a_mesh_tool_sweeps_without_folding() {
         let v: Vec<DVec3> = (0..8)

@@ -146,7 +146,10 @@ impl Sweepers {
         let mut all = tools.clone();
         if let Some(m) = mirror {
             for (f, l) in &tools {
-                all.push((Field { tool: f.tool.mirrored(m.point, m.normal)?, lambda: f.lambda }, m.reflect_log(l)?));
+                all.push((
+                    Field { tool: f.tool.mirrored(m.point, m.normal)?, lambda: f.lambda, profile: f.profile },
+                    m.reflect_log(l)?,
+                ));
             }
         }
         // Eq. 62.

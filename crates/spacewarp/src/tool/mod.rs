@@ -12,7 +12,7 @@
 pub mod mesh;
 
 use crate::error::{finite3, positive};
-use crate::math::falloff::{mu, mu_derivative};
+use crate::math::falloff::{cos2, cos2_derivative, mu, mu_derivative, poly, poly_derivative};
 use crate::tool::mesh::MeshTool;
 use crate::{Aabb, ParamError};
 use glam::DVec3;
@@ -21,6 +21,73 @@ use std::sync::Arc;
 
 /// The largest |dμ/dx| of eq. 46, reached at x = 1/2.
 pub const MU_SLOPE: f64 = 15.0 / 8.0;
+
+/// How a tool's field falls across its coating: φ = 1 inside the tool, then
+/// profile(d/λ) to 0 at d = λ — constant, then smooth. Each is 1 with zero
+/// slope at x = 0 and 0 with zero slope at x = 1 (C¹ at both ends at least),
+/// so the field is C¹; its largest slope enters the sweepers' bound on the
+/// number of steps (eq. 49) through [`Field::gradient_bound`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// μ of eq. 46, 1 − 10x³ + 15x⁴ − 6x⁵: C², slope at most 15/8.
+    #[default]
+    Smooth,
+    /// cos²(πx/2), the Twister's (eq. 12): C¹, slope at most π/2.
+    Cos2,
+    /// (1 − x²)², the ray deflectors' (eq. 7): C¹, slope at most 8/(3√3).
+    Poly2,
+    /// (1 − x²)⁴ (eq. 9): falls early, then long; C³ at x = 1.
+    Poly4,
+}
+
+impl Profile {
+    /// Every profile, in the menus' order.
+    pub const ALL: [Profile; 4] = [Profile::Smooth, Profile::Cos2, Profile::Poly2, Profile::Poly4];
+
+    /// The name a recipe writes.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Smooth => "smooth",
+            Self::Cos2 => "cos2",
+            Self::Poly2 => "poly2",
+            Self::Poly4 => "poly4",
+        }
+    }
+
+    /// The value and the derivative at x (1 and 0 for x ≤ 0, 0 and 0 for x ≥ 1).
+    #[inline]
+    #[must_use]
+    pub fn value_derivative(self, x: f64) -> (f64, f64) {
+        if x <= 0.0 {
+            return (1.0, 0.0);
+        }
+        match self {
+            Self::Smooth => (mu(x), mu_derivative(x)),
+            Self::Cos2 => (cos2(x), cos2_derivative(x)),
+            Self::Poly2 => (poly(x, 2.0), poly_derivative(x, 2.0)),
+            Self::Poly4 => (poly(x, 4.0), poly_derivative(x, 4.0)),
+        }
+    }
+
+    /// The largest |d profile/dx| on [0, 1]: 15/8 at x = 1/2 for μ, π/2 at
+    /// x = 1/2 for cos², and 2k·x*(1 − x*²)^{k−1} at x* = 1/√(2k − 1) for
+    /// (1 − x²)^k (where the second derivative vanishes).
+    #[must_use]
+    pub fn max_slope(self) -> f64 {
+        let poly = |k: f64| {
+            let x = 1.0 / (2.0 * k - 1.0).sqrt();
+            -poly_derivative(x, k)
+        };
+        match self {
+            Self::Smooth => MU_SLOPE,
+            Self::Cos2 => std::f64::consts::FRAC_PI_2,
+            Self::Poly2 => poly(2.0),
+            Self::Poly4 => poly(4.0),
+        }
+    }
+}
 
 /// A tool as written in a recipe.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -227,13 +294,16 @@ impl Tool {
     }
 }
 
-/// A tool's field φ = μ(d/λ) (eq. 46): 1 inside, 0 beyond λ, C² between.
+/// A tool's field φ = μ(d/λ) (eq. 46): 1 inside, 0 beyond λ, C² between;
+/// or another [`Profile`] across the coating.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Field {
     /// The tool.
     pub(crate) tool: Tool,
     /// The coating thickness λ (> 0).
     pub(crate) lambda: f64,
+    /// The profile across the coating (eq. 46's μ by default).
+    pub(crate) profile: Profile,
 }
 
 impl Field {
@@ -242,7 +312,19 @@ impl Field {
     /// # Errors
     /// `lambda` not positive and finite.
     pub fn new(tool: Tool, lambda: f64) -> Result<Self, ParamError> {
-        Ok(Self { tool, lambda: positive("lambda", lambda)? })
+        Ok(Self { tool, lambda: positive("lambda", lambda)?, profile: Profile::Smooth })
+    }
+
+    /// The same field with another profile across its coating.
+    #[must_use]
+    pub fn with_profile(self, profile: Profile) -> Self {
+        Self { profile, ..self }
+    }
+
+    /// The profile across the coating.
+    #[must_use]
+    pub fn profile(&self) -> Profile {
+        self.profile
     }
 
     /// The tool.
@@ -261,7 +343,11 @@ impl Field {
     #[inline]
     #[must_use]
     pub fn value(&self, p: DVec3) -> f64 {
-        mu(self.tool.distance(p).0 / self.lambda)
+        let x = self.tool.distance(p).0 / self.lambda;
+        match self.profile {
+            Profile::Smooth => mu(x),
+            other => other.value_derivative(x).0,
+        }
     }
 
     /// φ(p) and ∇φ(p).
@@ -270,13 +356,18 @@ impl Field {
     pub fn value_gradient(&self, p: DVec3) -> (f64, DVec3) {
         let (d, g) = self.tool.distance(p);
         let x = d / self.lambda;
-        (mu(x), g * (mu_derivative(x) / self.lambda))
+        let (v, dv) = match self.profile {
+            Profile::Smooth => (mu(x), mu_derivative(x)),
+            other => other.value_derivative(x),
+        };
+        (v, g * (dv / self.lambda))
     }
 
-    /// A bound on ‖∇φ‖: (15/8)/λ times the bound on ‖∇d‖.
+    /// A bound on ‖∇φ‖: the profile's largest slope ((15/8) for μ) over λ,
+    /// times the bound on ‖∇d‖.
     #[must_use]
     pub fn gradient_bound(&self) -> f64 {
-        MU_SLOPE / self.lambda * self.tool.gradient_bound()
+        self.profile.max_slope() / self.lambda * self.tool.gradient_bound()
     }
 
     /// The box outside which φ = 0.
@@ -334,6 +425,41 @@ impl ToolSpec {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// Each profile is 1 with zero slope at 0 and 0 with zero slope at 1, its
+    /// derivative agrees with finite differences, and its largest slope
+    /// (the closed forms of [`Profile::max_slope`]) is what a fine sampling finds.
+    #[test]
+    fn the_profiles_join_smoothly_and_their_slopes_are_bounded_as_stated() {
+        for p in Profile::ALL {
+            assert_eq!(p.value_derivative(0.0), (1.0, 0.0), "{p:?}");
+            assert_eq!(p.value_derivative(-0.3), (1.0, 0.0), "{p:?}");
+            assert_eq!(p.value_derivative(1.0), (0.0, 0.0), "{p:?}");
+            let (v, d) = p.value_derivative(1.0 - 1e-7);
+            assert!(v < 1e-12 && d.abs() < 1e-5, "{p:?} at 1: {v} {d}");
+            let mut sampled: f64 = 0.0;
+            for i in 1..100_000 {
+                let x = f64::from(i) / 100_000.0;
+                let (_, d) = p.value_derivative(x);
+                sampled = sampled.max(-d);
+                let h = 1e-6;
+                let fd = (p.value_derivative(x + h).0 - p.value_derivative(x - h).0) / (2.0 * h);
+                if x > 2.0 * h && x < 1.0 - 2.0 * h {
+                    assert!((fd - d).abs() < 1e-6, "{p:?} at {x}: {d} vs {fd}");
+                }
+            }
+            assert!(
+                p.max_slope() >= sampled && p.max_slope() - sampled < 1e-8,
+                "{p:?}: {} vs sampled {sampled}",
+                p.max_slope()
+            );
+        }
+        assert!((Profile::Poly2.max_slope() - 8.0 / (3.0 * 3f64.sqrt())).abs() < 1e-15);
+        let f = Field::new(Tool::ball(DVec3::ZERO, 0.5).unwrap(), 0.4).unwrap().with_profile(Profile::Cos2);
+        assert_eq!(f.value(DVec3::new(0.3, 0.0, 0.0)), 1.0, "1 inside the tool");
+        assert!((f.value(DVec3::new(0.7, 0.0, 0.0)) - 0.5).abs() < 1e-12, "cos²(π/4) halfway across");
+        assert_eq!(f.value(DVec3::new(0.95, 0.0, 0.0)), 0.0);
+    }
 
     proptest! {
         #[test]
