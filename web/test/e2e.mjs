@@ -184,6 +184,16 @@ const faces = await page.evaluate(() => Array.from(window.spacewarp.faces()));
 check(meshHash(positions, faces) === s.hash, "the hook's arrays are the hashed mesh");
 check(positions.every(Number.isFinite), "every coordinate is finite");
 
+// A reload mid-session, as a tab closed or crashed unsaved: the page kept the
+// session in its storage after the gesture, offers it back, and restores it exactly.
+const beforeReload = s.hash;
+page.once("dialog", (d) => d.accept()); // the unload warning
+await page.reload();
+s = await until("the page to offer the unsaved work back", (s) => s.ready && s.offers_restore, 120000);
+await page.evaluate(() => window.spacewarp.command("restore"));
+s = await until("the restored session", (s) => s.gestures === 1 && !s.offers_restore);
+check(s.hash === beforeReload, "a reload mid-session restores the work from the page's storage, bit for bit", s.hash);
+
 // Save (Ctrl+S downloads the session) and replay it natively.
 const saved = await download(() => page.keyboard.press("Control+s"));
 check(saved.name.endsWith(".toml"), "Ctrl+S downloads the session", saved.name);

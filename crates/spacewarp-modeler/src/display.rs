@@ -159,6 +159,24 @@ impl Display {
         &self.vertices
     }
 
+    /// The distance from `p` to the nearest vertex of a shown triangle
+    /// (infinite when none is shown), from the f32 positions.
+    #[must_use]
+    pub fn nearest(&self, p: DVec3) -> f64 {
+        let mut best = f64::INFINITY;
+        for t in &self.triangles {
+            if *t == EMPTY {
+                continue;
+            }
+            for &v in t {
+                let q = self.vertices[v as usize].pos;
+                let d = (DVec3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2])) - p).length_squared();
+                best = best.min(d);
+            }
+        }
+        best.sqrt()
+    }
+
     /// The triangle array, by slot (removed faces empty: `[0, 0, 0]`).
     #[must_use]
     pub fn triangles(&self) -> &[[u32; 3]] {

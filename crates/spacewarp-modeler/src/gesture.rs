@@ -4,7 +4,20 @@
 //! - *grab*: a sweeper translating its tool (§2.5.6, eq. 46–58);
 //! - *rotate*: a sweeper rotating its tool about an axis through its centre;
 //! - *scale*: a sweeper scaling its tool about its centre;
-//! - *pull*: a swirling-sweeper, which preserves volume exactly (§2.5.7, eq. 65–71).
+//! - *pull*: a swirling-sweeper, which preserves volume exactly (§2.5.7, eq. 65–71);
+//! - *inflate*: Decaudin's inflation (§2.1.3, eq. 4–5) of the tool's shape,
+//!   centred half a radius below the picked point. A frame blows up a tool of
+//!   volume ΔV: the shape gains exactly ΔV (eq. 4's map has unit Jacobian
+//!   determinant everywhere but at the centre), or loses it with eq. 5 (Ctrl,
+//!   or a drag down). Inflations about one centre compose by adding the tools'
+//!   volumes (∛(∛(ρ³ + a³)³ + b³) = ∛(ρ³ + a³ + b³)), so a drag of any number
+//!   of frames is the inflation of one tool holding their sum;
+//! - *twister*: Llamas et al.'s Twister (§2.1.5, eq. 11–12): the frame at the
+//!   picked point turns (a drag) or slides (Ctrl) with the cos² weight of its
+//!   ball. Shift-click pins an anchor; the twists of the tool, of the anchor
+//!   and of their mirror images are then mixed by the two-point constraint,
+//!   so the tool's centre reaches its target and the anchor stays exactly
+//!   where it is.
 //!
 //! Mirror planes X, Y and Z (through the origin) multiply the tool: the
 //! images of the tool and of its motion move together as simultaneous
@@ -13,10 +26,13 @@
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use spacewarp::blend::Blending;
+use spacewarp::math::real::cbrt;
+use spacewarp::point::Tool;
 use spacewarp::recipe::{
-    Factor, MotionSpec, RotateMotion, ScaleMotion, Spec, SweeperSpec, SweepersSpec, SwirlingSweeperSpec,
-    ToolMotionSpec, ToolSpec,
+    Factor, InflateSpec, MotionSpec, RotateMotion, ScaleMotion, Spec, SweeperSpec, SweepersSpec, SwirlingSweeperSpec,
+    ToolMotionSpec, ToolSpec, TwistSpecOfTwister, TwisterSpec,
 };
+use spacewarp::tool::Profile;
 
 /// Which tool a drag uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -30,11 +46,20 @@ pub enum ToolKind {
     Scale,
     /// Swirling-sweeper: a volume-preserving pull.
     Pull,
+    /// Decaudin inflation: drag up to blow the tool up, down (or Ctrl) to deflate.
+    Inflate,
+    /// The Twister: drag to turn the frame at the tool, Ctrl-drag to slide it;
+    /// Shift-click pins (or unpins) an anchor that stays still.
+    Twister,
 }
 
 impl ToolKind {
     /// Every tool, in the toolbar's order.
-    pub const ALL: [ToolKind; 4] = [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull];
+    pub const ALL: [ToolKind; 6] =
+        [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull, ToolKind::Inflate, ToolKind::Twister];
+
+    /// The sweeper tools (the scripted sessions' gestures use these).
+    pub const SWEEPERS: [ToolKind; 4] = [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull];
 
     /// The tool's name, as the toolbar and the session's labels write it.
     #[must_use]
@@ -44,6 +69,21 @@ impl ToolKind {
             ToolKind::Rotate => "rotate",
             ToolKind::Scale => "scale",
             ToolKind::Pull => "pull",
+            ToolKind::Inflate => "inflate",
+            ToolKind::Twister => "twister",
+        }
+    }
+
+    /// The toolbar's label (with the tool's key).
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            ToolKind::Grab => "Grab (G)",
+            ToolKind::Rotate => "Rotate (R)",
+            ToolKind::Scale => "Scale (S)",
+            ToolKind::Pull => "Pull (P)",
+            ToolKind::Inflate => "Inflate (I)",
+            ToolKind::Twister => "Twister (T)",
         }
     }
 }
@@ -64,11 +104,28 @@ pub struct Brush {
     pub strength: f64,
     /// Mirror planes x = 0, y = 0, z = 0.
     pub mirror: [bool; 3],
+    /// How the sweepers' effect falls across λ (the survey's smooth profiles,
+    /// after the tool's constant inside).
+    #[serde(default)]
+    pub falloff: Profile,
+    /// The Twister's anchor: a point that its gestures keep still (not saved
+    /// with the settings).
+    #[serde(skip)]
+    pub anchor: Option<DVec3>,
 }
 
 impl Default for Brush {
     fn default() -> Self {
-        Self { kind: ToolKind::Grab, ellipsoid: false, flatten: 0.5, radius: 0.25, strength: 1.0, mirror: [false; 3] }
+        Self {
+            kind: ToolKind::Grab,
+            ellipsoid: false,
+            flatten: 0.5,
+            radius: 0.25,
+            strength: 1.0,
+            mirror: [false; 3],
+            falloff: Profile::Smooth,
+            anchor: None,
+        }
     }
 }
 
@@ -86,7 +143,19 @@ pub enum FrameMotion {
     },
     /// Scale about the tool's centre by the factor (> 0).
     Scale(f64),
+    /// Inflate by this fraction of the tool's volume (negative: deflate).
+    Inflate(f64),
 }
+
+/// The Twister's centres closer than this fraction of its radius make its
+/// two-point constraint ill-conditioned (the mixed weights grow as
+/// 1/(1 − t²) with t the cos² weight of one centre at the other).
+const TWISTER_MIN_SEPARATION: f64 = 0.25;
+
+/// The largest turn of one Twister entry: a frame that turns further is
+/// cut into entries of at most this (each stays close to the identity, so
+/// the weighted screw motions do not fold space).
+const TWISTER_MAX_DEGREES: f64 = 5.0;
 
 /// The reflections the mirror planes generate (the identity first).
 fn reflections(mirror: [bool; 3]) -> Vec<DMat3> {
@@ -121,20 +190,30 @@ impl Brush {
 
     /// The recipe entries of one frame: the tool at `center` moved by
     /// `motion`, with its mirror images. Empty when the motion is nil.
-    #[must_use]
-    pub fn frame(&self, center: DVec3, motion: FrameMotion) -> Vec<Spec> {
+    ///
+    /// # Errors
+    /// A Twister whose centres (the tool's, the anchor's and their images)
+    /// are too close to mix (the message says so).
+    pub fn frame(&self, center: DVec3, motion: FrameMotion) -> Result<Vec<Spec>, String> {
         let nil = match motion {
             FrameMotion::Translate(t) => t == DVec3::ZERO,
             FrameMotion::Rotate { angle_deg, .. } => angle_deg == 0.0,
             FrameMotion::Scale(f) => f == 1.0,
+            FrameMotion::Inflate(v) => v == 0.0,
         };
-        if nil {
-            return Vec::new();
+        // Only the inflation inflates.
+        if nil || (matches!(motion, FrameMotion::Inflate(_)) != (self.kind == ToolKind::Inflate)) {
+            return Ok(Vec::new());
         }
         let images = reflections(self.mirror);
+        match self.kind {
+            ToolKind::Inflate => return Ok(self.inflate_frame(&images, center, motion)),
+            ToolKind::Twister => return self.twister_frame(&images, center, motion),
+            _ => {}
+        }
         if self.kind == ToolKind::Pull {
-            let FrameMotion::Translate(t) = motion else { return Vec::new() };
-            return images
+            let FrameMotion::Translate(t) = motion else { return Ok(Vec::new()) };
+            return Ok(images
                 .iter()
                 .map(|r| {
                     Spec::SwirlingSweeper(SwirlingSweeperSpec {
@@ -146,7 +225,7 @@ impl Brush {
                         steps: None,
                     })
                 })
-                .collect();
+                .collect());
         }
         let motion_of = |r: &DMat3| match motion {
             FrameMotion::Translate(t) => MotionSpec::Translate((*r * t).to_array()),
@@ -159,26 +238,151 @@ impl Brush {
             FrameMotion::Scale(f) => {
                 MotionSpec::Scale(ScaleMotion { center: (*r * center).to_array(), factor: Factor::Uniform(f) })
             }
+            // Not reached: an inflation's frame is the inflate tool's (above).
+            FrameMotion::Inflate(_) => MotionSpec::Translate([0.0; 3]),
         };
         if images.len() == 1 {
-            return vec![Spec::Sweeper(SweeperSpec {
+            return Ok(vec![Spec::Sweeper(SweeperSpec {
                 tool: self.tool(center),
                 lambda: self.lambda(),
+                falloff: self.falloff,
                 motion: motion_of(&images[0]),
                 steps: None,
                 allow_foldover: false,
-            })];
+            })]);
         }
-        vec![Spec::Sweepers(SweepersSpec {
+        Ok(vec![Spec::Sweepers(SweepersSpec {
             tools: images
                 .iter()
-                .map(|r| ToolMotionSpec { tool: self.tool(*r * center), lambda: self.lambda(), motion: motion_of(r) })
+                .map(|r| ToolMotionSpec {
+                    tool: self.tool(*r * center),
+                    lambda: self.lambda(),
+                    falloff: self.falloff,
+                    motion: motion_of(r),
+                })
                 .collect(),
             mirror: None,
             blending: Blending::default(),
             steps: None,
             allow_foldover: false,
-        })]
+        })])
+    }
+
+    /// The inflate tool's shape scaled to hold `fraction` of its full volume.
+    fn inflate_tool(&self, fraction: f64) -> Tool {
+        let s = self.radius * cbrt(fraction.abs());
+        if self.ellipsoid {
+            Tool::Ellipsoid { radii: [s, s, s * self.flatten] }
+        } else {
+            Tool::Sphere { radius: s }
+        }
+    }
+
+    /// The tool's full volume (what a drag of one tool radius adds).
+    #[must_use]
+    pub fn tool_volume(&self) -> f64 {
+        let r = self.radius;
+        4.0 / 3.0 * std::f64::consts::PI * r * r * r * if self.ellipsoid { self.flatten } else { 1.0 }
+    }
+
+    /// One inflation per image (they commute to second order in the
+    /// frame's volume: the images' displacements at each other's centres
+    /// are small, so the mirror is kept up to that order).
+    fn inflate_frame(&self, images: &[DMat3], center: DVec3, motion: FrameMotion) -> Vec<Spec> {
+        let FrameMotion::Inflate(v) = motion else { return Vec::new() };
+        // An axis-aligned ellipsoid is its own mirror image through the coordinate planes.
+        images
+            .iter()
+            .map(|r| {
+                Spec::Inflate(InflateSpec {
+                    center: (*r * center).to_array(),
+                    tool: self.inflate_tool(v),
+                    inverse: v < 0.0,
+                    placement: None,
+                })
+            })
+            .collect()
+    }
+
+    /// The Twister's reach: its ball's radius (the sweepers' λ beyond the tool).
+    fn twister_radius(&self) -> f64 {
+        self.radius + self.lambda()
+    }
+
+    /// One Twister entry per turn of at most [`TWISTER_MAX_DEGREES`]: the
+    /// tool's twist and its images, with the anchor's (still) twists,
+    /// constrained when there are several.
+    fn twister_frame(&self, images: &[DMat3], center: DVec3, motion: FrameMotion) -> Result<Vec<Spec>, String> {
+        let radius = self.twister_radius();
+        let (pieces, axis, angle, slide) = match motion {
+            FrameMotion::Rotate { axis, angle_deg } => {
+                let n = (angle_deg.abs() / TWISTER_MAX_DEGREES).ceil().max(1.0);
+                (n as usize, axis, angle_deg / n, DVec3::ZERO)
+            }
+            FrameMotion::Translate(t) => {
+                let n = (t.length() / (0.1 * radius)).ceil().max(1.0);
+                (n as usize, DVec3::Z, 0.0, t / n)
+            }
+            _ => return Ok(Vec::new()),
+        };
+        let mut origins: Vec<DVec3> = images.iter().map(|r| *r * center).collect();
+        if let Some(a) = self.anchor {
+            origins.extend(images.iter().map(|r| *r * a));
+        }
+        for (i, a) in origins.iter().enumerate() {
+            for b in &origins[i + 1..] {
+                if (*a - *b).length() < TWISTER_MIN_SEPARATION * radius {
+                    return Err(format!(
+                        "twister: centres {a} and {b} (the tool, its anchor or their mirror images) are closer than {:.3}, a quarter of its reach; move the tool or the anchor apart",
+                        TWISTER_MIN_SEPARATION * radius
+                    ));
+                }
+            }
+        }
+        let mut out = Vec::with_capacity(pieces);
+        let mut at = center;
+        for _ in 0..pieces {
+            let mut twists: Vec<TwistSpecOfTwister> = images
+                .iter()
+                .map(|r| TwistSpecOfTwister {
+                    origin: (*r * at).to_array(),
+                    radius,
+                    target_origin: (slide != DVec3::ZERO).then(|| (*r * (at + slide)).to_array()),
+                    frame: None,
+                    target_frame: None,
+                    // An axis is a pseudo-vector: a reflection also flips it.
+                    rotation_axis: (angle != 0.0).then(|| (r.determinant() * (*r * axis)).to_array()),
+                    rotation_deg: angle,
+                })
+                .collect();
+            if let Some(a) = self.anchor {
+                twists.extend(images.iter().map(|r| TwistSpecOfTwister {
+                    origin: (*r * a).to_array(),
+                    radius,
+                    target_origin: None,
+                    frame: None,
+                    target_frame: None,
+                    rotation_axis: None,
+                    rotation_deg: 0.0,
+                }));
+            }
+            let constrained = twists.len() > 1;
+            out.push(Spec::Twister(TwisterSpec { twists, constrained, placement: None }));
+            at += slide;
+        }
+        Ok(out)
+    }
+
+    /// Where a drag's tool is centred for a surface point and its normal:
+    /// the point itself, or for the inflation half a radius below it (the
+    /// centre must lie inside the shape for the shape to gain the tool's
+    /// volume, and off the surface, where eq. 4 is singular).
+    #[must_use]
+    pub fn start_center(&self, point: DVec3, normal: DVec3) -> DVec3 {
+        match self.kind {
+            ToolKind::Inflate => point - normal * (0.5 * self.radius),
+            _ => point,
+        }
     }
 
     /// Where the tool's centre is after a frame's motion (a translating tool
@@ -201,28 +405,109 @@ impl Brush {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use spacewarp::math::real::powi;
+    use spacewarp::Deformation;
 
     #[test]
     fn mirror_images_reflect_the_tool_and_its_motion() {
         let brush = Brush { mirror: [true, false, false], ..Brush::default() };
         let c = DVec3::new(0.5, 0.2, 0.1);
-        let specs = brush.frame(c, FrameMotion::Translate(DVec3::new(0.1, 0.0, 0.05)));
+        let specs = brush.frame(c, FrameMotion::Translate(DVec3::new(0.1, 0.0, 0.05))).unwrap();
         let [Spec::Sweepers(s)] = specs.as_slice() else { panic!("one sweepers entry: {specs:?}") };
         assert_eq!(s.tools.len(), 2);
         assert_eq!(s.tools[1].tool, ToolSpec::Ball { center: [-0.5, 0.2, 0.1], radius: brush.radius });
         assert_eq!(s.tools[1].motion, MotionSpec::Translate([-0.1, 0.0, 0.05]));
         // A rotation's axis is a pseudo-vector: mirrored by x = 0, an axis along x stays, one along y flips.
-        let specs = brush.frame(c, FrameMotion::Rotate { axis: DVec3::Y, angle_deg: 10.0 });
+        let specs = brush.frame(c, FrameMotion::Rotate { axis: DVec3::Y, angle_deg: 10.0 }).unwrap();
         let [Spec::Sweepers(s)] = specs.as_slice() else { panic!() };
         let MotionSpec::Rotate(m) = &s.tools[1].motion else { panic!() };
         assert_eq!(m.axis, [0.0, -1.0, 0.0]);
         assert_eq!(reflections([true, true, true]).len(), 8);
     }
 
+    fn apply(specs: &[Spec], p: DVec3) -> DVec3 {
+        specs.iter().fold(p, |q, s| s.build().unwrap().apply(q))
+    }
+
+    /// Eq. 4 about one centre: the frames' tools add their volumes, so that
+    /// ρ³ grows by their sum (and eq. 5 takes it off again).
+    #[test]
+    fn inflation_frames_add_their_tools_volumes() {
+        let brush = Brush { kind: ToolKind::Inflate, radius: 0.3, ..Brush::default() };
+        let c = DVec3::new(0.1, -0.2, 0.3);
+        let fractions = [0.1, 0.25, 0.05, 0.4];
+        let mut specs = Vec::new();
+        for f in fractions {
+            specs.extend(brush.frame(c, FrameMotion::Inflate(f)).unwrap());
+        }
+        let total: f64 = fractions.iter().sum::<f64>() * powi(brush.radius, 3);
+        for p in [DVec3::new(1.0, 0.5, -0.2), DVec3::new(-0.3, 0.2, 0.31), DVec3::new(0.1, -0.2, 0.9)] {
+            let (rho, moved) = ((p - c).length(), apply(&specs, p) - c);
+            assert!((powi(moved.length(), 3) - (powi(rho, 3) + total)).abs() < 1e-12, "{p}");
+            assert!((moved.normalize() - (p - c).normalize()).length() < 1e-12, "radial");
+            let back: Vec<Spec> =
+                fractions.iter().rev().flat_map(|f| brush.frame(c, FrameMotion::Inflate(-f)).unwrap()).collect();
+            assert!((apply(&back, apply(&specs, p)) - p).length() < 1e-12, "deflating undoes it");
+        }
+        // The mirror images inflate at the images of the centre.
+        let mirrored = Brush { mirror: [true, false, false], ..brush };
+        let specs = mirrored.frame(c, FrameMotion::Inflate(0.2)).unwrap();
+        let centers: Vec<[f64; 3]> =
+            specs.iter().map(|s| if let Spec::Inflate(i) = s { i.center } else { panic!("{s:?}") }).collect();
+        assert_eq!(centers, vec![c.to_array(), [-c.x, c.y, c.z]]);
+    }
+
+    /// The two-point constraint: the tool's centre reaches its target, the
+    /// anchor and the mirror images' centres theirs, exactly, although the
+    /// balls overlap; unconstrained, the overlap would move them.
+    #[test]
+    fn the_twister_keeps_its_anchor_still_and_turns_its_centre_exactly() {
+        let anchor = DVec3::new(0.35, 0.4, 0.2);
+        let brush = Brush {
+            kind: ToolKind::Twister,
+            radius: 0.3,
+            mirror: [true, false, false],
+            anchor: Some(anchor),
+            ..Brush::default()
+        };
+        let c = DVec3::new(0.3, 0.0, 0.0);
+        for motion in [
+            FrameMotion::Rotate { axis: DVec3::new(0.0, 0.6, 0.8), angle_deg: 12.0 },
+            FrameMotion::Translate(DVec3::new(0.0, 0.1, 0.04)),
+        ] {
+            let specs = brush.frame(c, motion).unwrap();
+            assert!(specs.len() > 1, "a large motion is cut into several entries");
+            let target = match motion {
+                FrameMotion::Translate(t) => c + t,
+                _ => c,
+            };
+            for (p, to) in
+                [(c, target), (anchor, anchor), (DVec3::new(-c.x, c.y, c.z), DVec3::new(-target.x, target.y, target.z))]
+            {
+                assert!((apply(&specs, p) - to).length() < 1e-12, "{p} went to {} not {to}", apply(&specs, p));
+            }
+            // Unconstrained, the anchor moves (the balls overlap).
+            let loose: Vec<Spec> = specs
+                .iter()
+                .map(|s| match s {
+                    Spec::Twister(t) => Spec::Twister(TwisterSpec { constrained: false, ..t.clone() }),
+                    s => s.clone(),
+                })
+                .collect();
+            assert!((apply(&loose, anchor) - anchor).length() > 1e-4);
+        }
+        // Centres too close to mix are refused, naming them.
+        let close = Brush { anchor: Some(c + DVec3::new(0.01, 0.0, 0.0)), ..brush };
+        let e = close.frame(c, FrameMotion::Rotate { axis: DVec3::Z, angle_deg: 1.0 }).unwrap_err();
+        assert!(e.contains("closer than"), "{e}");
+    }
+
     #[test]
     fn a_nil_motion_makes_no_entry() {
         let brush = Brush::default();
-        assert!(brush.frame(DVec3::ZERO, FrameMotion::Translate(DVec3::ZERO)).is_empty());
-        assert!(brush.frame(DVec3::ZERO, FrameMotion::Scale(1.0)).is_empty());
+        assert!(brush.frame(DVec3::ZERO, FrameMotion::Translate(DVec3::ZERO)).unwrap().is_empty());
+        assert!(brush.frame(DVec3::ZERO, FrameMotion::Scale(1.0)).unwrap().is_empty());
+        let inflate = Brush { kind: ToolKind::Inflate, ..brush };
+        assert!(inflate.frame(DVec3::ZERO, FrameMotion::Inflate(0.0)).unwrap().is_empty());
     }
 }

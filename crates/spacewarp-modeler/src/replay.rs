@@ -86,7 +86,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
         match spec {
             Spec::Compose(c) => {
                 let t0 = web_time::Instant::now();
-                session.begin_labelled(c.label.as_deref().unwrap_or("gesture"))?;
+                session.begin_entry(c.label.as_deref().unwrap_or("gesture"), c.edge_max)?;
                 press.push(t0.elapsed().as_secs_f64() * 1e3);
                 for child in &c.children {
                     let t0 = web_time::Instant::now();
@@ -208,7 +208,7 @@ pub fn scripted_on(
     let mut brush = Brush { radius, strength: 1.25, ..Brush::default() };
     let k = radius / 0.2;
     for g in 0..gestures {
-        brush.kind = if pull_only { ToolKind::Pull } else { ToolKind::ALL[g % 4] };
+        brush.kind = if pull_only { ToolKind::Pull } else { ToolKind::SWEEPERS[g % 4] };
         let dir = rng.direction();
         // The surface point in that direction (the shape is star-shaped about the origin for these small gestures).
         let center = session
@@ -226,6 +226,8 @@ pub fn scripted_on(
                 ToolKind::Pull => FrameMotion::Translate((dir * 0.012 + tangent * 0.006) * k),
                 ToolKind::Rotate => FrameMotion::Rotate { axis: dir, angle_deg: 3.0 },
                 ToolKind::Scale => FrameMotion::Scale(1.01),
+                ToolKind::Inflate => FrameMotion::Inflate(0.02),
+                ToolKind::Twister => FrameMotion::Rotate { axis: dir, angle_deg: 2.0 },
             };
             session.drag(&brush, motion)?;
         }

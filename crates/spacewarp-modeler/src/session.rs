@@ -8,6 +8,7 @@ use crate::display::Display;
 use crate::gesture::{Brush, FrameMotion};
 use crate::undo::MeshDelta;
 use glam::DVec3;
+use spacewarp::math::real::powi;
 use spacewarp::recipe::{AdaptiveSpec, ComposeSpec, Recipe, Spec, StartSpec};
 use spacewarp_mesh::adaptive::{AdaptiveParams, AdaptiveStats};
 use spacewarp_mesh::run::{Runner, Stroke};
@@ -40,6 +41,8 @@ struct Live {
     children: Vec<Spec>,
     label: String,
     center: DVec3,
+    /// The gesture's own L_max (its entry's `edge_max`).
+    edge_max: Option<f64>,
 }
 
 /// The session.
@@ -66,6 +69,8 @@ pub struct Session {
     from_checkpoint: bool,
     /// What the adaptive surface did in the last frame of a drag.
     frame_stats: AdaptiveStats,
+    /// L_max of the next gestures, when not the `[adaptive]` table's.
+    gesture_edge_max: Option<f64>,
 }
 
 /// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
@@ -135,6 +140,7 @@ impl Session {
             saved: None,
             from_checkpoint: false,
             frame_stats: AdaptiveStats::default(),
+            gesture_edge_max: None,
         }
     }
 
@@ -253,7 +259,6 @@ impl Session {
         };
         let mut s = Self::new(start, dir, recipe.adaptive.clone()).map_err(|e| named(e.to_string()))?;
         s.replay(recipe).map_err(|e| named(e.to_string()))?;
-        s.undo.clear();
         s.saved = Some(s.revision);
         Ok(s)
     }
@@ -278,9 +283,13 @@ impl Session {
         Ok(())
     }
 
+    /// Replays a recipe's entries, each one step of the history (a session
+    /// restored or reopened by replay can undo its gestures).
     fn replay(&mut self, recipe: &Recipe) -> Result<(), SessionError> {
         for (i, spec) in recipe.deform.iter().enumerate() {
+            let before = self.runner.mesh().clone();
             self.runner.entry(spec, i).map_err(|e| SessionError::Run(e.to_string()))?;
+            self.undo.push(Step { mesh: MeshDelta::new(&before, self.runner.mesh()), entries: vec![spec.clone()] });
             self.entries.push(spec.clone());
         }
         self.display = Display::new(self.runner.mesh());
@@ -301,7 +310,7 @@ impl Session {
     /// # Errors
     /// The adaptive surface cannot take the mesh.
     pub fn begin(&mut self, brush: &Brush, center: DVec3) -> Result<(), SessionError> {
-        self.begin_labelled(brush.kind.name())?;
+        self.begin_entry(brush.kind.name(), self.gesture_edge_max)?;
         if let Some(live) = &mut self.live {
             live.center = center;
         }
@@ -314,7 +323,26 @@ impl Session {
     /// A motion the library refuses (it names the field); the frame is skipped.
     pub fn drag(&mut self, brush: &Brush, motion: FrameMotion) -> Result<bool, SessionError> {
         let Some(live) = &self.live else { return Ok(false) };
-        let specs = brush.frame(live.center, motion);
+        let mut motion = motion;
+        if let FrameMotion::Inflate(v) = motion {
+            // Eq. 5 sends the points inside the tool to its centre: a frame
+            // deflates by at most what keeps the nearest vertex's ρ³ above
+            // twice the tool's r³, so the surface nears the centre
+            // geometrically and never reaches it.
+            if v < 0.0 {
+                let extent = brush.radius * if brush.ellipsoid { brush.flatten.max(1.0) } else { 1.0 };
+                let nearest =
+                    brush.images(live.center).iter().map(|c| self.display.nearest(*c)).fold(f64::INFINITY, f64::min);
+                let most = powi(nearest / extent, 3) / 2.0;
+                if most < 1e-9 {
+                    return Err(SessionError::Run(
+                        "deflate: the surface has come to the tool's centre; it cannot shrink further here".into(),
+                    ));
+                }
+                motion = FrameMotion::Inflate(v.max(-most));
+            }
+        }
+        let specs = brush.frame(live.center, motion).map_err(SessionError::Run)?;
         let center = brush.moved_center(live.center, motion);
         let moved = self.frame(specs)?;
         if let Some(live) = &mut self.live {
@@ -376,10 +404,33 @@ impl Session {
     /// # Errors
     /// The adaptive surface cannot take the mesh.
     pub fn begin_labelled(&mut self, label: &str) -> Result<(), SessionError> {
+        self.begin_entry(label, None)
+    }
+
+    /// Starts a drag labelled `label` without a tool, on an adaptive
+    /// surface of L_max `edge_max` (`None`: the `[adaptive]` table's).
+    ///
+    /// # Errors
+    /// The adaptive surface cannot take the mesh, or `edge_max` is out of range.
+    pub fn begin_entry(&mut self, label: &str, edge_max: Option<f64>) -> Result<(), SessionError> {
         self.cancel();
-        let stroke = self.runner.stroke().map_err(|e| SessionError::Run(e.to_string()))?;
-        self.live = Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO });
+        let edge_max = edge_max.filter(|_| self.adaptive.is_some());
+        let stroke = self.runner.stroke_at(edge_max).map_err(|e| SessionError::Run(e.to_string()))?;
+        self.live =
+            Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO, edge_max });
         Ok(())
+    }
+
+    /// L_max of the next gestures, when it is not the `[adaptive]` table's.
+    #[must_use]
+    pub fn gesture_edge_max(&self) -> Option<f64> {
+        self.gesture_edge_max
+    }
+
+    /// Sets L_max of the next gestures (`None`: the `[adaptive]` table's);
+    /// each gesture's entry records its own.
+    pub fn set_gesture_edge_max(&mut self, edge_max: Option<f64>) {
+        self.gesture_edge_max = edge_max.filter(|e| e.is_finite() && *e > 0.0);
     }
 
     /// Where the drag's tool is now.
@@ -402,7 +453,8 @@ impl Session {
         let known = surface.map(|s| MeshDelta::of_stroke(self.runner.mesh(), &s.slots(), s.changed_since_made()));
         let before = self.runner.finish(live.stroke);
         let delta = known.unwrap_or_else(|| MeshDelta::new(&before, self.runner.mesh()));
-        let entry = Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children });
+        let entry =
+            Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children, edge_max: live.edge_max });
         self.commit(delta, vec![entry]);
         if afresh {
             self.display = Display::new(self.runner.mesh());
@@ -576,16 +628,13 @@ impl Session {
             .map_err(SessionError::File)
     }
 
-    /// Writes the session to a recovery file (absolute paths), atomically.
+    /// Writes the session to a recovery file (absolute paths), atomically
+    /// ([`crate::store`]: in the browser, to the page's storage).
     ///
     /// # Errors
     /// The file cannot be written (named).
     pub fn autosave(&self, path: &Path) -> Result<(), SessionError> {
-        let text = self.to_toml(None)?;
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| SessionError::File(format!("{}: {e}", dir.display())))?;
-        }
-        spacewarp_mesh::io::write_atomic(path, text.as_bytes()).map_err(|e| SessionError::File(e.to_string()))
+        crate::store::write(path, &self.to_toml(None)?).map_err(SessionError::File)
     }
 
     /// Counts the changes to the session's entries (gestures, recipes, undos, redos).
@@ -597,6 +646,12 @@ impl Session {
     /// Marks the session saved: it was handed over elsewhere (a browser download).
     pub fn mark_saved(&mut self) {
         self.saved = Some(self.revision);
+    }
+
+    /// Marks the session unsaved: its work is in no file of the user's (a
+    /// session restored from the recovery file).
+    pub fn mark_unsaved(&mut self) {
+        self.saved = None;
     }
 
     /// Whether there is work since the last save.
@@ -649,6 +704,7 @@ impl Session {
             saved: self.saved,
             from_checkpoint: self.from_checkpoint,
             frame_stats: self.frame_stats,
+            gesture_edge_max: self.gesture_edge_max,
         }
     }
 

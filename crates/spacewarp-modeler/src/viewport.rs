@@ -11,6 +11,7 @@ use crate::display::{Dirty, Display, Vertex};
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
 use glam::{DMat4, DVec3};
+use serde::{Deserialize, Serialize};
 use wgpu::util::DeviceExt;
 
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -29,17 +30,73 @@ pub struct LineVertex {
     pub color: [f32; 4],
 }
 
+/// The surface's material: a lit clay, or a matcap (a colour looked up by
+/// the normal's direction in the view, generated in the shader: no image).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Material {
+    /// Warm clay under a key and a fill light.
+    #[default]
+    Clay,
+    /// Red wax: soft wrap-around light and a bright rim.
+    Wax,
+    /// Jade: light that seems to come through, darker at grazing angles.
+    Jade,
+    /// Chrome: a sky over a ground with a sharp horizon, reflected.
+    Chrome,
+    /// The normal in view coordinates as a colour (x red, y green, towards the eye blue).
+    Normals,
+}
+
+impl Material {
+    /// Every material, in the menu's order.
+    pub const ALL: [Material; 5] = [Material::Clay, Material::Wax, Material::Jade, Material::Chrome, Material::Normals];
+
+    /// The menu's name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Material::Clay => "Clay",
+            Material::Wax => "Wax",
+            Material::Jade => "Jade",
+            Material::Chrome => "Chrome",
+            Material::Normals => "Normals",
+        }
+    }
+}
+
+/// How the surface is shaded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Shading {
+    /// The material.
+    pub material: Material,
+    /// One normal a face (from the screen-space derivatives of the position),
+    /// instead of the vertices' normals interpolated.
+    pub flat: bool,
+    /// Tint by the surface's curvature, estimated per pixel from the
+    /// derivatives of the normal along the position's (κ ≈ ½ Σ ∂n·∂p / |∂p|²
+    /// over the screen's two directions): darker in the hollows, lighter on
+    /// the ridges, which helps read form.
+    pub cavity: bool,
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct Uniforms {
     view_proj: [[f32; 4]; 4],
     eye: [f32; 4],
-    /// x: orthographic (1) or not; y: the wireframe's depth offset.
+    /// x: orthographic (1) or not; y: the wireframe's depth offset;
+    /// z: the material ([`Material`]'s index); w: 1 flat + 2 cavity.
     flags: [f32; 4],
+    /// The view's right vector; w: the curvature tint's length scale.
+    right: [f32; 4],
+    /// The view's up vector.
+    up: [f32; 4],
 }
 
 const SHADER: &str = r"
-struct U { view_proj: mat4x4<f32>, eye: vec4<f32>, flags: vec4<f32> };
+struct U { view_proj: mat4x4<f32>, eye: vec4<f32>, flags: vec4<f32>, right: vec4<f32>, up: vec4<f32> };
 @group(0) @binding(0) var<uniform> u: U;
 
 struct MeshOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f32>, @location(1) world: vec3<f32> };
@@ -52,19 +109,74 @@ struct MeshOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f
     return o;
 }
 
-@fragment fn fs_mesh(i: MeshOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    var n = normalize(i.normal);
-    var v = normalize(u.eye.xyz - i.world);
-    if (u.flags.x > 0.5) { v = normalize(u.eye.xyz); }
-    if (!front) { n = -n; }
+fn clay(n: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     let key = normalize(v + vec3<f32>(0.3, 0.2, 0.6));
     let fill = normalize(vec3<f32>(-0.5, -0.3, 0.2));
     let diffuse = max(dot(n, key), 0.0) * 0.75 + max(dot(n, fill), 0.0) * 0.2 + 0.08;
     let h = normalize(key + v);
     let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.25;
-    var base = vec3<f32>(0.80, 0.62, 0.48);
-    if (!front) { base = vec3<f32>(0.35, 0.45, 0.75); }
-    return vec4<f32>(base * diffuse + vec3<f32>(spec), 1.0);
+    return vec3<f32>(0.80, 0.62, 0.48) * diffuse + vec3<f32>(spec);
+}
+
+// The matcaps: functions of the normal in view coordinates m (x right, y up, z towards the eye).
+fn matcap(kind: i32, m: vec3<f32>) -> vec3<f32> {
+    let z = clamp(m.z, 0.0, 1.0);
+    let light = normalize(vec3<f32>(-0.4, 0.55, 0.75));
+    let h = pow(max(dot(m, normalize(light + vec3<f32>(0.0, 0.0, 1.0))), 0.0), 60.0);
+    if (kind == 1) {
+        let wrap = (dot(m, light) + 0.5) / 1.5;
+        let rim = pow(1.0 - z, 3.0);
+        return vec3<f32>(0.50, 0.13, 0.10) * (0.2 + 0.8 * clamp(wrap, 0.0, 1.0)) + vec3<f32>(0.8, 0.45, 0.35) * rim * 0.5 + vec3<f32>(h * 0.4);
+    }
+    if (kind == 2) {
+        let through = pow(z, 0.6);
+        return mix(vec3<f32>(0.05, 0.22, 0.14), vec3<f32>(0.45, 0.85, 0.62), through) + vec3<f32>(h * 0.35);
+    }
+    if (kind == 3) {
+        // The reflected view ray's height: a sky above a horizon, a ground below.
+        let r = reflect(vec3<f32>(0.0, 0.0, -1.0), m);
+        let sky = mix(vec3<f32>(0.55, 0.65, 0.80), vec3<f32>(0.95, 0.97, 1.0), clamp(r.y, 0.0, 1.0));
+        let ground = mix(vec3<f32>(0.28, 0.24, 0.20), vec3<f32>(0.08, 0.07, 0.06), clamp(-r.y * 2.0, 0.0, 1.0));
+        return mix(ground, sky, smoothstep(-0.03, 0.03, r.y)) + vec3<f32>(h);
+    }
+    return m * 0.5 + vec3<f32>(0.5);
+}
+
+@fragment fn fs_mesh(i: MeshOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    // Derivatives first, in uniform control flow.
+    let px = dpdx(i.world);
+    let py = dpdy(i.world);
+    let nx = dpdx(i.normal);
+    let ny = dpdy(i.normal);
+    let mode = i32(u.flags.w + 0.5);
+    var v = normalize(u.eye.xyz - i.world);
+    if (u.flags.x > 0.5) { v = normalize(u.eye.xyz); }
+    var n = normalize(i.normal);
+    if (!front) { n = -n; }
+    if ((mode & 1) != 0) {
+        // The face's own normal, turned towards the eye (the side shown).
+        let f = cross(px, py);
+        if (dot(f, f) > 0.0) {
+            n = normalize(f);
+            if (dot(n, v) < 0.0) { n = -n; }
+        }
+    }
+    let kind = i32(u.flags.z + 0.5);
+    var color: vec3<f32>;
+    if (kind == 0) {
+        color = clay(n, v);
+    } else {
+        let fwd = cross(u.right.xyz, u.up.xyz);
+        color = matcap(kind, vec3<f32>(dot(n, u.right.xyz), dot(n, u.up.xyz), dot(n, fwd)));
+    }
+    if (!front) { color = vec3<f32>(0.35, 0.45, 0.75) * (0.25 + 0.75 * max(dot(n, v), 0.0)); }
+    if ((mode & 2) != 0) {
+        let kx = dot(nx, px) / max(dot(px, px), 1e-20);
+        let ky = dot(ny, py) / max(dot(py, py), 1e-20);
+        let k = clamp(0.5 * (kx + ky) * u.right.w, -1.0, 1.0);
+        color = color * (1.0 + 0.45 * k);
+    }
+    return vec4<f32>(color, 1.0);
 }
 
 struct LineOut { @builtin(position) clip: vec4<f32>, @location(0) color: vec4<f32> };
@@ -172,6 +284,12 @@ pub struct Scene<'a> {
     pub wireframe: bool,
     /// Grid, axes and other lines (pairs of vertices).
     pub lines: &'a [LineVertex],
+    /// The material, flat or smooth, the curvature tint.
+    pub shading: Shading,
+    /// The view's right and up vectors (the matcaps' frame).
+    pub right_up: (DVec3, DVec3),
+    /// The curvature tint's length: a curvature of 1/scale tints fully.
+    pub scale: f64,
 }
 
 fn pipeline(
@@ -452,10 +570,18 @@ impl Gpu {
         }
         let Some(target) = &self.target else { return egui::TextureId::default() };
         let vp = scene.view_proj.as_mat4();
+        let (right, up) = scene.right_up;
         let uniforms = Uniforms {
             view_proj: vp.to_cols_array_2d(),
             eye: [scene.eye.x as f32, scene.eye.y as f32, scene.eye.z as f32, 1.0],
-            flags: [f32::from(u8::from(scene.ortho)), WIRE_DEPTH_OFFSET, 0.0, 0.0],
+            flags: [
+                f32::from(u8::from(scene.ortho)),
+                WIRE_DEPTH_OFFSET,
+                scene.shading.material as u8 as f32,
+                f32::from(u8::from(scene.shading.flat) + 2 * u8::from(scene.shading.cavity)),
+            ],
+            right: [right.x as f32, right.y as f32, right.z as f32, scene.scale as f32],
+            up: [up.x as f32, up.y as f32, up.z as f32, 0.0],
         };
         rs.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&uniforms));
         let lines = (!scene.lines.is_empty()).then(|| {

@@ -44,6 +44,8 @@ struct Published {
     /// The viewport's rectangle in CSS pixels: x, y, width, height.
     viewport: [f32; 4],
     renderer: String,
+    /// Whether the page offers to restore the work of a tab closed unsaved.
+    offers_restore: bool,
 }
 
 thread_local! {
@@ -65,8 +67,9 @@ pub fn start() {
             status(&document, "this page has no canvas #spacewarp-canvas");
             return;
         };
-        let options =
-            Options { open: None, recovery: None, settings: None, level: level_from_address(), orbit_frames: None };
+        // The recovery file is kept in the page's storage (crate::store).
+        let recovery = Some(std::path::PathBuf::from("recovery.toml"));
+        let options = Options { open: None, recovery, settings: None, level: level_from_address(), orbit_frames: None };
         let started = eframe::WebRunner::new()
             .start(canvas, eframe::WebOptions::default(), Box::new(|cc| Ok(Box::new(App::new(cc, options)))))
             .await;
@@ -245,6 +248,7 @@ pub(crate) fn publish(app: &App, frame_ms: f64) {
         s.error = app.status.error.clone().unwrap_or_default();
         s.message.clone_from(&app.status.message);
         s.unsaved = app.doc.session.unsaved();
+        s.offers_restore = app.offers_restore();
         // A new session starts its revisions again: the generation tells them apart.
         let revision = Some((app.doc.generation, app.doc.session.revision()));
         if !dragging && s.revision != revision {
@@ -280,6 +284,7 @@ pub fn sw_state() -> String {
             "drag_frames_ms": s.drag_frames,
             "viewport": s.viewport,
             "renderer": s.renderer,
+            "offers_restore": s.offers_restore,
         })
         .to_string()
     })

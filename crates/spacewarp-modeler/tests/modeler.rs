@@ -6,6 +6,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::DVec3;
 use spacewarp::recipe::Recipe;
+use spacewarp::Deformation;
 use spacewarp_mesh::adaptive::AdaptiveParams;
 use spacewarp_mesh::{measure, run, Mesh};
 use spacewarp_modeler::{App, Options};
@@ -183,7 +184,9 @@ fn a_saved_session_replays_identically_through_the_command_line() {
     let mut h = harness(sphere_options(3, dir.path()));
     h.run();
     let rect = viewport_rect(&h);
-    for (i, tool) in ["Grab (G)", "Rotate (R)", "Scale (S)", "Pull (P)"].into_iter().enumerate() {
+    for (i, tool) in
+        ["Grab (G)", "Rotate (R)", "Scale (S)", "Pull (P)", "Inflate (I)", "Twister (T)"].into_iter().enumerate()
+    {
         h.get_by_label(tool).click();
         h.run();
         let off = Vec2::new(25.0 * i as f32 - 40.0, 15.0 - 10.0 * i as f32);
@@ -193,7 +196,7 @@ fn a_saved_session_replays_identically_through_the_command_line() {
     h.get_by_label("Grab (G)").click();
     h.run();
     drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::CTRL);
-    assert_eq!(h.state().doc.session.entries().len(), 5);
+    assert_eq!(h.state().doc.session.entries().len(), 7);
     // Save through the menu and the in-app file browser.
     h.get_by_label("File").click();
     h.run();
@@ -240,9 +243,23 @@ fn a_bad_file_shows_its_error_and_keeps_the_mesh() {
     h.run();
     let error = h.state().status.error.clone().expect("an error is shown");
     assert!(error.contains("bad.obj") && error.contains('3'), "names the file and the line: {error}");
-    assert!(h.query_by_label_contains("bad.obj").is_some(), "the error is in the window");
+    assert!(h.query_all_by_label_contains("bad.obj").next().is_some(), "the error is in the window");
     assert!(same(h.state().doc.session.mesh(), &before), "the current mesh is kept");
     assert_eq!(h.state().doc.session.entries().len(), 1, "and its gesture");
+    // The error is a toast over the viewport: the viewport keeps its size, the
+    // whole text goes to the log, and Dismiss takes the toast away.
+    h.run();
+    assert_eq!(viewport_rect(&h), rect, "the error did not resize the viewport");
+    assert!(h.state().status.log.iter().any(|l| l.contains("bad.obj")), "logged: {:?}", h.state().status.log);
+    h.get_by_label("Dismiss").click();
+    h.run();
+    assert!(h.state().status.error.is_none());
+    assert_eq!(viewport_rect(&h), rect);
+    h.get_by_label_contains("Messages (").click();
+    h.run();
+    assert!(h.state().status.log_open);
+    // Dismissed, the error is nowhere but in the Messages window.
+    assert!(h.query_all_by_label_contains("bad.obj").next().is_some(), "the Messages window shows the error");
 }
 
 #[test]
@@ -316,6 +333,136 @@ fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
     assert_eq!(h.state().doc.session.entries().len(), k);
     let expected = cli_replay(&recovery);
     assert_eq!(h.state().doc.session.mesh().positions(), expected.positions());
+    // The work is in no file of the user's yet, and its gestures can be undone, one by one.
+    assert!(h.state().doc.session.unsaved());
+    assert_eq!(h.state().doc.session.history(), (k, 0));
+    h.get_by_label("Undo").click();
+    h.run();
+    let shorter = Recipe { deform: saved.deform[..k - 1].to_vec(), ..saved.clone() };
+    let path = dir.path().join("shorter.toml");
+    std::fs::write(&path, shorter.to_toml().unwrap()).unwrap();
+    assert_eq!(
+        h.state().doc.session.mesh().positions(),
+        cli_replay(&path).positions(),
+        "undo: the mesh of k − 1 gestures"
+    );
+}
+
+/// A click at `at` with `modifiers`.
+fn click(h: &mut Harness<'_, App>, at: Pos2, modifiers: Modifiers) {
+    h.event(Event::PointerMoved(at));
+    h.step();
+    for pressed in [true, false] {
+        h.event_modifiers(
+            Event::PointerButton { pos: at, button: PointerButton::Primary, pressed, modifiers },
+            modifiers,
+        );
+        h.step();
+    }
+    h.step();
+}
+
+/// The children of the session's last gesture.
+fn last_gesture(app: &App) -> Vec<spacewarp::recipe::Spec> {
+    match app.doc.session.entries().last() {
+        Some(spacewarp::recipe::Spec::Compose(c)) => c.children.clone(),
+        e => panic!("the last entry is no gesture: {e:?}"),
+    }
+}
+
+/// Inflation (eq. 4) preserves volume everywhere but at its centre, which
+/// lies inside the shape: the shape gains the frames' tools' volumes. With
+/// the mirror the surface stays symmetric up to its sampling, undo restores
+/// it bit for bit, and the command line replays it.
+#[test]
+fn an_inflation_adds_its_tools_volume_mirrors_undoes_and_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Inflate (I)").click();
+    h.run();
+    let rect = viewport_rect(&h);
+    let v0 = measure::volume(h.state().doc.session.mesh());
+    drag(&mut h, rect.center(), Vec2::new(0.0, -50.0), 6, Modifiers::NONE);
+    let children = last_gesture(h.state());
+    assert!(children.len() >= 5, "one inflation a frame: {}", children.len());
+    let gained: f64 = children
+        .iter()
+        .map(|s| match s {
+            spacewarp::recipe::Spec::Inflate(i) => {
+                assert!(!i.inverse);
+                match i.tool {
+                    spacewarp::point::Tool::Sphere { radius } => {
+                        4.0 / 3.0 * std::f64::consts::PI * spacewarp::math::real::powi(radius, 3)
+                    }
+                    t => panic!("{t:?}"),
+                }
+            }
+            s => panic!("{s:?}"),
+        })
+        .sum();
+    let one = h.state().doc.session.mesh().clone();
+    let dv = measure::volume(&one) - v0;
+    assert!(gained > 0.01 && (dv - gained).abs() <= 0.03 * gained, "volume gained {dv}, tools' volumes {gained}");
+    // Deflating (a drag down) takes volume off.
+    drag(&mut h, rect.center() + Vec2::new(60.0, 20.0), Vec2::new(0.0, 30.0), 4, Modifiers::NONE);
+    assert!(measure::volume(h.state().doc.session.mesh()) < measure::volume(&one));
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), &one), "undo restores the inflated mesh");
+    h.get_by_label("Mirror X").click();
+    h.run();
+    drag(&mut h, rect.center() + Vec2::new(50.0, -20.0), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
+    assert_eq!(last_gesture(h.state()).len() % 2, 0, "each frame inflates the tool and its image");
+    let path = dir.path().join("inflate.toml");
+    h.state_mut().save_session(&path);
+    let shown = h.state().doc.session.mesh().clone();
+    let replayed = cli_replay(&path);
+    assert_eq!(replayed.positions(), shown.positions());
+    assert_eq!(replayed.faces(), shown.faces());
+    assert_eq!(measure::self_intersections(&shown), 0);
+}
+
+/// The Twister: a Shift-click pins an anchor, a drag turns the frame at the
+/// tool; every entry mixes the tool's and the anchor's twists by the
+/// two-point constraint, so the anchor stays exactly where it is.
+#[test]
+fn the_twister_keeps_its_shift_clicked_anchor_still_and_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Twister (T)").click();
+    h.run();
+    h.state_mut().settings.brush.radius = 0.3;
+    h.state_mut().settings.screen_radius = None;
+    let rect = viewport_rect(&h);
+    click(&mut h, rect.center() + Vec2::new(70.0, 0.0), Modifiers::SHIFT);
+    let anchor = h.state().settings.brush.anchor.expect("Shift-click pinned the anchor");
+    let before = h.state().doc.session.mesh().clone();
+    drag(&mut h, rect.center() - Vec2::new(20.0, 0.0), Vec2::new(60.0, 10.0), 6, Modifiers::NONE);
+    let children = last_gesture(h.state());
+    assert!(!children.is_empty());
+    let mut p = anchor;
+    for s in &children {
+        let spacewarp::recipe::Spec::Twister(t) = s else { panic!("{s:?}") };
+        assert!(t.constrained && t.twists.len() == 2, "the tool's twist and the anchor's, constrained");
+        p = s.build().unwrap().apply(p);
+    }
+    assert!((p - anchor).length() < 1e-12, "the anchor went from {anchor} to {p}");
+    let after = h.state().doc.session.mesh().clone();
+    assert!(!same(&before, &after), "the drag turned the surface");
+    // Shift-click on the anchor unpins it.
+    click(&mut h, rect.center() + Vec2::new(70.0, 0.0), Modifiers::SHIFT);
+    assert_eq!(h.state().settings.brush.anchor, None);
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), &before));
+    h.get_by_label("Redo").click();
+    h.run();
+    let path = dir.path().join("twister.toml");
+    h.state_mut().save_session(&path);
+    assert_eq!(cli_replay(&path).positions(), after.positions());
+    assert_eq!(measure::self_intersections(&after), 0);
 }
 
 /// The session of the README: 50 gestures made by scripted drags through the
@@ -810,4 +957,54 @@ fn settings_set_in_one_run_are_found_in_the_next_and_a_bad_file_is_named() {
     let mut defaults = spacewarp_modeler::app::Settings::default();
     defaults.brush.radius = fourth.settings.brush.radius;
     assert_eq!(fourth.settings, defaults);
+}
+
+/// A gesture may have its own L_max: its entry records it, the adaptive
+/// surface refines to it (a finer gesture makes more vertices than the same
+/// one at the table's), the command line replays it bit for bit, and an
+/// L_max out of range is refused naming the field.
+#[test]
+fn a_gesture_with_its_own_detail_refines_to_it_and_replays() {
+    use spacewarp::recipe::Spec;
+    use spacewarp_modeler::gesture::{Brush, FrameMotion};
+    let run = |finer: bool| {
+        let mut s = spacewarp_modeler::Session::sphere(3, true).unwrap();
+        let table = s.adaptive().unwrap().edge_max;
+        let brush = Brush { radius: 0.3, ..Brush::default() };
+        for (g, at) in [DVec3::Z, -DVec3::Z].into_iter().enumerate() {
+            if g == 1 && finer {
+                s.set_gesture_edge_max(Some(table / 3.0));
+            }
+            s.begin(&brush, at).unwrap();
+            for _ in 0..6 {
+                s.drag(&brush, FrameMotion::Translate(at * 0.05 + DVec3::X * 0.02)).unwrap();
+            }
+            s.end();
+        }
+        (s, table)
+    };
+    let (coarse, _) = run(false);
+    let (mut fine, table) = run(true);
+    let edge_max = |s: &spacewarp_modeler::Session, i: usize| match &s.entries()[i] {
+        Spec::Compose(c) => c.edge_max,
+        e => panic!("{e:?}"),
+    };
+    assert_eq!((edge_max(&fine, 0), edge_max(&fine, 1)), (None, Some(table / 3.0)));
+    assert_eq!(edge_max(&coarse, 1), None);
+    assert!(
+        fine.mesh().vertex_count() > coarse.mesh().vertex_count() + 50,
+        "the finer gesture refined further: {} vs {} vertices",
+        fine.mesh().vertex_count(),
+        coarse.mesh().vertex_count()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("detail.toml");
+    fine.save(&path).unwrap();
+    let replayed = cli_replay(&path);
+    assert_eq!(replayed.positions(), fine.mesh().positions());
+    assert_eq!(replayed.faces(), fine.mesh().faces());
+    let text =
+        std::fs::read_to_string(&path).unwrap().replace(&format!("edge_max = {}", table / 3.0), "edge_max = -1.0");
+    let e = spacewarp_modeler::Session::open_session_text(&text, "detail.toml", dir.path()).unwrap_err().to_string();
+    assert!(e.contains("deform[1]") && e.contains("edge_max"), "{e}");
 }

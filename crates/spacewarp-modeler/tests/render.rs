@@ -182,6 +182,65 @@ fn screenshot() {
     img.save(std::env::var_os("SPACEWARP_SCREENSHOT").expect("SPACEWARP_SCREENSHOT names the PNG")).unwrap();
 }
 
+/// The README's picture of the catalogue's tools and a matcap: an
+/// inflation, a Twister turn with its anchor pinned, in wax with the
+/// curvature tint. `SPACEWARP_SCREENSHOT=docs/modeler_tools.png cargo test
+/// -p spacewarp-modeler --features gpu-tests --test render -- --ignored screenshot_of_the_tools`.
+#[test]
+#[ignore = "writes the README's screenshot; run by hand"]
+fn screenshot_of_the_tools() {
+    use eframe::egui::{Event, Modifiers, PointerButton, Pos2};
+    let dir = tempfile::tempdir().unwrap();
+    let options = Options {
+        open: None,
+        recovery: Some(dir.path().join("recovery.toml")),
+        settings: None,
+        level: 5,
+        orbit_frames: None,
+    };
+    let mut h =
+        Harness::builder().with_size(Vec2::new(1280.0, 760.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    h.run();
+    let button = |h: &mut Harness<'static, App>, at: Pos2, pressed: bool, m: Modifiers| {
+        h.event_modifiers(Event::PointerButton { pos: at, button: PointerButton::Primary, pressed, modifiers: m }, m);
+        h.step();
+    };
+    let drag = |h: &mut Harness<'static, App>, from: Pos2, by: Vec2| {
+        h.event(Event::PointerMoved(from));
+        h.step();
+        button(h, from, true, Modifiers::NONE);
+        for i in 1..=10 {
+            h.event(Event::PointerMoved(from + by * (i as f32 / 10.0)));
+            h.step();
+        }
+        button(h, from + by, false, Modifiers::NONE);
+        h.step();
+    };
+    let rect = h.get_by_label("Viewport").rect();
+    h.state_mut().settings.brush.radius = 0.3;
+    h.get_by_label("Inflate (I)").click();
+    h.run();
+    drag(&mut h, rect.center() + Vec2::new(-90.0, -40.0), Vec2::new(0.0, -90.0));
+    drag(&mut h, rect.center() + Vec2::new(80.0, 40.0), Vec2::new(0.0, -110.0));
+    h.get_by_label("Twister (T)").click();
+    h.run();
+    let anchor = rect.center() + Vec2::new(110.0, -120.0);
+    h.event(Event::PointerMoved(anchor));
+    h.step();
+    button(&mut h, anchor, true, Modifiers::SHIFT);
+    button(&mut h, anchor, false, Modifiers::SHIFT);
+    drag(&mut h, rect.center() + Vec2::new(80.0, 40.0), Vec2::new(40.0, -80.0));
+    h.state_mut().settings.shading = spacewarp_modeler::viewport::Shading {
+        material: spacewarp_modeler::viewport::Material::Wax,
+        cavity: true,
+        flat: false,
+    };
+    h.hover_at(rect.center() + Vec2::new(-150.0, 150.0));
+    h.run();
+    let img = h.render().unwrap();
+    img.save(std::env::var_os("SPACEWARP_SCREENSHOT").expect("SPACEWARP_SCREENSHOT names the PNG")).unwrap();
+}
+
 #[test]
 fn snapshot_of_the_modeler_window() {
     let dir = tempfile::tempdir().unwrap();
@@ -190,4 +249,41 @@ fn snapshot_of_the_modeler_window() {
     // The status bar shows the last frame's time, which varies: masked.
     h.mask(egui::Rect::from_min_max(egui::pos2(0.0, 570.0), egui::pos2(900.0, 600.0)));
     h.snapshot("modeler_sphere");
+}
+
+/// The matcaps, flat shading and the curvature tint: each changes the
+/// picture; the normals' matcap shows the sphere's normal towards the eye
+/// at its centre as (½, ½, 1), before the sRGB encoding; the tint lightens a convex shape.
+#[test]
+fn the_materials_flat_shading_and_the_curvature_tint_draw_what_they_say() {
+    use spacewarp_modeler::viewport::{Material, Shading};
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    h.run();
+    let rect = h.get_by_label("Viewport").rect();
+    let shot = |h: &mut Harness<'static, App>, shading: Shading| {
+        h.state_mut().settings.shading = shading;
+        h.run();
+        let img = h.render().expect("a wgpu adapter renders the window");
+        let ppp = img.width() as f32 / 900.0;
+        (pixel(&img, rect.center().x, rect.center().y, ppp), img)
+    };
+    let (clay, clay_img) = shot(&mut h, Shading::default());
+    let mut seen = vec![clay_img.clone()];
+    for material in Material::ALL.into_iter().skip(1) {
+        let (center, img) = shot(&mut h, Shading { material, ..Shading::default() });
+        assert!(seen.iter().all(|s| s.as_raw() != img.as_raw()), "{material:?} draws a picture of its own");
+        seen.push(img);
+        if material == Material::Normals {
+            // The camera looks at the sphere's centre: there the normal points at the eye,
+            // (0, 0, 1), drawn (½, ½, 1): red and green alike, blue full.
+            let [r, g, b, _] = center;
+            assert!(r.abs_diff(g) <= 4 && b >= 250 && u32::from(b) >= u32::from(r) + 40, "{center:?}");
+        }
+    }
+    let (_, flat) = shot(&mut h, Shading { flat: true, ..Shading::default() });
+    assert_ne!(flat.as_raw(), clay_img.as_raw(), "flat shading shows the facets");
+    let (tinted, _) = shot(&mut h, Shading { cavity: true, ..Shading::default() });
+    let lum = |p: [u8; 4]| u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
+    assert!(lum(tinted) > lum(clay) + 20, "a sphere is convex: the tint lightens it ({tinted:?} vs {clay:?})");
 }

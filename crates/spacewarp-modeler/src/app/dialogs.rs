@@ -33,7 +33,7 @@ impl Dialogs {
     pub(super) fn at_start(recovery: Option<&Path>) -> Self {
         let mut asking = Dialog::None;
         if let Some(path) = recovery {
-            if let Ok(text) = std::fs::read_to_string(path) {
+            if let Some(text) = crate::store::read(path) {
                 if let Ok(r) = Recipe::from_toml(&text) {
                     asking = Dialog::Restore { path: path.to_path_buf(), gestures: r.deform.len() };
                 }
@@ -44,22 +44,37 @@ impl Dialogs {
 }
 
 impl App {
+    /// Answers the question to restore unsaved work: restore it, or discard it.
+    pub fn answer_restore(&mut self, restore: bool) {
+        let Dialog::Restore { path, .. } = self.dialogs.asking.clone() else { return };
+        if restore {
+            self.restore(&path);
+        } else {
+            self.clear_recovery();
+            self.dialogs.asking = Dialog::None;
+        }
+    }
+
     pub(super) fn dialogs(&mut self, ctx: &egui::Context) {
         match self.dialogs.asking.clone() {
             Dialog::None => {}
             Dialog::Restore { path, gestures } => {
                 egui::Window::new("Restore unsaved work?").collapsible(false).resizable(false).show(ctx, |ui| {
+                    #[cfg(not(target_arch = "wasm32"))]
                     ui.label(format!(
                         "The last session ended without saving; its recovery file has {gestures} entries:\n{}",
                         path.display()
+                    ));
+                    #[cfg(target_arch = "wasm32")]
+                    ui.label(format!(
+                        "The last visit ended without saving; the page kept its session of {gestures} entries."
                     ));
                     ui.horizontal(|ui| {
                         if ui.button("Restore").clicked() {
                             self.restore(&path);
                         }
                         if ui.button("Discard").clicked() {
-                            self.clear_recovery();
-                            self.dialogs.asking = Dialog::None;
+                            self.answer_restore(false);
                         }
                     });
                 });

@@ -251,14 +251,17 @@ impl App {
     /// Removes the recovery file (the work is saved or knowingly dropped).
     pub fn clear_recovery(&mut self) {
         if let Some(path) = &self.doc.recovery {
-            let _ = std::fs::remove_file(path);
+            crate::store::remove(path);
         }
     }
 
     /// Restores the session from the recovery file.
     pub fn restore(&mut self, path: &Path) {
-        match Session::open_session(path) {
-            Ok(s) => {
+        let text = crate::store::read(path).unwrap_or_default();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        match Session::open_session_text(&text, &path.display().to_string(), dir) {
+            Ok(mut s) => {
+                s.mark_unsaved();
                 self.replace(s, None);
                 self.status.message = "restored the unsaved session".into();
             }

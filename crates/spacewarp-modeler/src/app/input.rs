@@ -59,6 +59,8 @@ impl App {
                 (Key::R, ToolKind::Rotate),
                 (Key::S, ToolKind::Scale),
                 (Key::P, ToolKind::Pull),
+                (Key::I, ToolKind::Inflate),
+                (Key::T, ToolKind::Twister),
             ] {
                 if i.key_pressed(key) {
                     self.settings.brush.kind = kind;
@@ -189,8 +191,9 @@ impl App {
                 if let (Some(px), Some(h)) = (self.settings.screen_radius, hit) {
                     self.settings.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
                 }
-                match hit {
-                    Some(h) if !modifiers.alt => match self.doc.session.begin(&self.settings.brush, h.point) {
+                let center = hit.map(|h| self.settings.brush.start_center(h.point, h.normal));
+                match (hit, center) {
+                    (Some(h), Some(c)) if !modifiers.alt => match self.doc.session.begin(&self.settings.brush, c) {
                         Ok(()) => Drag::Tool { last: press, normal: h.normal },
                         Err(e) => {
                             self.status.error = Some(e.to_string());
@@ -223,6 +226,17 @@ impl App {
                 Drag::None => {}
             }
         }
+        // With the Twister, a Shift-click pins its anchor on the surface (or, on the anchor, unpins it).
+        if response.clicked() && modifiers.shift && self.settings.brush.kind == ToolKind::Twister {
+            if let Some(p) = pointer.interact_pos() {
+                let hit = pick(self.doc.session.mesh(), &self.camera.ray(local(p), vsize));
+                self.settings.brush.anchor = match (hit, self.settings.brush.anchor) {
+                    (Some(h), Some(a)) if (h.point - a).length() <= self.settings.brush.radius * 0.5 => None,
+                    (Some(h), _) => Some(h.point),
+                    (None, a) => a,
+                };
+            }
+        }
         if response.drag_stopped() {
             if let Drag::Tool { .. } = self.input.drag {
                 self.doc.session.end();
@@ -251,6 +265,23 @@ impl App {
             ToolKind::Scale => {
                 let k = exp(-dy * 0.004);
                 FrameMotion::Scale(if modifiers.ctrl { 1.0 / k } else { k })
+            }
+            // A drag of one tool radius up the screen adds the tool's volume; down (or with Ctrl) takes it.
+            ToolKind::Inflate => {
+                let v = -dy * s / self.settings.brush.radius;
+                FrameMotion::Inflate(if modifiers.ctrl { -v.abs() } else { v })
+            }
+            ToolKind::Twister => {
+                if modifiers.ctrl {
+                    FrameMotion::Translate((right * dx - up * dy) * s)
+                } else {
+                    // Across the screen the frame turns about the surface's normal, up and down it tilts about the screen's horizontal.
+                    let w = normal * -dx + right * dy;
+                    match w.try_normalize() {
+                        Some(axis) => FrameMotion::Rotate { axis, angle_deg: 0.5 * w.length() },
+                        None => FrameMotion::Rotate { axis: normal, angle_deg: 0.0 },
+                    }
+                }
             }
         }
     }
@@ -291,6 +322,8 @@ impl App {
             let (verb, arg) = command.split_once(':').unwrap_or((command.as_str(), ""));
             match verb {
                 "save" => self.ask_save(false),
+                "restore" => self.answer_restore(true),
+                "discard" => self.answer_restore(false),
                 "undo" => self.undo(),
                 "redo" => self.redo(),
                 "frame" => self.frame_all(),
@@ -312,7 +345,7 @@ impl App {
                 },
                 _ => {
                     self.status.error =
-                        Some(format!("unknown command {verb:?} (save, undo, redo, frame, adaptive:on|off, new[:LEVEL], recipe:TEXT, export:EXT)"));
+                        Some(format!("unknown command {verb:?} (save, undo, redo, frame, restore, discard, adaptive:on|off, new[:LEVEL], recipe:TEXT, export:EXT)"));
                 }
             }
         }

@@ -76,10 +76,36 @@ fn user_file(own: &str, xdg: &str, home_dir: &str, name: &str) -> Option<PathBuf
 /// What the status bar tells.
 #[derive(Clone, Debug, Default)]
 pub struct Status {
-    /// The last error, shown until the next action.
+    /// The last error: one line of it in the status bar and the whole in a
+    /// toast over the viewport, until dismissed or the next error.
     pub error: Option<String>,
     /// The last message.
     pub message: String,
+    /// Every error and message so far, oldest first (the Messages window).
+    pub log: Vec<String>,
+    /// Whether the Messages window is open.
+    pub log_open: bool,
+    /// The error and message last put in the log.
+    logged: (Option<String>, String),
+}
+
+/// The log keeps this many lines (the oldest go first).
+const LOG_LINES: usize = 500;
+
+impl Status {
+    /// Puts a new error or message in the log.
+    fn note(&mut self) {
+        if self.error.is_some() && self.error != self.logged.0 {
+            self.log.push(format!("error: {}", self.error.as_deref().unwrap_or_default()));
+        }
+        if !self.message.is_empty() && self.message != self.logged.1 {
+            self.log.push(self.message.clone());
+        }
+        self.logged = (self.error.clone(), self.message.clone());
+        if self.log.len() > LOG_LINES {
+            self.log.drain(..self.log.len() - LOG_LINES);
+        }
+    }
 }
 
 /// The modeler.
@@ -211,6 +237,7 @@ impl eframe::App for App {
         #[cfg(target_arch = "wasm32")]
         self.web_inbox();
         self.keys(ctx);
+        self.status.note();
         egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         egui::Panel::left("tools").resizable(false).default_size(230.0).show(ui, |ui| {
@@ -221,6 +248,9 @@ impl eframe::App for App {
         }
         egui::CentralPanel::no_frame().show(ui, |ui| self.viewport(ui, frame));
         self.dialogs(ctx);
+        self.status.note();
+        self.toast(ctx);
+        self.messages_window(ctx);
         if self.doc.session.dragging() || self.input.f_key.is_some() {
             ctx.request_repaint();
         }

@@ -97,13 +97,19 @@ impl App {
     pub(super) fn tool_panel(&mut self, ui: &mut egui::Ui) {
         ui.heading("Tool");
         for kind in ToolKind::ALL {
-            let label = match kind {
-                ToolKind::Grab => "Grab (G)",
-                ToolKind::Rotate => "Rotate (R)",
-                ToolKind::Scale => "Scale (S)",
-                ToolKind::Pull => "Pull (P)",
-            };
-            ui.selectable_value(&mut self.settings.brush.kind, kind, label);
+            ui.selectable_value(&mut self.settings.brush.kind, kind, kind.label());
+        }
+        if self.settings.brush.kind == ToolKind::Twister {
+            match self.settings.brush.anchor {
+                Some(_) => {
+                    if ui.button("Unpin the anchor").clicked() {
+                        self.settings.brush.anchor = None;
+                    }
+                }
+                None => {
+                    ui.label("Shift-click pins an anchor that stays still");
+                }
+            }
         }
         ui.separator();
         ui.horizontal(|ui| {
@@ -132,11 +138,32 @@ impl App {
                 .logarithmic(true)
                 .text("Strength λ (Shift-F)"),
         );
+        egui::ComboBox::from_label("Falloff")
+            .selected_text(self.settings.brush.falloff.name())
+            .show_ui(ui, |ui| {
+                for p in spacewarp::tool::Profile::ALL {
+                    ui.selectable_value(&mut self.settings.brush.falloff, p, p.name());
+                }
+            })
+            .response
+            .on_hover_text("how grab, rotate and scale fall off across λ beyond the tool: smooth (eq. 46), cos² (eq. 12), (1 − x²)² or (1 − x²)⁴ (eq. 7–9)");
         ui.horizontal(|ui| {
             ui.label("Mirror");
             ui.checkbox(&mut self.settings.brush.mirror[0], "Mirror X");
             ui.checkbox(&mut self.settings.brush.mirror[1], "Mirror Y");
             ui.checkbox(&mut self.settings.brush.mirror[2], "Mirror Z");
+        });
+        ui.separator();
+        ui.heading("Shading");
+        let shading = &mut self.settings.shading;
+        egui::ComboBox::from_label("Material").selected_text(shading.material.name()).show_ui(ui, |ui| {
+            for m in crate::viewport::Material::ALL {
+                ui.selectable_value(&mut shading.material, m, m.name());
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut shading.flat, "Flat");
+            ui.checkbox(&mut shading.cavity, "Cavity").on_hover_text("darker in the hollows, lighter on the ridges");
         });
         ui.separator();
         ui.heading("Surface");
@@ -155,6 +182,20 @@ impl App {
         })
         .response
         .on_disabled_hover_text("Fixed once modeling starts: a session is one recipe with one [adaptive] table.");
+        // While modeling, each gesture may have its own L_max (its entry's `edge_max`).
+        if let (true, Some(table)) = (modeling, self.doc.session.adaptive().map(|a| a.edge_max)) {
+            let mut e = self.doc.session.gesture_edge_max().unwrap_or(table);
+            let slider = egui::Slider::new(&mut e, table / 4.0..=table * 4.0).logarithmic(true);
+            if ui
+                .add(slider.text("Gesture L_max"))
+                .on_hover_text(
+                    "the adaptive surface's longest edge in the next gestures; the session records it per gesture",
+                )
+                .changed()
+            {
+                self.doc.session.set_gesture_edge_max((e != table).then_some(e));
+            }
+        }
         ui.separator();
         ui.heading("New");
         ui.add(egui::Slider::new(&mut self.settings.level, 1..=7).text("Icosphere level"));
@@ -214,14 +255,75 @@ impl App {
             if self.doc.session.unsaved() {
                 ui.label("unsaved");
             }
-            if let Some(e) = &self.status.error {
-                ui.colored_label(Color32::from_rgb(240, 110, 100), format!("error: {e}"));
-            } else if !self.status.message.is_empty() {
-                ui.label(&self.status.message);
+            if ui.small_button(format!("Messages ({})", self.status.log.len())).clicked() {
+                self.status.log_open = !self.status.log_open;
+            }
+            // One line, cut to the bar's width: the bar never grows (the whole text is in the toast and the log).
+            let line = match &self.status.error {
+                Some(e) => Some((format!("error: {}", e.lines().next().unwrap_or_default()), ERROR)),
+                None => {
+                    (!self.status.message.is_empty()).then(|| (self.status.message.clone(), ui.visuals().text_color()))
+                }
+            };
+            if let Some((text, color)) = line {
+                ui.add(egui::Label::new(egui::RichText::new(text).color(color)).truncate());
             }
         });
     }
+
+    /// The last error over the viewport's top right corner, whole, until
+    /// dismissed: an overlay, so the viewport keeps its size.
+    pub(super) fn toast(&mut self, ctx: &egui::Context) {
+        let Some(e) = self.status.error.clone() else { return };
+        let corner = self.view.rect.right_top() + egui::vec2(-12.0, 12.0);
+        egui::Area::new(egui::Id::unique("error toast"))
+            .order(egui::Order::Foreground)
+            .pivot(egui::Align2::RIGHT_TOP)
+            .fixed_pos(corner)
+            .show(ctx, |ui| {
+                egui::Frame::popup(ui.style()).show(ui, |ui| {
+                    ui.set_max_width(420.0);
+                    ui.horizontal(|ui| {
+                        ui.colored_label(ERROR, "error");
+                        if ui.small_button("Dismiss").clicked() {
+                            self.status.error = None;
+                        }
+                        if ui.small_button("Log").clicked() {
+                            self.status.log_open = true;
+                        }
+                    });
+                    egui::ScrollArea::vertical().max_height(160.0).show(ui, |ui| {
+                        ui.add(egui::Label::new(egui::RichText::new(e).color(ERROR)).wrap());
+                    });
+                });
+            });
+    }
+
+    /// The Messages window: every error and message of the run, whole.
+    pub(super) fn messages_window(&mut self, ctx: &egui::Context) {
+        let mut open = self.status.log_open;
+        egui::Window::new("Messages").open(&mut open).default_size([520.0, 300.0]).show(ctx, |ui| {
+            ui.horizontal(|ui| {
+                if ui.button("Clear").clicked() {
+                    self.status.log.clear();
+                }
+                if ui.button("Copy").clicked() {
+                    ui.ctx().copy_text(self.status.log.join("\n"));
+                }
+            });
+            egui::ScrollArea::vertical().stick_to_bottom(true).show(ui, |ui| {
+                for line in &self.status.log {
+                    let text = egui::RichText::new(line).monospace();
+                    ui.add(egui::Label::new(if line.starts_with("error:") { text.color(ERROR) } else { text }).wrap());
+                }
+            });
+        });
+        self.status.log_open = open && self.status.log_open;
+    }
 }
+
+/// The colour of errors.
+const ERROR: Color32 = Color32::from_rgb(240, 110, 100);
 
 /// The recipe panel's first text: a twist, to show what a recipe looks like.
 pub const EXAMPLE_RECIPE: &str = r#"# Any recipe: edit it, then Apply recipe.

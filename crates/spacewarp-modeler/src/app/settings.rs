@@ -34,6 +34,8 @@ pub struct Settings {
     pub level: u32,
     /// Show the recipe panel.
     pub recipe_panel: bool,
+    /// The surface's material and shading.
+    pub shading: crate::viewport::Shading,
 }
 
 impl Default for Settings {
@@ -47,6 +49,7 @@ impl Default for Settings {
             detail: 1.0,
             level: 5,
             recipe_panel: false,
+            shading: crate::viewport::Shading::default(),
         }
     }
 }

@@ -52,6 +52,10 @@ impl App {
                     ortho: self.camera.ortho,
                     wireframe: self.settings.wireframe,
                     lines: &lines,
+                    shading: self.settings.shading,
+                    right_up: self.camera.right_up(),
+                    // A sphere of the view's size tints by a tenth; a crease ten times as curved, fully.
+                    scale: half / 12.0,
                 };
                 let id = gpu.render(rs, px, &scene);
                 painter.image(id, rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
@@ -95,6 +99,16 @@ impl App {
                         r * (1.0 + self.settings.brush.strength as f32),
                         Stroke::new(1.0, color.gamma_multiply(0.4)),
                     );
+                }
+            }
+        }
+        // The Twister's anchor and its images: a pin that its gestures keep still.
+        if let (crate::gesture::ToolKind::Twister, Some(a)) = (self.settings.brush.kind, self.settings.brush.anchor) {
+            let color = Color32::from_rgb(120, 230, 160);
+            for (i, img) in self.settings.brush.images(a).into_iter().enumerate() {
+                if let Some(q) = to_screen(img) {
+                    painter.circle_filled(q, if i == 0 { 5.0 } else { 3.5 }, color);
+                    painter.line_segment([q, q + Vec2::new(0.0, -14.0)], Stroke::new(2.0, color));
                 }
             }
         }
