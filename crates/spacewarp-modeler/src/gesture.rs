@@ -17,7 +17,18 @@
 //!   ball. Shift-click pins an anchor; the twists of the tool, of the anchor
 //!   and of their mirror images are then mixed by the two-point constraint,
 //!   so the tool's centre reaches its target and the anchor stays exactly
-//!   where it is.
+//!   where it is;
+//! - *pins*: scodef's point constraints (§2.5.2, eq. 39–42). A click pins a
+//!   point of space (its radius of influence the tool's radius then), a
+//!   click on a pin removes it, a drag moves a pin (one that starts away from
+//!   the pins pins a point there first): every frame is one scodef entry in
+//!   which the moved pin goes exactly by the frame's motion and every other
+//!   pin, and every mirror image, exactly where it is;
+//! - *wires*: Singh and Fiume's wires (§2.5.5). Shift-drag draws a wire on
+//!   the surface; a drag near it pulls the wire's points (fully within the
+//!   tool's radius, fading with eq. 46's μ over λ beyond) and the surface
+//!   follows the wire: every frame is one `wires` entry from the wire as it
+//!   was (its reference curve) to the wire moved.
 //!
 //! Mirror planes X, Y and Z (through the origin) multiply the tool: the
 //! images of the tool and of its motion move together as simultaneous
@@ -26,11 +37,12 @@
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use spacewarp::blend::Blending;
+use spacewarp::math::falloff::mu;
 use spacewarp::math::real::cbrt;
 use spacewarp::point::Tool;
 use spacewarp::recipe::{
-    Factor, InflateSpec, MotionSpec, RotateMotion, ScaleMotion, Spec, SweeperSpec, SweepersSpec, SwirlingSweeperSpec,
-    ToolMotionSpec, ToolSpec, TwistSpecOfTwister, TwisterSpec,
+    Factor, InflateSpec, MotionSpec, RotateMotion, ScaleMotion, ScodefSpec, Spec, SweeperSpec, SweepersSpec,
+    SwirlingSweeperSpec, ToolMotionSpec, ToolSpec, TwistSpecOfTwister, TwisterSpec, WireSpec, WiresSpec,
 };
 use spacewarp::tool::Profile;
 
@@ -51,12 +63,24 @@ pub enum ToolKind {
     /// The Twister: drag to turn the frame at the tool, Ctrl-drag to slide it;
     /// Shift-click pins (or unpins) an anchor that stays still.
     Twister,
+    /// scodef's pins: click to pin, click a pin to remove it, drag a pin to move it.
+    Pins,
+    /// Wires: Shift-drag draws a wire on the surface, a drag pulls it.
+    Wires,
 }
 
 impl ToolKind {
     /// Every tool, in the toolbar's order.
-    pub const ALL: [ToolKind; 6] =
-        [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull, ToolKind::Inflate, ToolKind::Twister];
+    pub const ALL: [ToolKind; 8] = [
+        ToolKind::Grab,
+        ToolKind::Rotate,
+        ToolKind::Scale,
+        ToolKind::Pull,
+        ToolKind::Inflate,
+        ToolKind::Twister,
+        ToolKind::Pins,
+        ToolKind::Wires,
+    ];
 
     /// The sweeper tools (the scripted sessions' gestures use these).
     pub const SWEEPERS: [ToolKind; 4] = [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull];
@@ -71,6 +95,8 @@ impl ToolKind {
             ToolKind::Pull => "pull",
             ToolKind::Inflate => "inflate",
             ToolKind::Twister => "twister",
+            ToolKind::Pins => "pins",
+            ToolKind::Wires => "wires",
         }
     }
 
@@ -84,6 +110,8 @@ impl ToolKind {
             ToolKind::Pull => "Pull (P)",
             ToolKind::Inflate => "Inflate (I)",
             ToolKind::Twister => "Twister (T)",
+            ToolKind::Pins => "Pins (C)",
+            ToolKind::Wires => "Wires (V)",
         }
     }
 }
@@ -112,6 +140,145 @@ pub struct Brush {
     /// with the settings).
     #[serde(skip)]
     pub anchor: Option<DVec3>,
+    /// The pins tool's pins (not saved with the settings).
+    #[serde(skip)]
+    pub pins: Pins,
+    /// The wires tool's wire (not saved with the settings).
+    #[serde(skip)]
+    pub wire: WireCurve,
+}
+
+/// The most points a drawn wire has.
+pub const MAX_WIRE_POINTS: usize = 48;
+
+/// The wires tool's wire: points on the surface as drawn, then as pulled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WireCurve {
+    points: [DVec3; MAX_WIRE_POINTS],
+    len: usize,
+}
+
+impl Default for WireCurve {
+    fn default() -> Self {
+        Self { points: [DVec3::ZERO; MAX_WIRE_POINTS], len: 0 }
+    }
+}
+
+impl WireCurve {
+    /// The points, first to last.
+    #[must_use]
+    pub fn points(&self) -> &[DVec3] {
+        &self.points[..self.len]
+    }
+
+    /// Removes every point.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Adds `p` at the end when it is at least `spacing` from the last
+    /// point; false when the wire is full.
+    pub fn extend(&mut self, p: DVec3, spacing: f64) -> bool {
+        if self.len == MAX_WIRE_POINTS {
+            return false;
+        }
+        if self.len == 0 || (p - self.points[self.len - 1]).length() >= spacing {
+            self.points[self.len] = p;
+            self.len += 1;
+        }
+        true
+    }
+
+    /// The distance from `p` to the nearest point.
+    #[must_use]
+    pub fn distance(&self, p: DVec3) -> f64 {
+        self.points().iter().map(|q| (*q - p).length()).fold(f64::INFINITY, f64::min)
+    }
+
+    fn with(points: &[DVec3]) -> Self {
+        let mut w = Self::default();
+        let n = points.len().min(MAX_WIRE_POINTS);
+        w.points[..n].copy_from_slice(&points[..n]);
+        w.len = n;
+        w
+    }
+}
+
+/// The most pins the pins tool holds.
+pub const MAX_PINS: usize = 16;
+
+/// The pins tool's pins: points of space with their radii of influence, and
+/// the one a drag moves.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pins {
+    points: [DVec3; MAX_PINS],
+    radii: [f64; MAX_PINS],
+    len: usize,
+    /// The pin a drag moves.
+    pub moving: Option<usize>,
+}
+
+impl Pins {
+    /// The pins, with their radii.
+    pub fn iter(&self) -> impl Iterator<Item = (DVec3, f64)> + '_ {
+        self.points[..self.len].iter().copied().zip(self.radii[..self.len].iter().copied())
+    }
+
+    /// How many there are.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are none.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Pins `p` with a radius of influence `radius`; its index, or `None` when full.
+    pub fn add(&mut self, p: DVec3, radius: f64) -> Option<usize> {
+        if self.len == MAX_PINS {
+            return None;
+        }
+        self.points[self.len] = p;
+        self.radii[self.len] = radius;
+        self.len += 1;
+        Some(self.len - 1)
+    }
+
+    /// Removes pin `i` (the others keep their order).
+    pub fn remove(&mut self, i: usize) {
+        if i < self.len {
+            self.points.copy_within(i + 1..self.len, i);
+            self.radii.copy_within(i + 1..self.len, i);
+            self.len -= 1;
+            self.moving = None;
+        }
+    }
+
+    /// Moves pin `i` to `p`.
+    pub fn set(&mut self, i: usize, p: DVec3) {
+        if i < self.len {
+            self.points[i] = p;
+        }
+    }
+
+    /// The pin nearest `p` within a third of its radius.
+    #[must_use]
+    pub fn at(&self, p: DVec3) -> Option<usize> {
+        self.iter()
+            .enumerate()
+            .map(|(i, (q, r))| (i, (q - p).length() / r))
+            .filter(|(_, d)| *d <= 1.0 / 3.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+
+    /// Removes every pin.
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
 }
 
 impl Default for Brush {
@@ -125,6 +292,8 @@ impl Default for Brush {
             mirror: [false; 3],
             falloff: Profile::Smooth,
             anchor: None,
+            pins: Pins::default(),
+            wire: WireCurve::default(),
         }
     }
 }
@@ -158,7 +327,8 @@ const TWISTER_MIN_SEPARATION: f64 = 0.25;
 const TWISTER_MAX_DEGREES: f64 = 5.0;
 
 /// The reflections the mirror planes generate (the identity first).
-fn reflections(mirror: [bool; 3]) -> Vec<DMat3> {
+#[must_use]
+pub fn reflections(mirror: [bool; 3]) -> Vec<DMat3> {
     let mut out = vec![DMat3::IDENTITY];
     for (axis, on) in mirror.iter().enumerate() {
         if *on {
@@ -209,6 +379,8 @@ impl Brush {
         match self.kind {
             ToolKind::Inflate => return Ok(self.inflate_frame(&images, center, motion)),
             ToolKind::Twister => return self.twister_frame(&images, center, motion),
+            ToolKind::Pins => return Ok(self.pins_frame(&images, center, motion)),
+            ToolKind::Wires => return Ok(self.wires_frame(&images, center, motion).0),
             _ => {}
         }
         if self.kind == ToolKind::Pull {
@@ -373,6 +545,78 @@ impl Brush {
         Ok(out)
     }
 
+    /// One scodef entry per step of at most a fifth of the moved pin's radius
+    /// (a pin's φ has slope at most 2/r, so a lone pin's map stays
+    /// one-to-one while its step is under r/2): the moved pin at `center`
+    /// goes by the step, the others and every image stay.
+    fn pins_frame(&self, images: &[DMat3], center: DVec3, motion: FrameMotion) -> Vec<Spec> {
+        let (FrameMotion::Translate(t), Some(moving)) = (motion, self.pins.moving) else { return Vec::new() };
+        let radius = self.pins.iter().nth(moving).map_or(self.radius, |(_, r)| r);
+        let pieces = (t.length() / (0.2 * radius)).ceil().max(1.0) as usize;
+        let step = t / pieces as f64;
+        let mut at = center;
+        let mut out = Vec::with_capacity(pieces);
+        for _ in 0..pieces {
+            let mut constraints = Vec::with_capacity(images.len() * self.pins.len());
+            for r in images {
+                for (i, (p, radius)) in self.pins.iter().enumerate() {
+                    let (p, d) = if i == moving { (at, step) } else { (p, DVec3::ZERO) };
+                    let (p, d) = (*r * p, *r * d);
+                    constraints.push([p.x, p.y, p.z, d.x, d.y, d.z, radius]);
+                }
+            }
+            out.push(Spec::Scodef(ScodefSpec { constraints }));
+            at += step;
+        }
+        out
+    }
+
+    /// One `wires` entry per step of at most a fifth of the radius: the wire
+    /// as it is (the reference curve R) to the wire pulled at `center` (W),
+    /// with a wire per mirror image; and the wire after the last step.
+    fn wires_frame(&self, images: &[DMat3], center: DVec3, motion: FrameMotion) -> (Vec<Spec>, WireCurve) {
+        let FrameMotion::Translate(t) = motion else { return (Vec::new(), self.wire) };
+        if self.wire.points().len() < 2 {
+            return (Vec::new(), self.wire);
+        }
+        let pieces = (t.length() / (0.2 * self.radius)).ceil().max(1.0) as usize;
+        let step = t / pieces as f64;
+        let (mut at, mut wire) = (center, self.wire);
+        let mut out = Vec::with_capacity(pieces);
+        for _ in 0..pieces {
+            let moved: Vec<DVec3> = wire
+                .points()
+                .iter()
+                .map(|p| *p + step * mu(((*p - at).length() - self.radius) / self.lambda()))
+                .collect();
+            let wires = images
+                .iter()
+                .map(|r| WireSpec {
+                    reference: wire.points().iter().map(|p| (*r * *p).to_array()).collect(),
+                    wire: moved.iter().map(|p| (*r * *p).to_array()).collect(),
+                    scale: 1.0,
+                    radius: Some(self.radius + self.lambda()),
+                    holder: None,
+                    locators: Vec::new(),
+                })
+                .collect();
+            out.push(Spec::Wires(WiresSpec { wires, curve: Default::default(), blending: Default::default(), m: 2.0 }));
+            wire = WireCurve::with(&moved);
+            at += step;
+        }
+        (out, wire)
+    }
+
+    /// The wire after a frame of `motion` pulled at `center` (the wire itself
+    /// for other tools).
+    #[must_use]
+    pub fn wire_after(&self, center: DVec3, motion: FrameMotion) -> WireCurve {
+        if self.kind != ToolKind::Wires {
+            return self.wire;
+        }
+        self.wires_frame(&reflections(self.mirror), center, motion).1
+    }
+
     /// Where a drag's tool is centred for a surface point and its normal:
     /// the point itself, or for the inflation half a radius below it (the
     /// centre must lie inside the shape for the shape to gain the tool's
@@ -500,6 +744,61 @@ mod tests {
         let close = Brush { anchor: Some(c + DVec3::new(0.01, 0.0, 0.0)), ..brush };
         let e = close.frame(c, FrameMotion::Rotate { axis: DVec3::Z, angle_deg: 1.0 }).unwrap_err();
         assert!(e.contains("closer than"), "{e}");
+    }
+
+    /// Eq. 42's interpolation: the moved pin goes exactly by the motion, the
+    /// other pins and the images stay exactly, though their balls overlap.
+    #[test]
+    fn the_moved_pin_goes_by_the_motion_and_the_others_stay() {
+        let mut brush = Brush { kind: ToolKind::Pins, radius: 0.4, mirror: [true, false, false], ..Brush::default() };
+        let (a, b) = (DVec3::new(0.3, 0.1, 0.2), DVec3::new(0.35, 0.3, 0.1));
+        brush.pins.add(a, 0.4);
+        brush.pins.add(b, 0.3);
+        brush.pins.moving = Some(0);
+        let t = DVec3::new(0.0, 0.05, 0.2);
+        let specs = brush.frame(a, FrameMotion::Translate(t)).unwrap();
+        assert!(specs.len() >= 3, "a motion longer than a fifth of the radius is cut");
+        for (p, to) in [(a, a + t), (b, b), (DVec3::new(-b.x, b.y, b.z), DVec3::new(-b.x, b.y, b.z))] {
+            assert!((apply(&specs, p) - to).length() < 1e-9, "{p} went to {}, not {to}", apply(&specs, p));
+        }
+        brush.pins.moving = None;
+        assert!(brush.frame(a, FrameMotion::Translate(t)).unwrap().is_empty(), "no pin moved, no entry");
+        assert_eq!(brush.pins.at(b + DVec3::new(0.05, 0.0, 0.0)), Some(1));
+        brush.pins.remove(0);
+        assert_eq!(brush.pins.len(), 1);
+        assert_eq!(brush.pins.at(b), Some(0));
+    }
+
+    /// The surface follows the wire: every point of the reference curve goes
+    /// to its point on the wire (Singh and Fiume's map at distance 0), and the
+    /// wire after the frame is the last entry's W.
+    #[test]
+    fn the_reference_curve_goes_onto_the_pulled_wire() {
+        let mut brush = Brush { kind: ToolKind::Wires, radius: 0.2, ..Brush::default() };
+        for i in 0..7 {
+            let a = -0.6 + 0.2 * f64::from(i);
+            assert!(brush.wire.extend(DVec3::new(a, 0.1 * a * a, 1.0 - 0.3 * a * a), 0.05));
+        }
+        let c = brush.wire.points()[3];
+        let t = DVec3::new(0.0, 0.1, 0.15);
+        let specs = brush.frame(c, FrameMotion::Translate(t)).unwrap();
+        assert!(specs.len() >= 2);
+        let mut p: Vec<DVec3> = brush.wire.points().to_vec();
+        for s in &specs {
+            let Spec::Wires(w) = s else { panic!("{s:?}") };
+            let f = s.build().unwrap();
+            for (q, (r, to)) in p.iter_mut().zip(w.wires[0].reference.iter().zip(&w.wires[0].wire)) {
+                assert!((*q - DVec3::from_array(*r)).length() < 1e-12);
+                *q = f.apply(*q);
+                assert!((*q - DVec3::from_array(*to)).length() < 1e-9, "{q} vs {to:?}");
+            }
+        }
+        let after = brush.wire_after(c, FrameMotion::Translate(t));
+        assert!((after.points()[3] - (c + t)).length() < 1e-12, "the grabbed point moves by the whole motion");
+        assert_eq!(after.points()[0], brush.wire.points()[0], "a point beyond λ stays");
+        for (a, b) in after.points().iter().zip(&p) {
+            assert!((*a - *b).length() < 1e-9);
+        }
     }
 
     #[test]

@@ -228,6 +228,7 @@ pub fn scripted_on(
                 ToolKind::Scale => FrameMotion::Scale(1.01),
                 ToolKind::Inflate => FrameMotion::Inflate(0.02),
                 ToolKind::Twister => FrameMotion::Rotate { axis: dir, angle_deg: 2.0 },
+                ToolKind::Pins | ToolKind::Wires => FrameMotion::Translate(dir * (0.01 * k)),
             };
             session.drag(&brush, motion)?;
         }

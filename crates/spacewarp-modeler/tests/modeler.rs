@@ -371,9 +371,9 @@ fn last_gesture(app: &App) -> Vec<spacewarp::recipe::Spec> {
 }
 
 /// Inflation (eq. 4) preserves volume everywhere but at its centre, which
-/// lies inside the shape: the shape gains the frames' tools' volumes. With
-/// the mirror the surface stays symmetric up to its sampling, undo restores
-/// it bit for bit, and the command line replays it.
+/// lies inside the shape: the shape gains the frames' tools' volumes. A drag
+/// down deflates; undo restores the mesh bit for bit; with the mirror each
+/// frame inflates the tool and its image; the command line replays it all.
 #[test]
 fn an_inflation_adds_its_tools_volume_mirrors_undoes_and_replays() {
     let dir = tempfile::tempdir().unwrap();
@@ -1007,4 +1007,154 @@ fn a_gesture_with_its_own_detail_refines_to_it_and_replays() {
         std::fs::read_to_string(&path).unwrap().replace(&format!("edge_max = {}", table / 3.0), "edge_max = -1.0");
     let e = spacewarp_modeler::Session::open_session_text(&text, "detail.toml", dir.path()).unwrap_err().to_string();
     assert!(e.contains("deform[1]") && e.contains("edge_max"), "{e}");
+}
+
+/// A pen's pressure scales the tool as the settings ask: a grab at half
+/// pressure, with pressure on the radius, makes tools of half the radius;
+/// the falloff chosen goes into every frame's entry.
+#[test]
+fn pen_pressure_scales_the_tool_and_the_falloff_goes_into_the_entries() {
+    use spacewarp::recipe::{Spec, ToolSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.state_mut().settings.pressure = spacewarp_modeler::app::Pressure::Radius;
+    h.state_mut().settings.brush.falloff = spacewarp::tool::Profile::Cos2;
+    let radius = h.state().settings.brush.radius;
+    let rect = viewport_rect(&h);
+    let touch = |h: &mut Harness<'_, App>, phase: egui::TouchPhase, pos: Pos2| {
+        h.event(Event::Touch { device_id: egui::TouchDeviceId(1), id: egui::TouchId(1), phase, pos, force: Some(0.5) });
+    };
+    let from = rect.center();
+    touch(&mut h, egui::TouchPhase::Start, from);
+    h.event(Event::PointerMoved(from));
+    h.step();
+    h.event(Event::PointerButton {
+        pos: from,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::NONE,
+    });
+    h.step();
+    for i in 1..=5 {
+        let p = from + Vec2::new(0.0, -8.0 * i as f32);
+        touch(&mut h, egui::TouchPhase::Move, p);
+        h.event(Event::PointerMoved(p));
+        h.step();
+    }
+    let end = from + Vec2::new(0.0, -40.0);
+    h.event(Event::PointerButton {
+        pos: end,
+        button: PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::NONE,
+    });
+    touch(&mut h, egui::TouchPhase::End, end);
+    h.step();
+    h.step();
+    let children = last_gesture(h.state());
+    assert!(!children.is_empty());
+    for c in &children {
+        let Spec::Sweeper(s) = c else { panic!("{c:?}") };
+        let ToolSpec::Ball { radius: r, .. } = s.tool else { panic!("{:?}", s.tool) };
+        assert!((r - 0.5 * radius).abs() < 1e-12, "half the radius at half pressure: {r} vs {radius}");
+        assert_eq!(s.falloff, spacewarp::tool::Profile::Cos2);
+    }
+    assert_eq!(h.state().settings.brush.radius, radius, "the setting itself is kept");
+}
+
+/// The pins tool (scodef, eq. 39–42): a click pins a point, a drag pins
+/// another and moves it; every entry keeps the first pin exactly where it
+/// is and takes the dragged one exactly where the drag left it. Clear
+/// removes them; undo and the command line's replay hold.
+#[test]
+fn a_pin_stays_and_the_dragged_pin_goes_where_it_is_dragged() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Pins (C)").click();
+    h.run();
+    h.state_mut().settings.screen_radius = None;
+    h.state_mut().settings.brush.radius = 0.6;
+    let rect = viewport_rect(&h);
+    click(&mut h, rect.center() + Vec2::new(45.0, 0.0), Modifiers::NONE);
+    let pins: Vec<(DVec3, f64)> = h.state().settings.brush.pins.iter().collect();
+    assert_eq!(pins.len(), 1, "a click pins a point");
+    let a = pins[0].0;
+    let before = h.state().doc.session.mesh().clone();
+    drag(&mut h, rect.center() - Vec2::new(25.0, 0.0), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
+    let pins: Vec<(DVec3, f64)> = h.state().settings.brush.pins.iter().collect();
+    assert_eq!(pins.len(), 2, "the drag pinned a second point");
+    let children = last_gesture(h.state());
+    let spacewarp::recipe::Spec::Scodef(first) = &children[0] else { panic!("{:?}", children[0]) };
+    let b = DVec3::new(first.constraints[1][0], first.constraints[1][1], first.constraints[1][2]);
+    let (mut pa, mut pb) = (a, b);
+    for c in &children {
+        assert!(matches!(c, spacewarp::recipe::Spec::Scodef(_)), "{c:?}");
+        let f = c.build().unwrap();
+        (pa, pb) = (f.apply(pa), f.apply(pb));
+    }
+    assert!((pa - a).length() < 1e-9, "the pinned point stayed: {a} → {pa}");
+    assert!((pb - pins[1].0).length() < 1e-9, "the dragged pin went where the drag left it: {pb} vs {}", pins[1].0);
+    assert!((pb - b).length() > 0.05, "and it moved");
+    let after = h.state().doc.session.mesh().clone();
+    assert!(!same(&before, &after));
+    h.get_by_label("Clear pins").click();
+    h.run();
+    assert!(h.state().settings.brush.pins.is_empty());
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), &before));
+    h.get_by_label("Redo").click();
+    h.run();
+    let path = dir.path().join("pins.toml");
+    h.state_mut().save_session(&path);
+    assert_eq!(cli_replay(&path).positions(), after.positions());
+    assert_eq!(measure::self_intersections(&after), 0);
+}
+
+/// The wires tool: a Shift-drag draws a wire on the surface, a drag pulls
+/// it; each entry takes the wire as it was (R) to the wire pulled (W), the
+/// surface's points on R go onto W, and the tool's wire is the last W.
+#[test]
+fn a_drawn_wire_pulled_takes_the_surface_along() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(sphere_options(3, dir.path()));
+    h.run();
+    h.get_by_label("Wires (V)").click();
+    h.run();
+    h.state_mut().settings.screen_radius = None;
+    h.state_mut().settings.brush.radius = 0.25;
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center() - Vec2::new(70.0, 0.0), Vec2::new(140.0, 0.0), 14, Modifiers::SHIFT);
+    assert!(h.state().doc.session.entries().is_empty(), "drawing makes no gesture");
+    let drawn: Vec<DVec3> = h.state().settings.brush.wire.points().to_vec();
+    assert!(drawn.len() >= 4, "the wire has {} points", drawn.len());
+    let before = h.state().doc.session.mesh().clone();
+    drag(&mut h, rect.center(), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
+    let children = last_gesture(h.state());
+    let mut wire = drawn.clone();
+    for c in &children {
+        let spacewarp::recipe::Spec::Wires(w) = c else { panic!("{c:?}") };
+        let f = c.build().unwrap();
+        let reference: Vec<DVec3> = w.wires[0].reference.iter().map(|p| DVec3::from_array(*p)).collect();
+        assert_eq!(reference, wire, "each entry starts from the wire as the last left it");
+        wire = w.wires[0].wire.iter().map(|p| DVec3::from_array(*p)).collect();
+        for (r, to) in reference.iter().zip(&wire) {
+            assert!((f.apply(*r) - *to).length() < 1e-9, "a point of R goes onto W");
+        }
+    }
+    assert_eq!(h.state().settings.brush.wire.points(), &wire[..], "the tool's wire is the last W");
+    assert!(wire.iter().zip(&drawn).any(|(a, b)| (*a - *b).length() > 0.05), "the wire was pulled");
+    let after = h.state().doc.session.mesh().clone();
+    assert!(!same(&before, &after));
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), &before));
+    h.get_by_label("Redo").click();
+    h.run();
+    let path = dir.path().join("wires.toml");
+    h.state_mut().save_session(&path);
+    assert_eq!(cli_replay(&path).positions(), after.positions());
+    assert_eq!(measure::self_intersections(&after), 0);
 }

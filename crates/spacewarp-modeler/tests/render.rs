@@ -12,9 +12,19 @@ use glam::DVec2;
 use spacewarp_modeler::{App, Options};
 
 fn harness(dir: &std::path::Path) -> Harness<'static, App> {
+    harness_of(dir, None, 4, Vec2::new(900.0, 600.0))
+}
+
+/// The window of `size` on wgpu, on `open` or an icosphere of `level`, its recovery file in `dir`.
+fn harness_of(
+    dir: &std::path::Path,
+    open: Option<std::path::PathBuf>,
+    level: u32,
+    size: Vec2,
+) -> Harness<'static, App> {
     let options =
-        Options { open: None, recovery: Some(dir.join("recovery.toml")), settings: None, level: 4, orbit_frames: None };
-    Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options))
+        Options { open, recovery: Some(dir.join("recovery.toml")), settings: None, level, orbit_frames: None };
+    Harness::builder().with_size(size).wgpu().build_eframe(move |cc| App::new(cc, options))
 }
 
 fn pixel(img: &image::RgbaImage, x: f32, y: f32, ppp: f32) -> [u8; 4] {
@@ -77,15 +87,7 @@ fn a_gesture_sends_what_it_changed_and_draws_what_sending_everything_draws() {
     use spacewarp_modeler::display::Display;
     use spacewarp_modeler::gesture::{Brush, FrameMotion};
     let dir = tempfile::tempdir().unwrap();
-    let options = Options {
-        open: None,
-        recovery: Some(dir.path().join("recovery.toml")),
-        settings: None,
-        level: 6,
-        orbit_frames: None,
-    };
-    let mut h =
-        Harness::builder().with_size(Vec2::new(900.0, 600.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    let mut h = harness_of(dir.path(), None, 6, Vec2::new(900.0, 600.0));
     h.state_mut().settings.wireframe = true;
     h.run();
     let first = h.state().uploads().expect("a wgpu adapter (install mesa-vulkan-drivers)");
@@ -162,15 +164,7 @@ fn snapshot_of_an_orthographic_wireframe_view_of_a_gesture() {
 fn screenshot() {
     let dir = tempfile::tempdir().unwrap();
     let open = std::env::var_os("SPACEWARP_SESSION").map(std::path::PathBuf::from);
-    let options = Options {
-        open,
-        recovery: Some(dir.path().join("recovery.toml")),
-        settings: None,
-        level: 5,
-        orbit_frames: None,
-    };
-    let mut h =
-        Harness::builder().with_size(Vec2::new(1280.0, 760.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    let mut h = harness_of(dir.path(), open, 5, Vec2::new(1280.0, 760.0));
     h.run();
     h.state_mut().settings.brush.mirror[0] = true;
     h.state_mut().settings.recipe_panel = true;
@@ -191,15 +185,7 @@ fn screenshot() {
 fn screenshot_of_the_tools() {
     use eframe::egui::{Event, Modifiers, PointerButton, Pos2};
     let dir = tempfile::tempdir().unwrap();
-    let options = Options {
-        open: None,
-        recovery: Some(dir.path().join("recovery.toml")),
-        settings: None,
-        level: 5,
-        orbit_frames: None,
-    };
-    let mut h =
-        Harness::builder().with_size(Vec2::new(1280.0, 760.0)).wgpu().build_eframe(move |cc| App::new(cc, options));
+    let mut h = harness_of(dir.path(), None, 5, Vec2::new(1280.0, 760.0));
     h.run();
     let button = |h: &mut Harness<'static, App>, at: Pos2, pressed: bool, m: Modifiers| {
         h.event_modifiers(Event::PointerButton { pos: at, button: PointerButton::Primary, pressed, modifiers: m }, m);

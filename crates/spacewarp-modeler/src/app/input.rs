@@ -20,6 +20,8 @@ pub(super) enum Drag {
     },
     Orbit,
     Pan,
+    /// Drawing the wires tool's wire on the surface.
+    Draw,
 }
 
 /// What the mouse and keys are doing.
@@ -30,6 +32,8 @@ pub(super) struct Input {
     pub(super) hover: Option<Hit>,
     /// The F key held: where it went down, whether with Shift, whether the mouse moved since.
     pub(super) f_key: Option<(Pos2, bool, bool)>,
+    /// The pen's (or finger's) pressure in [0, 1], while the device reports one.
+    pub(super) pressure: Option<f32>,
 }
 
 impl App {
@@ -61,6 +65,8 @@ impl App {
                 (Key::P, ToolKind::Pull),
                 (Key::I, ToolKind::Inflate),
                 (Key::T, ToolKind::Twister),
+                (Key::C, ToolKind::Pins),
+                (Key::V, ToolKind::Wires),
             ] {
                 if i.key_pressed(key) {
                     self.settings.brush.kind = kind;
@@ -153,6 +159,14 @@ impl App {
                     _ => None,
                 })
                 .collect();
+            for e in &i.events {
+                if let egui::Event::Touch { phase, force, .. } = e {
+                    self.input.pressure = match phase {
+                        egui::TouchPhase::Start | egui::TouchPhase::Move => force.filter(|f| f.is_finite()),
+                        egui::TouchPhase::End | egui::TouchPhase::Cancel => None,
+                    };
+                }
+            }
             (i.modifiers, i.zoom_delta(), i.pointer.clone(), wheels)
         });
         if response.contains_pointer() {
@@ -185,15 +199,32 @@ impl App {
             let primary = pointer.button_down(egui::PointerButton::Primary);
             let middle = pointer.button_down(egui::PointerButton::Middle);
             let hit = pick(self.doc.session.mesh(), &self.camera.ray(local(press), vsize));
+            let kind = self.settings.brush.kind;
             self.input.drag = if middle || (!primary && modifiers.shift) {
                 Drag::Pan
+            } else if let (true, ToolKind::Wires, true, Some(h)) = (primary, kind, modifiers.shift, hit) {
+                self.settings.brush.wire.clear();
+                self.settings.brush.wire.extend(h.point, 0.0);
+                Drag::Draw
+            } else if primary && kind == ToolKind::Wires && self.settings.brush.wire.points().len() < 2 && hit.is_some()
+            {
+                self.status.error = Some("wires: Shift-drag on the surface draws a wire first".into());
+                Drag::None
             } else if primary {
                 if let (Some(px), Some(h)) = (self.settings.screen_radius, hit) {
                     self.settings.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
                 }
-                let center = hit.map(|h| self.settings.brush.start_center(h.point, h.normal));
+                // The pins tool drags the pin under the cursor, or one pinned there first.
+                if let (ToolKind::Pins, Some(h)) = (self.settings.brush.kind, hit) {
+                    let pins = &mut self.settings.brush.pins;
+                    pins.moving = pins.at(h.point).or_else(|| pins.add(h.point, self.settings.brush.radius));
+                }
+                let center = hit.map(|h| match (self.settings.brush.kind, self.settings.brush.pins.moving) {
+                    (ToolKind::Pins, Some(i)) => self.settings.brush.pins.iter().nth(i).map_or(h.point, |(p, _)| p),
+                    _ => self.settings.brush.start_center(h.point, h.normal),
+                });
                 match (hit, center) {
-                    (Some(h), Some(c)) if !modifiers.alt => match self.doc.session.begin(&self.settings.brush, c) {
+                    (Some(h), Some(c)) if !modifiers.alt => match self.doc.session.begin(&self.pressed_brush(), c) {
                         Ok(()) => Drag::Tool { last: press, normal: h.normal },
                         Err(e) => {
                             self.status.error = Some(e.to_string());
@@ -216,14 +247,48 @@ impl App {
                         let d = now - last;
                         if d != Vec2::ZERO {
                             let motion = self.motion(d, normal, modifiers, vsize.y);
-                            if let Err(e) = self.doc.session.drag(&self.settings.brush, motion) {
-                                self.status.error = Some(e.to_string());
+                            let (brush, before) = (self.pressed_brush(), self.doc.session.tool_center());
+                            match self.doc.session.drag(&brush, motion) {
+                                Ok(_) => {
+                                    if let Some(c) = before {
+                                        self.settings.brush.wire = brush.wire_after(c, motion);
+                                    }
+                                }
+                                Err(e) => self.status.error = Some(e.to_string()),
                             }
                             self.input.drag = Drag::Tool { last: now, normal };
                         }
                     }
                 }
+                Drag::Draw => {
+                    if let Some(now) = pointer.interact_pos() {
+                        if let Some(h) = pick(self.doc.session.mesh(), &self.camera.ray(local(now), vsize)) {
+                            let spacing = self.settings.brush.radius / 3.0;
+                            if !self.settings.brush.wire.extend(h.point, spacing) {
+                                self.status.message =
+                                    format!("wires: a wire has at most {} points", crate::gesture::MAX_WIRE_POINTS);
+                            }
+                        }
+                    }
+                }
                 Drag::None => {}
+            }
+        }
+        // With the pins tool, a click pins the point under the cursor, or removes the pin there.
+        if response.clicked() && self.settings.brush.kind == ToolKind::Pins {
+            if let Some(p) = pointer.interact_pos() {
+                if let Some(h) = pick(self.doc.session.mesh(), &self.camera.ray(local(p), vsize)) {
+                    let pins = &mut self.settings.brush.pins;
+                    match pins.at(h.point) {
+                        Some(i) => pins.remove(i),
+                        None => {
+                            if pins.add(h.point, self.settings.brush.radius).is_none() {
+                                self.status.error =
+                                    Some(format!("pins: at most {} pins; remove one first", crate::gesture::MAX_PINS));
+                            }
+                        }
+                    }
+                }
             }
         }
         // With the Twister, a Shift-click pins its anchor on the surface (or, on the anchor, unpins it).
@@ -239,12 +304,33 @@ impl App {
         }
         if response.drag_stopped() {
             if let Drag::Tool { .. } = self.input.drag {
+                // The moved pin is where the drag left it.
+                let pins = &mut self.settings.brush.pins;
+                if let (Some(i), Some(c)) = (pins.moving.take(), self.doc.session.tool_center()) {
+                    pins.set(i, c);
+                }
                 self.doc.session.end();
                 self.autosave();
             }
             self.input.drag = Drag::None;
         }
         self.draw(ui, frame, rect, vsize);
+    }
+
+    /// The brush as the pen presses it: radius and/or strength scaled by the
+    /// pressure (at least 5 %), as the settings ask, while the device reports one.
+    pub(super) fn pressed_brush(&self) -> crate::gesture::Brush {
+        let mut brush = self.settings.brush;
+        if let Some(p) = self.input.pressure {
+            let p = f64::from(p).clamp(0.05, 1.0);
+            if self.settings.pressure.radius() {
+                brush.radius *= p;
+            }
+            if self.settings.pressure.strength() {
+                brush.strength *= p;
+            }
+        }
+        brush
     }
 
     /// The frame's motion of the tool for a mouse motion `d` (points).
@@ -254,8 +340,8 @@ impl App {
         let (right, up) = self.camera.right_up();
         let (dx, dy) = (f64::from(d.x), f64::from(d.y));
         match self.settings.brush.kind {
-            ToolKind::Grab | ToolKind::Pull => {
-                if modifiers.ctrl && self.settings.brush.kind == ToolKind::Grab {
+            ToolKind::Grab | ToolKind::Pull | ToolKind::Pins | ToolKind::Wires => {
+                if modifiers.ctrl && self.settings.brush.kind != ToolKind::Pull {
                     FrameMotion::Translate(normal * (-dy * s))
                 } else {
                     FrameMotion::Translate((right * dx - up * dy) * s)

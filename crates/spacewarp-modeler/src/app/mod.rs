@@ -34,7 +34,7 @@ pub use document::Document;
 use document::{is_session, open, sphere};
 use input::Input;
 pub use panels::{RecipePanel, EXAMPLE_RECIPE};
-pub use settings::{default_settings_file, Settings};
+pub use settings::{default_settings_file, Pressure, Settings};
 pub use view::View;
 
 /// How the app starts.

@@ -91,6 +91,15 @@ impl App {
                 }
             });
             ui.toggle_value(&mut self.settings.recipe_panel, "Recipe panel");
+            // Undo and redo stay in sight, however long the tool panel grows.
+            ui.separator();
+            let (u, r) = self.doc.session.history();
+            if ui.add_enabled(u > 0, egui::Button::new("Undo")).clicked() {
+                self.undo();
+            }
+            if ui.add_enabled(r > 0, egui::Button::new("Redo")).clicked() {
+                self.redo();
+            }
         });
     }
 
@@ -98,6 +107,22 @@ impl App {
         ui.heading("Tool");
         for kind in ToolKind::ALL {
             ui.selectable_value(&mut self.settings.brush.kind, kind, kind.label());
+        }
+        if self.settings.brush.kind == ToolKind::Pins {
+            let n = self.settings.brush.pins.len();
+            ui.label(format!(
+                "{n} pins: click to pin (radius: the tool's), click a pin to remove it, drag a pin to move it"
+            ));
+            if ui.add_enabled(n > 0, egui::Button::new("Clear pins")).clicked() {
+                self.settings.brush.pins.clear();
+            }
+        }
+        if self.settings.brush.kind == ToolKind::Wires {
+            let n = self.settings.brush.wire.points().len();
+            ui.label(format!("wire of {n} points: Shift-drag on the surface draws one, a drag near it pulls it"));
+            if ui.add_enabled(n > 0, egui::Button::new("Clear wire")).clicked() {
+                self.settings.brush.wire.clear();
+            }
         }
         if self.settings.brush.kind == ToolKind::Twister {
             match self.settings.brush.anchor {
@@ -147,6 +172,15 @@ impl App {
             })
             .response
             .on_hover_text("how grab, rotate and scale fall off across λ beyond the tool: smooth (eq. 46), cos² (eq. 12), (1 − x²)² or (1 − x²)⁴ (eq. 7–9)");
+        egui::ComboBox::from_label("Pen pressure")
+            .selected_text(self.settings.pressure.name())
+            .show_ui(ui, |ui| {
+                for p in super::settings::Pressure::ALL {
+                    ui.selectable_value(&mut self.settings.pressure, p, p.name());
+                }
+            })
+            .response
+            .on_hover_text("what a pen's pressure scales, where the device reports it");
         ui.horizontal(|ui| {
             ui.label("Mirror");
             ui.checkbox(&mut self.settings.brush.mirror[0], "Mirror X");
@@ -204,14 +238,6 @@ impl App {
         }
         ui.separator();
         let (u, r) = self.doc.session.history();
-        ui.horizontal(|ui| {
-            if ui.add_enabled(u > 0, egui::Button::new("Undo")).clicked() {
-                self.undo();
-            }
-            if ui.add_enabled(r > 0, egui::Button::new("Redo")).clicked() {
-                self.redo();
-            }
-        });
         ui.label(format!("history: {u} undo, {r} redo, {:.1} MB", self.doc.session.history_bytes() as f64 / 1e6));
     }
 

@@ -36,6 +36,51 @@ pub struct Settings {
     pub recipe_panel: bool,
     /// The surface's material and shading.
     pub shading: crate::viewport::Shading,
+    /// What a pen's pressure scales.
+    pub pressure: Pressure,
+}
+
+/// What a pen's (or a finger's) pressure scales, where the device reports one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pressure {
+    /// Nothing.
+    Off,
+    /// The tool's radius.
+    Radius,
+    /// The strength (λ).
+    #[default]
+    Strength,
+    /// Both.
+    Both,
+}
+
+impl Pressure {
+    /// Every choice, in the menu's order.
+    pub const ALL: [Pressure; 4] = [Pressure::Off, Pressure::Radius, Pressure::Strength, Pressure::Both];
+
+    /// The menu's name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Radius => "radius",
+            Self::Strength => "strength",
+            Self::Both => "radius and strength",
+        }
+    }
+
+    /// Whether the pressure scales the radius.
+    #[must_use]
+    pub fn radius(self) -> bool {
+        matches!(self, Self::Radius | Self::Both)
+    }
+
+    /// Whether the pressure scales the strength.
+    #[must_use]
+    pub fn strength(self) -> bool {
+        matches!(self, Self::Strength | Self::Both)
+    }
 }
 
 impl Default for Settings {
@@ -50,6 +95,7 @@ impl Default for Settings {
             level: 5,
             recipe_panel: false,
             shading: crate::viewport::Shading::default(),
+            pressure: Pressure::default(),
         }
     }
 }

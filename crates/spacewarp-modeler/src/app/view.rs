@@ -112,6 +112,28 @@ impl App {
                 }
             }
         }
+        // The pins and their images, with their radii of influence.
+        if self.settings.brush.kind == crate::gesture::ToolKind::Pins {
+            let color = Color32::from_rgb(255, 140, 200);
+            let (right, _) = self.camera.right_up();
+            for (p, r) in self.settings.brush.pins.iter() {
+                for (i, img) in self.settings.brush.images(p).into_iter().enumerate() {
+                    if let (Some(a), Some(b)) = (to_screen(img), to_screen(img + right * r)) {
+                        painter.circle_filled(a, if i == 0 { 4.5 } else { 3.0 }, color);
+                        painter.circle_stroke(a, (b - a).length(), Stroke::new(1.0, color.gamma_multiply(0.5)));
+                    }
+                }
+            }
+        }
+        // The wire and its images.
+        if self.settings.brush.kind == crate::gesture::ToolKind::Wires {
+            let color = Color32::from_rgb(120, 200, 255);
+            let wire = self.settings.brush.wire;
+            for (i, r) in crate::gesture::reflections(self.settings.brush.mirror).iter().enumerate() {
+                let pts: Vec<Pos2> = wire.points().iter().filter_map(|p| to_screen(*r * *p)).collect();
+                painter.add(egui::Shape::line(pts, Stroke::new(if i == 0 { 2.5 } else { 1.5 }, color)));
+            }
+        }
         // The mirror planes.
         if let Some(b) = self.doc.session.display().bounds() {
             let (lo, hi) = (b.min() - b.size() * 0.1, b.max() + b.size() * 0.1);
