@@ -68,14 +68,9 @@ else
     echo "== viewport rendering tests: NOT RUN (no Vulkan driver here; apt-get install mesa-vulkan-drivers, or SPACEWARP_GPU_TESTS=1)"
 fi
 # One build serves the tests and the `spacewarp` command (cargo test builds
-# the binaries its integration tests run). SPACEWARP_ALL_TARGETS=1 builds the
-# benchmarks too (.ci/run: its lints ride on this build).
-targets=()
-[ "${SPACEWARP_ALL_TARGETS:-0}" = 1 ] && targets=(--all-targets)
-lint=""
-[ -n "${RUSTC_WORKSPACE_WRAPPER:-}" ] && lint=", linted"
-stage "build: workspace tests and the command ($profile$lint)" \
-    cargo test --workspace --locked --profile "$profile" "${features[@]}" "${targets[@]}" --no-run
+# the binaries its integration tests run).
+stage "build: workspace tests and the command ($profile)" \
+    cargo test --workspace --locked --profile "$profile" "${features[@]}" --no-run
 stage "test: Rust workspace" cargo test --workspace --locked --profile "$profile" "${features[@]}"
 export SPACEWARP_BIN="$out/spacewarp"
 
