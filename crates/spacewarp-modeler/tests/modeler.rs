@@ -348,6 +348,29 @@ fn a_session_killed_mid_way_is_restored_from_its_recovery_file() {
     );
 }
 
+/// Saves the session as `name` in `dir`; the command line replays it to the
+/// mesh shown, bit for bit, and the mesh has no self-intersection.
+fn replays_exactly_and_cleanly(h: &mut Harness<'_, App>, dir: &Path, name: &str) {
+    let path = dir.join(name);
+    h.state_mut().save_session(&path);
+    let shown = h.state().doc.session.mesh().clone();
+    let replayed = cli_replay(&path);
+    assert_eq!(replayed.positions(), shown.positions(), "{name}: vertex arrays");
+    assert_eq!(replayed.faces(), shown.faces(), "{name}: face arrays");
+    assert_eq!(measure::self_intersections(&shown), 0, "{name}: no self-intersection");
+}
+
+/// Undo gives `before` back bit for bit, redo the mesh again.
+fn undo_and_redo_hold(h: &mut Harness<'_, App>, before: &Mesh) {
+    let after = h.state().doc.session.mesh().clone();
+    h.get_by_label("Undo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), before), "undo restores the mesh before the gesture");
+    h.get_by_label("Redo").click();
+    h.run();
+    assert!(same(h.state().doc.session.mesh(), &after), "redo gives the gesture's mesh again");
+}
+
 /// A click at `at` with `modifiers`.
 fn click(h: &mut Harness<'_, App>, at: Pos2, modifiers: Modifiers) {
     h.event(Event::PointerMoved(at));
@@ -414,13 +437,7 @@ fn an_inflation_adds_its_tools_volume_mirrors_undoes_and_replays() {
     h.run();
     drag(&mut h, rect.center() + Vec2::new(50.0, -20.0), Vec2::new(0.0, -40.0), 5, Modifiers::NONE);
     assert_eq!(last_gesture(h.state()).len() % 2, 0, "each frame inflates the tool and its image");
-    let path = dir.path().join("inflate.toml");
-    h.state_mut().save_session(&path);
-    let shown = h.state().doc.session.mesh().clone();
-    let replayed = cli_replay(&path);
-    assert_eq!(replayed.positions(), shown.positions());
-    assert_eq!(replayed.faces(), shown.faces());
-    assert_eq!(measure::self_intersections(&shown), 0);
+    replays_exactly_and_cleanly(&mut h, dir.path(), "inflate.toml");
 }
 
 /// The Twister: a Shift-click pins an anchor, a drag turns the frame at the
@@ -454,15 +471,8 @@ fn the_twister_keeps_its_shift_clicked_anchor_still_and_replays() {
     // Shift-click on the anchor unpins it.
     click(&mut h, rect.center() + Vec2::new(70.0, 0.0), Modifiers::SHIFT);
     assert_eq!(h.state().settings.brush.anchor, None);
-    h.get_by_label("Undo").click();
-    h.run();
-    assert!(same(h.state().doc.session.mesh(), &before));
-    h.get_by_label("Redo").click();
-    h.run();
-    let path = dir.path().join("twister.toml");
-    h.state_mut().save_session(&path);
-    assert_eq!(cli_replay(&path).positions(), after.positions());
-    assert_eq!(measure::self_intersections(&after), 0);
+    undo_and_redo_hold(&mut h, &before);
+    replays_exactly_and_cleanly(&mut h, dir.path(), "twister.toml");
 }
 
 /// The session of the README: 50 gestures made by scripted drags through the
@@ -1102,15 +1112,8 @@ fn a_pin_stays_and_the_dragged_pin_goes_where_it_is_dragged() {
     h.get_by_label("Clear pins").click();
     h.run();
     assert!(h.state().settings.brush.pins.is_empty());
-    h.get_by_label("Undo").click();
-    h.run();
-    assert!(same(h.state().doc.session.mesh(), &before));
-    h.get_by_label("Redo").click();
-    h.run();
-    let path = dir.path().join("pins.toml");
-    h.state_mut().save_session(&path);
-    assert_eq!(cli_replay(&path).positions(), after.positions());
-    assert_eq!(measure::self_intersections(&after), 0);
+    undo_and_redo_hold(&mut h, &before);
+    replays_exactly_and_cleanly(&mut h, dir.path(), "pins.toml");
 }
 
 /// The wires tool: a Shift-drag draws a wire on the surface, a drag pulls
@@ -1148,13 +1151,6 @@ fn a_drawn_wire_pulled_takes_the_surface_along() {
     assert!(wire.iter().zip(&drawn).any(|(a, b)| (*a - *b).length() > 0.05), "the wire was pulled");
     let after = h.state().doc.session.mesh().clone();
     assert!(!same(&before, &after));
-    h.get_by_label("Undo").click();
-    h.run();
-    assert!(same(h.state().doc.session.mesh(), &before));
-    h.get_by_label("Redo").click();
-    h.run();
-    let path = dir.path().join("wires.toml");
-    h.state_mut().save_session(&path);
-    assert_eq!(cli_replay(&path).positions(), after.positions());
-    assert_eq!(measure::self_intersections(&after), 0);
+    undo_and_redo_hold(&mut h, &before);
+    replays_exactly_and_cleanly(&mut h, dir.path(), "wires.toml");
 }
