@@ -95,13 +95,18 @@ const LOG_LINES: usize = 500;
 impl Status {
     /// Puts a new error or message in the log.
     fn note(&mut self) {
-        if self.error.is_some() && self.error != self.logged.0 {
-            self.log.push(format!("error: {}", self.error.as_deref().unwrap_or_default()));
+        if self.error != self.logged.0 {
+            if let Some(e) = &self.error {
+                self.log.push(format!("error: {e}"));
+            }
+            self.logged.0.clone_from(&self.error);
         }
-        if !self.message.is_empty() && self.message != self.logged.1 {
-            self.log.push(self.message.clone());
+        if self.message != self.logged.1 {
+            if !self.message.is_empty() {
+                self.log.push(self.message.clone());
+            }
+            self.logged.1.clone_from(&self.message);
         }
-        self.logged = (self.error.clone(), self.message.clone());
         if self.log.len() > LOG_LINES {
             self.log.drain(..self.log.len() - LOG_LINES);
         }
