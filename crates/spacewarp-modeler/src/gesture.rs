@@ -326,6 +326,12 @@ const TWISTER_MIN_SEPARATION: f64 = 0.25;
 /// the weighted screw motions do not fold space).
 const TWISTER_MAX_DEGREES: f64 = 5.0;
 
+/// How many entries a frame's motion of size `amount` is cut into so that
+/// none moves more than `most` (at least one).
+fn steps(amount: f64, most: f64) -> usize {
+    (amount / most).ceil().max(1.0) as usize
+}
+
 /// The reflections the mirror planes generate (the identity first).
 #[must_use]
 pub fn reflections(mirror: [bool; 3]) -> Vec<DMat3> {
@@ -488,12 +494,12 @@ impl Brush {
         let radius = self.twister_radius();
         let (pieces, axis, angle, slide) = match motion {
             FrameMotion::Rotate { axis, angle_deg } => {
-                let n = (angle_deg.abs() / TWISTER_MAX_DEGREES).ceil().max(1.0);
-                (n as usize, axis, angle_deg / n, DVec3::ZERO)
+                let n = steps(angle_deg.abs(), TWISTER_MAX_DEGREES);
+                (n, axis, angle_deg / n as f64, DVec3::ZERO)
             }
             FrameMotion::Translate(t) => {
-                let n = (t.length() / (0.1 * radius)).ceil().max(1.0);
-                (n as usize, DVec3::Z, 0.0, t / n)
+                let n = steps(t.length(), 0.1 * radius);
+                (n, DVec3::Z, 0.0, t / n as f64)
             }
             _ => return Ok(Vec::new()),
         };
@@ -552,7 +558,7 @@ impl Brush {
     fn pins_frame(&self, images: &[DMat3], center: DVec3, motion: FrameMotion) -> Vec<Spec> {
         let (FrameMotion::Translate(t), Some(moving)) = (motion, self.pins.moving) else { return Vec::new() };
         let radius = self.pins.iter().nth(moving).map_or(self.radius, |(_, r)| r);
-        let pieces = (t.length() / (0.2 * radius)).ceil().max(1.0) as usize;
+        let pieces = steps(t.length(), 0.2 * radius);
         let step = t / pieces as f64;
         let mut at = center;
         let mut out = Vec::with_capacity(pieces);
@@ -579,7 +585,7 @@ impl Brush {
         if self.wire.points().len() < 2 {
             return (Vec::new(), self.wire);
         }
-        let pieces = (t.length() / (0.2 * self.radius)).ceil().max(1.0) as usize;
+        let pieces = steps(t.length(), 0.2 * self.radius);
         let step = t / pieces as f64;
         let (mut at, mut wire) = (center, self.wire);
         let mut out = Vec::with_capacity(pieces);

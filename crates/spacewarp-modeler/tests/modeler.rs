@@ -371,6 +371,18 @@ fn undo_and_redo_hold(h: &mut Harness<'_, App>, before: &Mesh) {
     assert!(same(h.state().doc.session.mesh(), &after), "redo gives the gesture's mesh again");
 }
 
+/// The window on an icosphere of level 3, the tool `label` chosen with a
+/// radius of `radius` world units.
+fn with_tool(dir: &Path, label: &str, radius: f64) -> Harness<'static, App> {
+    let mut h = harness(sphere_options(3, dir));
+    h.run();
+    h.get_by_label(label).click();
+    h.run();
+    h.state_mut().settings.screen_radius = None;
+    h.state_mut().settings.brush.radius = radius;
+    h
+}
+
 /// A click at `at` with `modifiers`.
 fn click(h: &mut Harness<'_, App>, at: Pos2, modifiers: Modifiers) {
     h.event(Event::PointerMoved(at));
@@ -446,12 +458,7 @@ fn an_inflation_adds_its_tools_volume_mirrors_undoes_and_replays() {
 #[test]
 fn the_twister_keeps_its_shift_clicked_anchor_still_and_replays() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(sphere_options(3, dir.path()));
-    h.run();
-    h.get_by_label("Twister (T)").click();
-    h.run();
-    h.state_mut().settings.brush.radius = 0.3;
-    h.state_mut().settings.screen_radius = None;
+    let mut h = with_tool(dir.path(), "Twister (T)", 0.3);
     let rect = viewport_rect(&h);
     click(&mut h, rect.center() + Vec2::new(70.0, 0.0), Modifiers::SHIFT);
     let anchor = h.state().settings.brush.anchor.expect("Shift-click pinned the anchor");
@@ -1080,12 +1087,7 @@ fn pen_pressure_scales_the_tool_and_the_falloff_goes_into_the_entries() {
 #[test]
 fn a_pin_stays_and_the_dragged_pin_goes_where_it_is_dragged() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(sphere_options(3, dir.path()));
-    h.run();
-    h.get_by_label("Pins (C)").click();
-    h.run();
-    h.state_mut().settings.screen_radius = None;
-    h.state_mut().settings.brush.radius = 0.6;
+    let mut h = with_tool(dir.path(), "Pins (C)", 0.6);
     let rect = viewport_rect(&h);
     click(&mut h, rect.center() + Vec2::new(45.0, 0.0), Modifiers::NONE);
     let pins: Vec<(DVec3, f64)> = h.state().settings.brush.pins.iter().collect();
@@ -1122,12 +1124,7 @@ fn a_pin_stays_and_the_dragged_pin_goes_where_it_is_dragged() {
 #[test]
 fn a_drawn_wire_pulled_takes_the_surface_along() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(sphere_options(3, dir.path()));
-    h.run();
-    h.get_by_label("Wires (V)").click();
-    h.run();
-    h.state_mut().settings.screen_radius = None;
-    h.state_mut().settings.brush.radius = 0.25;
+    let mut h = with_tool(dir.path(), "Wires (V)", 0.25);
     let rect = viewport_rect(&h);
     drag(&mut h, rect.center() - Vec2::new(70.0, 0.0), Vec2::new(140.0, 0.0), 14, Modifiers::SHIFT);
     assert!(h.state().doc.session.entries().is_empty(), "drawing makes no gesture");
