@@ -165,6 +165,7 @@ pub const ENTRIES: &[Entry] = &[
         left: Left::Base,
     },
     Entry { id: "sweeper_translate", title: "Sweeper: translation", cite: "§2.5.6, eq. 48–51, figure 27 (Angelidis et al. 2004)", caption: "A ball tool pulled out of the sphere: the inside of the tool moves rigidly, the coating of thickness λ follows smoothly, in steps that never fold.", recipe: recipe!("sweeper_translate"), base: Base::Sphere, wireframe: false, left: Left::Base },
+    Entry { id: "masked", title: "A masked gesture", cite: "§1.1, eq. 3 (the modeler's mask brush)", caption: "A grab pulls the sphere's side out under a mask painted over the upper half of the grabbed part: where the mask is 1 space stays, bit for bit; below it the pull acts fully, and between it fades.", recipe: recipe!("masked"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "compose", title: "A gesture: sweepers composed", cite: "§1.1, eq. 1; §2.5.6", caption: "A grab as the modeler records it: one sweeper per frame of the drag, the tool following the mouse along a bent path.", recipe: recipe!("compose"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "sweeper_rotate", title: "Sweeper: rotation", cite: "§2.5.6, eq. 56–57, figure 27", caption: "The tool turns 70° about an axis below it and bends the top of the sphere over.", recipe: recipe!("sweeper_rotate"), base: Base::Sphere, wireframe: false, left: Left::Base },
     Entry { id: "sweeper_scale", title: "Sweeper: scaling", cite: "§2.5.6, eq. 53–54, figure 27", caption: "The tool grows by a factor 1.8 about its centre, on the sphere's surface.", recipe: recipe!("sweeper_scale"), base: Base::Sphere, wireframe: false, left: Left::Base },
@@ -224,6 +225,16 @@ pub const ENTRIES: &[Entry] = &[
         base: Base::Sphere,
         wireframe: false,
         left: Left::Base,
+    },
+    Entry {
+        id: "smooth",
+        title: "Smoothing within dabs",
+        cite: "beyond the survey (Taubin 1995; the modeler's smoothing brush)",
+        caption: "Left: a mold of 32 lobes ridges the sphere. Right: three dabs down its front fair the ridges there with Taubin's λ|μ steps, without the shrinkage of Laplacian smoothing; away from the dabs no vertex moves.",
+        recipe: recipe!("smooth"),
+        base: Base::Sphere,
+        wireframe: false,
+        left: Left::After(1),
     },
     Entry {
         id: "dmffd_repaired",
@@ -428,6 +439,7 @@ pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
         deform: recipe.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
         adaptive: None,
         start: None,
+        mask: Vec::new(),
     };
     let f = space.build().map_err(|e| format!("{}: {e}", entry.id))?;
     let base = entry.base.mesh();
@@ -446,6 +458,7 @@ pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
                 deform: recipe.deform[range].to_vec(),
                 adaptive: recipe.adaptive.clone(),
                 start: None,
+                mask: Vec::new(),
             };
             let before = apply(&base, &part(0..n))?;
             let after = apply(&before, &part(n..recipe.deform.len()))?;

@@ -48,4 +48,4 @@ pub mod primitives;
 pub mod run;
 pub mod stream;
 
-pub use mesh::{DeformStats, Mesh, MeshError, Surface, Topology};
+pub use mesh::{neighbours, DeformStats, Mesh, MeshError, Surface, Topology};

@@ -196,8 +196,20 @@ impl Mesh {
     /// # Errors
     /// A technique that wrote the wrong number of positions.
     pub fn deform_surface(&mut self, d: &dyn spacewarp::SurfaceDeformation) -> Result<(), spacewarp::LengthMismatch> {
+        self.deform_surface_with(d, &neighbours(self))
+    }
+
+    /// As [`Mesh::deform_surface`], with the mesh's [`neighbours`] known.
+    ///
+    /// # Errors
+    /// As [`Mesh::deform_surface`].
+    pub fn deform_surface_with(
+        &mut self,
+        d: &dyn spacewarp::SurfaceDeformation,
+        neighbours: &[Vec<u32>],
+    ) -> Result<(), spacewarp::LengthMismatch> {
         let mut out = vec![DVec3::ZERO; self.positions.len()];
-        d.deform_vertices(&Surface::new(self), &mut out)?;
+        d.deform_vertices(&Surface::with_neighbours(self, neighbours), &mut out)?;
         self.positions = out;
         if self.normals.is_some() {
             self.recompute_normals();
@@ -409,27 +421,40 @@ impl Topology {
 #[derive(Debug)]
 pub struct Surface<'a> {
     mesh: &'a Mesh,
-    neighbours: Vec<Vec<u32>>,
+    neighbours: std::borrow::Cow<'a, [Vec<u32>]>,
 }
 
 impl<'a> Surface<'a> {
     /// The surface of `mesh`.
     #[must_use]
     pub fn new(mesh: &'a Mesh) -> Self {
-        let mut neighbours = vec![Vec::new(); mesh.vertex_count()];
-        for tri in mesh.faces() {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                neighbours[a as usize].push(b);
-                neighbours[b as usize].push(a);
-            }
-        }
-        for n in &mut neighbours {
-            n.sort_unstable();
-            n.dedup();
-        }
-        Self { mesh, neighbours }
+        Self { mesh, neighbours: std::borrow::Cow::Owned(neighbours(mesh)) }
     }
+
+    /// The surface of `mesh` with its [`neighbours`] known (a stroke of
+    /// surface deformations reuses them: they change only with the faces).
+    #[must_use]
+    pub fn with_neighbours(mesh: &'a Mesh, neighbours: &'a [Vec<u32>]) -> Self {
+        Self { mesh, neighbours: std::borrow::Cow::Borrowed(neighbours) }
+    }
+}
+
+/// The vertices each vertex of `mesh` shares an edge with, in increasing order.
+#[must_use]
+pub fn neighbours(mesh: &Mesh) -> Vec<Vec<u32>> {
+    let mut neighbours = vec![Vec::new(); mesh.vertex_count()];
+    for tri in mesh.faces() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            neighbours[a as usize].push(b);
+            neighbours[b as usize].push(a);
+        }
+    }
+    for n in &mut neighbours {
+        n.sort_unstable();
+        n.dedup();
+    }
+    neighbours
 }
 
 impl SurfaceView for Surface<'_> {

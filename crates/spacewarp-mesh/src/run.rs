@@ -355,6 +355,9 @@ pub struct Stroke(StrokeState, Option<spacewarp::NonFinite>, bool);
 enum StrokeState {
     Plain(Mesh),
     Adaptive(Box<AdaptiveMesh>),
+    /// A stroke of surface deformations (smoothing): the mesh and its
+    /// vertices' neighbours, which they do not change.
+    Surface(Mesh, Vec<Vec<u32>>),
 }
 
 impl Stroke {
@@ -366,7 +369,7 @@ impl Stroke {
     pub fn failure(&self) -> Option<RunError> {
         use crate::adaptive::Stopped;
         match &self.0 {
-            StrokeState::Plain(_) => self.1.map(RunError::NonFinite),
+            StrokeState::Plain(_) | StrokeState::Surface(..) => self.1.map(RunError::NonFinite),
             StrokeState::Adaptive(surface) => surface.stopped().map(|why| match why {
                 Stopped::NonFinite { vertex, position } => RunError::NonFiniteVertex { vertex, position },
                 Stopped::TooFar { vertex, position, limit } => RunError::TooFar { vertex, position, limit },
@@ -391,14 +394,38 @@ impl Stroke {
                 None
             }
             StrokeState::Adaptive(surface) => Some(surface.deform(d)),
+            StrokeState::Surface(mesh, _) => {
+                if self.1.is_none() {
+                    self.1 = mesh.try_deform(d).err();
+                }
+                None
+            }
         }
+    }
+
+    /// Moves the surface by a surface deformation (a smoothing dab) on its
+    /// mesh, as a recipe's surface entry does: a stroke from
+    /// [`Runner::surface_stroke`] keeps its vertices' neighbours; a plain
+    /// or adaptive one becomes such a stroke first, on its mesh as it is now.
+    ///
+    /// # Errors
+    /// A surface deformation that writes the wrong number of positions (a bug).
+    pub fn surface_step(&mut self, s: &dyn spacewarp::SurfaceDeformation) -> Result<(), RunError> {
+        self.2 = true;
+        if !matches!(self.0, StrokeState::Surface(..)) {
+            let mesh = self.mesh();
+            let neighbours = crate::mesh::neighbours(&mesh);
+            self.0 = StrokeState::Surface(mesh, neighbours);
+        }
+        let StrokeState::Surface(mesh, neighbours) = &mut self.0 else { return Ok(()) };
+        mesh.deform_surface_with(s, neighbours).map_err(|e| RunError::Surface { points: e.points, normals: e.normals })
     }
 
     /// The adaptive surface, when the runner has it on.
     #[must_use]
     pub fn surface(&self) -> Option<&AdaptiveMesh> {
         match &self.0 {
-            StrokeState::Plain(_) => None,
+            StrokeState::Plain(_) | StrokeState::Surface(..) => None,
             StrokeState::Adaptive(s) => Some(s),
         }
     }
@@ -408,7 +435,7 @@ impl Stroke {
     /// where every vertex may move and none is made or removed.
     pub fn take_changes(&mut self) -> Option<crate::adaptive::Changes> {
         match &mut self.0 {
-            StrokeState::Plain(_) => None,
+            StrokeState::Plain(_) | StrokeState::Surface(..) => None,
             StrokeState::Adaptive(s) => Some(s.take_changes()),
         }
     }
@@ -417,7 +444,7 @@ impl Stroke {
     #[must_use]
     pub fn plain(&self) -> Option<&Mesh> {
         match &self.0 {
-            StrokeState::Plain(m) => Some(m),
+            StrokeState::Plain(m) | StrokeState::Surface(m, _) => Some(m),
             StrokeState::Adaptive(_) => None,
         }
     }
@@ -426,7 +453,7 @@ impl Stroke {
     #[must_use]
     pub fn mesh(&self) -> Mesh {
         match &self.0 {
-            StrokeState::Plain(m) => m.clone(),
+            StrokeState::Plain(m) | StrokeState::Surface(m, _) => m.clone(),
             StrokeState::Adaptive(s) => s.to_mesh(),
         }
     }
@@ -492,11 +519,24 @@ impl Runner {
         Ok(Stroke(state, None, false))
     }
 
+    /// Starts an entry of surface deformations ([`Stroke::surface_step`]:
+    /// a smoothing stroke) on the current mesh, adaptive surface or not
+    /// (surface deformations move vertices and leave the faces).
+    #[must_use]
+    pub fn surface_stroke(&self) -> Stroke {
+        Stroke(StrokeState::Surface(self.mesh.clone(), crate::mesh::neighbours(&self.mesh)), None, false)
+    }
+
     /// Ends an entry: its surface becomes the current mesh (and, compacted,
     /// the next entry's surface). Returns the mesh before it.
     pub fn finish(&mut self, stroke: Stroke) -> Mesh {
         let mesh = match stroke.0 {
             StrokeState::Plain(m) => m,
+            StrokeState::Surface(m, _) => {
+                // The last entry's surface is not this mesh's any more.
+                self.ready = None;
+                m
+            }
             StrokeState::Adaptive(mut s) => {
                 let mesh = s.to_mesh();
                 if s.stopped().is_none() {
@@ -625,5 +665,44 @@ mod tests {
         }
         let adaptive = apply(&sphere, &recipe, Some(AdaptiveParams::new(0.3)), || {}).unwrap();
         assert!(measure::volume(&adaptive) > measure::volume(&sphere) * 1.8);
+    }
+
+    /// A smoothing stroke moved dab by dab (as the modeler does) gives the
+    /// bits that its one entry of all the dabs gives through the runner (as
+    /// `spacewarp apply` does), adaptive surface on or off; and it moves
+    /// nothing outside its dabs.
+    #[test]
+    fn a_smoothing_stroke_dab_by_dab_is_its_entry() {
+        use spacewarp::recipe::Spec;
+        let rough = Recipe::from_toml("[[deform]]\nkind = \"mold\"\nlobes = 24\namplitude = 0.05\n").unwrap();
+        let sphere = apply(&primitives::icosphere(1.0, 3), &rough, None, || {}).unwrap();
+        let dab = |x: f64| format!("{{ center = [{x}, 0.0, 0.8], radius = 0.5 }}");
+        let entry = |dabs: &[f64]| {
+            let list: Vec<String> = dabs.iter().map(|x| dab(*x)).collect();
+            let text = format!("[[deform]]\nkind = \"smooth\"\niterations = 3\ndabs = [{}]\n", list.join(", "));
+            Recipe::from_toml(&text).unwrap().deform.remove(0)
+        };
+        for adaptive in [None, Some(AdaptiveParams::new(0.25))] {
+            let mut whole = Runner::new(sphere.clone(), adaptive);
+            whole.entry(&entry(&[0.0, 0.2, 0.4]), 0).unwrap();
+            let mut runner = Runner::new(sphere.clone(), adaptive);
+            let mut stroke = runner.surface_stroke();
+            for x in [0.0, 0.2, 0.4] {
+                let Spec::Smooth(one) = entry(&[x]) else { unreachable!() };
+                stroke.surface_step(&one.technique().unwrap()).unwrap();
+            }
+            let before = runner.finish(stroke);
+            assert_eq!(before.positions(), sphere.positions());
+            assert_eq!(runner.mesh().positions(), whole.mesh().positions());
+            let mut moved = 0;
+            for (p, q) in sphere.positions().iter().zip(runner.mesh().positions()) {
+                if (*p - glam::DVec3::new(0.2, 0.0, 0.8)).length() > 0.8 {
+                    assert_eq!(p, q);
+                } else {
+                    moved += usize::from(p != q);
+                }
+            }
+            assert!(moved > 10, "{moved}");
+        }
     }
 }

@@ -58,6 +58,10 @@ impl Deformation for Compose {
         Some(self)
     }
 
+    fn keeps(&self, p: DVec3) -> bool {
+        !self.parts.is_empty() && self.parts.iter().all(|f| f.keeps(p))
+    }
+
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         self.parts.iter().fold((p, n), |(q, m), f| f.apply_with_normal(q, m))
     }
@@ -293,6 +297,9 @@ impl<D: Deformation, M: Send + Sync + std::fmt::Debug> Deformation for Steps<D, 
     }
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         Some(self)
+    }
+    fn keeps(&self, p: DVec3) -> bool {
+        !self.steps.is_empty() && self.steps.iter().all(|f| f.keeps(p))
     }
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         self.steps.iter().fold((p, n), |(q, m), f| f.apply_with_normal(q, m))

@@ -58,6 +58,14 @@ pub trait Deformation: Send + Sync + std::fmt::Debug {
         None
     }
 
+    /// Whether f holds p still on purpose (a mask painted over it,
+    /// [`crate::mask`]): then f(p) = p, and a surface refined between the
+    /// steps keeps a vertex at p where it is (the adaptive surface neither
+    /// collapses it towards a neighbour nor relaxes it). False by default.
+    fn keeps(&self, _p: DVec3) -> bool {
+        false
+    }
+
     /// f(p) and the deformed unit normal at p: normalize(J^C n), eq. 2.
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         (self.apply(p), deform_normal(self.jacobian(p), n))
@@ -240,6 +248,9 @@ impl<D: Deformation + ?Sized> Deformation for Box<D> {
     }
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         (**self).as_stepped()
+    }
+    fn keeps(&self, p: DVec3) -> bool {
+        (**self).keeps(p)
     }
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         (**self).apply_with_normal(p, n)

@@ -124,6 +124,7 @@ mod error;
 pub mod handle;
 mod kind;
 pub mod lattice;
+pub mod mask;
 pub mod math;
 pub mod motion;
 pub mod placement;

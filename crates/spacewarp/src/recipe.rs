@@ -61,6 +61,11 @@ pub struct Recipe {
     /// session does): `spacewarp apply` deforms it when no input is given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<StartSpec>,
+    /// The mask a modeling session paints its next gestures with (the
+    /// modeler's mask brush; see [`crate::mask`]). `spacewarp apply` does not
+    /// use it: each gesture's entry carries the mask it was made with.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mask: Vec<crate::mask::MaskOpSpec>,
 }
 
 /// The `[start]` table: the shape a recipe starts from.
@@ -540,6 +545,7 @@ registry! {
     Blendeform(BlendeformSpec) = "blendeform", "§2.2.3, eq. 18–19", "Blendeforming: streamlines that never cross, amplitudes below d_max";
     Skeleton(SkeletonDrivenSpec) = "skeleton", "§2.2.4", "Skeleton-driven dynamic deformation: an elastic lattice over posed bones, simulated frame by frame";
     Soffd(SoffdSpec) = "soffd", "§2.3.1, eq. 20–21", "Surface-oriented FFD: a coarse reference surface and its posed driver";
+    Smooth(SmoothSpec) = "smooth", "§3, beyond the survey (Taubin 1995)", "Taubin's λ|μ smoothing of a surface within dabs; meshes only";
     Sweeper(SweeperSpec) = "sweeper", "§2.5.6, eq. 46–58", "Sweeper: a tool swept by a motion, in foldover-free steps";
     Sweepers(SweepersSpec) = "sweepers", "§2.5.6, eq. 59–62", "Simultaneous sweepers, with an optional mirror plane";
     Swirl(SwirlSpec) = "swirl", "§2.5.7, eq. 64", "Swirl: a volume-preserving local rotation";
@@ -691,6 +697,14 @@ pub struct ComposeSpec {
     /// one gesture. Without the adaptive surface it is not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_max: Option<f64>,
+    /// Where the children may not move space: a mask's operations, in the
+    /// order painted (`{ op = "paint", center, radius, strength = 1,
+    /// hardness = 0.5 }`, `{ op = "erase", … }`, `{ op = "invert" }`). Each
+    /// step f_k becomes p + (1 − m(p))(f_k(p) − p) ([`crate::mask`]): where
+    /// the mask is 1 space stays, bit for bit. The modeler writes the mask
+    /// its mask brush painted into every gesture made under it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mask: Vec<crate::mask::MaskOpSpec>,
 }
 
 impl KindSpec for ComposeSpec {
@@ -711,10 +725,16 @@ impl KindSpec for ComposeSpec {
             }
             parts.push(c.build().map_err(|e| e.at(&format!("children[{i}]")))?);
         }
-        Ok(Box::new(Compose::new(parts)))
+        let mask = crate::mask::mask_of(&self.mask)?;
+        if mask.is_empty() {
+            return Ok(Box::new(Compose::new(parts)));
+        }
+        Ok(Box::new(crate::mask::masked(Box::new(Compose::new(parts)), mask)))
     }
     fn handles(&self) -> Vec<Handle> {
-        self.children.iter().flat_map(Spec::handles).collect()
+        let mut h: Vec<Handle> = self.children.iter().flat_map(Spec::handles).collect();
+        h.extend(crate::mask::handles(&self.mask));
+        h
     }
     fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
         self.children.iter_mut().try_for_each(|c| c.load_files(files))
@@ -754,6 +774,42 @@ mod compose_tests {
         )
         .unwrap();
         assert!(surface.build().unwrap_err().to_string().contains("deform[0].children[0]"));
+    }
+}
+
+#[cfg(test)]
+mod mask_tests {
+    use super::*;
+    use glam::DVec3;
+
+    fn entry(mask: &str) -> String {
+        format!(
+            "[[deform]]\nkind = \"compose\"\nchildren = [{{ kind = \"twist\", range = [-1.0, 1.0], angle_deg = 60.0 }}]\n{mask}"
+        )
+    }
+
+    /// A compose entry's mask holds space where it is 1, bit for bit, and
+    /// leaves the children's map as it is where it is 0; a bad dab is named.
+    #[test]
+    fn a_masked_compose_holds_the_masked_part() {
+        let plain = Recipe::from_toml(&entry("")).unwrap().build().unwrap();
+        let text = entry("mask = [{ op = \"paint\", center = [0.5, 0.0, 0.5], radius = 0.4 }]\n");
+        let recipe = Recipe::from_toml(&text).unwrap();
+        assert_eq!(Recipe::from_toml(&recipe.to_toml().unwrap()).unwrap(), recipe);
+        let masked = recipe.build().unwrap();
+        // Within half the radius (the default hardness) the mask is 1.
+        let held = DVec3::new(0.55, 0.05, 0.5);
+        assert_eq!(masked.apply(held).to_array(), held.to_array());
+        let free = DVec3::new(-0.5, 0.3, 0.2);
+        assert_eq!(masked.apply(free).to_array(), plain.apply(free).to_array());
+        let between = DVec3::new(0.5, 0.0, 0.82);
+        let (p, q) = (masked.apply(between), plain.apply(between));
+        assert!(p != between && p != q);
+        let bad = Recipe::from_toml(&entry("mask = [{ op = \"paint\", center = [0.5, 0.0, 0.5], radius = -1.0 }]\n"));
+        let e = bad.unwrap().build().unwrap_err().to_string();
+        assert!(e.contains("deform[0].mask[0].radius"), "{e}");
+        let unknown = Recipe::from_toml(&entry("mask = [{ op = \"blur\" }]\n")).unwrap_err().to_string();
+        assert!(unknown.contains("mask"), "{unknown}");
     }
 }
 
@@ -1006,20 +1062,26 @@ mod tests {
         [[deform]]
         kind = "sfd"
         field = { type = "offset", tool = { shape = "ball", center = [0.0, 0.0, 0.0], radius = 1.0 }, offset = 0.2 }
+
+        [[deform]]
+        kind = "smooth"
+        dabs = [{ center = [0.0, 0.0, 1.0], radius = 0.5 }, { center = [0.2, 0.0, 1.0], radius = 0.4, strength = 0.5, hardness = 0.2 }]
+        mask = [{ op = "paint", center = [0.0, 0.0, 1.2], radius = 0.2 }, { op = "invert" }]
     "#;
 
     #[test]
     fn every_kind_parses_builds_and_round_trips() {
         let r = Recipe::from_toml(ALL).unwrap();
         assert_eq!(r.deform.len(), KINDS.len() + 2);
-        // The SFD, last, makes a surface stage after the space ones.
+        // The SFD and the smoothing, last, make surface stages after the space ones.
         let stages = r.stages().unwrap();
-        assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_)]));
+        assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_), Stage::Surface(_)]));
         assert!(r.build().unwrap_err().field().ends_with("kind"));
         let space_only = Recipe {
             deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
             adaptive: None,
             start: None,
+            mask: Vec::new(),
         };
         let f = space_only.build().unwrap();
         let p = f.apply(DVec3::new(0.2, 0.3, 0.4));

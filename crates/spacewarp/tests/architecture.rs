@@ -8,8 +8,20 @@
 use std::path::{Path, PathBuf};
 
 const FAMILIES: [&str; 5] = ["point", "curve", "surface", "lattice", "blend"];
-const CORE: [&str; 11] =
-    ["aabb", "deformation", "error", "kind", "handle", "placement", "combine", "motion", "testing", "tool", "math"];
+const CORE: [&str; 12] = [
+    "aabb",
+    "deformation",
+    "error",
+    "kind",
+    "handle",
+    "placement",
+    "combine",
+    "mask",
+    "motion",
+    "testing",
+    "tool",
+    "math",
+];
 
 fn files(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {

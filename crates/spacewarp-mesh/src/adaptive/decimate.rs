@@ -67,16 +67,32 @@ impl AdaptiveMesh {
             }
             // The survivor goes on the fictitious curve; a tiny edge may
             // instead keep one of its ends (on a sharp crease the curve's
-            // middle would tilt the faces around it).
-            let on_curve = self.new_vertex(f, a_, b_);
+            // middle would tilt the faces around it). An end the step keeps
+            // on purpose (under a mask) is the survivor, where it is; an
+            // edge with both ends kept stays.
+            let kept = [f.keeps(self.prev_pos[a_]), f.keeps(self.prev_pos[b_])];
+            if kept == [true, true] {
+                continue;
+            }
             let ends = [
                 (self.prev_pos[a_], self.prev_nrm[a_], self.pos[a_], self.nrm[a_]),
                 (self.prev_pos[b_], self.prev_nrm[b_], self.pos[b_], self.nrm[b_]),
             ];
-            let candidates = std::iter::once(on_curve).chain(ends.into_iter().filter(|_| tiny));
-            let Some((pre, pre_n, post, post_n)) =
-                candidates.into_iter().find(|s| self.can_collapse(c, s.2, COLLAPSE_TILT))
-            else {
+            let fits = |s: &(DVec3, DVec3, DVec3, DVec3)| self.can_collapse(c, s.2, COLLAPSE_TILT);
+            let found = if kept[0] || kept[1] {
+                Some(ends[usize::from(kept[1])]).filter(fits)
+            } else {
+                let on_curve = self.new_vertex(f, a_, b_);
+                std::iter::once(on_curve).chain(ends.into_iter().filter(|_| tiny)).find(fits)
+            };
+            let Some((pre, pre_n, post, post_n)) = found else {
+                if kept.contains(&true) {
+                    // The fallbacks below move or remove an end.
+                    if tiny {
+                        refused.extend([a, b]);
+                    }
+                    continue;
+                }
                 // A vertex of valence 3 beside a tiny edge breaks the link
                 // condition; once it is gone the edge can go.
                 if tiny && self.clear_valence3(c) {

@@ -26,7 +26,7 @@ impl AdaptiveMesh {
             };
             let (p, n) = (self.prev_pos[i], self.prev_nrm[i].normalize_or_zero());
             let along = |d: DVec3| d - n * d.dot(n);
-            if self.is_held(i) {
+            if self.is_held(i) || f.keeps(p) {
                 // Its place after the step is not f of a place before it.
                 continue;
             }

@@ -1,8 +1,11 @@
-//! Surface controls (survey §2.3): deformations driven by a coarse surface.
+//! Surface controls (survey §2.3): deformations driven by a coarse surface;
+//! and the smoothing of a surface within dabs (beyond the survey).
 
 pub(crate) mod axial_surface;
+pub(crate) mod smooth;
 pub(crate) mod soffd;
 pub(crate) mod spec;
 
 pub use axial_surface::SurfaceAxial;
+pub use smooth::{Smooth, TAUBIN_LAMBDA, TAUBIN_MU};
 pub use soffd::{ControlSurface, Registered, Soffd, MAX_PATCHES};
