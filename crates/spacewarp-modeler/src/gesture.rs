@@ -37,6 +37,7 @@
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use spacewarp::blend::Blending;
+use spacewarp::mask::DabSpec;
 use spacewarp::math::falloff::mu;
 use spacewarp::math::real::cbrt;
 use spacewarp::point::Tool;
@@ -67,11 +68,18 @@ pub enum ToolKind {
     Pins,
     /// Wires: Shift-drag draws a wire on the surface, a drag pulls it.
     Wires,
+    /// Smoothing: a drag flattens the surface under the brush (Laplacian
+    /// steps; with Shift, Taubin's λ|μ steps that keep the volume); one
+    /// `smooth` entry a stroke.
+    Smooth,
+    /// The mask: a drag paints where later gestures may not move the
+    /// surface, Shift-drag erases; the panel inverts, grows, shrinks and clears it.
+    Mask,
 }
 
 impl ToolKind {
     /// Every tool, in the toolbar's order.
-    pub const ALL: [ToolKind; 8] = [
+    pub const ALL: [ToolKind; 10] = [
         ToolKind::Grab,
         ToolKind::Rotate,
         ToolKind::Scale,
@@ -80,7 +88,16 @@ impl ToolKind {
         ToolKind::Twister,
         ToolKind::Pins,
         ToolKind::Wires,
+        ToolKind::Smooth,
+        ToolKind::Mask,
     ];
+
+    /// Whether a drag of the tool paints dabs where the cursor meets the
+    /// surface (smooth, mask) rather than moving a tool through space.
+    #[must_use]
+    pub fn paints(self) -> bool {
+        matches!(self, ToolKind::Smooth | ToolKind::Mask)
+    }
 
     /// The sweeper tools (the scripted sessions' gestures use these).
     pub const SWEEPERS: [ToolKind; 4] = [ToolKind::Grab, ToolKind::Rotate, ToolKind::Scale, ToolKind::Pull];
@@ -97,6 +114,8 @@ impl ToolKind {
             ToolKind::Twister => "twister",
             ToolKind::Pins => "pins",
             ToolKind::Wires => "wires",
+            ToolKind::Smooth => "smooth",
+            ToolKind::Mask => "mask",
         }
     }
 
@@ -112,6 +131,8 @@ impl ToolKind {
             ToolKind::Twister => "Twister (T)",
             ToolKind::Pins => "Pins (C)",
             ToolKind::Wires => "Wires (V)",
+            ToolKind::Smooth => "Smooth (B)",
+            ToolKind::Mask => "Mask (M)",
         }
     }
 }
@@ -203,6 +224,21 @@ impl WireCurve {
         w
     }
 }
+
+/// The part of a painting tool's radius where its dabs are at full
+/// strength: the smoothing tool's, and the mask tool's (a mask is meant to
+/// hold what it covers).
+pub const DAB_HARDNESS: [f64; 2] = [0.25, 0.5];
+
+/// Dabs of a painting stroke are laid this fraction of the radius apart.
+pub const DAB_SPACING: f64 = 0.25;
+
+/// The most operations the mask tool's mask holds (the viewport shows the
+/// mask from them, per pixel).
+pub const MAX_MASK_OPS: usize = 128;
+
+/// The λ|μ pairs each dab of the smoothing tool applies.
+pub const SMOOTH_ITERATIONS: u32 = 8;
 
 /// The most pins the pins tool holds.
 pub const MAX_PINS: usize = 16;
@@ -387,6 +423,8 @@ impl Brush {
             ToolKind::Twister => return self.twister_frame(&images, center, motion),
             ToolKind::Pins => return Ok(self.pins_frame(&images, center, motion)),
             ToolKind::Wires => return Ok(self.wires_frame(&images, center, motion).0),
+            // Painting tools lay dabs (Session::paint), not frames.
+            ToolKind::Smooth | ToolKind::Mask => return Ok(Vec::new()),
             _ => {}
         }
         if self.kind == ToolKind::Pull {
@@ -643,6 +681,23 @@ impl Brush {
             FrameMotion::Translate(t) => center + t,
             _ => center,
         }
+    }
+
+    /// The dabs of a painting tool at the surface point `point`, with its
+    /// mirror images: a ball of the brush's radius, at full strength within
+    /// a quarter (smooth) or a half (mask) of it ([`DAB_HARDNESS`]); its
+    /// strength the brush's λ factor (at most 1; the pen's pressure scales it).
+    #[must_use]
+    pub fn dabs(&self, point: DVec3) -> Vec<DabSpec> {
+        self.images(point)
+            .into_iter()
+            .map(|c| DabSpec {
+                center: c.to_array(),
+                radius: self.radius,
+                strength: self.strength.clamp(0.0, 1.0),
+                hardness: DAB_HARDNESS[usize::from(self.kind == ToolKind::Mask)],
+            })
+            .collect()
     }
 
     /// The tool's mirror images' centres (the tool's own first).

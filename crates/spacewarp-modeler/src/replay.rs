@@ -86,6 +86,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
         match spec {
             Spec::Compose(c) => {
                 let t0 = web_time::Instant::now();
+                session.set_mask(&c.mask).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
                 session.begin_entry(c.label.as_deref().unwrap_or("gesture"), c.edge_max)?;
                 press.push(t0.elapsed().as_secs_f64() * 1e3);
                 for child in &c.children {
@@ -108,7 +109,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
             }
             other => {
                 let t0 = web_time::Instant::now();
-                let one = Recipe { deform: vec![other.clone()], adaptive: None, start: None };
+                let one = Recipe { deform: vec![other.clone()], adaptive: None, start: None, mask: Vec::new() };
                 session.apply_recipe(&one).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
                 uploads.push(sent(&mut session));
                 times.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -228,7 +229,9 @@ pub fn scripted_on(
                 ToolKind::Scale => FrameMotion::Scale(1.01),
                 ToolKind::Inflate => FrameMotion::Inflate(0.02),
                 ToolKind::Twister => FrameMotion::Rotate { axis: dir, angle_deg: 2.0 },
-                ToolKind::Pins | ToolKind::Wires => FrameMotion::Translate(dir * (0.01 * k)),
+                ToolKind::Pins | ToolKind::Wires | ToolKind::Smooth | ToolKind::Mask => {
+                    FrameMotion::Translate(dir * (0.01 * k))
+                }
             };
             session.drag(&brush, motion)?;
         }

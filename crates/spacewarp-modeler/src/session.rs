@@ -5,11 +5,12 @@
 //! it bit for bit: both run entries through [`spacewarp_mesh::run::Runner`].
 
 use crate::display::Display;
-use crate::gesture::{Brush, FrameMotion};
+use crate::gesture::{Brush, FrameMotion, ToolKind, MAX_MASK_OPS, SMOOTH_ITERATIONS};
 use crate::undo::MeshDelta;
 use glam::DVec3;
+use spacewarp::mask::{mask_of, Mask, MaskOpSpec};
 use spacewarp::math::real::powi;
-use spacewarp::recipe::{AdaptiveSpec, ComposeSpec, Recipe, Spec, StartSpec};
+use spacewarp::recipe::{AdaptiveSpec, ComposeSpec, Recipe, SmoothSpec, Spec, StartSpec};
 use spacewarp_mesh::adaptive::{AdaptiveParams, AdaptiveStats};
 use spacewarp_mesh::run::{Runner, Stroke};
 use spacewarp_mesh::{measure, Mesh};
@@ -27,11 +28,13 @@ pub enum SessionError {
 }
 
 /// One step of the history: the mesh before it, as a difference from the
-/// mesh after it, and the recipe entries it added.
+/// mesh after it (none when the step left the mesh: a mask edit), the
+/// recipe entries it added, and the mask before it when it changed the mask.
 #[derive(Clone, Debug)]
 struct Step {
-    mesh: MeshDelta,
+    mesh: Option<MeshDelta>,
     entries: Vec<Spec>,
+    mask: Option<Vec<MaskOpSpec>>,
 }
 
 /// A drag in progress.
@@ -43,6 +46,11 @@ struct Live {
     center: DVec3,
     /// The gesture's own L_max (its entry's `edge_max`).
     edge_max: Option<f64>,
+    /// The mask the gesture is made under (its entry's `mask`), and built.
+    mask: Vec<MaskOpSpec>,
+    masked: Option<Mask>,
+    /// A smoothing stroke: its entry so far (its dabs).
+    smooth: Option<SmoothSpec>,
 }
 
 /// The session.
@@ -71,6 +79,21 @@ pub struct Session {
     frame_stats: AdaptiveStats,
     /// L_max of the next gestures, when not the `[adaptive]` table's.
     gesture_edge_max: Option<f64>,
+    /// The mask the next gestures are made under (the mask tool's), as
+    /// the session file keeps it; and during a mask stroke, the mask before it.
+    mask: Vec<MaskOpSpec>,
+    mask_before: Option<Vec<MaskOpSpec>>,
+}
+
+/// An edit of the whole mask ([`Session::edit_mask`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MaskEdit {
+    /// m → 1 − m.
+    Invert,
+    /// Moves the mask's edge outwards by the length (inwards when negative).
+    Grow(f64),
+    /// No mask.
+    Clear,
 }
 
 /// The adaptive surface's L_max for a start mesh: 1.5 times its mean edge,
@@ -141,6 +164,8 @@ impl Session {
             from_checkpoint: false,
             frame_stats: AdaptiveStats::default(),
             gesture_edge_max: None,
+            mask: Vec::new(),
+            mask_before: None,
         }
     }
 
@@ -227,6 +252,7 @@ impl Session {
         s.entries.clone_from(&recipe.deform);
         s.saved = Some(s.revision);
         s.from_checkpoint = true;
+        s.mask.clone_from(&recipe.mask);
         Some(s)
     }
 
@@ -259,6 +285,8 @@ impl Session {
         };
         let mut s = Self::new(start, dir, recipe.adaptive.clone()).map_err(|e| named(e.to_string()))?;
         s.replay(recipe).map_err(|e| named(e.to_string()))?;
+        mask_of(&recipe.mask).map_err(|e| named(e.to_string()))?;
+        s.mask.clone_from(&recipe.mask);
         s.saved = Some(s.revision);
         Ok(s)
     }
@@ -289,7 +317,11 @@ impl Session {
         for (i, spec) in recipe.deform.iter().enumerate() {
             let before = self.runner.mesh().clone();
             self.runner.entry(spec, i).map_err(|e| SessionError::Run(e.to_string()))?;
-            self.undo.push(Step { mesh: MeshDelta::new(&before, self.runner.mesh()), entries: vec![spec.clone()] });
+            self.undo.push(Step {
+                mesh: Some(MeshDelta::new(&before, self.runner.mesh())),
+                entries: vec![spec.clone()],
+                mask: None,
+            });
             self.entries.push(spec.clone());
         }
         self.display = Display::new(self.runner.mesh());
@@ -300,7 +332,7 @@ impl Session {
     /// the runner's, the one after.
     fn commit(&mut self, before: MeshDelta, entries: Vec<Spec>) {
         self.revision += 1;
-        self.undo.push(Step { mesh: before, entries: entries.clone() });
+        self.undo.push(Step { mesh: Some(before), entries: entries.clone(), mask: None });
         self.entries.extend(entries);
         self.redo.clear();
     }
@@ -369,7 +401,11 @@ impl Session {
                     s.kind()
                 )));
             }
-            built.push(s.build().map_err(|e| SessionError::Run(e.to_string()))?);
+            let f = s.build().map_err(|e| SessionError::Run(e.to_string()))?;
+            built.push(match &live.masked {
+                Some(mask) => Box::new(spacewarp::mask::masked(f, mask.clone())) as Box<dyn spacewarp::Deformation>,
+                None => f,
+            });
         }
         let mut stats = AdaptiveStats::default();
         for f in &built {
@@ -416,9 +452,140 @@ impl Session {
         self.cancel();
         let edge_max = edge_max.filter(|_| self.adaptive.is_some());
         let stroke = self.runner.stroke_at(edge_max).map_err(|e| SessionError::Run(e.to_string()))?;
-        self.live =
-            Some(Live { stroke, children: Vec::new(), label: label.to_string(), center: DVec3::ZERO, edge_max });
+        let masked = if self.mask.is_empty() {
+            None
+        } else {
+            Some(mask_of(&self.mask).map_err(|e| SessionError::Run(format!("mask: {e}")))?)
+        };
+        self.live = Some(Live {
+            stroke,
+            children: Vec::new(),
+            label: label.to_string(),
+            center: DVec3::ZERO,
+            edge_max,
+            mask: self.mask.clone(),
+            masked,
+            smooth: None,
+        });
         Ok(())
+    }
+
+    /// Starts a stroke of a painting tool ([`ToolKind::paints`]): smoothing
+    /// (one `smooth` entry, its dabs laid by [`Self::paint`]; Laplacian
+    /// steps, which flatten what the brush covers and shrink it a little,
+    /// or with `alt` Taubin's λ|μ, which take off only the fine noise and
+    /// keep the volume) or the mask (with `alt`, erasing it).
+    ///
+    /// # Errors
+    /// A tool that does not paint.
+    pub fn begin_paint(&mut self, brush: &Brush, alt: bool) -> Result<(), SessionError> {
+        self.cancel();
+        match brush.kind {
+            ToolKind::Smooth => {
+                self.live = Some(Live {
+                    stroke: self.runner.surface_stroke(),
+                    children: Vec::new(),
+                    label: "smooth".into(),
+                    center: DVec3::ZERO,
+                    edge_max: None,
+                    mask: Vec::new(),
+                    masked: None,
+                    smooth: Some(SmoothSpec {
+                        dabs: Vec::new(),
+                        lambda: spacewarp::surface::TAUBIN_LAMBDA,
+                        mu: if alt { spacewarp::surface::TAUBIN_MU } else { 0.0 },
+                        iterations: SMOOTH_ITERATIONS,
+                        mask: self.mask.clone(),
+                    }),
+                });
+                Ok(())
+            }
+            ToolKind::Mask => {
+                self.mask_before = Some(self.mask.clone());
+                Ok(())
+            }
+            other => Err(SessionError::Run(format!("{}: the tool does not paint", other.name()))),
+        }
+    }
+
+    /// One dab of the painting stroke at the surface point `point`, with
+    /// the brush's mirror images: the smoothing tool smooths there, the
+    /// mask tool paints the mask (with `erase`, takes it away; the
+    /// smoothing tool does as its stroke began). Returns whether anything changed.
+    ///
+    /// # Errors
+    /// A dab the library refuses (named), or a mask that is full
+    /// ([`MAX_MASK_OPS`]); the dab is skipped.
+    pub fn paint(&mut self, brush: &Brush, point: DVec3, erase: bool) -> Result<bool, SessionError> {
+        let dabs = brush.dabs(point);
+        if self.mask_before.is_some() {
+            if self.mask.len() + dabs.len() > MAX_MASK_OPS {
+                return Err(SessionError::Run(format!(
+                    "mask: at most {MAX_MASK_OPS} dabs; grow, invert or clear the mask to go on"
+                )));
+            }
+            let op = |d: spacewarp::mask::DabSpec| if erase { MaskOpSpec::Erase(d) } else { MaskOpSpec::Paint(d) };
+            self.mask.extend(dabs.into_iter().map(op));
+            mask_of(&self.mask).map_err(|e| SessionError::Run(format!("mask: {e}")))?;
+            return Ok(true);
+        }
+        let Some(live) = &mut self.live else { return Ok(false) };
+        let Some(spec) = &mut live.smooth else { return Ok(false) };
+        let one = SmoothSpec { dabs: dabs.clone(), ..spec.clone() };
+        let smooth = one.technique().map_err(|e| SessionError::Run(format!("smooth: {e}")))?;
+        live.stroke.surface_step(&smooth).map_err(|e| SessionError::Run(e.to_string()))?;
+        spec.dabs.extend(dabs);
+        live.center = point;
+        if let Some(mesh) = live.stroke.plain() {
+            self.display.follow_all(mesh);
+        }
+        Ok(true)
+    }
+
+    /// Sets the mask the next gestures are made under, outside the history
+    /// (a replay's: each gesture's entry carries its mask).
+    ///
+    /// # Errors
+    /// A mask the library refuses (named).
+    pub fn set_mask(&mut self, mask: &[MaskOpSpec]) -> Result<(), SessionError> {
+        mask_of(mask).map_err(|e| SessionError::Run(format!("mask: {e}")))?;
+        self.mask = mask.to_vec();
+        Ok(())
+    }
+
+    /// The mask the next gestures are made under, as its operations.
+    #[must_use]
+    pub fn mask(&self) -> &[MaskOpSpec] {
+        &self.mask
+    }
+
+    /// Inverts, grows (by `grow`, a length; negative shrinks) or clears the
+    /// mask, as one step of the history. Returns whether the mask changed.
+    ///
+    /// # Errors
+    /// A grown mask the library refuses (a `grow` that is not finite).
+    pub fn edit_mask(&mut self, edit: MaskEdit) -> Result<bool, SessionError> {
+        self.cancel();
+        let mask = mask_of(&self.mask).map_err(|e| SessionError::Run(format!("mask: {e}")))?;
+        let edited = match edit {
+            MaskEdit::Invert => mask.inverted(),
+            MaskEdit::Clear => Mask::default(),
+            MaskEdit::Grow(by) => mask.grown(by).map_err(|e| SessionError::Run(format!("mask: {e}")))?,
+        };
+        let specs: Vec<MaskOpSpec> = edited.ops().iter().map(MaskOpSpec::of).collect();
+        if specs == self.mask {
+            return Ok(false);
+        }
+        let before = std::mem::replace(&mut self.mask, specs);
+        self.commit_mask(before);
+        Ok(true)
+    }
+
+    /// Records a step that changed the mask from `before`.
+    fn commit_mask(&mut self, before: Vec<MaskOpSpec>) {
+        self.revision += 1;
+        self.undo.push(Step { mesh: None, entries: Vec::new(), mask: Some(before) });
+        self.redo.clear();
     }
 
     /// L_max of the next gestures, when it is not the `[adaptive]` table's.
@@ -441,7 +608,21 @@ impl Session {
 
     /// Ends the drag: the gesture becomes one entry and one step of the history.
     pub fn end(&mut self) {
+        if let Some(before) = self.mask_before.take() {
+            if before != self.mask {
+                self.commit_mask(before);
+            }
+        }
         let Some(live) = self.live.take() else { return };
+        if let Some(smooth) = live.smooth {
+            if smooth.dabs.is_empty() {
+                return;
+            }
+            let before = self.runner.finish(live.stroke);
+            let delta = MeshDelta::new(&before, self.runner.mesh());
+            self.commit(delta, vec![Spec::Smooth(smooth)]);
+            return;
+        }
         if live.children.is_empty() {
             self.runner.put_back(live.stroke);
             return;
@@ -453,8 +634,12 @@ impl Session {
         let known = surface.map(|s| MeshDelta::of_stroke(self.runner.mesh(), &s.slots(), s.changed_since_made()));
         let before = self.runner.finish(live.stroke);
         let delta = known.unwrap_or_else(|| MeshDelta::new(&before, self.runner.mesh()));
-        let entry =
-            Spec::Compose(ComposeSpec { label: Some(live.label), children: live.children, edge_max: live.edge_max });
+        let entry = Spec::Compose(ComposeSpec {
+            label: Some(live.label),
+            children: live.children,
+            edge_max: live.edge_max,
+            mask: live.mask,
+        });
         self.commit(delta, vec![entry]);
         if afresh {
             self.display = Display::new(self.runner.mesh());
@@ -463,8 +648,13 @@ impl Session {
 
     /// Drops a drag in progress: the mesh is as before it.
     pub fn cancel(&mut self) {
+        if let Some(before) = self.mask_before.take() {
+            self.mask = before;
+        }
         if let Some(live) = self.live.take() {
-            if live.children.is_empty() {
+            if live.smooth.as_ref().is_some_and(|s| !s.dabs.is_empty()) {
+                self.display = Display::new(self.runner.mesh());
+            } else if live.children.is_empty() {
                 self.runner.put_back(live.stroke);
             } else {
                 self.display = Display::new(self.runner.mesh());
@@ -489,13 +679,10 @@ impl Session {
     pub fn undo(&mut self) -> bool {
         self.cancel();
         let Some(step) = self.undo.pop() else { return false };
-        let Ok(before) = step.mesh.apply(self.runner.mesh()) else { return false };
-        let n = self.entries.len() - step.entries.len();
+        let Some(redo) = self.swap(step) else { return false };
+        let n = self.entries.len() - redo.entries.len();
         self.entries.truncate(n);
-        self.revision += 1;
-        self.redo.push(Step { mesh: MeshDelta::new(self.runner.mesh(), &before), entries: step.entries });
-        self.display = Display::new(&before);
-        self.runner = Runner::new(before, self.runner.adaptive());
+        self.redo.push(redo);
         true
     }
 
@@ -503,13 +690,29 @@ impl Session {
     pub fn redo(&mut self) -> bool {
         self.cancel();
         let Some(step) = self.redo.pop() else { return false };
-        let Ok(after) = step.mesh.apply(self.runner.mesh()) else { return false };
-        self.undo.push(Step { mesh: MeshDelta::new(self.runner.mesh(), &after), entries: step.entries.clone() });
-        self.entries.extend(step.entries);
-        self.revision += 1;
-        self.display = Display::new(&after);
-        self.runner = Runner::new(after, self.runner.adaptive());
+        let entries = step.entries.clone();
+        let Some(undo) = self.swap(step) else { return false };
+        self.entries.extend(entries);
+        self.undo.push(undo);
         true
+    }
+
+    /// Puts the mesh and the mask back as `step` had them, and returns the
+    /// step that undoes that (`None`: its mesh does not fit, a bug).
+    fn swap(&mut self, step: Step) -> Option<Step> {
+        let mesh = match &step.mesh {
+            Some(delta) => {
+                let other = delta.apply(self.runner.mesh()).ok()?;
+                let back = MeshDelta::new(self.runner.mesh(), &other);
+                self.display = Display::new(&other);
+                self.runner = Runner::new(other, self.runner.adaptive());
+                Some(back)
+            }
+            None => None,
+        };
+        let mask = step.mask.map(|m| std::mem::replace(&mut self.mask, m));
+        self.revision += 1;
+        Some(Step { mesh, entries: step.entries, mask })
     }
 
     /// Steps that can be undone and redone.
@@ -521,7 +724,7 @@ impl Session {
     /// The bytes the undo and redo history hold.
     #[must_use]
     pub fn history_bytes(&self) -> usize {
-        self.undo.iter().chain(&self.redo).map(|s| s.mesh.bytes()).sum()
+        self.undo.iter().chain(&self.redo).map(|s| s.mesh.as_ref().map_or(0, MeshDelta::bytes)).sum()
     }
 
     /// The mesh after the last step; during a drag, the mesh before it
@@ -594,7 +797,12 @@ impl Session {
             }
             s => s.clone(),
         };
-        Recipe { deform: self.entries.clone(), adaptive: self.adaptive.clone(), start: Some(start) }
+        Recipe {
+            deform: self.entries.clone(),
+            adaptive: self.adaptive.clone(),
+            start: Some(start),
+            mask: self.mask.clone(),
+        }
     }
 
     /// The session as recipe text.
@@ -705,6 +913,8 @@ impl Session {
             from_checkpoint: self.from_checkpoint,
             frame_stats: self.frame_stats,
             gesture_edge_max: self.gesture_edge_max,
+            mask: self.mask.clone(),
+            mask_before: self.mask_before.clone(),
         }
     }
 

@@ -8,10 +8,12 @@
 //! browser and in the test harness's offscreen renderer.
 
 use crate::display::{Dirty, Display, Vertex};
+use crate::gesture::MAX_MASK_OPS;
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
 use glam::{DMat4, DVec3};
 use serde::{Deserialize, Serialize};
+use spacewarp::mask::MaskOpSpec;
 use wgpu::util::DeviceExt;
 
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -93,10 +95,35 @@ struct Uniforms {
     right: [f32; 4],
     /// The view's up vector.
     up: [f32; 4],
+    /// x: the number of the mask's operations shown.
+    mask_n: [f32; 4],
+    /// The mask's operations, two rows each: (centre, radius) and
+    /// (strength, hardness, kind: 0 paint, 1 erase, 2 invert, 0).
+    mask: [[f32; 4]; 2 * MAX_MASK_OPS],
+}
+
+/// The mask's operations as the shader reads them ([`Uniforms::mask`]).
+fn mask_rows(mask: &[MaskOpSpec]) -> [[f32; 4]; 2 * MAX_MASK_OPS] {
+    let mut rows = [[0.0; 4]; 2 * MAX_MASK_OPS];
+    for (k, op) in mask.iter().take(MAX_MASK_OPS).enumerate() {
+        let (d, kind) = match op {
+            MaskOpSpec::Paint(d) => (Some(d), 0.0),
+            MaskOpSpec::Erase(d) => (Some(d), 1.0),
+            MaskOpSpec::Invert => (None, 2.0),
+        };
+        if let Some(d) = d {
+            let c = d.center;
+            rows[2 * k] = [c[0] as f32, c[1] as f32, c[2] as f32, d.radius as f32];
+            rows[2 * k + 1] = [d.strength as f32, d.hardness as f32, kind, 0.0];
+        } else {
+            rows[2 * k + 1] = [0.0, 0.0, kind, 0.0];
+        }
+    }
+    rows
 }
 
 const SHADER: &str = r"
-struct U { view_proj: mat4x4<f32>, eye: vec4<f32>, flags: vec4<f32>, right: vec4<f32>, up: vec4<f32> };
+struct U { view_proj: mat4x4<f32>, eye: vec4<f32>, flags: vec4<f32>, right: vec4<f32>, up: vec4<f32>, mask_n: vec4<f32>, mask: array<vec4<f32>, 256> };
 @group(0) @binding(0) var<uniform> u: U;
 
 struct MeshOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f32>, @location(1) world: vec3<f32> };
@@ -142,6 +169,31 @@ fn matcap(kind: i32, m: vec3<f32>) -> vec3<f32> {
     return m * 0.5 + vec3<f32>(0.5);
 }
 
+// The mask at p, folded as spacewarp::mask folds it (eq. 46's μ past the hardness).
+fn mask_at(p: vec3<f32>) -> f32 {
+    var m = 0.0;
+    let n = i32(u.mask_n.x + 0.5);
+    for (var k = 0; k < n; k = k + 1) {
+        let a = u.mask[2 * k];
+        let b = u.mask[2 * k + 1];
+        let kind = i32(b.z + 0.5);
+        if (kind == 2) {
+            m = 1.0 - m;
+            continue;
+        }
+        let x = length(p - a.xyz) / a.w;
+        if (x >= 1.0) { continue; }
+        var phi = 1.0;
+        if (x > b.y) {
+            let t = (x - b.y) / (1.0 - b.y);
+            phi = 1.0 - t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+        }
+        let w = b.x * phi;
+        if (kind == 0) { m = 1.0 - (1.0 - m) * (1.0 - w); } else { m = m * (1.0 - w); }
+    }
+    return m;
+}
+
 @fragment fn fs_mesh(i: MeshOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     // Derivatives first, in uniform control flow.
     let px = dpdx(i.world);
@@ -175,6 +227,10 @@ fn matcap(kind: i32, m: vec3<f32>) -> vec3<f32> {
         let ky = dot(ny, py) / max(dot(py, py), 1e-20);
         let k = clamp(0.5 * (kx + ky) * u.right.w, -1.0, 1.0);
         color = color * (1.0 + 0.45 * k);
+    }
+    if (u.mask_n.x > 0.5) {
+        // Masked parts darken towards slate.
+        color = mix(color, color * vec3<f32>(0.30, 0.33, 0.42), 0.85 * mask_at(i.world));
     }
     return vec4<f32>(color, 1.0);
 }
@@ -290,6 +346,8 @@ pub struct Scene<'a> {
     pub right_up: (DVec3, DVec3),
     /// The curvature tint's length: a curvature of 1/scale tints fully.
     pub scale: f64,
+    /// The mask to tint (the first [`MAX_MASK_OPS`] operations).
+    pub mask: &'a [MaskOpSpec],
 }
 
 fn pipeline(
@@ -582,6 +640,8 @@ impl Gpu {
             ],
             right: [right.x as f32, right.y as f32, right.z as f32, scene.scale as f32],
             up: [up.x as f32, up.y as f32, up.z as f32, 0.0],
+            mask_n: [scene.mask.len().min(MAX_MASK_OPS) as f32, 0.0, 0.0, 0.0],
+            mask: mask_rows(scene.mask),
         };
         rs.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&uniforms));
         let lines = (!scene.lines.is_empty()).then(|| {

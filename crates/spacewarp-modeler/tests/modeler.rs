@@ -1151,3 +1151,127 @@ fn a_drawn_wire_pulled_takes_the_surface_along() {
     undo_and_redo_hold(&mut h, &before);
     replays_exactly_and_cleanly(&mut h, dir.path(), "wires.toml");
 }
+
+/// The smoothing brush: a stroke over a pulled bump lowers it, with a small
+/// drift of the volume, and moves no vertex outside its dabs; it is one
+/// `smooth` entry that the command line replays bit for bit; undo and redo
+/// hold; with Mirror X every dab has its mirror image.
+#[test]
+fn a_smoothing_stroke_lowers_a_bump_moves_nothing_else_and_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = with_tool(dir.path(), "Grab (G)", 0.25);
+    let rect = viewport_rect(&h);
+    let peak = |m: &Mesh| m.positions().iter().map(|p| p.length()).fold(0.0, f64::max);
+    let r0 = peak(h.state().doc.session.mesh());
+    drag(&mut h, rect.center(), Vec2::new(0.0, -40.0), 6, Modifiers::CTRL);
+    let before = h.state().doc.session.mesh().clone();
+    assert!(peak(&before) > r0 + 0.05, "the grab pulls a bump out: {} → {}", r0, peak(&before));
+    h.get_by_label("Smooth (B)").click();
+    h.run();
+    h.state_mut().settings.brush.radius = 0.4;
+    drag(&mut h, rect.center() + Vec2::new(0.0, 20.0), Vec2::new(0.0, -70.0), 10, Modifiers::NONE);
+    let after = h.state().doc.session.mesh().clone();
+    let Some(spacewarp::recipe::Spec::Smooth(stroke)) = h.state().doc.session.entries().last().cloned() else {
+        panic!("the stroke is no smooth entry: {:?}", h.state().doc.session.entries().last());
+    };
+    assert!(stroke.dabs.len() >= 2, "{} dabs", stroke.dabs.len());
+    let centres: Vec<DVec3> = stroke.dabs.iter().map(|d| DVec3::from_array(d.center)).collect();
+    assert_eq!(before.faces(), after.faces(), "smoothing keeps the faces");
+    let mut moved = 0;
+    for (p, q) in before.positions().iter().zip(after.positions()) {
+        if centres.iter().all(|c| (*p - *c).length() >= 0.4) {
+            assert_eq!(bits(*p), bits(*q), "a vertex outside every dab moved");
+        } else {
+            moved += usize::from(p != q);
+        }
+    }
+    assert!(moved > 5, "{moved} moved");
+    let (p0, p1) = (peak(&before) - r0, peak(&after) - r0);
+    assert!(p1 < 0.9 * p0, "the bump's height {p0} → {p1}");
+    let drift = measure::volume(&after) / measure::volume(&before) - 1.0;
+    assert!(drift.abs() < 0.01, "volume drift {drift}");
+    assert_eq!(measure::self_intersections(&after), 0);
+    undo_and_redo_hold(&mut h, &before);
+    h.get_by_label("Mirror X").click();
+    h.run();
+    drag(&mut h, rect.center() + Vec2::new(40.0, -20.0), Vec2::new(0.0, 40.0), 5, Modifiers::NONE);
+    let Some(spacewarp::recipe::Spec::Smooth(mirrored)) = h.state().doc.session.entries().last().cloned() else {
+        panic!("no smooth entry");
+    };
+    for pair in mirrored.dabs.chunks(2) {
+        let [a, b] = pair else { panic!("a dab without its image") };
+        assert_eq!([-a.center[0], a.center[1], a.center[2]], b.center);
+    }
+    replays_exactly_and_cleanly(&mut h, dir.path(), "smooth.toml");
+}
+
+/// The mask brush: a stroke paints a mask (one step of the history, no
+/// entry); a grab through it leaves every vertex where the mask is 1 where
+/// it was, bit for bit, and moves the others; its entry carries the mask
+/// and replays bit for bit; invert, grow and clear change the mask as the
+/// library says and undo restores it; a saved session reopens with it.
+#[test]
+fn a_masked_grab_leaves_the_masked_vertices_bit_for_bit_and_replays() {
+    for adaptive in [false, true] {
+        masked_grab(adaptive);
+    }
+}
+
+fn masked_grab(adaptive: bool) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = with_tool(dir.path(), "Mask (M)", 0.6);
+    h.state_mut().settings.adaptive = adaptive;
+    h.state_mut().new_sphere();
+    h.run();
+    let rect = viewport_rect(&h);
+    drag(&mut h, rect.center(), Vec2::new(0.0, -30.0), 4, Modifiers::NONE);
+    let mask = h.state().doc.session.mask().to_vec();
+    assert!(!mask.is_empty());
+    assert!(h.state().doc.session.entries().is_empty(), "a mask stroke is no entry");
+    assert_eq!(h.state().doc.session.history(), (1, 0));
+    let field = spacewarp::mask::mask_of(&mask).unwrap();
+    let before = h.state().doc.session.mesh().clone();
+    let held: Vec<DVec3> = before.positions().iter().copied().filter(|p| field.value(*p) == 1.0).collect();
+    assert!(held.len() >= 3, "{} vertices under the full mask", held.len());
+    h.get_by_label("Grab (G)").click();
+    h.run();
+    h.state_mut().settings.brush.radius = 0.5;
+    drag(&mut h, rect.center(), Vec2::new(60.0, 20.0), 6, Modifiers::NONE);
+    let after = h.state().doc.session.mesh().clone();
+    let Some(spacewarp::recipe::Spec::Compose(gesture)) = h.state().doc.session.entries().last().cloned() else {
+        panic!("no gesture");
+    };
+    assert_eq!(gesture.mask, mask, "the gesture carries the mask it was made under");
+    let now: std::collections::HashSet<[u64; 3]> = after.positions().iter().map(|p| bits(*p)).collect();
+    for p in &held {
+        assert!(now.contains(&bits(*p)), "adaptive {adaptive}: the masked vertex {p} moved");
+    }
+    let gone = before.positions().iter().filter(|p| !now.contains(&bits(**p))).count();
+    assert!(gone > 10, "the grab moved {gone} vertices");
+    replays_exactly_and_cleanly(&mut h, dir.path(), "masked.toml");
+    let reopened = spacewarp_modeler::session::Session::open_session(&dir.path().join("masked.toml")).unwrap();
+    assert_eq!(reopened.mask(), &mask[..], "a saved session keeps its mask");
+    // Invert, grow, clear: each one step, each undone.
+    let p = held[0];
+    h.get_by_label("Invert").click();
+    h.run();
+    let inverted = spacewarp::mask::mask_of(h.state().doc.session.mask()).unwrap();
+    assert_eq!(inverted.value(p), 0.0);
+    h.get_by_label("Undo").click();
+    h.run();
+    assert_eq!(h.state().doc.session.mask(), &mask[..]);
+    assert!(same(h.state().doc.session.mesh(), &after), "undoing a mask edit leaves the mesh");
+    h.get_by_label("Grow").click();
+    h.run();
+    let grown = spacewarp::mask::mask_of(h.state().doc.session.mask()).unwrap();
+    let edge = before.positions().iter().copied().find(|q| field.value(*q) > 0.0 && field.value(*q) < 0.5);
+    if let Some(q) = edge {
+        assert!(grown.value(q) > field.value(q), "growing raises the mask at its edge");
+    }
+    h.get_by_label("Clear mask").click();
+    h.run();
+    assert!(h.state().doc.session.mask().is_empty());
+    h.get_by_label("Undo").click();
+    h.run();
+    assert_eq!(spacewarp::mask::mask_of(h.state().doc.session.mask()).unwrap(), grown);
+}

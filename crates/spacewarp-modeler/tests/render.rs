@@ -177,8 +177,8 @@ fn screenshot() {
 }
 
 /// The README's picture of the catalogue's tools and a matcap: an
-/// inflation, a Twister turn with its anchor pinned, in wax with the
-/// curvature tint. `SPACEWARP_SCREENSHOT=docs/modeler_tools.png cargo test
+/// inflation, a Twister turn with its anchor pinned, a grab through a
+/// painted mask, in wax with the curvature tint. `SPACEWARP_SCREENSHOT=docs/modeler_tools.png cargo test
 /// -p spacewarp-modeler --features gpu-tests --test render -- --ignored screenshot_of_the_tools`.
 #[test]
 #[ignore = "writes the README's screenshot; run by hand"]
@@ -216,6 +216,13 @@ fn screenshot_of_the_tools() {
     button(&mut h, anchor, true, Modifiers::SHIFT);
     button(&mut h, anchor, false, Modifiers::SHIFT);
     drag(&mut h, rect.center() + Vec2::new(80.0, 40.0), Vec2::new(40.0, -80.0));
+    // A mask painted low on the left, then a grab through it: the masked part stays.
+    h.get_by_label("Mask (M)").click();
+    h.run();
+    drag(&mut h, rect.center() + Vec2::new(-110.0, 30.0), Vec2::new(120.0, 20.0));
+    h.get_by_label("Grab (G)").click();
+    h.run();
+    drag(&mut h, rect.center() + Vec2::new(-60.0, 50.0), Vec2::new(-30.0, 100.0));
     h.state_mut().settings.shading = spacewarp_modeler::viewport::Shading {
         material: spacewarp_modeler::viewport::Material::Wax,
         cavity: true,
@@ -225,6 +232,40 @@ fn screenshot_of_the_tools() {
     h.run();
     let img = h.render().unwrap();
     img.save(std::env::var_os("SPACEWARP_SCREENSHOT").expect("SPACEWARP_SCREENSHOT names the PNG")).unwrap();
+}
+
+/// The mask tints what it covers, per pixel as the library folds it: a dab
+/// at the point the camera looks at darkens the centre of the picture, an
+/// erase over it or an invert takes the tint off there, and the rest of the
+/// sphere is drawn as without a mask.
+#[test]
+fn the_mask_darkens_what_it_covers_and_nothing_else() {
+    use spacewarp::mask::{DabSpec, MaskOpSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    h.run();
+    let rect = h.get_by_label("Viewport").rect();
+    let eye = h.state().camera.eye();
+    let front = eye.normalize();
+    let dab = DabSpec { center: front.to_array(), radius: 0.4, strength: 1.0, hardness: 0.5 };
+    let shot = |h: &mut Harness<'static, App>, mask: &[MaskOpSpec]| {
+        h.state_mut().doc.session.set_mask(mask).unwrap();
+        h.run();
+        let img = h.render().expect("a wgpu adapter renders the window");
+        let ppp = img.width() as f32 / 900.0;
+        let edge = rect.center() + Vec2::new(0.0, rect.height() * 0.18);
+        (pixel(&img, rect.center().x, rect.center().y, ppp), pixel(&img, edge.x, edge.y, ppp))
+    };
+    let lum = |p: [u8; 4]| u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
+    let (plain, plain_edge) = shot(&mut h, &[]);
+    let (masked, masked_edge) = shot(&mut h, &[MaskOpSpec::Paint(dab)]);
+    assert!(lum(masked) + 120 < lum(plain), "the mask darkens its dab: {masked:?} against {plain:?}");
+    assert_eq!(masked_edge, plain_edge, "away from the dab the picture is as without a mask");
+    let (erased, _) = shot(&mut h, &[MaskOpSpec::Paint(dab), MaskOpSpec::Erase(dab)]);
+    assert_eq!(erased, plain, "an erase of the same dab takes the tint off");
+    let (inverted, inverted_edge) = shot(&mut h, &[MaskOpSpec::Paint(dab), MaskOpSpec::Invert]);
+    assert_eq!(inverted, plain);
+    assert!(lum(inverted_edge) < lum(plain_edge), "inverted, the rest is masked");
 }
 
 #[test]

@@ -22,6 +22,13 @@ pub(super) enum Drag {
     Pan,
     /// Drawing the wires tool's wire on the surface.
     Draw,
+    /// A painting tool's stroke (smooth, mask): where its last dab went,
+    /// and whether Shift was held (the mask tool erases, the smoothing
+    /// tool takes Taubin's volume-keeping steps).
+    Paint {
+        last: DVec3,
+        erase: bool,
+    },
 }
 
 /// What the mouse and keys are doing.
@@ -67,6 +74,8 @@ impl App {
                 (Key::T, ToolKind::Twister),
                 (Key::C, ToolKind::Pins),
                 (Key::V, ToolKind::Wires),
+                (Key::B, ToolKind::Smooth),
+                (Key::M, ToolKind::Mask),
             ] {
                 if i.key_pressed(key) {
                     self.settings.brush.kind = kind;
@@ -206,6 +215,20 @@ impl App {
                 self.settings.brush.wire.clear();
                 self.settings.brush.wire.extend(h.point, 0.0);
                 Drag::Draw
+            } else if let (true, true, Some(h)) = (primary, kind.paints(), hit) {
+                if let Some(px) = self.settings.screen_radius {
+                    self.settings.brush.radius = px * self.camera.world_per_pixel(h.point, vsize.y);
+                }
+                let brush = self.pressed_brush();
+                let erase = modifiers.shift;
+                let started = self.doc.session.begin_paint(&brush, erase);
+                match started.and_then(|()| self.doc.session.paint(&brush, h.point, erase)) {
+                    Ok(_) => Drag::Paint { last: h.point, erase },
+                    Err(e) => {
+                        self.status.error = Some(e.to_string());
+                        Drag::None
+                    }
+                }
             } else if primary && kind == ToolKind::Wires && self.settings.brush.wire.points().len() < 2 && hit.is_some()
             {
                 self.status.error = Some("wires: Shift-drag on the surface draws a wire first".into());
@@ -271,6 +294,19 @@ impl App {
                         }
                     }
                 }
+                Drag::Paint { last, erase } => {
+                    if let Some(now) = pointer.interact_pos() {
+                        if let Some(h) = pick(self.doc.session.mesh(), &self.camera.ray(local(now), vsize)) {
+                            let brush = self.pressed_brush();
+                            if (h.point - last).length() >= brush.radius * crate::gesture::DAB_SPACING {
+                                if let Err(e) = self.doc.session.paint(&brush, h.point, erase) {
+                                    self.status.error = Some(e.to_string());
+                                }
+                                self.input.drag = Drag::Paint { last: h.point, erase };
+                            }
+                        }
+                    }
+                }
                 Drag::None => {}
             }
         }
@@ -303,6 +339,10 @@ impl App {
             }
         }
         if response.drag_stopped() {
+            if let Drag::Paint { .. } = self.input.drag {
+                self.doc.session.end();
+                self.autosave();
+            }
             if let Drag::Tool { .. } = self.input.drag {
                 // The moved pin is where the drag left it.
                 let pins = &mut self.settings.brush.pins;
@@ -340,7 +380,7 @@ impl App {
         let (right, up) = self.camera.right_up();
         let (dx, dy) = (f64::from(d.x), f64::from(d.y));
         match self.settings.brush.kind {
-            ToolKind::Grab | ToolKind::Pull | ToolKind::Pins | ToolKind::Wires => {
+            ToolKind::Grab | ToolKind::Pull | ToolKind::Pins | ToolKind::Wires | ToolKind::Smooth | ToolKind::Mask => {
                 if modifiers.ctrl && self.settings.brush.kind != ToolKind::Pull {
                     FrameMotion::Translate(normal * (-dy * s))
                 } else {

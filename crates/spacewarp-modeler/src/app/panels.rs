@@ -124,6 +124,41 @@ impl App {
                 self.settings.brush.wire.clear();
             }
         }
+        if self.settings.brush.kind == ToolKind::Smooth {
+            ui.label("drag to smooth: Laplacian steps flatten what the brush covers (the volume's drift shows below); Shift-drag takes Taubin's λ|μ steps, which take off fine noise and keep the volume; the strength sets each dab's");
+        }
+        // The mask applies to every tool: its controls show while there is one, or with the mask tool.
+        let masked = !self.doc.session.mask().is_empty();
+        if self.settings.brush.kind == ToolKind::Mask || masked {
+            let n = self.doc.session.mask().len();
+            if self.settings.brush.kind == ToolKind::Mask {
+                ui.label(format!("mask of {n} dabs: drag paints it, Shift-drag erases; later gestures leave it be"));
+            } else {
+                ui.label(format!("mask of {n} dabs: later gestures leave it be"));
+            }
+            let grow = self.settings.brush.radius * 0.25;
+            let mut edit = None;
+            ui.horizontal(|ui| {
+                if ui.add_enabled(masked, egui::Button::new("Invert")).clicked() {
+                    edit = Some(crate::session::MaskEdit::Invert);
+                }
+                if ui.add_enabled(masked, egui::Button::new("Grow")).clicked() {
+                    edit = Some(crate::session::MaskEdit::Grow(grow));
+                }
+                if ui.add_enabled(masked, egui::Button::new("Shrink")).clicked() {
+                    edit = Some(crate::session::MaskEdit::Grow(-grow));
+                }
+                if ui.add_enabled(masked, egui::Button::new("Clear mask")).clicked() {
+                    edit = Some(crate::session::MaskEdit::Clear);
+                }
+            });
+            if let Some(edit) = edit {
+                match self.doc.session.edit_mask(edit) {
+                    Ok(_) => self.autosave(),
+                    Err(e) => self.status.error = Some(e.to_string()),
+                }
+            }
+        }
         if self.settings.brush.kind == ToolKind::Twister {
             match self.settings.brush.anchor {
                 Some(_) => {

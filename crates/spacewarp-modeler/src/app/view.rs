@@ -56,6 +56,7 @@ impl App {
                     right_up: self.camera.right_up(),
                     // A sphere of the view's size tints by a tenth; a crease ten times as curved, fully.
                     scale: half / 12.0,
+                    mask: self.doc.session.mask(),
                 };
                 let id = gpu.render(rs, px, &scene);
                 painter.image(id, rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
