@@ -81,31 +81,11 @@
 //! spatial queries are `rstar`'s.
 //!
 //! # Throughput
-//! Measured by `cargo bench -p spacewarp --bench point` on the 2-core reference
-//! machine (criterion medians of one run, ±10%), 10⁶ points in [−1, 1]³; the
-//! recipes are those of `examples/recipes`:
-//!
-//! | kernel (10⁶ points) | 1 thread | 2 threads | points/s (2 threads) |
-//! |---|---|---|---|
-//! | copy (streaming the array) | 1.7 ms | | |
-//! | taper | 2.1 ms | 1.5 ms | 682 M |
-//! | twist | 10.5 ms | 7.3 ms | 137 M |
-//! | bend | 11.6 ms | 7.1 ms | 140 M |
-//! | pinch | 1.2 ms | 1.0 ms | 1 020 M |
-//! | mold | 30.6 ms | 19.2 ms | 52 M |
-//! | shear | 2.0 ms | 1.3 ms | 764 M |
-//! | inflate (sphere tool) | 32.3 ms | 18.4 ms | 54 M |
-//! | translate deflector, shape map | 7.2 ms | 4.9 ms | 205 M |
-//! | translate deflector, ray map (eq. 7) | 2.3 ms | 1.7 ms | 590 M |
-//! | rotate deflector | 13.5 ms | 8.0 ms | 125 M |
-//! | scale deflector | 28.6 ms | 15.8 ms | 63 M |
-//! | discontinuous deflector | 8.3 ms | 5.6 ms | 179 M |
-//! | twister | 37.2 ms | 18.7 ms | 54 M |
-//! | blend (twist + bend, radial weights) | 53.8 ms | 34.8 ms | 29 M |
-//!
-//! FFD (`cargo bench -p spacewarp --bench lattice`, 10⁶ points inside a 4×4×4
-//! lattice): Bernstein 20.9 ms on 2 threads (48 M points/s), cubic B-spline
-//! 20.7 ms (48 M/s), against 168 ms for the `gmac_rs` crate's FFD.
+//! The current figures, each with the command that measures it, are in the
+//! README's Speed section; every measurement behind them, the criterion
+//! benchmarks (`cargo bench -p spacewarp --bench point`, `lattice`, `blend`,
+//! `curve`, `real`) among them, is in `docs/speed.md`, with the SIMD path
+//! each used.
 //!
 //! Twist and bend use a branch-free batch sine/cosine; the translate and
 //! discontinuous deflectors solve their shape maps by Newton iterations run side
