@@ -59,3 +59,15 @@ pub trait KindSpec {
         None
     }
 }
+
+/// The error of [`KindSpec::build`] for a kind that moves a surface's
+/// vertices (SFD, smoothing): it is no space deformation.
+#[must_use]
+pub(crate) fn not_space(kind: &str) -> ParamError {
+    ParamError::invalid(
+        "kind",
+        format!(
+            "`{kind}` moves a surface's vertices, not space: it cannot be blended or used as a space deformation (apply the recipe to a mesh)"
+        ),
+    )
+}

@@ -345,15 +345,27 @@ impl Deformation for MaskedStep {
 
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         let (m, g) = self.mask.value_gradient(p);
+        let leaf = self.leaf();
         if g == DVec3::ZERO {
             if m >= 1.0 {
                 return (p, n);
             }
             if m <= 0.0 {
-                return self.leaf().apply_with_normal(p, n);
+                return leaf.apply_with_normal(p, n);
             }
         }
-        (self.apply(p), crate::deform_normal(self.jacobian(p), n))
+        // The mask and the step once each: the point as `apply` gives it,
+        // the normal by the Jacobian of `jacobian`.
+        let q = leaf.apply(p);
+        let point = if m >= 1.0 {
+            p
+        } else if m <= 0.0 {
+            q
+        } else {
+            p + (1.0 - m) * (q - p)
+        };
+        let j = DMat3::IDENTITY + (leaf.jacobian(p) - DMat3::IDENTITY) * (1.0 - m) - outer(q - p, g);
+        (point, crate::deform_normal(j, n))
     }
 }
 
@@ -541,6 +553,10 @@ mod tests {
         for p in [part, DVec3::new(0.2, -0.1, 0.4), DVec3::new(0.45, 0.2, 0.1), held, free] {
             check_jacobian(step, p, 1e-6).unwrap();
             check_jacobian(&f, p, 1e-6).unwrap();
+            // With a normal: the point `apply` gives, the normal of eq. 2.
+            let (q, m) = step.apply_with_normal(p, n.normalize());
+            assert!((q - step.apply(p)).length() < 1e-14);
+            assert!((m - crate::deform_normal(step.jacobian(p), n.normalize())).length() < 1e-12);
         }
         // An unstepped child is one masked step.
         assert_eq!(crate::Stepped::step_count(&masked(twist(), m)), 1);

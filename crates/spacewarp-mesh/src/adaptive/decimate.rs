@@ -27,7 +27,14 @@
 //! * A vertex of valence 3 beside a tiny edge, lying within L_max/20 of its
 //!   neighbours' plane, is collapsed into a neighbour first.
 //!
-//! All but the first are beyond the survey, each found by the soak test.
+//! * A vertex the step keeps on purpose ([`Deformation::keeps`]: under a
+//!   mask) is never moved or removed: a collapse of its edge leaves the
+//!   survivor where it is, an edge between two such vertices stays, and the
+//!   fallbacks above (which move or remove an end) are not tried for its
+//!   edges, so a tiny edge beside a masked vertex may stay.
+//!
+//! All but the first are beyond the survey, each found by the soak test
+//! (the last by the modeler's masked-gesture test).
 
 use super::*;
 

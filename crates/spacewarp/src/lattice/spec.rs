@@ -470,10 +470,7 @@ impl KindSpec for SffdSpec {
 
 impl KindSpec for SfdSpec {
     fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
-        Err(ParamError::invalid(
-            "kind",
-            "`sfd` moves a surface's vertices, not space: it cannot be blended or used as a space deformation (apply the recipe to a mesh)",
-        ))
+        Err(crate::kind::not_space("sfd"))
     }
     fn handles(&self) -> Vec<Handle> {
         match &self.field {

@@ -166,10 +166,7 @@ impl SmoothSpec {
 
 impl KindSpec for SmoothSpec {
     fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
-        Err(ParamError::invalid(
-            "kind",
-            "`smooth` moves a surface's vertices, not space: it cannot be blended or used as a space deformation (apply the recipe to a mesh)",
-        ))
+        Err(crate::kind::not_space("smooth"))
     }
     fn handles(&self) -> Vec<Handle> {
         let dab = |(i, d): (usize, &crate::mask::DabSpec)| {
