@@ -489,31 +489,6 @@ fn render_turns_y_up_files_upright() {
     sw().arg("render").arg(&s).arg("-o").arg(&png).args(["--up", "w"]).assert().code(2);
 }
 
-/// Every kind has a row in the README's kinds table and a gallery picture
-/// (an example recipe that uses it), and the catalogue agrees with the schema.
-#[test]
-fn every_kind_is_documented_and_drawn() {
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
-    let table: Vec<&str> = readme.lines().filter(|l| l.starts_with("| `")).collect();
-    let schema = serde_json::to_string(&spacewarp::recipe::Recipe::json_schema()).unwrap();
-    for k in spacewarp::recipe::KINDS {
-        let cell = format!("`{k}`");
-        assert!(
-            table.iter().any(|row| row.split('|').nth(1).is_some_and(|c| c.contains(&cell))),
-            "the README's kinds table has no row for `{k}`"
-        );
-        let bench = sw().args(["bench", "--kind", k, "--points", "100", "--threads", "1", "--json"]).output().unwrap();
-        let err = String::from_utf8_lossy(&bench.stderr);
-        assert!(
-            bench.status.success() || err.contains("deforms a surface"),
-            "no example recipe in the gallery uses `{k}`: {err}"
-        );
-        assert!(schema.contains(&format!("\"{k}\"")), "{k}");
-        let info = spacewarp::recipe::kind_info(k).unwrap();
-        assert!(info.section.starts_with('§') && !info.summary.is_empty() && !info.params().is_empty(), "{k}");
-    }
-}
-
 /// A modeler session names its start shape in `[start]`: `apply` then needs
 /// no input, and gives what the library's runner gives, bit for bit.
 #[test]

@@ -109,7 +109,7 @@ pub fn replay(path: &Path, mut each: impl FnMut(&Session)) -> Result<(Session, R
             }
             other => {
                 let t0 = web_time::Instant::now();
-                let one = Recipe { deform: vec![other.clone()], adaptive: None, start: None, mask: Vec::new() };
+                let one = Recipe { deform: vec![other.clone()], ..Recipe::default() };
                 session.apply_recipe(&one).map_err(|e| SessionError::Run(format!("deform[{i}]: {e}")))?;
                 uploads.push(sent(&mut session));
                 times.push(t0.elapsed().as_secs_f64() * 1e3);

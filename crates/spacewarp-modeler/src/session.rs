@@ -802,6 +802,7 @@ impl Session {
             adaptive: self.adaptive.clone(),
             start: Some(start),
             mask: self.mask.clone(),
+            gallery: None,
         }
     }
 

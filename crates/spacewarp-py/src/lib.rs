@@ -492,7 +492,7 @@ impl Recipe {
             return Err(value_error("an inverse cannot be composed: compose the recipe, then take its inverse"));
         }
         let deform = parts.iter().flat_map(|p| p.data.deform.iter().cloned()).collect();
-        Self::make(RecipeData { deform, adaptive: None, start: None, mask: Vec::new() }, false)
+        Self::make(RecipeData { deform, ..RecipeData::default() }, false)
     }
 
     /// f(points): a new (n, 3) array of the same float type (float64 for

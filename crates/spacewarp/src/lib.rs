@@ -110,6 +110,7 @@ pub mod motion;
 pub mod placement;
 pub mod point;
 pub mod recipe;
+mod spec;
 pub mod surface;
 pub mod testing;
 pub mod tool;
@@ -133,4 +134,4 @@ pub use point::{
     Bend, DiscontinuousDeflector, Inflate, Mold, Pinch, RotateDeflector, ScaleDeflector, Shear, Taper,
     TranslateDeflector, Twist, Twister,
 };
-pub use surface::{ControlSurface, Soffd, SurfaceAxial};
+pub use surface::{ControlSurface, Smooth, Soffd, SurfaceAxial};

@@ -31,15 +31,46 @@
 //! # Ok::<(), spacewarp::recipe::RecipeError>(())
 //! ```
 
-pub use crate::blend::spec::*;
+pub use crate::blend::dffd::{ContinuityName, DffdSpec, GradientsName};
+pub use crate::blend::dmffd::{DmffdBasisName, DmffdSpaceTimeSpec, DmffdSpec, RepairName};
+pub use crate::blend::idw::{IdwSpec, IdwWeightsName};
+pub use crate::blend::iffd::{IffdBlendingName, IffdFieldSpec, IffdSpec, SkeletonSpec};
+pub use crate::blend::rbf::{KernelName, RbfSpec};
+pub use crate::blend::scodef::ScodefSpec;
+pub use crate::blend::sweeper::SweeperSpec;
+pub use crate::blend::sweepers::{MirrorSpec, SweepersSpec, ToolMotionSpec};
+pub use crate::blend::swirling_sweeper::{SwirlSpec, SwirlingSweeperSpec};
+pub use crate::blend::wires::{LocatorSpec, WireBlendingName, WireSpec, WiresSpec};
 use crate::combine::{Blend, Compose, ConstantWeight, RadialWeight, WeightField};
-pub use crate::curve::spec::*;
+pub use crate::curve::axial::{AxialSpec, FrameMethodName};
+pub use crate::curve::blendeform::{BlendCurveSpec, BlendProfileName, BlendeformSpec, StreamlinesName};
+pub use crate::curve::chang_rockwood::{ChangRockwoodSpec, KnotFrameSpec, RecursionName};
+pub use crate::curve::skeleton::{BoneSpec, KeyPoseSpec, SkeletonDrivenSpec};
 use crate::error::{finite, finite3, positive};
 use crate::handle::Handle;
-pub use crate::lattice::spec::*;
+pub use crate::lattice::basis::BasisName;
+pub use crate::lattice::effd::EffdSpec;
+pub use crate::lattice::ffd::FfdSpec;
+pub use crate::lattice::sfd::{SfdFieldSpec, SfdSpec};
+pub use crate::lattice::sffd::SffdSpec;
 use crate::math::falloff::Falloff;
-pub use crate::point::spec::*;
-pub use crate::surface::spec::*;
+pub use crate::point::bend::BendSpec;
+pub use crate::point::deflector::discontinuous::DiscontinuousDeflectorSpec;
+pub use crate::point::deflector::rotate::RotateDeflectorSpec;
+pub use crate::point::deflector::scale::ScaleDeflectorSpec;
+pub use crate::point::deflector::translate::TranslateDeflectorSpec;
+pub use crate::point::deflector::DeflectorMap;
+pub use crate::point::inflate::InflateSpec;
+pub use crate::point::mold::MoldSpec;
+pub use crate::point::pinch::PinchSpec;
+pub use crate::point::shear::ShearSpec;
+pub use crate::point::taper::TaperSpec;
+pub use crate::point::twist::TwistSpec;
+pub use crate::point::twister::{TwistSpecOfTwister, TwisterSpec};
+pub use crate::spec::CurveName;
+pub use crate::surface::axial_surface::SurfaceAxialSpec;
+pub use crate::surface::smooth::SmoothSpec;
+pub use crate::surface::soffd::SoffdSpec;
 use crate::{Deformation, ParamError};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -49,7 +80,7 @@ pub use crate::motion::{Factor, MotionSpec, RotateMotion, ScaleMotion};
 pub use crate::tool::ToolSpec;
 
 /// A recipe file: the deformations, applied in order.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Recipe {
     /// The deformations, first to last (eq. 1).
@@ -66,6 +97,12 @@ pub struct Recipe {
     /// use it: each gesture's entry carries the mask it was made with.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub mask: Vec<crate::mask::MaskOpSpec>,
+    /// `[gallery]`: how `spacewarp gallery` draws an example recipe (its
+    /// title, citation, caption and base shape, read by the command line).
+    /// Deforming ignores it, and the schema leaves it out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(skip)]
+    pub gallery: Option<toml::Table>,
 }
 
 /// The `[start]` table: the shape a recipe starts from.
@@ -407,6 +444,9 @@ pub struct KindInfo {
     pub section: &'static str,
     /// What it does, in one line.
     pub summary: &'static str,
+    /// The library's type that does the work, as `family::Type` (a
+    /// technique's family re-exports it, and so does the crate's root).
+    pub technique: &'static str,
     schema: fn() -> schemars::schema::RootSchema,
 }
 
@@ -468,8 +508,12 @@ pub fn kind_info(name: &str) -> Option<&'static KindInfo> {
 
 /// The registry: one line per kind makes its [`Spec`] variant, its name in
 /// [`KINDS`], its [`CATALOGUE`] entry and every dispatch on it, exhaustively.
+/// A line reads `Variant(ItsSpec => family::Technique) = "name", "§section",
+/// "summary";`; the command line's `registry` test then names every file a new
+/// kind still lacks (example recipe, gallery table, README row, re-export,
+/// benchmark, fuzz seed).
 macro_rules! registry {
-    ($($variant:ident($spec:ty) = $name:literal, $section:literal, $summary:literal;)*) => {
+    ($($variant:ident($spec:ty => $technique:path) = $name:literal, $section:literal, $summary:literal;)*) => {
         /// One deformation of a recipe, named by `kind`.
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
         #[serde(tag = "kind")]
@@ -486,7 +530,7 @@ macro_rules! registry {
 
         /// Every recipe kind, with its section, summary and parameters.
         pub const CATALOGUE: &[KindInfo] = &[
-            $(KindInfo { name: $name, section: $section, summary: $summary, schema: schema_of::<$spec> },)*
+            $(KindInfo { name: $name, section: $section, summary: $summary, technique: stringify!($technique), schema: schema_of::<$spec> },)*
         ];
 
         impl Spec {
@@ -525,43 +569,43 @@ macro_rules! registry {
 }
 
 registry! {
-    Twist(TwistSpec) = "twist", "§2.1.1, figure 2", "Barr twist: rotation about the axis by an angle growing along it";
-    Taper(TaperSpec) = "taper", "§2.1.1, figure 1", "Barr taper: scaling across the axis by a function along it";
-    Bend(BendSpec) = "bend", "§2.1.1, figure 3", "Barr bend: the part `range` of the axis bent onto a circular arc";
-    Pinch(PinchSpec) = "pinch", "§2.1.2, figure 4", "Blanc pinch: a taper of the first transverse axis only";
-    Mold(MoldSpec) = "mold", "§2.1.2, figure 5", "Blanc mold: radial scale by 1 + amplitude·cos(lobes·(φ − phase))";
-    Shear(ShearSpec) = "shear", "§2.1.2, figure 6", "Blanc shear: translation of the first transverse axis by a function along the axis";
-    Inflate(InflateSpec) = "inflate", "§2.1.3, eq. 4–5", "Decaudin inflation: a star-convex tool blown up at `center`";
-    TranslateDeflector(TranslateDeflectorSpec) = "translate_deflector", "§2.1.4, eq. 7", "Kurzion–Yagel translate deflector";
-    RotateDeflector(RotateDeflectorSpec) = "rotate_deflector", "§2.1.4, eq. 8", "Kurzion–Yagel rotate deflector";
-    ScaleDeflector(ScaleDeflectorSpec) = "scale_deflector", "§2.1.4, eq. 9", "Kurzion–Yagel scale deflector";
-    DiscontinuousDeflector(DiscontinuousDeflectorSpec) = "discontinuous_deflector", "§2.1.4, eq. 10", "Kurzion–Yagel discontinuous deflector: space cut along a disk";
-    Twister(TwisterSpec) = "twister", "§2.1.5, eq. 11–12", "Llamas et al.'s Twister: weighted screw motions between frames";
-    Blend(BlendSpec) = "blend", "§1.1, eq. 3", "Generic blending: p + Σ w_i(p)(f_i(p) − p)";
-    Compose(ComposeSpec) = "compose", "§1.1, eq. 1", "Composition as one entry: the children applied in order (the modeler writes each gesture so)";
-    ChangRockwood(ChangRockwoodSpec) = "chang_rockwood", "§2.2.1, eq. 13–14", "Chang–Rockwood generalized de Casteljau: frames at knots along the axis";
-    Axial(AxialSpec) = "axial", "§2.2.2, eq. 15–17", "Axial deformation: space follows a curved reference axis onto its deformed copy";
-    SurfaceAxial(SurfaceAxialSpec) = "surface_axial", "§2.2.2 (Crespin)", "Axial deformation along a reference surface: space follows a mesh onto its deformed copy";
-    Blendeform(BlendeformSpec) = "blendeform", "§2.2.3, eq. 18–19", "Blendeforming: streamlines that never cross, amplitudes below d_max";
-    Skeleton(SkeletonDrivenSpec) = "skeleton", "§2.2.4", "Skeleton-driven dynamic deformation: an elastic lattice over posed bones, simulated frame by frame";
-    Soffd(SoffdSpec) = "soffd", "§2.3.1, eq. 20–21", "Surface-oriented FFD: a coarse reference surface and its posed driver";
-    Smooth(SmoothSpec) = "smooth", "§3, beyond the survey (Taubin 1995)", "Taubin's λ|μ smoothing of a surface within dabs; meshes only";
-    Sweeper(SweeperSpec) = "sweeper", "§2.5.6, eq. 46–58", "Sweeper: a tool swept by a motion, in foldover-free steps";
-    Sweepers(SweepersSpec) = "sweepers", "§2.5.6, eq. 59–62", "Simultaneous sweepers, with an optional mirror plane";
-    Swirl(SwirlSpec) = "swirl", "§2.5.7, eq. 64", "Swirl: a volume-preserving local rotation";
-    SwirlingSweeper(SwirlingSweeperSpec) = "swirling_sweeper", "§2.5.7, eq. 65–71", "Swirling-sweeper: pulls `from` by `translate`, preserving volume";
-    Ffd(FfdSpec) = "ffd", "§2.4.1, eq. 22–23", "Free-form deformation: a lattice of control vectors on a box; reads PyGeM `.prm` files";
-    Effd(EffdSpec) = "effd", "§2.4.2, eq. 24", "Extended FFD: hexahedral cells placed anywhere, each a tricubic Bézier FFD";
-    Sffd(SffdSpec) = "sffd", "§2.4.4", "FFD with lattices of arbitrary topology: cells of any shape refined by volumetric subdivision";
-    Sfd(SfdSpec) = "sfd", "§2.4.5, eq. 25–32", "Scalar-field guided deformation: vertices ride an animated field's level sets; meshes only";
-    Dmffd(DmffdSpec) = "dmffd", "§2.5.1, eq. 33–36; §2.4.3", "Direct manipulation of FFD: point constraints, split into foldover-free steps";
-    DmffdSpaceTime(DmffdSpaceTimeSpec) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
-    Scodef(ScodefSpec) = "scodef", "§2.5.2, eq. 39–42", "Simple constrained deformations: point constraints with radii of influence";
-    Rbf(RbfSpec) = "rbf", "§2.5.2 (beside scodef)", "Radial basis functions with an affine part: control points moved to their images (PyGeM's RBF, six kernels)";
-    Idw(IdwSpec) = "idw", "§2.5.3 (beside DFFD)", "Inverse distance weighting: space follows the control points' motions by Shepard's weights (PyGeM's IDW)";
-    Dffd(DffdSpec) = "dffd", "§2.5.3, eq. 43", "Dirichlet FFD: control points anywhere, Sibson coordinates in their Voronoi diagram";
-    Iffd(IffdSpec) = "iffd", "§2.5.4, eq. 44–45", "Implicit free-form deformations: skeleton fields modulating transformations";
-    Wires(WiresSpec) = "wires", "§2.5.5", "Wires: reference and wire curves with radii, blended by influence, displacement or product weights";
+    Twist(TwistSpec => point::Twist) = "twist", "§2.1.1, figure 2", "Barr twist: rotation about the axis by an angle growing along it";
+    Taper(TaperSpec => point::Taper) = "taper", "§2.1.1, figure 1", "Barr taper: scaling across the axis by a function along it";
+    Bend(BendSpec => point::Bend) = "bend", "§2.1.1, figure 3", "Barr bend: the part `range` of the axis bent onto a circular arc";
+    Pinch(PinchSpec => point::Pinch) = "pinch", "§2.1.2, figure 4", "Blanc pinch: a taper of the first transverse axis only";
+    Mold(MoldSpec => point::Mold) = "mold", "§2.1.2, figure 5", "Blanc mold: radial scale by 1 + amplitude·cos(lobes·(φ − phase))";
+    Shear(ShearSpec => point::Shear) = "shear", "§2.1.2, figure 6", "Blanc shear: translation of the first transverse axis by a function along the axis";
+    Inflate(InflateSpec => point::Inflate) = "inflate", "§2.1.3, eq. 4–5", "Decaudin inflation: a star-convex tool blown up at `center`";
+    TranslateDeflector(TranslateDeflectorSpec => point::TranslateDeflector) = "translate_deflector", "§2.1.4, eq. 7", "Kurzion–Yagel translate deflector";
+    RotateDeflector(RotateDeflectorSpec => point::RotateDeflector) = "rotate_deflector", "§2.1.4, eq. 8", "Kurzion–Yagel rotate deflector";
+    ScaleDeflector(ScaleDeflectorSpec => point::ScaleDeflector) = "scale_deflector", "§2.1.4, eq. 9", "Kurzion–Yagel scale deflector";
+    DiscontinuousDeflector(DiscontinuousDeflectorSpec => point::DiscontinuousDeflector) = "discontinuous_deflector", "§2.1.4, eq. 10", "Kurzion–Yagel discontinuous deflector: space cut along a disk";
+    Twister(TwisterSpec => point::Twister) = "twister", "§2.1.5, eq. 11–12", "Llamas et al.'s Twister: weighted screw motions between frames";
+    Blend(BlendSpec => combine::Blend) = "blend", "§1.1, eq. 3", "Generic blending: p + Σ w_i(p)(f_i(p) − p)";
+    Compose(ComposeSpec => combine::Compose) = "compose", "§1.1, eq. 1", "Composition as one entry: the children applied in order (the modeler writes each gesture so)";
+    ChangRockwood(ChangRockwoodSpec => curve::ChangRockwood) = "chang_rockwood", "§2.2.1, eq. 13–14", "Chang–Rockwood generalized de Casteljau: frames at knots along the axis";
+    Axial(AxialSpec => curve::Axial) = "axial", "§2.2.2, eq. 15–17", "Axial deformation: space follows a curved reference axis onto its deformed copy";
+    SurfaceAxial(SurfaceAxialSpec => surface::SurfaceAxial) = "surface_axial", "§2.2.2 (Crespin)", "Axial deformation along a reference surface: space follows a mesh onto its deformed copy";
+    Blendeform(BlendeformSpec => curve::Blendeform) = "blendeform", "§2.2.3, eq. 18–19", "Blendeforming: streamlines that never cross, amplitudes below d_max";
+    Skeleton(SkeletonDrivenSpec => curve::SkeletonLattice) = "skeleton", "§2.2.4", "Skeleton-driven dynamic deformation: an elastic lattice over posed bones, simulated frame by frame";
+    Soffd(SoffdSpec => surface::Soffd) = "soffd", "§2.3.1, eq. 20–21", "Surface-oriented FFD: a coarse reference surface and its posed driver";
+    Smooth(SmoothSpec => surface::Smooth) = "smooth", "§3, beyond the survey (Taubin 1995)", "Taubin's λ|μ smoothing of a surface within dabs; meshes only";
+    Sweeper(SweeperSpec => blend::Sweeper) = "sweeper", "§2.5.6, eq. 46–58", "Sweeper: a tool swept by a motion, in foldover-free steps";
+    Sweepers(SweepersSpec => blend::Sweepers) = "sweepers", "§2.5.6, eq. 59–62", "Simultaneous sweepers, with an optional mirror plane";
+    Swirl(SwirlSpec => blend::Swirl) = "swirl", "§2.5.7, eq. 64", "Swirl: a volume-preserving local rotation";
+    SwirlingSweeper(SwirlingSweeperSpec => blend::SwirlingSweeper) = "swirling_sweeper", "§2.5.7, eq. 65–71", "Swirling-sweeper: pulls `from` by `translate`, preserving volume";
+    Ffd(FfdSpec => lattice::Ffd) = "ffd", "§2.4.1, eq. 22–23", "Free-form deformation: a lattice of control vectors on a box; reads PyGeM `.prm` files";
+    Effd(EffdSpec => lattice::Effd) = "effd", "§2.4.2, eq. 24", "Extended FFD: hexahedral cells placed anywhere, each a tricubic Bézier FFD";
+    Sffd(SffdSpec => lattice::Sffd) = "sffd", "§2.4.4", "FFD with lattices of arbitrary topology: cells of any shape refined by volumetric subdivision";
+    Sfd(SfdSpec => lattice::Sfd) = "sfd", "§2.4.5, eq. 25–32", "Scalar-field guided deformation: vertices ride an animated field's level sets; meshes only";
+    Dmffd(DmffdSpec => blend::Repaired) = "dmffd", "§2.5.1, eq. 33–36; §2.4.3", "Direct manipulation of FFD: point constraints, split into foldover-free steps";
+    DmffdSpaceTime(DmffdSpaceTimeSpec => blend::SpaceTime) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
+    Scodef(ScodefSpec => blend::Scodef) = "scodef", "§2.5.2, eq. 39–42", "Simple constrained deformations: point constraints with radii of influence";
+    Rbf(RbfSpec => blend::Rbf) = "rbf", "§2.5.2 (beside scodef)", "Radial basis functions with an affine part: control points moved to their images (PyGeM's RBF, six kernels)";
+    Idw(IdwSpec => blend::Idw) = "idw", "§2.5.3 (beside DFFD)", "Inverse distance weighting: space follows the control points' motions by Shepard's weights (PyGeM's IDW)";
+    Dffd(DffdSpec => blend::Dffd) = "dffd", "§2.5.3, eq. 43", "Dirichlet FFD: control points anywhere, Sibson coordinates in their Voronoi diagram";
+    Iffd(IffdSpec => blend::Iffd) = "iffd", "§2.5.4, eq. 44–45", "Implicit free-form deformations: skeleton fields modulating transformations";
+    Wires(WiresSpec => blend::Wires) = "wires", "§2.5.5", "Wires: reference and wire curves with radii, blended by influence, displacement or product weights";
 }
 
 impl Spec {
@@ -835,264 +879,6 @@ mod tests {
     use crate::lattice::prm::Prm;
     use glam::DVec3;
 
-    const ALL: &str = r#"
-        [[deform]]
-        kind = "twist"
-        axis = "y"
-        range = [-1.0, 1.0]
-        angle_deg = 45.0
-        profile = "smooth"
-        placement = { translation = [0.1, 0.0, 0.0], rotation_axis = [1.0, 0.0, 0.0], rotation_deg = 10.0 }
-
-        [[deform]]
-        kind = "taper"
-        range = [0.0, 1.0]
-        scale = [1.0, 0.5]
-
-        [[deform]]
-        kind = "bend"
-        axis = "x"
-        range = [0.0, 1.0]
-        angle_deg = 60.0
-
-        [[deform]]
-        kind = "pinch"
-        scale = [1.0, 0.3]
-
-        [[deform]]
-        kind = "mold"
-        lobes = 3
-        amplitude = 0.2
-
-        [[deform]]
-        kind = "shear"
-        offset = 0.3
-
-        [[deform]]
-        kind = "inflate"
-        center = [0.0, 0.0, 2.0]
-        tool = { shape = "superellipsoid", radii = [0.3, 0.3, 0.2], exponents = [0.5, 1.0] }
-
-        [[deform]]
-        kind = "translate_deflector"
-        center = [0.0, 0.0, 0.0]
-        radius = 1.0
-        translation = [0.2, 0.0, 0.0]
-
-        [[deform]]
-        kind = "rotate_deflector"
-        center = [0.0, 0.0, 0.0]
-        radius = 1.0
-        angle_deg = 90.0
-        map = "ray"
-
-        [[deform]]
-        kind = "scale_deflector"
-        center = [0.0, 0.0, 0.0]
-        radius = 1.0
-        scale = 0.5
-
-        [[deform]]
-        kind = "discontinuous_deflector"
-        center = [0.0, 0.0, 0.0]
-        radius = 1.0
-        translation = [0.0, 0.0, 0.2]
-
-        [[deform]]
-        kind = "twister"
-        constrained = true
-        twists = [
-            { origin = [0.0, 0.0, 0.0], radius = 1.0, target_origin = [0.0, 0.0, 0.3], rotation_axis = [0.0, 0.0, 1.0], rotation_deg = 30.0 },
-            { origin = [1.0, 0.0, 0.0], radius = 1.0 },
-        ]
-
-        [[deform]]
-        kind = "blend"
-        normalize = true
-        weights = [0.5, { center = [0.0, 0.0, 0.0], radius = 2.0, falloff = "smooth" }]
-        children = [
-            { kind = "twist", angle_deg = 30.0 },
-            { kind = "shear", offset = 1.0 },
-        ]
-
-        [[deform]]
-        kind = "compose"
-        label = "grab"
-        children = [
-            { kind = "twist", angle_deg = 10.0 },
-            { kind = "sweeper", tool = { shape = "ball", center = [0.0, 0.0, 1.0], radius = 0.2 }, motion = { translate = [0.0, 0.1, 0.0] } },
-        ]
-
-        [[deform]]
-        kind = "sweeper"
-        tool = { shape = "ball", center = [0.0, 0.0, 1.0], radius = 0.2 }
-        lambda = 0.3
-        motion = { translate = [0.0, 0.0, 0.5] }
-
-        [[deform]]
-        kind = "sweeper"
-        tool = { shape = "ellipsoid", center = [0.0, 0.0, 1.0], radii = [0.2, 0.3, 0.1] }
-        motion = { rotate = { center = [0.0, 0.0, 0.0], axis = [0.0, 1.0, 0.0], angle_deg = 30.0 } }
-
-        [[deform]]
-        kind = "sweeper"
-        tool = { shape = "ball", center = [0.0, 0.0, 1.0], radius = 0.2 }
-        motion = { scale = { center = [0.0, 0.0, 1.0], factor = 1.5 } }
-        steps = 40
-
-        [[deform]]
-        kind = "sweepers"
-        blending = "additive"
-        mirror = { normal = [1.0, 0.0, 0.0] }
-        tools = [
-            { tool = { shape = "ball", center = [0.5, 0.0, 0.0], radius = 0.2 }, motion = { translate = [0.3, 0.0, 0.0] } },
-            { tool = { shape = "ball", center = [0.0, 0.5, 0.0], radius = 0.2 }, lambda = 0.4, motion = { scale = { center = [0.0, 0.5, 0.0], factor = [1.2, 1.0, 1.0] } } },
-        ]
-
-        [[deform]]
-        kind = "swirl"
-        center = [0.0, 0.0, 0.0]
-        axis = [0.0, 0.0, 1.0]
-        angle_deg = 90.0
-        lambda = 1.0
-
-        [[deform]]
-        kind = "swirling_sweeper"
-        from = [0.0, 0.0, 1.0]
-        translate = [0.0, 0.0, 0.4]
-        radius = 0.3
-        method = "summed"
-    
-        [[deform]]
-        kind = "ffd"
-        basis = "bspline"
-        control_points = [4, 4, 5]
-        moved = [[1, 2, 2, 0.4, 0.6, 0.5]]
-    
-        [[deform]]
-        kind = "dmffd"
-        constraints = [[0.5, 0.5, 0.5, 0.0, 0.0, 0.2]]
-        basis = "polynomial"
-        control_points = [3, 3, 3]
-
-        [[deform]]
-        kind = "dmffd_space_time"
-        constraints = [[0.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.2]]
-        time = 0.25
-    
-        [[deform]]
-        kind = "effd"
-        corners = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.2], [0.0, 1.0, 1.0], [1.0, 1.0, 1.0]]
-        cells = [[0, 1, 2, 3, 4, 5, 6, 7]]
-        displacements = [[0, 1, 1, 3, 0.0, 0.0, -0.2]]
-    
-        [[deform]]
-        kind = "sffd"
-        points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 1.8]]
-        hexahedra = [[0, 1, 2, 3, 4, 5, 6, 7]]
-        cells = [[[4, 6, 7, 5], [4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]]]
-        displacements = [[8, 0.0, 0.0, 0.3]]
-
-        [[deform]]
-        kind = "scodef"
-        constraints = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.3, 0.5], [0.5, 0.0, 0.8, 0.1, 0.0, 0.0, 0.4]]
-
-        [[deform]]
-        kind = "axial"
-        reference = [[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-        deformed = [[0.0, 0.0, -1.0], [0.2, 0.0, 0.0], [0.0, 0.0, 1.0]]
-        radius = 0.8
-
-        [[deform]]
-        kind = "surface_axial"
-        vertices = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-        faces = [[0, 1, 2]]
-        deformed = [[0.0, 0.0, 0.1], [1.0, 0.0, 0.1], [0.0, 1.0, 0.1]]
-
-        [[deform]]
-        kind = "skeleton"
-        bones = [{ head = [0.0, 0.0, 0.0], tail = [0.0, 0.0, 1.0] }]
-        bounds = [[-0.3, -0.3, -0.2], [0.3, 0.3, 1.2]]
-        cell = 0.3
-        bind_radius = 0.2
-        keys = [{ frame = 2, rotations = [[0.0, 1.0, 0.0, 10.0]] }]
-
-        [[deform]]
-        kind = "soffd"
-        vertices = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-        faces = [[0, 1, 2]]
-        driver = [[0.0, 0.0, 0.1], [1.0, 0.0, 0.1], [0.0, 1.0, 0.1]]
-
-        [[deform]]
-        kind = "blendeform"
-        points = [[0.0, 0.0, 0.2, 0.5]]
-
-        [[deform]]
-        kind = "chang_rockwood"
-        recursion = "rigid_maps"
-        frames = [{ center = [0.0, 0.0, 0.0] }, { center = [0.0, 0.0, 1.0], rotation_deg = 30.0 }]
-
-        [[deform]]
-        kind = "rbf"
-        original = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]]
-        displacements = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]]
-        kernel = "polyharmonic_spline"
-        extra_parameter = 3.0
-
-        [[deform]]
-        kind = "idw"
-        original = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
-        deformed = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.1]]
-        weights = "minkowski"
-
-        [[deform]]
-        kind = "dffd"
-        points = [[0.0, 0.0, 1.0], [0.5, 0.0, 0.5]]
-        displacements = [[0.0, 0.0, 0.2], [0.0, 0.0, 0.0]]
-        continuity = "c0"
-
-        [[deform]]
-        kind = "iffd"
-        fields = [{ skeleton = { segment = [[0.0, 0.0, 0.5], [0.0, 0.0, 1.0]] }, radius = 0.5, motion = { translate = [0.2, 0.0, 0.0] } }]
-
-        [[deform]]
-        kind = "wires"
-        wires = [{ reference = [[-1.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], wire = [[-1.0, 0.0, 1.0], [0.0, 0.0, 1.3], [1.0, 0.0, 1.0]], radius = 0.5 }]
-
-        [[deform]]
-        kind = "sfd"
-        field = { type = "offset", tool = { shape = "ball", center = [0.0, 0.0, 0.0], radius = 1.0 }, offset = 0.2 }
-
-        [[deform]]
-        kind = "smooth"
-        dabs = [{ center = [0.0, 0.0, 1.0], radius = 0.5 }, { center = [0.2, 0.0, 1.0], radius = 0.4, strength = 0.5, hardness = 0.2 }]
-        mask = [{ op = "paint", center = [0.0, 0.0, 1.2], radius = 0.2 }, { op = "invert" }]
-    "#;
-
-    #[test]
-    fn every_kind_parses_builds_and_round_trips() {
-        let r = Recipe::from_toml(ALL).unwrap();
-        assert_eq!(r.deform.len(), KINDS.len() + 2);
-        // The SFD and the smoothing, last, make surface stages after the space ones.
-        let stages = r.stages().unwrap();
-        assert!(matches!(stages.as_slice(), [Stage::Space(_), Stage::Surface(_), Stage::Surface(_)]));
-        assert!(r.build().unwrap_err().field().ends_with("kind"));
-        let space_only = Recipe {
-            deform: r.deform.iter().filter(|s| !s.is_surface()).cloned().collect(),
-            adaptive: None,
-            start: None,
-            mask: Vec::new(),
-        };
-        let f = space_only.build().unwrap();
-        let p = f.apply(DVec3::new(0.2, 0.3, 0.4));
-        assert!(p.is_finite());
-        let again = Recipe::from_toml(&r.to_toml().unwrap()).unwrap();
-        assert_eq!(again, r);
-        let json = serde_json::to_string(&r).unwrap();
-        assert_eq!(serde_json::from_str::<Recipe>(&json).unwrap(), r);
-    }
-
-    /// Library constructors take radians and name their own parameters; recipes keep `_deg`.
     #[test]
     fn constructors_and_recipes_name_their_own_fields() {
         use crate::math::profile::Shape;
@@ -1219,10 +1005,6 @@ mod tests {
             .map(|o| o["properties"]["kind"]["enum"][0].as_str().unwrap().to_string())
             .collect();
         assert_eq!(names, KINDS);
-        for spec in Recipe::from_toml(ALL).unwrap().deform {
-            let tag = serde_json::to_value(&spec).unwrap()["kind"].as_str().unwrap().to_string();
-            assert_eq!(spec.kind(), tag);
-        }
     }
 
     #[test]

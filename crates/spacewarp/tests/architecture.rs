@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 const FAMILIES: [&str; 5] = ["point", "curve", "surface", "lattice", "blend"];
-const CORE: [&str; 12] = [
+const CORE: [&str; 13] = [
     "aabb",
     "deformation",
     "error",
@@ -17,6 +17,7 @@ const CORE: [&str; 12] = [
     "placement",
     "combine",
     "mask",
+    "spec",
     "motion",
     "testing",
     "tool",

@@ -68,21 +68,29 @@ pub fn run(a: &BenchArgs) -> Outcome {
                     spacewarp::recipe::KINDS.join(", ")
                 )));
             }
-            let uses =
-                |e: &&gallery::Entry| Recipe::from_toml(e.recipe).is_ok_and(|r| r.deform.iter().any(|s| s.kind() == k));
-            let e = gallery::ENTRIES.iter().find(uses).ok_or_else(|| {
-                Failure::Internal(format!("no example recipe uses `{k}` (the gallery misses a kind)"))
-            })?;
-            let recipe = Recipe::from_toml(e.recipe).map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
+            // The recipe named after the kind, else the first gallery entry that uses it, else any example.
+            let uses = |text: &str| Recipe::from_toml(text).is_ok_and(|r| r.deform.iter().any(|s| s.kind() == k));
+            let entries = gallery::entries().map_err(Failure::Internal)?;
+            let e = gallery::recipe_text(k)
+                .filter(|text| uses(text))
+                .map(|text| (k, text))
+                .or_else(|| entries.iter().find(|e| uses(e.recipe)).map(|e| (e.id, e.recipe)))
+                .or_else(|| gallery::RECIPES.iter().copied().find(|(_, text)| uses(text)))
+                .ok_or_else(|| {
+                    Failure::Internal(format!(
+                        "no example recipe uses `{k}`: add examples/recipes/{k}.toml with a [[deform]] of kind = \"{k}\""
+                    ))
+                })?;
+            let recipe = Recipe::from_toml(e.1).map_err(|err| Failure::Internal(format!("{}: {err}", e.0)))?;
             if recipe.needs_surface() {
                 return Err(Failure::Input(format!(
                     "`{k}` deforms a surface, not points: time it with `spacewarp apply` on a mesh"
                 )));
             }
-            jobs.push((e.id.to_string(), recipe, Some(k.to_string())));
+            jobs.push((e.0.to_string(), recipe, Some(k.to_string())));
         }
         (None, None) => {
-            for e in gallery::ENTRIES {
+            for e in gallery::entries().map_err(Failure::Internal)? {
                 let recipe =
                     Recipe::from_toml(e.recipe).map_err(|err| Failure::Internal(format!("{}: {err}", e.id)))?;
                 // Surface deformations (SFD) move a mesh's vertices, not points: not timed here.

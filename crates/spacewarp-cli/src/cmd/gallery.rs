@@ -9,7 +9,7 @@ pub fn run(dir: &Path, size: u32, only: Option<&str>) -> Outcome {
     if !(64..=4096).contains(&size) {
         return Err(Failure::Input(format!("--size must be between 64 and 4096, got {size}")));
     }
-    let n = if only.is_some() { 1 } else { gallery::ENTRIES.len() };
+    let n = if only.is_some() { 1 } else { gallery::entries().map_err(Failure::Internal)?.len() };
     let bar = progress(n as u64, "rendering");
     let done = gallery::write(dir, size, only, &|_| bar.inc(1)).map_err(Failure::Input)?;
     bar.finish_and_clear();

@@ -64,12 +64,16 @@
 //! The Jacobian is the trait's central difference (the Sibson coordinates are
 //! C1 away from the control points).
 
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::delaunay::{coord, Tetrahedra};
 use crate::math::polytope::{Cell, Polytope};
 use crate::math::real::powi;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rstar::{primitives::GeomWithData, RTree};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The most control points a DFFD takes (its cells cost O(n log n) each to build).
 pub const MAX_CONTROL_POINTS: usize = 20_000;
@@ -986,6 +990,100 @@ impl Deformation for Dffd {
         for p in points {
             *p = self.apply_with(*p, &mut s);
         }
+    }
+}
+
+/// How a DFFD interpolates (survey §2.5.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ContinuityName {
+    /// Eq. 43: Sibson's interpolation, kinks at the control points.
+    C0,
+    /// Farin's cubic Bernstein polynomial on the Sibson coordinates: smooth everywhere.
+    #[default]
+    C1,
+}
+
+/// The gradients of a C1 DFFD's displacement at its control points.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientsName {
+    /// Least squares over each point's Voronoi neighbours (affine fields come out exact).
+    #[default]
+    Estimated,
+    /// Zero: each control point carries a flat neighbourhood along.
+    Zero,
+}
+
+/// Parameters of `kind = "dffd"` (survey §2.5.3, eq. 43; Moccozet and
+/// Magnenat-Thalmann): control points anywhere, their Voronoi diagram as the lattice.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DffdSpec {
+    /// The control points `[x, y, z]`, distinct.
+    pub points: Vec<[f64; 3]>,
+    /// The vector `[dx, dy, dz]` each control point moves by (same count as `points`).
+    pub displacements: Vec<[f64; 3]>,
+    /// `c1` (default) or `c0`.
+    #[serde(default)]
+    pub continuity: ContinuityName,
+    /// For `c1`: `estimated` (default) or `zero`.
+    #[serde(default)]
+    pub gradients: GradientsName,
+    /// The fixed frame around the points (the support), grown by this length; half their bounding diagonal by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin: Option<f64>,
+}
+
+impl DffdSpec {
+    /// The validated DFFD.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::blend::dffd::Dffd, ParamError> {
+        use crate::blend::dffd::{Continuity, Dffd, Gradients};
+        let p: Vec<DVec3> = self.points.iter().map(|q| DVec3::from_array(*q)).collect();
+        let v: Vec<DVec3> = self.displacements.iter().map(|q| DVec3::from_array(*q)).collect();
+        let continuity = match self.continuity {
+            ContinuityName::C0 => Continuity::C0,
+            ContinuityName::C1 => Continuity::C1,
+        };
+        let gradients = match self.gradients {
+            GradientsName::Estimated => Gradients::Estimated,
+            GradientsName::Zero => Gradients::Zero,
+        };
+        Dffd::new(&p, &v, continuity, gradients, self.margin)
+    }
+}
+
+impl KindSpec for DffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let Ok(d) = self.technique() else {
+            return Vec::new();
+        };
+        // The Voronoi cells that serve as the lattice, cut at the control points' box
+        // grown by 15%, and the moved points' vectors.
+        let pts: Vec<DVec3> = self.points.iter().map(|p| DVec3::from_array(*p)).collect();
+        let mut h = Vec::new();
+        if let Some(b) = crate::Aabb::from_points(pts.iter().copied()) {
+            let grow = 0.15 * (b.max() - b.min()).max_element().max(1e-9);
+            let view = crate::Aabb::new(b.min() - DVec3::splat(grow), b.max() + DVec3::splat(grow));
+            let cells = (0..pts.len())
+                .flat_map(|i| d.voronoi_edges(i))
+                .filter_map(|(a, b)| crate::handle::clip_segment(a, b, &view))
+                .collect();
+            h.push(Handle::new(Role::Reference, Shape::Segments(cells), "points"));
+        }
+        h.extend(pts.iter().zip(&self.displacements).enumerate().filter(|(_, (_, v))| **v != [0.0; 3]).map(
+            |(i, (p, v))| {
+                let shape = Shape::Arrow { from: *p, to: *p + DVec3::from_array(*v) };
+                Handle::new(Role::Deformed, shape, format!("displacements[{i}]"))
+            },
+        ));
+        h
     }
 }
 

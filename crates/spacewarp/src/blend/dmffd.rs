@@ -16,10 +16,19 @@
 //! foldover-free steps (§2.4.3). [`SpaceTime`] is Borrel and Bechmann's form
 //! for animation, with the time basis of eq. 38.
 
+use crate::error::finite3;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
+use crate::lattice::basis::{default_degree, Basis};
 use crate::lattice::ffd::{in_unit_cube, Ffd};
+use crate::lattice::ffd::{lattice_box, LatticeBox};
+use crate::lattice::foldover;
 use crate::math::real::powi;
+use crate::Deformation;
 use crate::ParamError;
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Relative size below which a singular value counts as zero.
 const RANK_TOLERANCE: f64 = 1e-12;
@@ -295,6 +304,220 @@ impl SpaceTime {
             Unknowns::ControlVectors => self.template.with_local_vectors(mu),
             Unknowns::Monomials => self.template.with_local_vectors(monomials_to_bernstein(&self.template, &mu)),
         }
+    }
+}
+
+/// Which foldover test guards a direct-manipulation FFD.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RepairName {
+    /// Split into foldover-free steps by the survey's Gain–Dodgson test (default).
+    #[default]
+    GainDodgson,
+    /// Split by the stricter test that is sufficient by construction (more steps).
+    Certified,
+    /// No repair: one FFD, which may fold.
+    None,
+}
+
+/// Parameters of `kind = "dmffd"` (survey §2.5.1, eq. 33–36; repair §2.4.3):
+/// an FFD whose control vectors come from point constraints, split into
+/// foldover-free steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DmffdSpec {
+    /// The corner of control point (0, 0, 0) (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<[f64; 3]>,
+    /// Edge lengths, each > 0 (default [1, 1, 1]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lengths: Option<[f64; 3]>,
+    /// Rotation angles about x, y and z in degrees, R = Rx·Ry·Rz (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_deg: Option<[f64; 3]>,
+    /// Control points along the box's x, y and z (default [6, 6, 6]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_points: Option<[usize; 3]>,
+    /// "bspline" (default), "bernstein" or "polynomial".
+    #[serde(default)]
+    pub basis: DmffdBasisName,
+    /// The B-spline degree (1–15, default 3).
+    #[serde(default = "default_degree")]
+    pub degree: usize,
+    /// `[x, y, z, dx, dy, dz]`: move the point (x, y, z), inside the box, by (dx, dy, dz).
+    pub constraints: Vec<[f64; 6]>,
+    /// "gain_dodgson" (default), "certified" or "none".
+    #[serde(default)]
+    pub repair: RepairName,
+}
+
+/// The basis whose coefficients a direct manipulation solves for (Hsu et al.'s three).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DmffdBasisName {
+    /// Clamped uniform B-splines of `degree`: local control.
+    #[default]
+    Bspline,
+    /// Bernstein polynomials: every control point reaches everywhere.
+    Bernstein,
+    /// Simple polynomials u^a v^b w^c (a below the control points along x, and so on): the minimum norm is
+    /// taken over their coefficients, and the field is then written exactly on the Bernstein net.
+    Polynomial,
+}
+
+/// The template lattice and the unknowns of a DMFFD recipe.
+fn dmffd_template(
+    lattice: LatticeBox,
+    basis: DmffdBasisName,
+    degree: usize,
+    control_points: Option<[usize; 3]>,
+) -> Result<(Ffd, Unknowns), ParamError> {
+    let (b, unknowns) = match basis {
+        DmffdBasisName::Bspline => (Basis::BSpline { degree }, Unknowns::ControlVectors),
+        DmffdBasisName::Bernstein => (Basis::Bernstein, Unknowns::ControlVectors),
+        DmffdBasisName::Polynomial => (Basis::Bernstein, Unknowns::Monomials),
+    };
+    Ok((Ffd::with_basis(lattice, b, control_points.unwrap_or([6; 3]))?, unknowns))
+}
+
+/// Parameters of `kind = "dmffd_space_time"` (survey §2.5.1, eq. 38; Borrel and
+/// Bechmann 1991): timed constraints on an FFD whose control vectors vary with
+/// time through T_k(t) = (t − t₀)(t − t_f) t^k, so that the shapes at t₀ and t_f
+/// are untouched; the recipe deforms by the FFD at `time`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DmffdSpaceTimeSpec {
+    /// The corner of control point (0, 0, 0) (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<[f64; 3]>,
+    /// Edge lengths, each > 0 (default [1, 1, 1]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lengths: Option<[f64; 3]>,
+    /// Rotation angles about x, y and z in degrees, R = Rx·Ry·Rz (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_deg: Option<[f64; 3]>,
+    /// Control points along the box's x, y and z (default [6, 6, 6]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_points: Option<[usize; 3]>,
+    /// "bspline" (default), "bernstein" or "polynomial".
+    #[serde(default)]
+    pub basis: DmffdBasisName,
+    /// The B-spline degree (1–15, default 3).
+    #[serde(default = "default_degree")]
+    pub degree: usize,
+    /// The start of the animation, where nothing moves (default 0).
+    #[serde(default)]
+    pub t0: f64,
+    /// Its end, where nothing moves either (default 1).
+    #[serde(default = "default_tf")]
+    pub tf: f64,
+    /// Time terms T_0 … T_{terms−1} (1–8, default 3).
+    #[serde(default = "default_terms")]
+    pub terms: usize,
+    /// `[x, y, z, t, dx, dy, dz]`: at time t, strictly between t0 and tf, move the point (x, y, z) by (dx, dy, dz).
+    pub constraints: Vec<[f64; 7]>,
+    /// The time of the frame this recipe produces.
+    pub time: f64,
+}
+
+fn default_tf() -> f64 {
+    1.0
+}
+
+fn default_terms() -> usize {
+    3
+}
+
+impl DmffdSpaceTimeSpec {
+    /// The FFD at `time`.
+    ///
+    /// # Errors
+    /// The first invalid field, or a constraint outside the box or outside (t0, tf).
+    pub fn technique(&self) -> Result<Ffd, ParamError> {
+        let lattice = lattice_box(self.origin, self.lengths, self.rotation_deg)?;
+        let (template, unknowns) = dmffd_template(lattice, self.basis, self.degree, self.control_points)?;
+        let constraints: Vec<(DVec3, f64, DVec3)> = self
+            .constraints
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let field = format!("constraints[{i}]");
+                Ok((finite3(&field, [c[0], c[1], c[2]])?, c[3], finite3(&field, [c[4], c[5], c[6]])?))
+            })
+            .collect::<Result<_, ParamError>>()?;
+        let st =
+            crate::blend::dmffd::SpaceTime::fit_with(&template, self.t0, self.tf, self.terms, &constraints, unknowns)?;
+        st.at(self.time)
+    }
+}
+
+impl DmffdSpec {
+    /// The (possibly stepped) deformation.
+    ///
+    /// # Errors
+    /// The first invalid field, a constraint outside the box, or a repair that
+    /// did not converge (`repair`).
+    pub fn technique(&self) -> Result<Box<dyn crate::Deformation>, ParamError> {
+        let lattice = lattice_box(self.origin, self.lengths, self.rotation_deg)?;
+        let (template, unknowns) = dmffd_template(lattice, self.basis, self.degree, self.control_points)?;
+        let constraints: Vec<(DVec3, DVec3)> = self
+            .constraints
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let field = format!("constraints[{i}]");
+                Ok((finite3(&field, [c[0], c[1], c[2]])?, finite3(&field, [c[3], c[4], c[5]])?))
+            })
+            .collect::<Result<_, ParamError>>()?;
+        let test = match self.repair {
+            RepairName::None => return Ok(Box::new(crate::blend::dmffd::fit_with(&template, &constraints, unknowns)?)),
+            RepairName::GainDodgson => foldover::Test::GainDodgson,
+            RepairName::Certified => foldover::Test::Certified,
+        };
+        match crate::blend::repair::repair_with(&template, &constraints, test, unknowns) {
+            Ok(r) => Ok(Box::new(r)),
+            Err(crate::blend::repair::RepairError::Param(e)) => Err(e),
+            Err(e) => Err(ParamError::invalid("repair", e.to_string())),
+        }
+    }
+}
+
+/// Direct-manipulation constraints as arrows, and the lattice's box.
+fn constraint_handles(
+    constraints: impl Iterator<Item = (DVec3, DVec3)>,
+    origin: Option<[f64; 3]>,
+    lengths: Option<[f64; 3]>,
+    rotation_deg: Option<[f64; 3]>,
+) -> Vec<Handle> {
+    let mut h: Vec<Handle> = constraints
+        .enumerate()
+        .map(|(i, (p, d))| Handle::new(Role::Anchor, Shape::Arrow { from: p, to: p + d }, format!("constraints[{i}]")))
+        .collect();
+    if let Ok(b) = lattice_box(origin, lengths, rotation_deg) {
+        let o = b.to_world(DVec3::ZERO);
+        let edges = [DVec3::X, DVec3::Y, DVec3::Z].map(|e| b.to_world(e) - o);
+        h.push(Handle::new(Role::Anchor, Shape::Box { origin: o, edges }, "lengths"));
+    }
+    h
+}
+
+impl KindSpec for DmffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        self.technique()
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let c = self.constraints.iter().map(|c| (DVec3::new(c[0], c[1], c[2]), DVec3::new(c[3], c[4], c[5])));
+        constraint_handles(c, self.origin, self.lengths, self.rotation_deg)
+    }
+}
+
+impl KindSpec for DmffdSpaceTimeSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let c = self.constraints.iter().map(|c| (DVec3::new(c[0], c[1], c[2]), DVec3::new(c[4], c[5], c[6])));
+        constraint_handles(c, self.origin, self.lengths, self.rotation_deg)
     }
 }
 

@@ -18,10 +18,16 @@
 //! displacement and W = Σ w_i. f has no support (every point moves towards the
 //! weighted mean) and no closed-form inverse.
 
+use crate::blend::rbf::{control_point_handles, moved_points};
 use crate::combine::outer;
+use crate::error::points;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::real::powf;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The most control points an IDW takes (its cost per point is linear in them).
 pub const MAX_IDW_POINTS: usize = 100_000;
@@ -130,6 +136,68 @@ impl Deformation for Idw {
         }
         let d = sum / total;
         DMat3::IDENTITY + (sum_j - outer(d, grad_total)) * (1.0 / total)
+    }
+}
+
+/// Which inverse distance an IDW weighs by.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum IdwWeightsName {
+    /// Shepard's ‖x − X_i‖^(−power), as PyGeM documents it.
+    #[default]
+    Shepard,
+    /// 1 / ‖x − X_i‖_power, the Minkowski distance, as PyGeM computes it.
+    Minkowski,
+}
+
+fn default_idw_power() -> f64 {
+    2.0
+}
+
+/// Parameters of `kind = "idw"`: Shepard's inverse distance weighting of
+/// control points' motions (PyGeM's `IDW`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct IdwSpec {
+    /// The control points X_i before the deformation.
+    pub original: Vec<[f64; 3]>,
+    /// Where they go, Y_i (absolute positions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deformed: Option<Vec<[f64; 3]>>,
+    /// Or their displacements Y_i − X_i.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacements: Option<Vec<[f64; 3]>>,
+    /// The power p (> 0, ≥ 1 for "minkowski"; default 2).
+    #[serde(default = "default_idw_power")]
+    pub power: f64,
+    /// "shepard" (default) or "minkowski" (PyGeM's computed weights).
+    #[serde(default)]
+    pub weights: IdwWeightsName,
+}
+
+impl IdwSpec {
+    /// The validated IDW.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<Idw, ParamError> {
+        let x = points("original", &self.original)?;
+        let y = moved_points(&x, self.deformed.as_deref(), self.displacements.as_deref())?;
+        let w = match self.weights {
+            IdwWeightsName::Shepard => IdwWeights::Shepard,
+            IdwWeightsName::Minkowski => IdwWeights::Minkowski,
+        };
+        Idw::new(&x, &y, self.power, w)
+    }
+}
+
+impl KindSpec for IdwSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let x: Vec<DVec3> = self.original.iter().map(|p| DVec3::from_array(*p)).collect();
+        control_point_handles(&self.original, moved_points(&x, self.deformed.as_deref(), self.displacements.as_deref()))
     }
 }
 

@@ -28,10 +28,15 @@
 //! A single IFFD under either blending is not eq. 44 (its image is M p
 //! wherever φ > 0 for the normalised one); [`Iffd::single`] is eq. 44.
 
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::Falloff;
 use crate::math::screw::{Affine, AffineLog};
+use crate::motion::MotionSpec;
 use crate::{Aabb, Deformation, ParamError};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The skeleton of a field.
 #[derive(Clone, Debug, PartialEq)]
@@ -198,6 +203,118 @@ impl Deformation for Iffd {
 
     fn support(&self) -> Option<Aabb> {
         Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
+    }
+}
+
+/// A skeleton of an IFFD field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum SkeletonSpec {
+    /// A point.
+    Point([f64; 3]),
+    /// A segment between two points.
+    Segment([[f64; 3]; 2]),
+    /// A polyline through the points (a curve skeleton).
+    Polyline(Vec<[f64; 3]>),
+}
+
+fn default_iffd_exponent() -> f64 {
+    3.0
+}
+
+/// One field of an IFFD.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct IffdFieldSpec {
+    /// `{ point = [x, y, z] }`, `{ segment = [[..], [..]] }` or `{ polyline = [[..], ...] }`.
+    pub skeleton: SkeletonSpec,
+    /// The radius R of the field (> 0).
+    pub radius: f64,
+    /// k of the falloff φ = (1 − (d/R)²)^k (≥ 1, default 3).
+    #[serde(default = "default_iffd_exponent")]
+    pub exponent: f64,
+    /// The transformation M the field modulates, as for sweepers.
+    pub motion: MotionSpec,
+}
+
+/// How the fields of an IFFD combine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum IffdBlendingName {
+    /// Figure 22, eq. 45: continuous (default).
+    #[default]
+    Profile,
+    /// Figure 21: the φ-weighted mean of the images, discontinuous where the fields end.
+    Normalized,
+    /// Eq. 44 for exactly one field.
+    Single,
+}
+
+/// Parameters of `kind = "iffd"` (survey §2.5.4, eq. 44–45; Crespin 1999).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct IffdSpec {
+    /// The fields, each a skeleton, a radius and a transformation.
+    pub fields: Vec<IffdFieldSpec>,
+    /// "profile" (default), "normalized" or "single".
+    #[serde(default)]
+    pub blending: IffdBlendingName,
+}
+
+impl IffdSpec {
+    /// The validated IFFD.
+    ///
+    /// # Errors
+    /// The first invalid field, or `single` with other than one field.
+    pub fn technique(&self) -> Result<crate::blend::iffd::Iffd, ParamError> {
+        use crate::blend::iffd::{Iffd, IffdBlending, IffdField, Skeleton};
+        let fields = self
+            .fields
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let at = format!("fields[{i}]");
+                let skeleton = match &f.skeleton {
+                    SkeletonSpec::Point(p) => Skeleton::Point(DVec3::from_array(*p)),
+                    SkeletonSpec::Segment([a, b]) => Skeleton::Segment(DVec3::from_array(*a), DVec3::from_array(*b)),
+                    SkeletonSpec::Polyline(v) => Skeleton::Polyline(v.iter().map(|p| DVec3::from_array(*p)).collect()),
+                };
+                let motion = f.motion.log().map_err(|e| e.at(&format!("{at}.motion")))?;
+                IffdField::new(skeleton, f.radius, crate::math::falloff::Falloff::Poly { exponent: f.exponent }, motion)
+                    .map_err(|e| e.at(&at))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(match self.blending {
+            IffdBlendingName::Single => match <[IffdField; 1]>::try_from(fields) {
+                Ok([f]) => Iffd::single(f),
+                Err(_) => return Err(ParamError::invalid("blending", "`single` (eq. 44) takes exactly one field")),
+            },
+            IffdBlendingName::Profile => Iffd::blended(fields, IffdBlending::Profile),
+            IffdBlendingName::Normalized => Iffd::blended(fields, IffdBlending::Normalized),
+        })
+    }
+}
+
+impl KindSpec for IffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let mut h = Vec::new();
+        for (i, f) in self.fields.iter().enumerate() {
+            let pts: Vec<DVec3> = match &f.skeleton {
+                SkeletonSpec::Point(p) => vec![DVec3::from_array(*p)],
+                SkeletonSpec::Segment([a, b]) => vec![DVec3::from_array(*a), DVec3::from_array(*b)],
+                SkeletonSpec::Polyline(p) => p.iter().map(|q| DVec3::from_array(*q)).collect(),
+            };
+            let at = format!("fields[{i}].skeleton");
+            if let [p] = pts.as_slice() {
+                h.push(Handle::new(Role::Anchor, Shape::Ball { center: *p, radius: f.radius }, at));
+            } else {
+                h.push(Handle::new(Role::Anchor, Shape::Polyline(pts), at));
+            }
+        }
+        h
     }
 }
 

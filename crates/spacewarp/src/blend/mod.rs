@@ -9,7 +9,6 @@ pub(crate) mod idw;
 pub(crate) mod iffd;
 pub(crate) mod rbf;
 pub(crate) mod scodef;
-pub(crate) mod spec;
 pub(crate) mod sweeper;
 pub(crate) mod sweepers;
 pub use crate::math::swirl::Swirl;

@@ -25,9 +25,14 @@
 //! (`extra_parameter`). The Jacobian is analytic: J = Σ_i W_i ∇φ_iᵀ + Qᵀ.
 
 use crate::combine::outer;
+use crate::error::points;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::real::{exp, ln, powf, powi};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The most control points an RBF takes: the solve is cubic in their number.
 pub const MAX_RBF_POINTS: usize = 4000;
@@ -351,6 +356,150 @@ fn rbf_chunk<const B: usize>(rbf: &Rbf, points: &mut [DVec3]) {
         for (k, q) in block.iter_mut().enumerate() {
             *q = DVec3::new(acc[0][k], acc[1][k], acc[2][k]);
         }
+    }
+}
+
+/// An RBF kernel by PyGeM's name (`func`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelName {
+    /// exp(−d²/r²).
+    #[default]
+    GaussianSpline,
+    /// √(d² + r²).
+    MultiQuadraticBiharmonicSpline,
+    /// 1 / √(d² + r²).
+    InvMultiQuadraticBiharmonicSpline,
+    /// (d/r)^k ln(d/r), k = `extra_parameter` (default 2).
+    ThinPlateSpline,
+    /// max(1 − d/r, 0)⁴ (4d/r + 1).
+    BeckertWendlandC2Basis,
+    /// (d/r)^k for odd k, (d/r)^k ln(d/r) for even k; k = `extra_parameter` (default 2).
+    PolyharmonicSpline,
+}
+
+impl KernelName {
+    /// The kernel, with the exponent k where it takes one.
+    ///
+    /// # Errors
+    /// An exponent out of range (`extra_parameter`).
+    pub fn with_exponent(self, k: Option<f64>) -> Result<RbfKernel, ParamError> {
+        let field = "extra_parameter";
+        Ok(match self {
+            Self::GaussianSpline => RbfKernel::Gaussian,
+            Self::MultiQuadraticBiharmonicSpline => RbfKernel::MultiQuadratic,
+            Self::InvMultiQuadraticBiharmonicSpline => RbfKernel::InverseMultiQuadratic,
+            Self::BeckertWendlandC2Basis => RbfKernel::BeckertWendland,
+            Self::ThinPlateSpline => {
+                let k = k.unwrap_or(2.0);
+                if !(k.is_finite() && (1.0..=64.0).contains(&k)) {
+                    return Err(ParamError::out_of_range(field, k, "an exponent from 1 to 64"));
+                }
+                RbfKernel::ThinPlate { k }
+            }
+            Self::PolyharmonicSpline => {
+                let k = k.unwrap_or(2.0);
+                if !((1.0..=64.0).contains(&k) && k.fract() == 0.0) {
+                    return Err(ParamError::out_of_range(field, k, "an integer exponent from 1 to 64"));
+                }
+                RbfKernel::Polyharmonic { k: k as u32 }
+            }
+        })
+    }
+}
+
+/// The moved control points of an RBF or IDW: their images (`deformed`) or
+/// their displacements, exactly one of the two.
+pub(crate) fn moved_points(
+    original: &[DVec3],
+    deformed: Option<&[[f64; 3]]>,
+    displacements: Option<&[[f64; 3]]>,
+) -> Result<Vec<DVec3>, ParamError> {
+    match (deformed, displacements) {
+        (Some(d), None) => points("deformed", d),
+        (None, Some(v)) => {
+            if v.len() != original.len() {
+                return Err(ParamError::invalid(
+                    "displacements",
+                    format!(
+                        "{} displacements for {} original points: give one per control point",
+                        v.len(),
+                        original.len()
+                    ),
+                ));
+            }
+            Ok(points("displacements", v)?.iter().zip(original).map(|(v, x)| *x + *v).collect())
+        }
+        (Some(_), Some(_)) => Err(ParamError::invalid("deformed", "give `deformed` or `displacements`, not both")),
+        (None, None) => {
+            Err(ParamError::invalid("deformed", "give the control points' images `deformed` or their `displacements`"))
+        }
+    }
+}
+
+fn default_rbf_radius() -> f64 {
+    0.5
+}
+
+/// Parameters of `kind = "rbf"`: radial basis function interpolation with an
+/// affine part, PyGeM's `RBF` (positions in, positions out).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RbfSpec {
+    /// The control points X_i before the deformation.
+    pub original: Vec<[f64; 3]>,
+    /// Where they go, Y_i (absolute positions, as PyGeM's `deformed_control_points`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deformed: Option<Vec<[f64; 3]>>,
+    /// Or their displacements Y_i − X_i.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacements: Option<Vec<[f64; 3]>>,
+    /// The kernel φ (default "gaussian_spline").
+    #[serde(default)]
+    pub kernel: KernelName,
+    /// The kernel's radius r (length, > 0; default 0.5).
+    #[serde(default = "default_rbf_radius")]
+    pub radius: f64,
+    /// The exponent k of the thin plate and polyharmonic kernels (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extra_parameter: Option<f64>,
+}
+
+impl RbfSpec {
+    /// The validated RBF.
+    ///
+    /// # Errors
+    /// The first invalid field, or a singular system.
+    pub fn technique(&self) -> Result<Rbf, ParamError> {
+        let x = points("original", &self.original)?;
+        let y = moved_points(&x, self.deformed.as_deref(), self.displacements.as_deref())?;
+        Rbf::new(&x, &y, self.kernel.with_exponent(self.extra_parameter)?, self.radius)
+    }
+}
+
+/// Handles of point-to-point interpolations: the control points and their arrows.
+pub(crate) fn control_point_handles(original: &[[f64; 3]], moved: Result<Vec<DVec3>, ParamError>) -> Vec<Handle> {
+    let x: Vec<DVec3> = original.iter().map(|p| DVec3::from_array(*p)).collect();
+    let mut h: Vec<Handle> = x
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Handle::new(Role::Reference, Shape::Point(*p), format!("original[{i}]")))
+        .collect();
+    if let Ok(y) = moved {
+        h.extend(x.iter().zip(&y).enumerate().filter(|(_, (a, b))| a != b).map(|(i, (a, b))| {
+            Handle::new(Role::Deformed, Shape::Arrow { from: *a, to: *b }, format!("deformed[{i}]"))
+        }));
+    }
+    h
+}
+
+impl KindSpec for RbfSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let x: Vec<DVec3> = self.original.iter().map(|p| DVec3::from_array(*p)).collect();
+        control_point_handles(&self.original, moved_points(&x, self.deformed.as_deref(), self.displacements.as_deref()))
     }
 }
 

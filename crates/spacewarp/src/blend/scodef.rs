@@ -20,8 +20,12 @@
 //! Borrel and Rappoport's "local B-spline basis function centred at the
 //! constraint point"; the survey does not give it).
 
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// φ(x) and φ′(x), x ≥ 0.
 #[inline]
@@ -195,6 +199,49 @@ fn scodef_chunk(f: &Scodef, points: &mut [DVec3]) {
         for (l, p) in block.iter_mut().enumerate() {
             *p += DVec3::new(ax[l], ay[l], az[l]);
         }
+    }
+}
+
+/// Parameters of `kind = "scodef"` (survey §2.5.2, eq. 39–42; Borrel and
+/// Rappoport 1994): point constraints with radii of influence.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScodefSpec {
+    /// `[x, y, z, dx, dy, dz, r]`: move the point (x, y, z) by (dx, dy, dz), influencing space within r (> 0) of it.
+    pub constraints: Vec<[f64; 7]>,
+}
+
+impl ScodefSpec {
+    /// The validated scodef.
+    ///
+    /// # Errors
+    /// The first invalid constraint.
+    pub fn technique(&self) -> Result<crate::blend::scodef::Scodef, ParamError> {
+        let c: Vec<(DVec3, DVec3, f64)> = self
+            .constraints
+            .iter()
+            .map(|c| (DVec3::new(c[0], c[1], c[2]), DVec3::new(c[3], c[4], c[5]), c[6]))
+            .collect();
+        crate::blend::scodef::Scodef::new(&c)
+    }
+}
+
+impl KindSpec for ScodefSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        self.constraints
+            .iter()
+            .enumerate()
+            .flat_map(|(i, c)| {
+                let (p, v) = (DVec3::new(c[0], c[1], c[2]), DVec3::new(c[3], c[4], c[5]));
+                [
+                    Handle::new(Role::Anchor, Shape::Ball { center: p, radius: c[6] }, format!("constraints[{i}]")),
+                    Handle::new(Role::Anchor, Shape::Arrow { from: p, to: p + v }, format!("constraints[{i}]")),
+                ]
+            })
+            .collect()
     }
 }
 

@@ -36,10 +36,17 @@
 //! ```
 
 use crate::combine::outer;
+use crate::handle::Handle;
+use crate::kind::{Files, KindSpec};
 use crate::math::screw::{Affine, AffineLog};
+use crate::motion::MotionSpec;
+use crate::spec::{default_lambda, field, is_default, tool_handles};
 use crate::tool::Field;
+use crate::tool::{Profile, ToolSpec};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The most steps a sweeper may take.
 pub const MAX_STEPS: usize = 100_000;
@@ -174,6 +181,43 @@ impl Sweeper {
     #[must_use]
     pub fn bound(&self) -> f64 {
         *self.meta()
+    }
+}
+
+/// Parameters of `kind = "sweeper"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SweeperSpec {
+    /// `{ shape = "ball", center, radius }` or `{ shape = "ellipsoid", center, radii }`.
+    pub tool: ToolSpec,
+    /// λ of eq. 46: the thickness over which the tool's effect falls to 0 (length, > 0; default 0.5).
+    #[serde(default = "default_lambda")]
+    pub lambda: f64,
+    /// How the effect falls across λ: "smooth" (eq. 46's μ, default), "cos2"
+    /// (eq. 12), "poly2" or "poly4" ((1 − x²)^k, eq. 7–9).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub falloff: Profile,
+    /// The motion M.
+    pub motion: MotionSpec,
+    /// Force the number of steps s (default: eq. 49's bound with a 10% margin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<usize>,
+    /// Accept `steps` at or below the foldover bound (default false).
+    #[serde(default)]
+    pub allow_foldover: bool,
+}
+
+impl KindSpec for SweeperSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let f = field(&self.tool, self.lambda, self.falloff)?;
+        let log = self.motion.log().map_err(|e| e.at("motion"))?;
+        Ok(Box::new(Sweeper::new(f, log, self.steps, self.allow_foldover)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        tool_handles(&self.tool, &self.motion, "")
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        self.tool.load_files(files)
     }
 }
 

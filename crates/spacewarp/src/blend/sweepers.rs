@@ -26,10 +26,17 @@
 //! ```
 
 use crate::blend::sweeper::{choose_steps, step_bound};
+use crate::error::{direction, finite3};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::{Files, KindSpec};
 use crate::math::screw::{Affine, AffineLog};
+use crate::motion::MotionSpec;
+use crate::spec::{default_lambda, field, is_default, tool_handles};
 use crate::tool::Field;
+use crate::tool::{Profile, ToolSpec};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -184,6 +191,96 @@ impl Sweepers {
     #[must_use]
     pub fn bound(&self) -> f64 {
         *self.meta()
+    }
+}
+
+/// One tool of `kind = "sweepers"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ToolMotionSpec {
+    /// The tool.
+    pub tool: ToolSpec,
+    /// λ of eq. 46 (default 0.5).
+    #[serde(default = "default_lambda")]
+    pub lambda: f64,
+    /// How its effect falls across λ (as `sweeper`'s `falloff`).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub falloff: Profile,
+    /// Its motion.
+    pub motion: MotionSpec,
+}
+
+/// A mirror plane.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MirrorSpec {
+    /// A point of the plane (default the origin).
+    #[serde(default)]
+    pub point: [f64; 3],
+    /// The plane's normal (non-zero).
+    pub normal: [f64; 3],
+}
+
+/// Parameters of `kind = "sweepers"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SweepersSpec {
+    /// The tools and their motions.
+    pub tools: Vec<ToolMotionSpec>,
+    /// Mirror every tool and its motion by this plane (symmetric modeling).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror: Option<MirrorSpec>,
+    /// "normalized" (eq. 60, default) or "additive" (eq. 59).
+    #[serde(default)]
+    pub blending: Blending,
+    /// Force the number of steps (default: eq. 62's bound with a 10% margin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<usize>,
+    /// Accept `steps` at or below the foldover bound (default false).
+    #[serde(default)]
+    pub allow_foldover: bool,
+}
+
+impl KindSpec for SweepersSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let tools = self
+            .tools
+            .iter()
+            .enumerate()
+            .map(|(i, t)| -> Result<_, ParamError> {
+                let at = format!("tools[{i}]");
+                Ok((
+                    field(&t.tool, t.lambda, t.falloff).map_err(|e| e.at(&at))?,
+                    t.motion.log().map_err(|e| e.at(&format!("{at}.motion")))?,
+                ))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mirror = match &self.mirror {
+            Some(m) => {
+                Some(Mirror { point: finite3("mirror.point", m.point)?, normal: direction("mirror.normal", m.normal)? })
+            }
+            None => None,
+        };
+        Ok(Box::new(Sweepers::new(tools, mirror, self.blending, self.steps, self.allow_foldover)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let mut h: Vec<Handle> = self
+            .tools
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| tool_handles(&t.tool, &t.motion, &format!("tools[{i}].")))
+            .collect();
+        if let Some(m) = &self.mirror {
+            let (o, n) = (DVec3::from_array(m.point), DVec3::from_array(m.normal).normalize_or_zero());
+            let reflect = |p: DVec3| p - 2.0 * (p - o).dot(n) * n;
+            let mirrored: Vec<Handle> = h.iter().map(|x| x.map(reflect)).collect();
+            h.extend(mirrored);
+            h.push(Handle::new(Role::Anchor, Shape::Plane { point: o, normal: n, size: 1.0 }, "mirror"));
+        }
+        h
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        self.tools.iter_mut().try_for_each(|t| t.tool.load_files(files))
     }
 }
 

@@ -38,12 +38,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::{direction, finite, finite3, positive};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::mu;
 use crate::math::real::{cos, sin};
 use crate::math::screw::AffineLog;
 use crate::math::swirl::Swirl;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// How the swirls of one step are combined.
@@ -281,6 +285,85 @@ impl SwirlingSweeper {
             rings.push(SwirlRing { swirls, logs, lambda, method, support });
         }
         Ok(Self::from_parts(rings, ()))
+    }
+}
+
+/// Parameters of `kind = "swirl"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SwirlSpec {
+    /// The centre c.
+    pub center: [f64; 3],
+    /// The rotation axis v through c (non-zero).
+    pub axis: [f64; 3],
+    /// The rotation at the centre, in degrees.
+    pub angle_deg: f64,
+    /// The radius of influence λ (> 0).
+    pub lambda: f64,
+}
+
+fn default_swirls() -> u32 {
+    8
+}
+
+/// Parameters of `kind = "swirling_sweeper"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SwirlingSweeperSpec {
+    /// The point h that is pulled.
+    pub from: [f64; 3],
+    /// The translation t: h goes to h + t.
+    pub translate: [f64; 3],
+    /// The radius r of the circle of swirls (> 0); their influence reaches 3r from h.
+    pub radius: f64,
+    /// Number of swirls n on the circle (1–64, default 8).
+    #[serde(default = "default_swirls")]
+    pub swirls: u32,
+    /// "split" (default: exactly volume-preserving) or "summed" (eq. 65).
+    #[serde(default)]
+    pub method: SwirlMethod,
+    /// Force the number of steps (default: eq. 67, max(1, ⌈4‖t‖/r⌉)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<usize>,
+}
+
+impl KindSpec for SwirlSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(Swirl::new(
+            finite3("center", self.center)?,
+            direction("axis", self.axis)?,
+            finite("angle_deg", self.angle_deg)?.to_radians(),
+            positive("lambda", self.lambda)?,
+        )?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let c = DVec3::from_array(self.center);
+        let n = DVec3::from_array(self.axis).normalize_or_zero() * self.lambda;
+        vec![
+            Handle::new(Role::Anchor, Shape::Ball { center: c, radius: self.lambda }, "lambda"),
+            Handle::new(Role::Anchor, Shape::Polyline(vec![c - n, c + n]), "axis"),
+        ]
+    }
+}
+
+impl KindSpec for SwirlingSweeperSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(SwirlingSweeper::new(
+            finite3("from", self.from)?,
+            finite3("translate", self.translate)?,
+            self.radius,
+            self.swirls,
+            self.method,
+            self.steps,
+        )?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let (h, t) = (DVec3::from_array(self.from), DVec3::from_array(self.translate));
+        let normal = t.normalize_or(DVec3::Z);
+        vec![
+            Handle::new(Role::Anchor, Shape::Circle { center: h, normal, radius: self.radius }, "radius"),
+            Handle::new(Role::Anchor, Shape::Arrow { from: h, to: h + t }, "translate"),
+        ]
     }
 }
 

@@ -59,10 +59,16 @@
 //!   end than at the other.
 
 use crate::curve::Curve;
+use crate::error::points;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::mu;
 use crate::math::real::powf;
+use crate::spec::{default_one, CurveName};
 use crate::{Aabb, Deformation, ParamError};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A value of s or r set at the parameter t ∈ [0, 1] along a wire.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -445,6 +451,145 @@ impl Deformation for Wires {
 
     fn support(&self) -> Option<Aabb> {
         Some(self.support.unwrap_or(Aabb::new(DVec3::ZERO, DVec3::ZERO)))
+    }
+}
+
+fn default_two() -> f64 {
+    2.0
+}
+
+/// One wire (R, W, s, r).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WireSpec {
+    /// The reference curve R's points.
+    pub reference: Vec<[f64; 3]>,
+    /// The wire curve W's points, as many as R's.
+    pub wire: Vec<[f64; 3]>,
+    /// The scale s about the curve (> 0, default 1: no bulge).
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    /// The radius of influence r (> 0); needed unless a holder curve sets it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// A holder (domain) curve, as many points as R: the radius at each point of R is its distance to the holder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub holder: Option<Vec<[f64; 3]>>,
+    /// Locators `{ t = 0..1, scale = .., radius = .. }` setting s and r along the wire (linear between them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub locators: Vec<LocatorSpec>,
+}
+
+/// A locator of a wire: s and/or r at the parameter t ∈ [0, 1] along it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LocatorSpec {
+    /// Where along the wire: 0 at its first point, 1 at its last.
+    pub t: f64,
+    /// The scale s there (> 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// The radius r there (> 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+}
+
+/// How wires combine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum WireBlendingName {
+    /// Weights F_i^m: unmoved wires hold space as anchors (default, figure 26).
+    #[default]
+    Influence,
+    /// Weights ‖Δp_i‖^m (figure 24).
+    Displacement,
+    /// Weights Π_{j≠i} ‖Δp_j‖^{−m}, defined where a wire does not move for m < 0 (figure 25).
+    Product,
+}
+
+/// Parameters of `kind = "wires"` (survey §2.5.5; Singh and Fiume 1998).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WiresSpec {
+    /// The wires.
+    pub wires: Vec<WireSpec>,
+    /// "catmull_rom" (default) or "polyline", for every curve.
+    #[serde(default)]
+    pub curve: CurveName,
+    /// "influence" (default), "displacement" or "product".
+    #[serde(default)]
+    pub blending: WireBlendingName,
+    /// The exponent m of the blending (default 2; use m < 0 with "product").
+    #[serde(default = "default_two")]
+    pub m: f64,
+}
+
+impl WiresSpec {
+    /// The validated wires.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::blend::wires::Wires, ParamError> {
+        use crate::blend::wires::{Locator, Wire, WireBlending, Wires};
+        use crate::curve::Curve;
+        let kind = self.curve.kind();
+        let wires = self
+            .wires
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let at = format!("wires[{i}]");
+                let r = Curve::new(points("reference", &w.reference)?, kind)
+                    .map_err(|e| e.at(&format!("{at}.reference")))?;
+                let c = Curve::new(points("wire", &w.wire)?, kind).map_err(|e| e.at(&format!("{at}.wire")))?;
+                let radius = match (w.radius, &w.holder) {
+                    (Some(radius), _) => radius,
+                    // Unused: the holder sets the radius.
+                    (None, Some(_)) => 1.0,
+                    (None, None) => {
+                        return Err(ParamError::invalid(
+                            &format!("{at}.radius"),
+                            "a wire needs a radius of influence, or a holder curve",
+                        ))
+                    }
+                };
+                let mut wire = Wire::new(r, c, w.scale, radius).map_err(|e| e.at(&at))?;
+                if let Some(h) = &w.holder {
+                    let h = Curve::new(points("holder", h)?, kind).map_err(|e| e.at(&format!("{at}.holder")))?;
+                    wire = wire.with_holder(h).map_err(|e| e.at(&at))?;
+                }
+                let locators: Vec<Locator> =
+                    w.locators.iter().map(|l| Locator { t: l.t, scale: l.scale, radius: l.radius }).collect();
+                wire.with_locators(&locators).map_err(|e| e.at(&at))
+            })
+            .collect::<Result<Vec<_>, ParamError>>()?;
+        let m = self.m;
+        Wires::new(
+            wires,
+            match self.blending {
+                WireBlendingName::Influence => WireBlending::Influence { m },
+                WireBlendingName::Displacement => WireBlending::Displacement { m },
+                WireBlendingName::Product => WireBlending::Product { m },
+            },
+        )
+    }
+}
+
+impl KindSpec for WiresSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let kind = self.curve.kind();
+        let mut h = Vec::new();
+        for (i, w) in self.wires.iter().enumerate() {
+            for (role, pts, name) in [(Role::Reference, &w.reference, "reference"), (Role::Deformed, &w.wire, "wire")] {
+                if let Some(c) = crate::spec::sampled(pts, kind, 64) {
+                    h.push(Handle::new(role, Shape::Polyline(c), format!("wires[{i}].{name}")));
+                }
+            }
+        }
+        h
     }
 }
 

@@ -36,10 +36,16 @@
 //! smallest rotation taking the reference's first tangent to the deformed one.
 
 use crate::curve::Curve;
+use crate::error::finite3;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::mu;
 use crate::math::real::atan2;
+use crate::spec::{sampled, CurveName};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Propagation steps per curve segment.
 const STEPS: usize = 32;
@@ -86,6 +92,87 @@ pub fn minimal_rotation(a: DVec3, b: DVec3) -> DMat3 {
         return DMat3::IDENTITY;
     }
     crate::math::rotation::about_axis(axis / s, atan2(s, c))
+}
+
+/// How an axial deformation carries frames along its curves.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameMethodName {
+    /// Rotation minimising frames by double reflection.
+    #[default]
+    DoubleReflection,
+    /// Eq. 15–17's rotation of the previous normal (corrected).
+    Rotation,
+    /// Frenet frames (they flip at inflection points).
+    Frenet,
+}
+
+/// Parameters of `kind = "axial"` (survey §2.2.2, eq. 15–17; Lazarus et al.).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AxialSpec {
+    /// The reference axis's points (curved or not).
+    pub reference: Vec<[f64; 3]>,
+    /// The deformed axis's points, as many.
+    pub deformed: Vec<[f64; 3]>,
+    /// "catmull_rom" (default), "polyline", "bspline" or "bezier", for both curves.
+    #[serde(default)]
+    pub curve: CurveName,
+    /// "double_reflection" (default), "rotation" or "frenet".
+    #[serde(default)]
+    pub frames: FrameMethodName,
+    /// The reference frame's normal at the first point (default e_z, or e_x along z).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<[f64; 3]>,
+    /// The deformed frame's normal at the first point (default: the reference's, turned with the first tangent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deformed_normal: Option<[f64; 3]>,
+    /// A radius of influence around the reference axis, with a smooth falloff (default: all space follows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+}
+
+impl AxialSpec {
+    /// The axial deformation.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::curve::axial::Axial, ParamError> {
+        use crate::curve::axial::{Axial, FrameMethod};
+        use crate::curve::Curve;
+        let kind = self.curve.kind();
+        let pts = |field: &str, list: &[[f64; 3]]| -> Result<Vec<DVec3>, ParamError> {
+            list.iter().enumerate().map(|(i, p)| finite3(&format!("{field}[{i}]"), *p)).collect()
+        };
+        let r = Curve::new(pts("reference", &self.reference)?, kind).map_err(|e| e.at("reference"))?;
+        let d = Curve::new(pts("deformed", &self.deformed)?, kind).map_err(|e| e.at("deformed"))?;
+        let method = match self.frames {
+            FrameMethodName::DoubleReflection => FrameMethod::DoubleReflection,
+            FrameMethodName::Rotation => FrameMethod::Rotation,
+            FrameMethodName::Frenet => FrameMethod::Frenet,
+        };
+        Axial::new(
+            r,
+            d,
+            method,
+            self.normal.map(DVec3::from_array),
+            self.deformed_normal.map(DVec3::from_array),
+            self.radius,
+        )
+    }
+}
+
+impl KindSpec for AxialSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let kind = self.curve.kind();
+        [(Role::Reference, &self.reference, "reference"), (Role::Deformed, &self.deformed, "deformed")]
+            .into_iter()
+            .filter_map(|(role, pts, name)| Some(Handle::new(role, Shape::Polyline(sampled(pts, kind, 96)?), name)))
+            .collect()
+    }
 }
 
 /// Eq. 15 exactly as printed, for the test that shows it is the transpose.

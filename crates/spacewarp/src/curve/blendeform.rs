@@ -31,10 +31,17 @@
 //! unless foldover is allowed.
 
 use crate::curve::Curve;
+use crate::error::interval;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::mu;
 use crate::math::real::{atan2, cos, hypot, sin};
+use crate::placement::{frame_of, placed, Axis, PlacementParams};
+use crate::spec::{default_range, sampled, CurveName};
 use crate::{Aabb, Deformation, ParamError};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// b_z: how the streamlines' displacement is distributed along them.
@@ -365,6 +372,164 @@ impl Deformation for InverseBlendeform {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(self.0.clone()))
+    }
+}
+
+/// b_z of a blendeforming recipe.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BlendProfileName {
+    /// Eq. 19, 16 t²(1 − t)²: amplitudes below 3√3/16 ≈ 0.325.
+    #[default]
+    Quartic,
+    /// Linear flanks eased over `width`: amplitudes below ½ − width.
+    Ramped,
+}
+
+/// The streamlines of a blendeforming recipe.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum StreamlinesName {
+    /// Parallel to the axis over `range` (eq. 18).
+    #[default]
+    Parallel,
+    /// Circles about the axis over `angles_deg` (the bending variant).
+    Cylindrical,
+}
+
+/// A blendeforming control curve with height and radial control points (figure 14).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BlendCurveSpec {
+    /// The curve's points `[x, y]` in the plane across the streamlines (`[r, z]` for cylindrical ones).
+    pub points: Vec<[f64; 2]>,
+    /// The height at each point, in units of the bundle's length.
+    pub heights: Vec<f64>,
+    /// The radius of influence at each point (> 0).
+    pub radii: Vec<f64>,
+    /// "catmull_rom" (default) or "polyline".
+    #[serde(default)]
+    pub kind: CurveName,
+}
+
+/// Parameters of `kind = "blendeform"` (survey §2.2.3, eq. 18–19; Mason and Wyvill).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BlendeformSpec {
+    /// The streamlines' axis (default "z").
+    #[serde(default)]
+    pub axis: Axis,
+    /// [z0, z1]: the bundle along the axis (default [0, 1]).
+    #[serde(default = "default_range")]
+    pub range: [f64; 2],
+    /// "parallel" (default) or "cylindrical".
+    #[serde(default)]
+    pub streamlines: StreamlinesName,
+    /// For cylindrical streamlines, [θ0, θ1] in degrees about the axis (default [0, 90]).
+    #[serde(default = "default_angles")]
+    pub angles_deg: [f64; 2],
+    /// "quartic" (default, eq. 19) or "ramped".
+    #[serde(default)]
+    pub profile: BlendProfileName,
+    /// The easing width of the ramped profile, in (0, 1/4] (default 0.1).
+    #[serde(default = "default_width")]
+    pub width: f64,
+    /// Height points `[x, y, height, radius]` (`[r, z, …]` for cylindrical streamlines); heights in units of the bundle.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<[f64; 4]>,
+    /// Or a control curve with height and radial control points.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curve: Option<BlendCurveSpec>,
+    /// Accept amplitudes above d_max, where the streamlines' points change order (foldover).
+    #[serde(default)]
+    pub allow_foldover: bool,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+fn default_angles() -> [f64; 2] {
+    [0.0, 90.0]
+}
+
+fn default_width() -> f64 {
+    0.1
+}
+
+impl BlendeformSpec {
+    /// The placed deformation.
+    ///
+    /// # Errors
+    /// The first invalid field; an amplitude above d_max without `allow_foldover` (`amplitude`).
+    pub fn technique(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        use crate::curve::blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
+        let amplitude = match (&self.curve, self.points.is_empty()) {
+            (Some(_), false) => {
+                return Err(ParamError::invalid("curve", "give height points or a control curve, not both"));
+            }
+            (None, true) => return Err(ParamError::invalid("points", "give height points or a control curve")),
+            (None, false) => Amplitude::Points(
+                self.points.iter().map(|p| HeightPoint { center: [p[0], p[1]], height: p[2], radius: p[3] }).collect(),
+            ),
+            (Some(c), true) => {
+                let kind = c.kind.kind();
+                let pts = c.points.iter().map(|p| DVec3::new(p[0], p[1], 0.0)).collect();
+                let curve = crate::curve::Curve::new(pts, kind).map_err(|e| e.at("curve"))?;
+                Amplitude::Curve { curve, heights: c.heights.clone(), radii: c.radii.clone() }
+            }
+        };
+        let profile = match self.profile {
+            BlendProfileName::Quartic => Profile::Quartic,
+            BlendProfileName::Ramped => Profile::Ramped { width: self.width },
+        };
+        let streamlines = match self.streamlines {
+            StreamlinesName::Parallel => Streamlines::Parallel,
+            StreamlinesName::Cylindrical => {
+                let (a, b) = interval("angles_deg", self.angles_deg)?;
+                Streamlines::Cylindrical { from: a.to_radians(), to: b.to_radians() }
+            }
+        };
+        let f = Blendeform::new(amplitude, profile, streamlines, self.range, self.allow_foldover).map_err(|e| {
+            let f = e.field();
+            if f.starts_with("heights") || f.starts_with("radii") || f == "curve" {
+                e.at("curve")
+            } else {
+                e
+            }
+        })?;
+        placed(self.axis, self.placement.as_ref(), Box::new(f))
+    }
+}
+
+impl KindSpec for BlendeformSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        self.technique()
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The height points' streamline bundles (their discs at both ends), or the control curve.
+        if self.streamlines == StreamlinesName::Cylindrical {
+            return Vec::new();
+        }
+        let f = frame_of(self.axis, self.placement.as_ref()).unwrap_or_default();
+        let mut h = Vec::new();
+        for (i, p) in self.points.iter().enumerate() {
+            let at = format!("points[{i}]");
+            for z in self.range {
+                let disc = Shape::Circle { center: DVec3::new(p[0], p[1], z), normal: DVec3::Z, radius: p[3] };
+                h.push(Handle::new(Role::Anchor, disc, at.clone()));
+            }
+            let bundle = vec![DVec3::new(p[0], p[1], self.range[0]), DVec3::new(p[0], p[1], self.range[1])];
+            h.push(Handle::new(Role::Anchor, Shape::Polyline(bundle), at));
+        }
+        if let Some(c) = &self.curve {
+            // Drawn where the shape is when the bundle holds z = 0, else at the bundle's start.
+            let z = if self.range[0] <= 0.0 && self.range[1] >= 0.0 { 0.0 } else { self.range[0] };
+            let pts: Vec<[f64; 3]> = c.points.iter().map(|p| [p[0], p[1], z]).collect();
+            if let Some(line) = sampled(&pts, c.kind.kind(), 96) {
+                h.push(Handle::new(Role::Anchor, Shape::Polyline(line), "curve"));
+            }
+        }
+        h.iter().map(|x| x.map(|p| f.to_world(p))).collect()
     }
 }
 

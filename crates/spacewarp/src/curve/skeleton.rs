@@ -29,9 +29,14 @@
 //! skinning, and [`SkeletonLattice::equilibrium`] gives the static pose the
 //! motion settles to.
 
+use crate::error::{finite, finite3};
+use crate::handle::{samples, Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::screw::Affine;
 use crate::{Aabb, Deformation, ParamError, Stepped};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// The most lattice nodes.
@@ -659,6 +664,199 @@ impl Deformation for FrameStep {
             Some(rest) => self.lattice.map(&self.to, rest).0,
             None => DVec3::NAN,
         }
+    }
+}
+
+/// A bone of a skeleton recipe.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BoneSpec {
+    /// The joint it turns about.
+    pub head: [f64; 3],
+    /// Its end.
+    pub tail: [f64; 3],
+    /// The bone it hangs from (an earlier one), which carries it along.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parent: Option<usize>,
+}
+
+/// A key pose: every bone's rotation about its head, relative to its parent, reached at `frame`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct KeyPoseSpec {
+    /// The frame (≥ 1) at which the pose is reached; frame 0 is the rest pose.
+    pub frame: usize,
+    /// Per bone `[ax, ay, az, angle_deg]`: the rotation about the axis through its head.
+    pub rotations: Vec<[f64; 4]>,
+}
+
+fn default_time_step() -> f64 {
+    1.0 / 30.0
+}
+
+fn default_substeps() -> usize {
+    4
+}
+
+/// Parameters of `kind = "skeleton"` (survey §2.2.4; Capell et al. 2002).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SkeletonDrivenSpec {
+    /// The rest skeleton.
+    pub bones: Vec<BoneSpec>,
+    /// `[[x0, y0, z0], [x1, y1, z1]]`: the box the lattice covers (the shape must lie in it).
+    pub bounds: [[f64; 3]; 2],
+    /// The side of the lattice's cubic cells.
+    pub cell: f64,
+    /// Lattice nodes this close to a bone follow it rigidly.
+    pub bind_radius: f64,
+    /// Young's modulus (default 500).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub young: Option<f64>,
+    /// Poisson's ratio (default 0.3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub poisson: Option<f64>,
+    /// Density (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
+    /// Mass-proportional damping α (default 0.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_damping: Option<f64>,
+    /// Stiffness-proportional damping β (default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness_damping: Option<f64>,
+    /// Key poses, in increasing frames; bones' angles are interpolated linearly between them and held after the last.
+    pub keys: Vec<KeyPoseSpec>,
+    /// The frame the recipe produces (default: the last key's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<usize>,
+    /// Seconds per frame (default 1/30).
+    #[serde(default = "default_time_step")]
+    pub time_step: f64,
+    /// Implicit Euler steps per frame (default 4).
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+}
+
+impl SkeletonDrivenSpec {
+    /// Simulates up to the frame and returns its deformation (stepped by frames).
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::curve::skeleton::SkeletonFrames, ParamError> {
+        use crate::curve::skeleton::{Bone, Material, SkeletonLattice};
+        use crate::math::screw::Affine;
+        let bones: Vec<Bone> = self
+            .bones
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let at = format!("bones[{i}]");
+                if b.parent.is_some_and(|p| p >= i) {
+                    return Err(ParamError::invalid(&format!("{at}.parent"), "must name an earlier bone"));
+                }
+                Ok(Bone {
+                    head: finite3(&format!("{at}.head"), b.head)?,
+                    tail: finite3(&format!("{at}.tail"), b.tail)?,
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        let d = Material::default();
+        let material = Material {
+            young: self.young.unwrap_or(d.young),
+            poisson: self.poisson.unwrap_or(d.poisson),
+            density: self.density.unwrap_or(d.density),
+            mass_damping: self.mass_damping.unwrap_or(d.mass_damping),
+            stiffness_damping: self.stiffness_damping.unwrap_or(d.stiffness_damping),
+        };
+        let (lo, hi) = (finite3("bounds[0]", self.bounds[0])?, finite3("bounds[1]", self.bounds[1])?);
+        if !(lo.cmplt(hi).all()) {
+            return Err(ParamError::invalid("bounds", "the first corner must be below the second along every axis"));
+        }
+        let lattice = SkeletonLattice::new(&bones, crate::Aabb::new(lo, hi), self.cell, self.bind_radius, material)?;
+        // Key angles per bone: (axis, radians) at each key frame, the rest at frame 0.
+        let mut last_frame = 0;
+        let mut keys: Vec<(usize, Vec<(DVec3, f64)>)> = vec![(0, vec![(DVec3::Z, 0.0); bones.len()])];
+        for (k, key) in self.keys.iter().enumerate() {
+            let at = format!("keys[{k}]");
+            if key.frame <= last_frame {
+                return Err(ParamError::invalid(&format!("{at}.frame"), "key frames must increase, from 1"));
+            }
+            if key.rotations.len() != bones.len() {
+                return Err(ParamError::invalid(
+                    &format!("{at}.rotations"),
+                    format!("{} rotations for {} bones", key.rotations.len(), bones.len()),
+                ));
+            }
+            let rot = key
+                .rotations
+                .iter()
+                .enumerate()
+                .map(|(b, r)| {
+                    let field = format!("{at}.rotations[{b}]");
+                    let angle = finite(&field, r[3])?.to_radians();
+                    let axis =
+                        if angle == 0.0 { DVec3::Z } else { crate::error::direction(&field, [r[0], r[1], r[2]])? };
+                    Ok((axis, angle))
+                })
+                .collect::<Result<Vec<_>, ParamError>>()?;
+            last_frame = key.frame;
+            keys.push((key.frame, rot));
+        }
+        let frame = self.frame.unwrap_or(last_frame);
+        if frame > 10_000 {
+            return Err(ParamError::out_of_range("frame", frame as f64, "at most 10000"));
+        }
+        // Forward kinematics: a bone's world map is its parent's after its own rotation about its head.
+        let pose_at = |f: usize| -> Vec<Affine> {
+            let k = keys.iter().rposition(|k| k.0 <= f).unwrap_or(0);
+            let local: Vec<(DVec3, f64)> = match keys.get(k + 1) {
+                Some(next) => {
+                    let w = (f - keys[k].0) as f64 / (next.0 - keys[k].0) as f64;
+                    // Linear in angle about the next key's axis when the axes agree; else the next key's axis.
+                    keys[k]
+                        .1
+                        .iter()
+                        .zip(&next.1)
+                        .map(|(a, b)| (b.0, a.1 * (1.0 - w) * a.0.dot(b.0) + b.1 * w))
+                        .collect()
+                }
+                None => keys[k].1.clone(),
+            };
+            let mut world: Vec<Affine> = Vec::with_capacity(bones.len());
+            for (i, b) in bones.iter().enumerate() {
+                let r = crate::math::rotation::about_axis(local[i].0, local[i].1);
+                let own = Affine { linear: r, translation: b.head - r * b.head };
+                let m = match self.bones[i].parent {
+                    Some(p) => world[p].then_after(&own),
+                    None => own,
+                };
+                world.push(m);
+            }
+            world
+        };
+        let poses: Vec<Vec<Affine>> = (1..=frame).map(pose_at).collect();
+        let anim = lattice.simulate(&poses, self.time_step, self.substeps)?;
+        anim.deformation(frame)
+    }
+}
+
+impl KindSpec for SkeletonDrivenSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The rest bones, then the bones carried by the frame's deformation (their nodes follow them).
+        let bones: Vec<[DVec3; 2]> =
+            self.bones.iter().map(|b| [DVec3::from_array(b.head), DVec3::from_array(b.tail)]).collect();
+        let mut h = vec![Handle::new(Role::Reference, Shape::Segments(bones.clone()), "bones")];
+        if let Ok(d) = self.technique() {
+            for (i, [a, b]) in bones.iter().enumerate() {
+                let pts = samples(16, |t| d.apply(*a + (*b - *a) * t));
+                h.push(Handle::new(Role::Deformed, Shape::Polyline(pts), format!("bones[{i}]")));
+            }
+        }
+        h
     }
 }
 

@@ -18,6 +18,8 @@
 
 use crate::math::real::powi;
 use crate::ParamError;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The largest number of basis functions non-zero at a point (degree + 1).
 pub const MAX_ORDER: usize = 16;
@@ -316,6 +318,32 @@ fn bernstein(degree: usize, u: f64, out: &mut Values) {
         }
         raise(b, degree);
     }
+}
+
+/// The basis of a lattice, by name.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BasisName {
+    /// Bernstein polynomials (Sederberg–Parry, PyGeM): every control point reaches everywhere.
+    #[default]
+    Bernstein,
+    /// Clamped uniform B-splines of `degree` (Griessmair–Purgathofer): local control.
+    Bspline,
+}
+
+impl BasisName {
+    /// The basis, with `degree` for B-splines.
+    #[must_use]
+    pub fn with_degree(self, degree: usize) -> Basis {
+        match self {
+            Self::Bernstein => Basis::Bernstein,
+            Self::Bspline => Basis::BSpline { degree },
+        }
+    }
+}
+
+pub(crate) fn default_degree() -> usize {
+    3
 }
 
 #[cfg(test)]

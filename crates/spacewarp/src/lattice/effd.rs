@@ -21,8 +21,13 @@
 //! inverted or degenerate at any of 27 sample points are refused when the
 //! lattice is built.
 
+use crate::error::{finite3, index, points};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A lattice of tricubic Bézier cells with control vectors.
 #[derive(Clone, Debug, PartialEq)]
@@ -422,6 +427,72 @@ impl Deformation for Effd {
 
     fn support(&self) -> Option<Aabb> {
         Some(self.support.unwrap_or(Aabb::new(self.points[0], self.points[0])))
+    }
+}
+
+/// Parameters of `kind = "effd"` (survey §2.4.2, eq. 24; Coquillart 1990):
+/// hexahedral cells placed anywhere, each a tricubic Bézier FFD, joined
+/// continuously where they share 4 corners.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EffdSpec {
+    /// The cells' corner points.
+    pub corners: Vec<[f64; 3]>,
+    /// Per cell, its 8 corners (indices into `corners`): corner n sits at
+    /// (i, j, k) = (n & 1, (n >> 1) & 1, n >> 2) of the cell, right-handed.
+    pub cells: Vec<[u32; 8]>,
+    /// `[cell, i, j, k, dx, dy, dz]`: the vector of control point (i, j, k) ∈ 0..4 of a cell (world units).
+    #[serde(default)]
+    pub displacements: Vec<[f64; 7]>,
+}
+
+impl EffdSpec {
+    /// The validated lattice with its vectors.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::lattice::effd::Effd, ParamError> {
+        let corners = points("corners", &self.corners)?;
+        let mut e = crate::lattice::effd::Effd::from_hexahedra(&corners, &self.cells)?;
+        for (n, d) in self.displacements.iter().enumerate() {
+            let field = format!("displacements[{n}]");
+            let int = |a: usize, below: usize| index(&format!("{field}[{a}]"), d[a], below);
+            let cell = int(0, e.cell_count())?;
+            let (i, j, k) = (int(1, 4)?, int(2, 4)?, int(3, 4)?);
+            let index =
+                e.point_of(cell, i, j, k).ok_or_else(|| ParamError::invalid(&field, "no such control point"))?;
+            e.set_vector(index, finite3(&field, [d[4], d[5], d[6]])?).map_err(|err| err.at(&field))?;
+        }
+        Ok(e)
+    }
+}
+
+impl KindSpec for EffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let Ok(e) = self.technique() else {
+            return Vec::new();
+        };
+        // The cells' corner boxes, and each moved control point's vector.
+        let pts = e.control_points();
+        let mut h: Vec<Handle> = (0..e.cell_count())
+            .map(|c| {
+                let corners: Vec<DVec3> = (0..8)
+                    .filter_map(|n| e.point_of(c, 3 * (n >> 2), 3 * ((n >> 1) & 1), 3 * (n & 1)))
+                    .map(|i| pts[i])
+                    .collect();
+                Handle::new(Role::Anchor, Shape::Lattice { points: corners, counts: [2, 2, 2] }, format!("cells[{c}]"))
+            })
+            .collect();
+        h.extend(
+            pts.iter()
+                .zip(e.vectors())
+                .filter(|(_, v)| **v != DVec3::ZERO)
+                .map(|(p, v)| Handle::new(Role::Deformed, Shape::Arrow { from: *p, to: *p + *v }, "displacements")),
+        );
+        h
     }
 }
 

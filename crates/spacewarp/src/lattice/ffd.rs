@@ -32,8 +32,15 @@
 //! that non-zero vectors reach, so a mesh touches only the vertices there.
 
 use super::basis::{AxisBasis, Basis, Values};
+use crate::error::{finite3, index};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::{Files, KindSpec};
+use crate::lattice::basis::{default_degree, BasisName};
+use crate::lattice::prm::Prm;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The box of a lattice: origin, edge lengths and rotation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -673,6 +680,182 @@ crate::math::simd::kernel!(
         }
     }
 );
+
+/// The box of the optional recipe fields, with their defaults.
+pub(crate) fn lattice_box(
+    origin: Option<[f64; 3]>,
+    lengths: Option<[f64; 3]>,
+    rotation_deg: Option<[f64; 3]>,
+) -> Result<LatticeBox, ParamError> {
+    let origin = finite3("origin", origin.unwrap_or([0.0; 3]))?;
+    let lengths = finite3("lengths", lengths.unwrap_or([1.0; 3]))?;
+    LatticeBox::from_degrees(origin, lengths, rotation_deg.unwrap_or([0.0; 3]))
+}
+
+/// Parameters of `kind = "ffd"` (survey §2.4.1, eq. 22–23).
+///
+/// The box is either read from a PyGeM parameter file (`prm`) or given by
+/// `origin`, `lengths`, `rotation_deg` and `control_points`. The control
+/// vectors come from the file, from `displacements` (PyGeM's units: fractions
+/// of the box lengths, along the box's own axes) or from `moved` control
+/// points (world positions); entries left out are zero.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FfdSpec {
+    /// A PyGeM `.prm` file (box and weights), relative to the recipe. Excludes
+    /// the box fields and `displacements`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prm: Option<String>,
+    /// The corner of control point (0, 0, 0), also the centre of rotation (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<[f64; 3]>,
+    /// Edge lengths along the box's own axes, each > 0 (default [1, 1, 1]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lengths: Option<[f64; 3]>,
+    /// Rotation angles about x, y and z in degrees, R = Rx·Ry·Rz as in PyGeM (default [0, 0, 0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_deg: Option<[f64; 3]>,
+    /// Control points along the box's x, y and z (default [3, 3, 3]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_points: Option<[usize; 3]>,
+    /// `[i, j, k, dx, dy, dz]`: the vector of control point (i, j, k) in box units.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub displacements: Vec<[f64; 6]>,
+    /// `[i, j, k, x, y, z]`: control point (i, j, k) moved to the world position (x, y, z).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub moved: Vec<[f64; 6]>,
+    /// "bernstein" (default) or "bspline".
+    #[serde(default)]
+    pub basis: BasisName,
+    /// The B-spline degree (1–15, default 3); ignored for Bernstein.
+    #[serde(default = "default_degree")]
+    pub degree: usize,
+}
+
+impl FfdSpec {
+    /// Replaces `prm` by the box and weights of the file's text.
+    ///
+    /// # Errors
+    /// The file's error, or box fields given beside the file.
+    pub fn fill_from_prm(&mut self, text: &str) -> Result<(), String> {
+        let given = [
+            ("origin", self.origin.is_some()),
+            ("lengths", self.lengths.is_some()),
+            ("rotation_deg", self.rotation_deg.is_some()),
+            ("control_points", self.control_points.is_some()),
+            ("displacements", !self.displacements.is_empty()),
+        ];
+        if let Some((name, _)) = given.iter().find(|g| g.1) {
+            return Err(format!("`{name}` cannot be given with `prm`: the file holds the box and its weights"));
+        }
+        let p = Prm::parse(text).map_err(|e| e.to_string())?;
+        self.origin = Some(p.origin);
+        self.lengths = Some(p.lengths);
+        self.rotation_deg = Some(p.rotation_deg);
+        self.control_points = Some(p.control_points);
+        let [_, ny, nz] = p.control_points;
+        self.displacements =
+            p.mu.iter()
+                .enumerate()
+                .filter(|(_, m)| **m != DVec3::ZERO)
+                .map(|(n, m)| [(n / (ny * nz)) as f64, ((n / nz) % ny) as f64, (n % nz) as f64, m.x, m.y, m.z])
+                .collect();
+        self.prm = None;
+        Ok(())
+    }
+
+    /// The box these parameters describe.
+    ///
+    /// # Errors
+    /// An unloaded `prm`, non-finite values or lengths ≤ 0.
+    pub fn lattice(&self) -> Result<LatticeBox, ParamError> {
+        if let Some(file) = &self.prm {
+            return Err(ParamError::invalid("prm", format!("`{file}` was not read (see Recipe::load_files)")));
+        }
+        lattice_box(self.origin, self.lengths, self.rotation_deg)
+    }
+
+    /// The basis choice.
+    #[must_use]
+    pub fn basis(&self) -> Basis {
+        self.basis.with_degree(self.degree)
+    }
+
+    /// The validated FFD.
+    ///
+    /// # Errors
+    /// The first invalid field: the box, the counts, an index that is not an
+    /// integer in range, a non-finite vector or position.
+    pub fn technique(&self) -> Result<Ffd, ParamError> {
+        let lattice = self.lattice()?;
+        let counts = self.control_points.unwrap_or([3; 3]);
+        let bases = self.basis().axes(counts)?;
+        let rest = Ffd::rest(lattice, bases.clone())?;
+        let mut mu = vec![DVec3::ZERO; counts.iter().product()];
+        let ijk = |field: &str, row: &[f64; 6]| -> Result<usize, ParamError> {
+            let at = |a: usize| index(&format!("{field}[{a}]"), row[a], counts[a]);
+            Ok(rest.index(at(0)?, at(1)?, at(2)?))
+        };
+        for (n, row) in self.displacements.iter().enumerate() {
+            let field = format!("displacements[{n}]");
+            let i = ijk(&field, row)?;
+            mu[i] = finite3(&field, [row[3], row[4], row[5]])?;
+        }
+        let rest_points = rest.rest_positions();
+        for (n, row) in self.moved.iter().enumerate() {
+            let field = format!("moved[{n}]");
+            let i = ijk(&field, row)?;
+            let q = finite3(&field, [row[3], row[4], row[5]])?;
+            mu[i] = lattice.vector_to_local(q - rest_points[i]);
+        }
+        rest.with_local_vectors(mu)
+    }
+}
+
+impl KindSpec for FfdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let Ok(f) = self.technique() else {
+            return Vec::new();
+        };
+        let net = |points: Vec<DVec3>| Shape::Lattice { points, counts: f.counts() };
+        if f.local_vectors().len() <= 64 {
+            return vec![
+                Handle::new(Role::Reference, net(f.rest_positions()), "control_points"),
+                Handle::new(Role::Deformed, net(f.control_points()), "moved"),
+            ];
+        }
+        // A fine lattice would hide the shape: its box, and the net around the moved points only.
+        let b = f.lattice();
+        let o = b.to_world(DVec3::ZERO);
+        let edges = [DVec3::X, DVec3::Y, DVec3::Z].map(|e| b.to_world(e) - o);
+        let moved: Vec<bool> = f.local_vectors().iter().map(|m| *m != DVec3::ZERO).collect();
+        let near = |pts: &[DVec3]| -> Vec<[DVec3; 2]> {
+            let whole = Handle::new(Role::Reference, Shape::Lattice { points: pts.to_vec(), counts: f.counts() }, "");
+            whole
+                .segments()
+                .into_iter()
+                .filter(|[a, c]| pts.iter().zip(&moved).any(|(p, m)| *m && (a == p || c == p)))
+                .collect()
+        };
+        vec![
+            Handle::new(Role::Anchor, Shape::Box { origin: o, edges }, "lengths"),
+            Handle::new(Role::Reference, Shape::Segments(near(&f.rest_positions())), "control_points"),
+            Handle::new(Role::Deformed, Shape::Segments(near(&f.control_points())), "moved"),
+        ]
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        match self.prm.clone() {
+            Some(file) => {
+                let contents = files.text(&file)?;
+                self.fill_from_prm(&contents).map_err(|e| format!("{file}: {e}"))
+            }
+            None => Ok(()),
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {

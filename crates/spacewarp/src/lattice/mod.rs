@@ -17,7 +17,6 @@ pub(crate) mod foldover;
 pub(crate) mod prm;
 pub(crate) mod sfd;
 pub(crate) mod sffd;
-pub(crate) mod spec;
 
 pub use basis::{AxisBasis, Basis, Values, MAX_ORDER};
 pub use effd::Effd;

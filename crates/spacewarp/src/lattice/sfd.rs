@@ -31,10 +31,16 @@
 //! shapes' fields, and a shape's field whose level grows (a uniform offset of
 //! the shape, inflating or deflating it).
 
+use crate::handle::{Handle, Role};
+use crate::kind::{Files, KindSpec};
 use crate::math::screw::AffineLog;
+use crate::motion::MotionSpec;
 use crate::tool::Tool;
+use crate::Deformation;
 use crate::{LengthMismatch, ParamError, SurfaceDeformation, SurfaceView};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// An animated scalar field φ(t, p), t ∈ [0, 1].
 #[derive(Clone, Debug)]
@@ -215,6 +221,135 @@ impl Sfd {
 impl SurfaceDeformation for Sfd {
     fn deform_vertices(&self, surface: &dyn SurfaceView, out: &mut [DVec3]) -> Result<(), LengthMismatch> {
         self.run(surface, out, |_, _| {}).map(|_| ())
+    }
+}
+
+/// The animated field of an SFD.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SfdFieldSpec {
+    /// A shape's signed distance carried by a motion (its value at t = 1).
+    Moving {
+        /// The shape.
+        tool: crate::tool::ToolSpec,
+        /// The motion, as for sweepers.
+        motion: MotionSpec,
+    },
+    /// A morph from one shape's signed distance to another's.
+    Morph {
+        /// The field at t = 0.
+        from: crate::tool::ToolSpec,
+        /// The field at t = 1.
+        to: crate::tool::ToolSpec,
+    },
+    /// A shape's signed distance offset by t·offset: the surface inflates (> 0) or deflates.
+    Offset {
+        /// The shape.
+        tool: crate::tool::ToolSpec,
+        /// The offset at t = 1, in length units.
+        offset: f64,
+    },
+}
+
+fn default_sfd_lambda() -> f64 {
+    0.1
+}
+
+fn default_sfd_steps() -> usize {
+    20
+}
+
+fn default_sfd_substeps() -> usize {
+    4
+}
+
+fn default_sfd_tolerance() -> f64 {
+    1e-9
+}
+
+/// Parameters of `kind = "sfd"` (survey §2.4.5, eq. 25–32; Hua and Qin 2004):
+/// the surface's vertices ride the level sets of an animated scalar field.
+/// Needs a mesh (vertex neighbours), not only points in space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SfdSpec {
+    /// The animated field.
+    pub field: SfdFieldSpec,
+    /// The rigidity weight λ of eq. 31, 0.05–0.25 (default 0.1).
+    #[serde(default = "default_sfd_lambda")]
+    pub lambda: f64,
+    /// Frames from t = 0 to 1 (default 20).
+    #[serde(default = "default_sfd_steps")]
+    pub steps: usize,
+    /// Substeps per frame (default 4).
+    #[serde(default = "default_sfd_substeps")]
+    pub substeps: usize,
+    /// How close to its level set every vertex ends each substep (default 1e-9).
+    #[serde(default = "default_sfd_tolerance")]
+    pub tolerance: f64,
+}
+
+impl SfdSpec {
+    /// The validated SFD.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::lattice::sfd::Sfd, ParamError> {
+        use crate::lattice::sfd::AnimatedField;
+        use crate::tool::Tool;
+        let tool =
+            |t: &crate::tool::ToolSpec, name: &str| Tool::try_from(t).map_err(|e| e.at(&format!("field.{name}")));
+        let field = match &self.field {
+            SfdFieldSpec::Moving { tool: t, motion } => AnimatedField::Moving {
+                shape: tool(t, "tool")?,
+                motion: motion.log().map_err(|e| e.at("field.motion"))?,
+            },
+            SfdFieldSpec::Morph { from, to } => AnimatedField::Morph { from: tool(from, "from")?, to: tool(to, "to")? },
+            SfdFieldSpec::Offset { tool: t, offset } => AnimatedField::Offset {
+                shape: tool(t, "tool")?,
+                offset: crate::error::finite("field.offset", *offset)?,
+            },
+        };
+        crate::lattice::sfd::Sfd::new(field, self.lambda, self.steps, self.substeps, self.tolerance)
+    }
+}
+
+impl KindSpec for SfdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Err(crate::kind::not_space("sfd"))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        match &self.field {
+            SfdFieldSpec::Moving { tool, motion } => {
+                let rest = Handle::new(Role::Reference, tool.shape(), "field.tool");
+                let mut h = vec![rest.clone()];
+                if let Ok(log) = motion.log() {
+                    let m = log.exp();
+                    h.push(Handle { role: Role::Deformed, ..rest.map(|p| m.apply(p)) });
+                }
+                h
+            }
+            SfdFieldSpec::Morph { from, to } => vec![
+                Handle::new(Role::Reference, from.shape(), "field.from"),
+                Handle::new(Role::Deformed, to.shape(), "field.to"),
+            ],
+            SfdFieldSpec::Offset { tool, .. } => vec![Handle::new(Role::Reference, tool.shape(), "field.tool")],
+        }
+    }
+    fn load_files(&mut self, files: &mut dyn Files) -> Result<(), String> {
+        match &mut self.field {
+            SfdFieldSpec::Moving { tool, .. } | SfdFieldSpec::Offset { tool, .. } => tool.load_files(files),
+            SfdFieldSpec::Morph { from, to } => {
+                from.load_files(files)?;
+                to.load_files(files)
+            }
+        }
+    }
+    fn is_surface(&self) -> bool {
+        true
+    }
+    fn surface(&self) -> Option<Result<Box<dyn crate::SurfaceDeformation>, ParamError>> {
+        Some(self.technique().map(|s| Box::new(s) as Box<dyn crate::SurfaceDeformation>))
     }
 }
 

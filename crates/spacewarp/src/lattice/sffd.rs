@@ -40,10 +40,15 @@
 //! lattice's cells (the deformable space, which the refinement shrinks inside
 //! the control lattice) do not move.
 
+use crate::error::{finite3, index, points};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rstar::{RTree, RTreeObject, AABB};
 use rustc_hash::FxHashMap as HashMap;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A lattice of polyhedral cells (topology and positions).
 #[derive(Clone, Debug, PartialEq)]
@@ -713,6 +718,105 @@ impl Deformation for Sffd {
 
     fn support(&self) -> Option<Aabb> {
         Some(self.support.unwrap_or(Aabb::new(self.control.points[0], self.control.points[0])))
+    }
+}
+
+fn default_levels() -> usize {
+    2
+}
+
+/// Parameters of `kind = "sffd"` (survey §2.4.4; MacCracken and Joy 1996): a
+/// lattice of arbitrary topology refined by volumetric subdivision.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SffdSpec {
+    /// The control points.
+    pub points: Vec<[f64; 3]>,
+    /// Hexahedral cells by their 8 corners: corner n at (i, j, k) = (n & 1, (n >> 1) & 1, n >> 2), right-handed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hexahedra: Vec<[u32; 8]>,
+    /// Other cells (prisms, pyramids, any closed polyhedron): each a list of faces, each a loop of point indices, counter-clockwise seen from outside.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cells: Vec<Vec<Vec<u32>>>,
+    /// Refinements (1–5, default 2).
+    #[serde(default = "default_levels")]
+    pub levels: usize,
+    /// `[point, dx, dy, dz]`: the vector of a control point.
+    #[serde(default)]
+    pub displacements: Vec<[f64; 4]>,
+}
+
+impl SffdSpec {
+    /// The validated SFFD with its vectors.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::lattice::sffd::Sffd, ParamError> {
+        let points = points("points", &self.points)?;
+        let hexes = self.hexahedra.len();
+        // Cells are numbered hexahedra first, then the others.
+        let cells: Vec<Vec<Vec<u32>>> = self
+            .hexahedra
+            .iter()
+            .map(crate::lattice::sffd::hexahedron_faces)
+            .chain(self.cells.iter().cloned())
+            .collect();
+        let mut f = crate::lattice::sffd::Sffd::new(points, cells, self.levels).map_err(|e| {
+            // Name the recipe's own list for the cells beyond the hexahedra.
+            let field = e.field().to_string();
+            match field.strip_prefix("cells[").and_then(|r| r.split(']').next()).and_then(|n| n.parse::<usize>().ok()) {
+                Some(n) if n < hexes => ParamError::invalid(&format!("hexahedra[{n}]"), e.to_string()),
+                Some(n) => ParamError::invalid(&format!("cells[{}]", n - hexes), e.to_string()),
+                None => e,
+            }
+        })?;
+        let mut vectors = vec![DVec3::ZERO; self.points.len()];
+        for (n, d) in self.displacements.iter().enumerate() {
+            let field = format!("displacements[{n}]");
+            let i = index(&format!("{field}[0]"), d[0], vectors.len())?;
+            vectors[i] = finite3(&field, [d[1], d[2], d[3]])?;
+        }
+        f.set_vectors(vectors)?;
+        Ok(f)
+    }
+}
+
+impl KindSpec for SffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The control lattice's edges, at rest and moved.
+        let mut edges: Vec<(u32, u32)> = self
+            .hexahedra
+            .iter()
+            .map(crate::lattice::sffd::hexahedron_faces)
+            .chain(self.cells.iter().cloned())
+            .flatten()
+            .flat_map(|f| {
+                (0..f.len())
+                    .map(move |k| (f[k].min(f[(k + 1) % f.len()]), f[k].max(f[(k + 1) % f.len()])))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        let rest: Vec<DVec3> = self.points.iter().map(|p| DVec3::from_array(*p)).collect();
+        let mut moved = rest.clone();
+        for d in &self.displacements {
+            if let Some(p) = moved.get_mut(d[0] as usize) {
+                *p += DVec3::new(d[1], d[2], d[3]);
+            }
+        }
+        let net = |pts: &[DVec3]| {
+            Shape::Segments(
+                edges.iter().filter_map(|&(a, b)| Some([*pts.get(a as usize)?, *pts.get(b as usize)?])).collect(),
+            )
+        };
+        vec![
+            Handle::new(Role::Reference, net(&rest), "points"),
+            Handle::new(Role::Deformed, net(&moved), "displacements"),
+        ]
     }
 }
 

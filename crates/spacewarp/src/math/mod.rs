@@ -1,6 +1,7 @@
 //! Shared mathematics: falloffs, profiles along an axis, rotations, closed-form
 //! logs and exponentials of affine motions, scalar solvers.
 
+pub(crate) mod curve;
 pub(crate) mod delaunay;
 pub(crate) mod explog;
 pub mod falloff;

@@ -24,8 +24,15 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::{finite, interval};
+use crate::handle::Handle;
+use crate::kind::KindSpec;
+use crate::placement::{placed, Axis, PlacementParams};
+use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated bend of the part [z0, z1] of the z axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,6 +121,34 @@ fn bend_chunk(z0: f64, z1: f64, rho: f64, points: &mut [DVec3]) {
         for (((p, &si), &ci), &th) in block.iter_mut().zip(&s).zip(&c).zip(&t) {
             *p = bend_point(*p, z0, z1, rho, th, si, ci);
         }
+    }
+}
+
+/// Parameters of `kind = "bend"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BendSpec {
+    /// The axis (default "z"); the bend turns it towards the first transverse axis.
+    #[serde(default)]
+    pub axis: Axis,
+    /// [z0, z1]: the bent part; identity before z0, rigid beyond z1 (default [0, 1]).
+    #[serde(default = "default_range")]
+    pub range: [f64; 2],
+    /// Total bend angle in degrees; the radius is ρ = (z1 − z0)/θ.
+    pub angle_deg: f64,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for BendSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let (z0, z1) = interval("range", self.range)?;
+        let angle = finite("angle_deg", self.angle_deg)?.to_radians();
+        placed(self.axis, self.placement.as_ref(), Box::new(Bend::new(z0, z1, angle)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        axis_handles(self.axis, self.placement.as_ref(), self.range)
     }
 }
 

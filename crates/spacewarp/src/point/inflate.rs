@@ -26,10 +26,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::finite3;
 use crate::error::{finite, positive};
+use crate::handle::{samples, Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::real::{cbrt, powf};
+use crate::math::real::{cos, sin};
+use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// A star-convex tool centred at the inflation's centre, axis-aligned.
@@ -212,6 +218,51 @@ impl Deformation for Inflate {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { sigma: -self.sigma, ..*self }))
+    }
+}
+
+/// Parameters of `kind = "inflate"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct InflateSpec {
+    /// The centre c of the tool (a point of the canonical frame).
+    pub center: [f64; 3],
+    /// The tool: `{ shape = "sphere", radius }`, `{ shape = "ellipsoid", radii }`,
+    /// `{ shape = "box", half_extents }` or `{ shape = "superellipsoid", radii, exponents }`.
+    pub tool: Tool,
+    /// Apply eq. 5 (the inverse, deflating) instead of eq. 4 (default false).
+    #[serde(default)]
+    pub inverse: bool,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for InflateSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let f = Inflate::new(finite3("center", self.center)?, self.tool)?;
+        let f: Box<dyn Deformation> = if self.inverse {
+            f.inverse().ok_or_else(|| ParamError::invalid("inverse", "no inverse"))?
+        } else {
+            Box::new(f)
+        };
+        placed(Axis::Z, self.placement.as_ref(), f)
+    }
+    fn handles(&self) -> Vec<Handle> {
+        // The tool's surface, by its gauge along three great circles, and its centre.
+        let c = DVec3::from_array(self.center);
+        let loops = [(DVec3::X, DVec3::Y), (DVec3::Y, DVec3::Z), (DVec3::Z, DVec3::X)].map(|(a, b)| {
+            let pts = samples(96, |t| {
+                let t = std::f64::consts::TAU * t;
+                let dir = cos(t) * a + sin(t) * b;
+                let (g, _) = self.tool.gauge(dir);
+                c + dir / g.max(1e-12)
+            });
+            Handle::new(Role::Anchor, Shape::Polyline(pts), "tool")
+        });
+        let mut h = loops.to_vec();
+        h.push(Handle::new(Role::Anchor, Shape::Point(c), "center"));
+        placed_handles(Axis::Z, self.placement.as_ref(), h)
     }
 }
 

@@ -7,7 +7,6 @@ pub(crate) mod inflate;
 pub(crate) mod mold;
 pub(crate) mod pinch;
 pub(crate) mod shear;
-pub(crate) mod spec;
 pub(crate) mod taper;
 pub(crate) mod twist;
 pub(crate) mod twister;

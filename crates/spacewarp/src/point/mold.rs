@@ -19,9 +19,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::finite;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::real::{atan2, sin_cos};
+use crate::placement::{placed, Axis, PlacementParams};
+use crate::spec::axis_handles;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated mold.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,6 +88,35 @@ impl Deformation for Mold {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { inverted: !self.inverted, ..*self }))
+    }
+}
+
+/// Parameters of `kind = "mold"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MoldSpec {
+    /// The axis (default "z").
+    #[serde(default)]
+    pub axis: Axis,
+    /// Number of lobes k ≥ 1 of the shape function.
+    pub lobes: u32,
+    /// Amplitude a, with |a| < 1 (unitless).
+    pub amplitude: f64,
+    /// Phase φ0 of the first lobe, in degrees (default 0).
+    #[serde(default)]
+    pub phase_deg: f64,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for MoldSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let phase = finite("phase_deg", self.phase_deg)?.to_radians();
+        placed(self.axis, self.placement.as_ref(), Box::new(Mold::new(self.lobes, self.amplitude, phase)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        axis_handles(self.axis, self.placement.as_ref(), [-1.2, 1.2])
     }
 }
 

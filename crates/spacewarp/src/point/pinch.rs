@@ -13,10 +13,17 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::interval;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::profile::Shape;
+use crate::placement::placed;
 use crate::point::taper::Taper;
+use crate::point::taper::TaperSpec;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated pinch of x along z.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,6 +51,23 @@ impl Deformation for Pinch {
     }
     fn apply_chunk(&self, points: &mut [DVec3]) {
         self.0.apply_chunk(points);
+    }
+}
+
+/// Parameters of `kind = "pinch"`: those of a taper, applied to the first transverse axis only.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(transparent)]
+pub struct PinchSpec(pub TaperSpec);
+
+impl KindSpec for PinchSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let s = &self.0;
+        let (z0, z1) = interval("range", s.range)?;
+        let t = Pinch::new(z0, z1, s.scale[0], s.scale[1], s.profile)?;
+        placed(s.axis, s.placement.as_ref(), Box::new(t))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        self.0.handles()
     }
 }
 

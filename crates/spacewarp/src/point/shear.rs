@@ -12,9 +12,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::interval;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::profile::{Profile, Shape};
+use crate::placement::{placed, Axis, PlacementParams};
+use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated shear of x along z.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,6 +51,36 @@ impl Deformation for Shear {
     }
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { s: self.s.scaled(-1.0) }))
+    }
+}
+
+/// Parameters of `kind = "shear"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ShearSpec {
+    /// The axis (default "z").
+    #[serde(default)]
+    pub axis: Axis,
+    /// [z0, z1] along the axis (default [0, 1]).
+    #[serde(default = "default_range")]
+    pub range: [f64; 2],
+    /// The translation of the first transverse axis above z1 (length).
+    pub offset: f64,
+    /// "linear" (default) or "smooth".
+    #[serde(default)]
+    pub profile: Shape,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for ShearSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let (z0, z1) = interval("range", self.range)?;
+        placed(self.axis, self.placement.as_ref(), Box::new(Shear::new(z0, z1, self.offset, self.profile)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        axis_handles(self.axis, self.placement.as_ref(), self.range)
     }
 }
 

@@ -15,9 +15,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::interval;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::profile::{Profile, Shape};
+use crate::placement::{placed, Axis, PlacementParams};
+use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated taper (or, with one axis, Blanc's pinch).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,6 +116,37 @@ crate::math::simd::kernel!(
         }
     }
 );
+
+/// Parameters of `kind = "taper"` and `kind = "pinch"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TaperSpec {
+    /// The axis (default "z").
+    #[serde(default)]
+    pub axis: Axis,
+    /// [z0, z1] along the axis (default [0, 1]).
+    #[serde(default = "default_range")]
+    pub range: [f64; 2],
+    /// [r0, r1]: the scale below z0 and above z1, monotonic between (≥ 0, unitless).
+    pub scale: [f64; 2],
+    /// "linear" (default) or "smooth".
+    #[serde(default)]
+    pub profile: Shape,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for TaperSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let (z0, z1) = interval("range", self.range)?;
+        let t = Taper::new(z0, z1, self.scale[0], self.scale[1], self.profile)?;
+        placed(self.axis, self.placement.as_ref(), Box::new(t))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        axis_handles(self.axis, self.placement.as_ref(), self.range)
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -18,9 +18,16 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
+use crate::error::{finite, interval};
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::profile::{Profile, Shape};
+use crate::placement::{placed, Axis, PlacementParams};
+use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated twist about e_z.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,6 +99,37 @@ fn twist_chunk(theta: &crate::math::profile::Profile, points: &mut [DVec3]) {
         for ((p, &si), &ci) in block.iter_mut().zip(&s).zip(&c) {
             *p = DVec3::new(p.x * ci - p.y * si, p.x * si + p.y * ci, p.z);
         }
+    }
+}
+
+/// Parameters of `kind = "twist"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TwistSpec {
+    /// The axis of the twist (default "z").
+    #[serde(default)]
+    pub axis: Axis,
+    /// [z0, z1] along the axis: θ grows from 0 at z0 to `angle_deg` at z1, constant outside (default [0, 1]).
+    #[serde(default = "default_range")]
+    pub range: [f64; 2],
+    /// θ(z1) − θ(z0) in degrees.
+    pub angle_deg: f64,
+    /// "linear" (default) or "smooth" (C¹ smoothstep) growth of θ.
+    #[serde(default)]
+    pub profile: Shape,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for TwistSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let (z0, z1) = interval("range", self.range)?;
+        let angle = finite("angle_deg", self.angle_deg)?.to_radians();
+        placed(self.axis, self.placement.as_ref(), Box::new(Twist::new(z0, z1, angle, self.profile)?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        axis_handles(self.axis, self.placement.as_ref(), self.range)
     }
 }
 

@@ -37,11 +37,17 @@
 //! ```
 
 use crate::combine::outer;
+use crate::error::{direction, finite, finite3};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::{cos2, cos2_derivative};
 use crate::math::real::tan;
 use crate::math::rotation::about_axis;
+use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DQuat, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// One weighted twist: the screw motion from a frame to another and its ball.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -267,6 +273,111 @@ impl Deformation for Twister {
         let mut it = self.twists.iter().map(|t| Aabb::cube(t.origin, t.radius));
         let first = it.next()?;
         Some(it.fold(first, |a, b| a.union(&b)))
+    }
+}
+
+/// One twist of `kind = "twister"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TwistSpecOfTwister {
+    /// The frame's origin o: the centre of the ball of influence.
+    pub origin: [f64; 3],
+    /// Radius r of the ball of influence (eq. 12).
+    pub radius: f64,
+    /// Where o goes (default: o).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_origin: Option<[f64; 3]>,
+    /// The frame's [u, v] (orthonormal; w = u × v). Default `[[1, 0, 0], [0, 1, 0]]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<[[f64; 3]; 2]>,
+    /// The target frame's [u′, v′]; or give `rotation_axis` and `rotation_deg` instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_frame: Option<[[f64; 3]; 2]>,
+    /// Axis of the rotation that takes the frame to the target frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_axis: Option<[f64; 3]>,
+    /// Angle of that rotation in degrees (default 0).
+    #[serde(default)]
+    pub rotation_deg: f64,
+}
+
+/// Parameters of `kind = "twister"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TwisterSpec {
+    /// The twists; their weighted displacements add.
+    pub twists: Vec<TwistSpecOfTwister>,
+    /// Mix the weights so that every origin reaches its target exactly (the
+    /// two-point constraint; default false).
+    #[serde(default)]
+    pub constrained: bool,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+fn twister_twist(t: &TwistSpecOfTwister) -> Result<WeightedTwist, ParamError> {
+    let o = finite3("origin", t.origin)?;
+    let o2 = match t.target_origin {
+        Some(v) => finite3("target_origin", v)?,
+        None => o,
+    };
+    let vec2 = |field: &str, f: [[f64; 3]; 2]| -> Result<[DVec3; 2], ParamError> {
+        Ok([finite3(&format!("{field}[0]"), f[0])?, finite3(&format!("{field}[1]"), f[1])?])
+    };
+    let from = match t.frame {
+        Some(f) => vec2("frame", f)?,
+        None => [DVec3::X, DVec3::Y],
+    };
+    let to = match (t.target_frame, t.rotation_axis) {
+        (Some(_), Some(_)) => {
+            return Err(ParamError::invalid("target_frame", "give either target_frame or rotation_axis, not both"))
+        }
+        (Some(f), None) => vec2("target_frame", f)?,
+        (None, Some(axis)) => {
+            let r = crate::math::rotation::about_axis(
+                direction("rotation_axis", axis)?,
+                finite("rotation_deg", t.rotation_deg)?.to_radians(),
+            );
+            [r * from[0], r * from[1]]
+        }
+        (None, None) => from,
+    };
+    let from_field = if t.frame.is_some() { "frame" } else { "origin" };
+    WeightedTwist::from_frames(o, from, o2, to, t.radius).map_err(|e| match e.field() {
+        "from" => ParamError::invalid(from_field, "u and v must be unit vectors, perpendicular to each other"),
+        "to" => ParamError::invalid("target_frame", "u and v must be unit vectors, perpendicular to each other"),
+        _ => e,
+    })
+}
+
+impl KindSpec for TwisterSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        if self.twists.is_empty() {
+            return Err(ParamError::invalid("twists", "give at least one twist"));
+        }
+        let twists = self
+            .twists
+            .iter()
+            .enumerate()
+            .map(|(i, t)| twister_twist(t).map_err(|e| e.at(&format!("twists[{i}]"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let f = if self.constrained { Twister::constrained(twists)? } else { Twister::new(twists) };
+        placed(Axis::Z, self.placement.as_ref(), Box::new(f))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let mut h = Vec::new();
+        for (i, t) in self.twists.iter().enumerate() {
+            let o = DVec3::from_array(t.origin);
+            let o2 = DVec3::from_array(t.target_origin.unwrap_or(t.origin));
+            h.push(Handle::new(
+                Role::Anchor,
+                Shape::Ball { center: o, radius: t.radius },
+                format!("twists[{i}].radius"),
+            ));
+            h.push(Handle::new(Role::Anchor, Shape::Arrow { from: o, to: o2 }, format!("twists[{i}].target_origin")));
+        }
+        placed_handles(Axis::Z, self.placement.as_ref(), h)
     }
 }
 

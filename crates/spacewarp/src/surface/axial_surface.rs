@@ -21,11 +21,16 @@
 //! can be nearest there ([`crate::math::triangles::NearestIndex`]); it jumps
 //! across the medial axis of R, as the curve version's does.
 
+use crate::handle::{Handle, Role};
+use crate::kind::KindSpec;
 use crate::math::falloff::mu;
 use crate::math::triangles::NearestIndex;
+use crate::spec::mesh;
 use crate::surface::soffd::ControlSurface;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated surface-axial deformation.
 #[derive(Debug)]
@@ -126,6 +131,47 @@ impl Deformation for SurfaceAxial {
 
     fn support(&self) -> Option<Aabb> {
         self.support
+    }
+}
+
+/// Parameters of `kind = "surface_axial"` (survey §2.2.2, Crespin's extension of axial deformation to surfaces).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceAxialSpec {
+    /// The reference surface's vertices.
+    pub vertices: Vec<[f64; 3]>,
+    /// Its triangles.
+    pub faces: Vec<[u32; 3]>,
+    /// Where its vertices go (same count).
+    pub deformed: Vec<[f64; 3]>,
+    /// A radius of influence around the reference surface, with a smooth falloff (default: all space follows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+}
+
+impl SurfaceAxialSpec {
+    /// The deformation.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::surface::axial_surface::SurfaceAxial, ParamError> {
+        use crate::surface::soffd::ControlSurface;
+        let v = self.vertices.iter().map(|p| DVec3::from_array(*p)).collect();
+        let reference = ControlSurface::new(v, self.faces.clone())?;
+        let d = self.deformed.iter().map(|p| DVec3::from_array(*p)).collect();
+        crate::surface::axial_surface::SurfaceAxial::new(reference, d, self.radius)
+    }
+}
+
+impl KindSpec for SurfaceAxialSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        vec![
+            Handle::new(Role::Reference, mesh(&self.vertices, &self.faces), "vertices"),
+            Handle::new(Role::Deformed, mesh(&self.deformed, &self.faces), "deformed"),
+        ]
     }
 }
 

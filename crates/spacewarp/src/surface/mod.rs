@@ -4,7 +4,6 @@
 pub(crate) mod axial_surface;
 pub(crate) mod smooth;
 pub(crate) mod soffd;
-pub(crate) mod spec;
 
 pub use axial_surface::SurfaceAxial;
 pub use smooth::{Smooth, TAUBIN_LAMBDA, TAUBIN_MU};

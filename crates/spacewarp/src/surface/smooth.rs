@@ -27,9 +27,14 @@
 //! This is a surface deformation ([`SurfaceDeformation`]): it needs the
 //! surface's edges, not only space, and applies to meshes only.
 
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::mask::{Dab, Mask};
+use crate::Deformation;
 use crate::{LengthMismatch, ParamError, SurfaceDeformation, SurfaceView};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Taubin's usual pair: λ = 0.5 and μ = −0.53 (pass band k_PB = 1/λ + 1/μ ≈ 0.11).
 pub const TAUBIN_LAMBDA: f64 = 0.5;
@@ -130,6 +135,81 @@ impl SurfaceDeformation for Smooth {
             }
         }
         Ok(())
+    }
+}
+
+fn default_lambda() -> f64 {
+    crate::surface::TAUBIN_LAMBDA
+}
+
+fn default_mu() -> f64 {
+    crate::surface::TAUBIN_MU
+}
+
+fn default_iterations() -> u32 {
+    1
+}
+
+/// Parameters of `kind = "smooth"`: Taubin's λ|μ smoothing of a surface
+/// within dabs, one after the other (beyond the survey; the modeler's
+/// smoothing brush writes one entry a stroke).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SmoothSpec {
+    /// The balls to smooth in, in order: `{ center, radius, strength = 1, hardness = 0.5 }`.
+    pub dabs: Vec<crate::mask::DabSpec>,
+    /// λ of the shrinking pass, in (0, 1] (default 0.5).
+    #[serde(default = "default_lambda")]
+    pub lambda: f64,
+    /// μ of the growing pass, in [−1, 0] (default −0.53; 0 is plain Laplacian smoothing).
+    #[serde(default = "default_mu")]
+    pub mu: f64,
+    /// λ|μ pairs per dab, 1 to 100 (default 1).
+    #[serde(default = "default_iterations")]
+    pub iterations: u32,
+    /// Where not to smooth: a mask's operations (as `compose`'s `mask`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mask: Vec<crate::mask::MaskOpSpec>,
+}
+
+impl SmoothSpec {
+    /// The smoothing.
+    ///
+    /// # Errors
+    /// A dab, a mask operation or a parameter out of range, named.
+    pub fn technique(&self) -> Result<crate::surface::Smooth, ParamError> {
+        let dabs = self
+            .dabs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| crate::mask::dab_of(d).map_err(|e| e.at(&format!("dabs[{i}]"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mask = crate::mask::mask_of(&self.mask)?;
+        crate::surface::Smooth::new(dabs, self.lambda, self.mu, self.iterations, mask)
+    }
+}
+
+impl KindSpec for SmoothSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Err(crate::kind::not_space("smooth"))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let dab = |(i, d): (usize, &crate::mask::DabSpec)| {
+            Handle::new(
+                Role::Reference,
+                Shape::Ball { center: DVec3::from_array(d.center), radius: d.radius },
+                format!("dabs[{i}]"),
+            )
+        };
+        let mut h: Vec<Handle> = self.dabs.iter().enumerate().map(dab).collect();
+        h.extend(crate::mask::handles(&self.mask));
+        h
+    }
+    fn is_surface(&self) -> bool {
+        true
+    }
+    fn surface(&self) -> Option<Result<Box<dyn crate::SurfaceDeformation>, ParamError>> {
+        Some(self.technique().map(|s| Box::new(s) as Box<dyn crate::SurfaceDeformation>))
     }
 }
 

@@ -36,11 +36,17 @@
 //! bisection over quarter binades leaves ([`heaviest_keys`]), and fills one
 //! block of points per task with no per-point allocation.
 
+use crate::error::finite3;
+use crate::handle::{Handle, Role};
+use crate::kind::KindSpec;
 use crate::math::real::{powf, powi};
 use crate::math::triangles::Triangles;
+use crate::spec::{default_one, mesh};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The most patches a surface may have.
 pub const MAX_PATCHES: usize = 1 << 20;
@@ -503,6 +509,59 @@ impl Deformation for Soffd {
         for p in points {
             *p = self.full_sum(*p, &mut w);
         }
+    }
+}
+
+fn default_exponent() -> f64 {
+    4.0
+}
+
+/// Parameters of `kind = "soffd"` (survey §2.3.1, eq. 20–21; Singh and Kokkevis).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SoffdSpec {
+    /// The reference surface's vertices: a coarse version of the shape.
+    pub vertices: Vec<[f64; 3]>,
+    /// Its triangles, as vertex indices.
+    pub faces: Vec<[u32; 3]>,
+    /// The driver surface's vertices (the same topology), posed.
+    pub driver: Vec<[f64; 3]>,
+    /// The exponent l of the weights 1/(1 + (d/radius)^l) (> 0, default 4).
+    #[serde(default = "default_exponent")]
+    pub exponent: f64,
+    /// The length the distances are measured in (> 0; default 1, eq. 20 as printed): about a patch's size for local control.
+    #[serde(default = "default_one")]
+    pub radius: f64,
+}
+
+impl SoffdSpec {
+    /// The SOFFD posed at the driver.
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn technique(&self) -> Result<crate::surface::soffd::Soffd, ParamError> {
+        use crate::surface::soffd::{ControlSurface, Soffd};
+        let v = self.vertices.iter().map(|p| DVec3::from_array(*p)).collect();
+        let reference = ControlSurface::new(v, self.faces.clone())?;
+        let driver = self
+            .driver
+            .iter()
+            .enumerate()
+            .map(|(i, p)| finite3(&format!("driver[{i}]"), *p))
+            .collect::<Result<Vec<_>, _>>()?;
+        Soffd::new(reference, self.exponent, self.radius)?.with_driver(driver)
+    }
+}
+
+impl KindSpec for SoffdSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        Ok(Box::new(self.technique()?))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        vec![
+            Handle::new(Role::Reference, mesh(&self.vertices, &self.faces), "vertices"),
+            Handle::new(Role::Deformed, mesh(&self.driver, &self.faces), "driver"),
+        ]
     }
 }
 

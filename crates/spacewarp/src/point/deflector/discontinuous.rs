@@ -18,8 +18,15 @@
 //! ```
 
 use super::translate::TranslateDeflector;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
+use crate::placement::{placed, Axis};
+use crate::point::deflector::translate::{translate_handles, TranslateDeflectorSpec};
+use crate::point::deflector::DeflectorMap;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated discontinuous deflector: the shape map, or with `ray` eq. 10.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -108,6 +115,25 @@ impl Deformation for DiscontinuousDeflector {
     /// The ray map of a shape map (a left inverse), and back.
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { ray: !self.ray, ..*self }))
+    }
+}
+
+/// Parameters of `kind = "discontinuous_deflector"`: those of the translate deflector.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(transparent)]
+pub struct DiscontinuousDeflectorSpec(pub TranslateDeflectorSpec);
+
+impl KindSpec for DiscontinuousDeflectorSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let s = &self.0;
+        let f = match s.map {
+            DeflectorMap::Shape => DiscontinuousDeflector::new(s.center, s.radius, s.translation)?,
+            DeflectorMap::Ray => DiscontinuousDeflector::ray_map(s.center, s.radius, s.translation)?,
+        };
+        placed(Axis::Z, s.placement.as_ref(), Box::new(f))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        translate_handles(&self.0)
     }
 }
 

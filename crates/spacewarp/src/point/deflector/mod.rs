@@ -35,6 +35,8 @@ pub use translate::TranslateDeflector;
 use crate::error::{finite3, positive};
 use crate::{Aabb, ParamError};
 use glam::DVec3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The ball of a deflector.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,4 +75,15 @@ impl Ball {
 #[must_use]
 pub fn max_translation(radius: f64) -> f64 {
     3.0 * 3f64.sqrt() * radius / 8.0
+}
+
+/// Which direction of a ray deflector to apply.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DeflectorMap {
+    /// What the artist sees: the inverse of the survey's equation.
+    #[default]
+    Shape,
+    /// The survey's equation as printed: the map applied to rays.
+    Ray,
 }

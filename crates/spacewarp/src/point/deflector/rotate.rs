@@ -17,10 +17,18 @@
 //! ```
 
 use super::Ball;
+use crate::error::finite;
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
 use crate::math::falloff::Falloff;
 use crate::math::swirl::Swirl;
+use crate::placement::{placed, placed_handles, Axis, PlacementParams};
+use crate::point::deflector::DeflectorMap;
+use crate::spec::ball;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated rotate deflector; the shape map turns the centre by +θ.
 ///
@@ -70,6 +78,48 @@ impl Deformation for RotateDeflector {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { swirl: self.swirl.scaled(-1.0) }))
+    }
+}
+
+/// Parameters of `kind = "rotate_deflector"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RotateDeflectorSpec {
+    /// Centre c of the ball.
+    pub center: [f64; 3],
+    /// Radius r of the ball (> 0).
+    pub radius: f64,
+    /// The rotation axis n through c (non-zero).
+    #[serde(default = "default_z")]
+    pub axis: [f64; 3],
+    /// The rotation of the centre, θ, in degrees (any value).
+    pub angle_deg: f64,
+    /// "shape" (default) or "ray".
+    #[serde(default)]
+    pub map: DeflectorMap,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+fn default_z() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+impl KindSpec for RotateDeflectorSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let theta = finite("angle_deg", self.angle_deg)?.to_radians();
+        let f = match self.map {
+            DeflectorMap::Shape => RotateDeflector::new(self.center, self.radius, self.axis, theta)?,
+            DeflectorMap::Ray => RotateDeflector::ray_map(self.center, self.radius, self.axis, theta)?,
+        };
+        placed(Axis::Z, self.placement.as_ref(), Box::new(f))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        let c = DVec3::from_array(self.center);
+        let n = DVec3::from_array(self.axis).normalize_or_zero() * self.radius;
+        let axis = Handle::new(Role::Anchor, Shape::Polyline(vec![c - n, c + n]), "axis");
+        placed_handles(Axis::Z, self.placement.as_ref(), vec![ball(self.center, self.radius), axis])
     }
 }
 

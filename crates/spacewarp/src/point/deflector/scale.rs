@@ -18,9 +18,16 @@
 
 use super::Ball;
 use crate::combine::outer;
+use crate::handle::Handle;
+use crate::kind::KindSpec;
 use crate::math::solve::monotone_root_from;
+use crate::placement::{placed, placed_handles, Axis, PlacementParams};
+use crate::point::deflector::DeflectorMap;
+use crate::spec::ball;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// The smallest scale factor (excluded): −27/16.
 pub const MIN_SCALE: f64 = -27.0 / 16.0;
@@ -123,6 +130,37 @@ impl Deformation for ScaleDeflector {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { ray: !self.ray, ..*self }))
+    }
+}
+
+/// Parameters of `kind = "scale_deflector"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScaleDeflectorSpec {
+    /// Centre c of the ball.
+    pub center: [f64; 3],
+    /// Radius r of the ball (> 0).
+    pub radius: f64,
+    /// The factor s of eq. 9, −27/16 < s ≤ 1; s > 0 magnifies the middle by up to 1/(1 − s).
+    pub scale: f64,
+    /// "shape" (default) or "ray".
+    #[serde(default)]
+    pub map: DeflectorMap,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+impl KindSpec for ScaleDeflectorSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let f = match self.map {
+            DeflectorMap::Shape => ScaleDeflector::new(self.center, self.radius, self.scale)?,
+            DeflectorMap::Ray => ScaleDeflector::ray_map(self.center, self.radius, self.scale)?,
+        };
+        placed(Axis::Z, self.placement.as_ref(), Box::new(f))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        placed_handles(Axis::Z, self.placement.as_ref(), vec![ball(self.center, self.radius)])
     }
 }
 

@@ -19,8 +19,15 @@
 //! ```
 
 use super::{max_translation, Ball};
+use crate::handle::{Handle, Role, Shape};
+use crate::kind::KindSpec;
+use crate::placement::{placed, placed_handles, Axis, PlacementParams};
+use crate::point::deflector::DeflectorMap;
+use crate::spec::ball;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A validated translate deflector: the shape map, or with `ray` the ray map (eq. 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -268,6 +275,45 @@ impl Deformation for TranslateDeflector {
         } else {
             self.shape_chunk(points);
         }
+    }
+}
+
+/// Parameters of `kind = "translate_deflector"` and `kind = "discontinuous_deflector"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TranslateDeflectorSpec {
+    /// Centre c of the ball.
+    pub center: [f64; 3],
+    /// Radius r of the ball (> 0).
+    pub radius: f64,
+    /// The translation t of eq. 7, |t| ≤ 3√3 r/8.
+    pub translation: [f64; 3],
+    /// "shape" (default: what the artist sees) or "ray" (the equation as printed).
+    #[serde(default)]
+    pub map: DeflectorMap,
+    /// Where the canonical frame goes (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementParams>,
+}
+
+/// The ball and the arrow of a translating deflector.
+pub(crate) fn translate_handles(s: &TranslateDeflectorSpec) -> Vec<Handle> {
+    let c = DVec3::from_array(s.center);
+    let arrow = Shape::Arrow { from: c, to: c + DVec3::from_array(s.translation) };
+    let h = vec![ball(s.center, s.radius), Handle::new(Role::Anchor, arrow, "translation")];
+    placed_handles(Axis::Z, s.placement.as_ref(), h)
+}
+
+impl KindSpec for TranslateDeflectorSpec {
+    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
+        let f = match self.map {
+            DeflectorMap::Shape => TranslateDeflector::new(self.center, self.radius, self.translation)?,
+            DeflectorMap::Ray => TranslateDeflector::ray_map(self.center, self.radius, self.translation)?,
+        };
+        placed(Axis::Z, self.placement.as_ref(), Box::new(f))
+    }
+    fn handles(&self) -> Vec<Handle> {
+        translate_handles(self)
     }
 }
 
