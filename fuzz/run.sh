@@ -27,6 +27,9 @@ if [ $# -gt 1 ]; then targets=("${@:2}"); fi
 # over the limit when timed alone (below), and libFuzzer's slow-unit-* reports
 # (inputs over 10 s) are not counted.
 limit() { if [ "$1" = recipe ]; then echo 20; else echo 1; fi; }
+# The recipe target also starts from every example recipe (read only): a new
+# kind's example is a seed without a copy here.
+seeds() { if [ "$1" = recipe ]; then echo ../examples/recipes; fi; }
 # The las crate's writer closes itself in Drop and panics when that fails, so
 # spacewarp_mesh::stream leaks it on an error path (by design, one writer per
 # failed file): LeakSanitizer would report each such input.
@@ -39,7 +42,7 @@ printf '%-8s %8s %12s %6s %9s %6s %s\n' target seconds executions ooms timeouts 
 for t in "${targets[@]}"; do
     mkdir -p "runs/$t" "artifacts/$t"
     rm -f artifacts/"$t"/timeout-*
-    ASAN_OPTIONS="detect_leaks=$(leaks "$t")" cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" -- \
+    ASAN_OPTIONS="detect_leaks=$(leaks "$t")" cargo "${toolchain[@]}" fuzz run -O "$t" "runs/$t" "corpus/$t" $(seeds "$t") -- \
         -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0 -detect_leaks="$(leaks "$t")" \
         -max_total_time="$SECONDS_EACH" -timeout="$(limit "$t")" -rss_limit_mb=2048 -max_len=262144 \
         > "runs/$t.log" 2>&1 || true

@@ -1,9 +1,10 @@
 //! The registry (`spacewarp::recipe::CATALOGUE`, one line a kind in
 //! `crates/spacewarp/src/recipe.rs`) is the one list of kinds. Each test here
 //! walks it against one place a kind must also appear — the example recipes,
-//! the gallery, the README's kinds table, the crate's re-exports, the
-//! benchmarks, the fuzz corpus — and a failure names the file to edit and
-//! what to add there.
+//! the gallery, the README's kinds table, the crate's re-exports — and a
+//! failure names the file to edit and what to add there. The benchmark of
+//! every kind and the recipe fuzzer read the registry and the examples
+//! themselves, so a new kind needs no edit there; two tests hold them to it.
 
 use spacewarp::recipe::{Recipe, Spec, CATALOGUE};
 use std::collections::BTreeSet;
@@ -196,26 +197,21 @@ fn the_catalogue_benchmark_walks_the_registry() {
     );
 }
 
+/// The recipe fuzzer starts from every example recipe, so every kind is a
+/// seed with no copy in `fuzz/corpus/recipe/` (the stable smoke test runs
+/// the examples through the fuzz target too).
 #[test]
-fn every_kind_has_a_fuzz_seed() {
-    let mut seeded = BTreeSet::new();
-    for (stem, path) in tomls("fuzz/corpus/recipe") {
-        let text = std::fs::read_to_string(&path).unwrap();
-        let recipe = Recipe::from_toml(&text).unwrap_or_else(|e| panic!("fuzz/corpus/recipe/{stem}.toml: {e}"));
-        seeded.extend(kinds_used(&recipe));
-    }
-    let missing: Vec<String> = CATALOGUE
-        .iter()
-        .filter(|k| !seeded.contains(k.name))
-        .map(|k| {
-            format!(
-                "fuzz/corpus/recipe: no seed uses kind `{0}`. Copy its example recipe there \
-                 (cp examples/recipes/{0}.toml fuzz/corpus/recipe/)",
-                k.name
-            )
-        })
-        .collect();
-    assert!(missing.is_empty(), "\n{}", missing.join("\n"));
+fn every_kind_seeds_the_recipe_fuzzer() {
+    let run = read("fuzz/run.sh");
+    assert!(
+        run.contains("../examples/recipes") && run.contains("$(seeds \"$t\")"),
+        "fuzz/run.sh: the recipe target must read examples/recipes as a seed corpus"
+    );
+    let smoke = read("crates/spacewarp-mesh/tests/fuzz_corpus.rs");
+    assert!(
+        smoke.contains("each_in(\"examples/recipes\", spacewarp_mesh::fuzz::recipe)"),
+        "crates/spacewarp-mesh/tests/fuzz_corpus.rs: run the examples through the recipe target"
+    );
 }
 
 /// Every example recipe reads, builds, and comes back the same through TOML

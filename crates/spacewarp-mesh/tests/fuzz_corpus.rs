@@ -1,12 +1,17 @@
 //! Every fuzz target on every file of its committed corpus (`fuzz/corpus/`,
-//! seeds and the inputs of past findings), on stable Rust: what `fuzz/run.sh`
-//! runs for hours, this runs once per test run.
+//! seeds and the inputs of past findings; the recipe target is seeded with
+//! `examples/recipes/` too), on stable Rust: what `fuzz/run.sh` runs for
+//! hours, this runs once per test run.
 
 use spacewarp_mesh::io::Format;
 use std::path::Path;
 
 fn each(target: &str, f: impl Fn(&[u8])) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus").join(target);
+    each_in(&format!("fuzz/corpus/{target}"), f);
+}
+
+fn each_in(rel: &str, f: impl Fn(&[u8])) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel);
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
         let path = entry.unwrap().path();
@@ -17,7 +22,7 @@ fn each(target: &str, f: impl Fn(&[u8])) {
         assert!(t.elapsed().as_secs() < 20, "{}: {:?}", path.display(), t.elapsed());
         n += 1;
     }
-    assert!(n > 0, "no corpus for {target}");
+    assert!(n > 0, "no corpus in {rel}");
 }
 
 #[test]
@@ -38,6 +43,7 @@ fn mesh_readers_survive_their_corpora() {
 #[test]
 fn recipes_survive_their_corpus() {
     each("recipe", spacewarp_mesh::fuzz::recipe);
+    each_in("examples/recipes", spacewarp_mesh::fuzz::recipe);
 }
 
 #[test]

@@ -75,8 +75,8 @@
 //!   passed 118 (427 414 faces); by then a gesture takes minutes.
 
 use glam::DVec3;
+use spacewarp::math::closest_on_triangle;
 use spacewarp::recipe::Recipe;
-use spacewarp::tool::mesh::closest_on_triangle;
 use spacewarp::Deformation;
 use spacewarp_mesh::adaptive::{AdaptiveMesh, AdaptiveParams};
 use spacewarp_mesh::{measure, primitives};

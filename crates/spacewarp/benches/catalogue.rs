@@ -10,6 +10,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
 use spacewarp::recipe::{Recipe, Spec, CATALOGUE};
+use spacewarp::Deformation;
 use std::path::Path;
 
 const N: usize = 100_000;

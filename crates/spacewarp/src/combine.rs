@@ -1,6 +1,7 @@
 //! The algebra of deformations: composition (eq. 1) and generic blending (eq. 3).
 
 use crate::math::falloff::Falloff;
+use crate::math::outer;
 use crate::{Aabb, Deformation, Stepped};
 use glam::{DMat3, DVec3};
 
@@ -219,13 +220,6 @@ impl Deformation for Blend {
         let first = it.next()??;
         it.try_fold(first, |acc, s| s.map(|b| acc.union(&b)))
     }
-}
-
-/// The matrix a bᵀ.
-#[inline]
-#[must_use]
-pub fn outer(a: DVec3, b: DVec3) -> DMat3 {
-    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 /// Applies steps in order: shared by every stepped technique.

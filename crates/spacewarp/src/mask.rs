@@ -32,9 +32,10 @@
 //! or a hard dab) over a large step can fold space where the unmasked step
 //! did not; the modeler's steps are small (a frame), and its dabs soft.
 
-use crate::combine::{outer, Steps};
+use crate::combine::Steps;
 use crate::error::{finite3, positive};
 use crate::math::falloff::{mu, mu_derivative};
+use crate::math::outer;
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use schemars::JsonSchema;

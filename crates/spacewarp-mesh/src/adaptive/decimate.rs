@@ -336,7 +336,7 @@ impl AdaptiveMesh {
             }
             let near = tris
                 .iter()
-                .map(|t| (spacewarp::tool::mesh::closest_on_triangle(pv, t.map(p)).0 - pv).length())
+                .map(|t| (spacewarp::math::closest_on_triangle(pv, t.map(p)).0 - pv).length())
                 .fold(f64::INFINITY, f64::min);
             // (NaN, from a triangle of almost no area, fails too.)
             if near.is_nan() || near > self.params.edge_max / 20.0 {

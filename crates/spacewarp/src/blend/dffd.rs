@@ -591,8 +591,8 @@ fn estimate_gradient(i: usize, points: &[DVec3], vectors: &[DVec3], cell: &Cell)
         let d = points[j as usize] - points[i];
         let w = 1.0 / d.length_squared();
         let dv = vectors[j as usize] - vectors[i];
-        m += crate::combine::outer(d, d * w);
-        r += crate::combine::outer(dv, d * w);
+        m += crate::math::outer(d, d * w);
+        r += crate::math::outer(dv, d * w);
     }
     // G M = R; faces of one neighbour counted once each side alike.
     if m.determinant().abs() > 1e-12 * powi(m.to_cols_array().iter().map(|x| x.abs()).fold(0.0, f64::max), 3) {

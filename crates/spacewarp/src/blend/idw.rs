@@ -19,10 +19,10 @@
 //! weighted mean) and no closed-form inverse.
 
 use crate::blend::rbf::{control_point_handles, moved_points};
-use crate::combine::outer;
 use crate::error::points;
 use crate::handle::Handle;
 use crate::kind::KindSpec;
+use crate::math::outer;
 use crate::math::real::powf;
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};

@@ -24,10 +24,10 @@
 //! The six kernels are PyGeM's, with the same names, radius r and exponent k
 //! (`extra_parameter`). The Jacobian is analytic: J = Σ_i W_i ∇φ_iᵀ + Qᵀ.
 
-use crate::combine::outer;
 use crate::error::points;
 use crate::handle::{Handle, Role, Shape};
 use crate::kind::KindSpec;
+use crate::math::outer;
 use crate::math::real::{exp, ln, powf, powi};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};

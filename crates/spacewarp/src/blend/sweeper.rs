@@ -35,9 +35,9 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::combine::outer;
 use crate::handle::Handle;
 use crate::kind::{Files, KindSpec};
+use crate::math::outer;
 use crate::math::screw::{Affine, AffineLog};
 use crate::motion::MotionSpec;
 use crate::spec::{default_lambda, field, is_default, tool_handles};

@@ -67,7 +67,7 @@ impl Mirror {
     /// A non-uniform scaling reflected by a plane that is not normal to an axis.
     pub fn reflect_log(&self, l: &AffineLog) -> Result<AffineLog, ParamError> {
         let n = self.normal;
-        let s = DMat3::IDENTITY - crate::combine::outer(n, n) * 2.0;
+        let s = DMat3::IDENTITY - crate::math::outer(n, n) * 2.0;
         let s0 = n * (2.0 * self.point.dot(n));
         let uniform = l.delta.x == l.delta.y && l.delta.y == l.delta.z;
         let axis_aligned = n.abs().max_element() > 1.0 - 1e-12;

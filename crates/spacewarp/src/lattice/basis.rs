@@ -21,6 +21,21 @@ use crate::ParamError;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+/// The most control points a lattice may have (2^22, about 100 MB of vectors):
+/// larger ones are refused rather than exhausting memory.
+pub const MAX_CONTROL_POINTS: usize = 1 << 22;
+
+/// The number of control points of a lattice of `counts`, if at most
+/// [`MAX_CONTROL_POINTS`].
+pub(crate) fn checked_total([a, b, c]: [usize; 3]) -> Result<usize, ParamError> {
+    a.checked_mul(b).and_then(|x| x.checked_mul(c)).filter(|&n| n <= MAX_CONTROL_POINTS).ok_or_else(|| {
+        ParamError::invalid(
+            "control_points",
+            format!("a lattice of {a}×{b}×{c} control points is too large (at most {MAX_CONTROL_POINTS})"),
+        )
+    })
+}
+
 /// The largest number of basis functions non-zero at a point (degree + 1).
 pub const MAX_ORDER: usize = 16;
 
@@ -42,10 +57,10 @@ impl Basis {
     /// # Errors
     /// Too few or too many control points for the basis, or a degree out of range;
     /// the field is `control_points[axis]` or `degree`. A lattice of more than
-    /// [`super::ffd::MAX_CONTROL_POINTS`] in all is refused (field
+    /// [`MAX_CONTROL_POINTS`] in all is refused (field
     /// `control_points`) before any axis's knots are made.
     pub fn axes(self, counts: [usize; 3]) -> Result<[AxisBasis; 3], ParamError> {
-        super::ffd::checked_total(counts)?;
+        checked_total(counts)?;
         let make = |axis: usize| {
             match self {
                 Self::Bernstein => AxisBasis::bernstein(counts[axis]),

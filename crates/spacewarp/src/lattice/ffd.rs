@@ -31,7 +31,7 @@
 //! (d + 1)³ spans around it; [`Deformation::support`] is the box of the spans
 //! that non-zero vectors reach, so a mesh touches only the vertices there.
 
-use super::basis::{AxisBasis, Basis, Values};
+use super::basis::{checked_total, AxisBasis, Basis, Values};
 use crate::error::{finite3, index};
 use crate::handle::{Handle, Role, Shape};
 use crate::kind::{Files, KindSpec};
@@ -155,21 +155,6 @@ impl LatticeBox {
 #[inline]
 pub(crate) fn in_unit_cube(u: DVec3) -> bool {
     u.cmpge(DVec3::ZERO).all() && u.cmple(DVec3::ONE).all()
-}
-
-/// The most control points a lattice may have (2^22, about 100 MB of vectors):
-/// larger ones are refused rather than exhausting memory.
-pub const MAX_CONTROL_POINTS: usize = 1 << 22;
-
-/// The number of control points of a lattice of `counts`, if at most
-/// [`MAX_CONTROL_POINTS`].
-pub(crate) fn checked_total([a, b, c]: [usize; 3]) -> Result<usize, ParamError> {
-    a.checked_mul(b).and_then(|x| x.checked_mul(c)).filter(|&n| n <= MAX_CONTROL_POINTS).ok_or_else(|| {
-        ParamError::invalid(
-            "control_points",
-            format!("a lattice of {a}×{b}×{c} control points is too large (at most {MAX_CONTROL_POINTS})"),
-        )
-    })
 }
 
 /// A validated free-form deformation.
@@ -333,7 +318,7 @@ impl Ffd {
         Self::rest(lattice, basis.axes(counts)?)
     }
 
-    /// The number of control points, if at most [`MAX_CONTROL_POINTS`].
+    /// The number of control points, if at most [`MAX_CONTROL_POINTS`](super::MAX_CONTROL_POINTS).
     fn checked_count(bases: &[AxisBasis; 3]) -> Result<usize, ParamError> {
         checked_total(bases.each_ref().map(AxisBasis::count))
     }

@@ -18,9 +18,9 @@ pub(crate) mod prm;
 pub(crate) mod sfd;
 pub(crate) mod sffd;
 
-pub use basis::{AxisBasis, Basis, Values, MAX_ORDER};
+pub use basis::{AxisBasis, Basis, Values, MAX_CONTROL_POINTS, MAX_ORDER};
 pub use effd::Effd;
-pub use ffd::{Ffd, LatticeBox, MAX_CONTROL_POINTS};
+pub use ffd::{Ffd, LatticeBox};
 pub use foldover::{certify, gain_dodgson, Fold, Test};
 pub use prm::{Prm, PrmError};
 pub use sfd::{AnimatedField, Sfd, SfdReport};

@@ -16,3 +16,14 @@ pub(crate) mod sincos;
 pub mod solve;
 pub mod swirl;
 pub(crate) mod triangles;
+
+use glam::{DMat3, DVec3};
+
+pub use triangles::{closest_on_triangle, Feature};
+
+/// The matrix a bᵀ.
+#[inline]
+#[must_use]
+pub fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}

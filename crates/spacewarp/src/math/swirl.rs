@@ -151,7 +151,7 @@ impl Deformation for Swirl {
         let u = p - self.center;
         let (a, k) = self.angle(u);
         let r = crate::math::rotation::about_axis(self.axis, a);
-        r + crate::combine::outer(self.axis.cross(r * u), u * k)
+        r + crate::math::outer(self.axis.cross(r * u), u * k)
     }
 
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {

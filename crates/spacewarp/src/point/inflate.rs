@@ -210,7 +210,7 @@ impl Deformation for Inflate {
         match self.scale(u) {
             Some((s, g, grad)) => {
                 let ds = grad * (-self.sigma / (g * g * g * g * s * s));
-                DMat3::from_diagonal(DVec3::splat(s)) + crate::combine::outer(u, ds)
+                DMat3::from_diagonal(DVec3::splat(s)) + crate::math::outer(u, ds)
             }
             None => DMat3::ZERO,
         }

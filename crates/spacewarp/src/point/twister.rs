@@ -36,11 +36,11 @@
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
 
-use crate::combine::outer;
 use crate::error::{direction, finite, finite3};
 use crate::handle::{Handle, Role, Shape};
 use crate::kind::KindSpec;
 use crate::math::falloff::{cos2, cos2_derivative};
+use crate::math::outer;
 use crate::math::real::tan;
 use crate::math::rotation::about_axis;
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};

@@ -625,7 +625,7 @@ mod tests {
                 let mut num = DVec3::ZERO;
                 let mut den = 0.0;
                 for i in 0..g.reference.faces.len() {
-                    let d = (crate::tool::mesh::closest_on_triangle(p, g.reference.triangle(i)).0 - p).length() / 0.7;
+                    let d = (crate::math::closest_on_triangle(p, g.reference.triangle(i)).0 - p).length() / 0.7;
                     let w = 1.0 / (1.0 + powf(d, l));
                     let (o, inv) = g.reference_inv[i];
                     let (od, md) = g.driver[i];

@@ -10,21 +10,11 @@
 //! inside and outside correctly for closed, consistently oriented meshes.
 //! ‖∇d‖ = 1 wherever d is differentiable.
 
+use crate::math::{closest_on_triangle, Feature};
 use crate::{Aabb, ParamError};
 use glam::DVec3;
 use rstar::{PointDistance, RTree, RTreeObject, AABB};
 use std::collections::HashMap;
-
-/// The closest feature of a triangle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Feature {
-    /// The corner of that index.
-    Vertex(usize),
-    /// The edge from the corner of that index to the next.
-    Edge(usize),
-    /// The inside of the face.
-    Face,
-}
 
 /// A triangle in an R-tree: its index and corners.
 #[derive(Clone, Debug)]
@@ -47,43 +37,6 @@ impl PointDistance for Tri {
         let p = DVec3::from_array(*point);
         (closest_on_triangle(p, self.p).0 - p).length_squared()
     }
-}
-
-/// The point of triangle `t` closest to `p`, and the feature it lies on
-/// (by the Voronoi regions of its corners, edges and face; not finite for
-/// some points and a triangle of no area).
-#[must_use]
-pub fn closest_on_triangle(p: DVec3, t: [DVec3; 3]) -> (DVec3, Feature) {
-    let [a, b, c] = t;
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return (a, Feature::Vertex(0));
-    }
-    let bp = p - b;
-    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return (b, Feature::Vertex(1));
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return (a + ab * (d1 / (d1 - d3)), Feature::Edge(0));
-    }
-    let cp = p - c;
-    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return (c, Feature::Vertex(2));
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return (a + ac * (d2 / (d2 - d6)), Feature::Edge(2));
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), Feature::Edge(1));
-    }
-    let denom = 1.0 / (va + vb + vc);
-    (a + ab * (vb * denom) + ac * (vc * denom), Feature::Face)
 }
 
 /// A validated mesh tool.

@@ -17,9 +17,9 @@
 //! ```
 
 use super::Ball;
-use crate::combine::outer;
 use crate::handle::Handle;
 use crate::kind::KindSpec;
+use crate::math::outer;
 use crate::math::solve::monotone_root_from;
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::point::deflector::DeflectorMap;

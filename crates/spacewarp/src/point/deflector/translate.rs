@@ -217,7 +217,7 @@ impl TranslateDeflector {
     }
 
     pub(crate) fn ray_jacobian(&self, p: DVec3) -> DMat3 {
-        DMat3::IDENTITY - crate::combine::outer(self.t, self.weight(p).1)
+        DMat3::IDENTITY - crate::math::outer(self.t, self.weight(p).1)
     }
 
     pub(crate) fn shape_jacobian(&self, q: DVec3) -> DMat3 {
@@ -227,7 +227,7 @@ impl TranslateDeflector {
     /// J_f at q given its image p = f(q): J_g(p)⁻¹ by Sherman–Morrison.
     fn shape_jacobian_at(&self, p: DVec3) -> DMat3 {
         let a = self.weight(p).1;
-        DMat3::IDENTITY + crate::combine::outer(self.t, a) * (1.0 / (1.0 - a.dot(self.t)))
+        DMat3::IDENTITY + crate::math::outer(self.t, a) * (1.0 / (1.0 - a.dot(self.t)))
     }
 }
 
