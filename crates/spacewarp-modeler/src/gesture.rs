@@ -37,15 +37,16 @@
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use spacewarp::blend::Blending;
+use spacewarp::blend::{
+    ScodefSpec, SweeperSpec, SweepersSpec, SwirlingSweeperSpec, ToolMotionSpec, WireSpec, WiresSpec,
+};
 use spacewarp::mask::DabSpec;
 use spacewarp::math::falloff::mu;
 use spacewarp::math::real::cbrt;
-use spacewarp::point::Tool;
-use spacewarp::recipe::{
-    Factor, InflateSpec, MotionSpec, RotateMotion, ScaleMotion, ScodefSpec, Spec, SweeperSpec, SweepersSpec,
-    SwirlingSweeperSpec, ToolMotionSpec, ToolSpec, TwistSpecOfTwister, TwisterSpec, WireSpec, WiresSpec,
-};
-use spacewarp::tool::Profile;
+use spacewarp::motion::{Factor, MotionSpec, RotateMotion, ScaleMotion};
+use spacewarp::point::{InflateSpec, InflateTool, TwistSpecOfTwister, TwisterSpec};
+use spacewarp::recipe::Spec;
+use spacewarp::tool::{Profile, ToolSpec};
 
 /// Which tool a drag uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -485,12 +486,12 @@ impl Brush {
     }
 
     /// The inflate tool's shape scaled to hold `fraction` of its full volume.
-    fn inflate_tool(&self, fraction: f64) -> Tool {
+    fn inflate_tool(&self, fraction: f64) -> InflateTool {
         let s = self.radius * cbrt(fraction.abs());
         if self.ellipsoid {
-            Tool::Ellipsoid { radii: [s, s, s * self.flatten] }
+            InflateTool::Ellipsoid { radii: [s, s, s * self.flatten] }
         } else {
-            Tool::Sphere { radius: s }
+            InflateTool::Sphere { radius: s }
         }
     }
 

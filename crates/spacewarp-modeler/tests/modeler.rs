@@ -427,7 +427,7 @@ fn an_inflation_adds_its_tools_volume_mirrors_undoes_and_replays() {
             spacewarp::recipe::Spec::Inflate(i) => {
                 assert!(!i.inverse);
                 match i.tool {
-                    spacewarp::point::Tool::Sphere { radius } => {
+                    spacewarp::point::InflateTool::Sphere { radius } => {
                         4.0 / 3.0 * std::f64::consts::PI * spacewarp::math::real::powi(radius, 3)
                     }
                     t => panic!("{t:?}"),
@@ -1031,7 +1031,8 @@ fn a_gesture_with_its_own_detail_refines_to_it_and_replays() {
 /// the falloff chosen goes into every frame's entry.
 #[test]
 fn pen_pressure_scales_the_tool_and_the_falloff_goes_into_the_entries() {
-    use spacewarp::recipe::{Spec, ToolSpec};
+    use spacewarp::recipe::Spec;
+    use spacewarp::tool::ToolSpec;
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(sphere_options(3, dir.path()));
     h.run();

@@ -1,6 +1,6 @@
 //! `spacewarp._native`: the Rust side of the Python package.
 //!
-//! A [`Recipe`] is a validated list of deformations (any recipe the command
+//! A `Recipe` is a validated list of deformations (any recipe the command
 //! line runs), built once when it is made. Points come in as numpy arrays of
 //! shape (n, 3), float64 or float32, in any memory layout (C, Fortran, strided
 //! views); they are checked (shape, finiteness, naming the row) before

@@ -322,14 +322,14 @@ impl<D: Deformation, M: Send + Sync> Stepped for Steps<D, M> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::profile::Shape;
+    use crate::math::profile::ProfileShape;
     use crate::point::{taper::Taper, twist::Twist};
     use crate::testing::{check_inverse, check_jacobian};
 
     fn parts() -> Vec<Box<dyn Deformation>> {
         vec![
-            Box::new(Twist::new(0.0, 1.0, 1.2, Shape::Linear).unwrap()),
-            Box::new(Taper::new(-0.5, 1.5, 1.0, 0.5, Shape::Smooth).unwrap()),
+            Box::new(Twist::new(0.0, 1.0, 1.2, ProfileShape::Linear).unwrap()),
+            Box::new(Taper::new(-0.5, 1.5, 1.0, 0.5, ProfileShape::Smooth).unwrap()),
         ]
     }
 
@@ -347,9 +347,9 @@ mod tests {
     #[test]
     fn blend_with_one_weight_is_the_child_and_jacobian_is_right() {
         let one: Vec<(Box<dyn Deformation>, Box<dyn WeightField>)> =
-            vec![(Box::new(Twist::new(0.0, 1.0, 1.2, Shape::Linear).unwrap()), Box::new(ConstantWeight(1.0)))];
+            vec![(Box::new(Twist::new(0.0, 1.0, 1.2, ProfileShape::Linear).unwrap()), Box::new(ConstantWeight(1.0)))];
         let b = Blend::new(one, true);
-        let t = Twist::new(0.0, 1.0, 1.2, Shape::Linear).unwrap();
+        let t = Twist::new(0.0, 1.0, 1.2, ProfileShape::Linear).unwrap();
         let p = DVec3::new(0.3, -0.2, 0.7);
         assert!((b.apply(p) - t.apply(p)).length() < 1e-15);
 

@@ -476,7 +476,7 @@ pub fn mask_of(specs: &[MaskOpSpec]) -> Result<Mask, ParamError> {
 mod tests {
     use super::*;
     use crate::combine::Compose;
-    use crate::math::profile::Shape;
+    use crate::math::profile::ProfileShape;
     use crate::point::twist::Twist;
     use crate::testing::check_jacobian;
 
@@ -493,7 +493,7 @@ mod tests {
     }
 
     fn twist() -> Box<dyn Deformation> {
-        Box::new(Twist::new(0.0, 1.0, 2.0, Shape::Smooth).unwrap())
+        Box::new(Twist::new(0.0, 1.0, 2.0, ProfileShape::Smooth).unwrap())
     }
 
     /// The fold stays in [0, 1], its gradient is the derivative of its value,

@@ -360,3 +360,57 @@ mod tests {
         assert_eq!(s.as_stepped().map(|x| x.step_count()), Some(s.steps().len()));
     }
 }
+
+/// The kind as recipes write it: fields, files and their errors.
+#[cfg(test)]
+mod recipe_tests {
+    use crate::recipe::Recipe;
+    use crate::Deformation;
+    use glam::DVec3;
+
+    #[test]
+    fn mesh_tools_load_through_the_callback() {
+        let text = "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"mesh\", file = \"cube.obj\" }\nlambda = 0.3\nmotion = { translate = [0.0, 0.0, 0.5] }";
+        let mut r = Recipe::from_toml(text).unwrap();
+        assert!(r.build().unwrap_err().to_string().contains("cube.obj"));
+        r.load_mesh_tools(|name| {
+            assert_eq!(name, "cube.obj");
+            let v: Vec<[f64; 3]> =
+                (0..8).map(|i| [f64::from(i & 1), f64::from((i >> 1) & 1), f64::from((i >> 2) & 1)]).collect();
+            let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+            Ok((v, quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect()))
+        })
+        .unwrap();
+        let f = r.build().unwrap();
+        // The inside of the cube moves rigidly.
+        assert!((f.apply(DVec3::new(0.5, 0.5, 0.5)) - DVec3::new(0.5, 0.5, 1.0)).length() < 1e-12);
+        assert_eq!(f.apply(DVec3::new(5.0, 5.0, 5.0)), DVec3::new(5.0, 5.0, 5.0));
+        let mut bad = Recipe::from_toml(text).unwrap();
+        assert!(bad.load_mesh_tools(|_| Err("cube.obj: no such file".into())).is_err());
+    }
+
+    #[test]
+    fn sweeper_errors_name_the_field() {
+        let bad = |text: &str| Recipe::from_toml(text).unwrap().build().unwrap_err().field().to_string();
+        let sweep =
+            "[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 0.0], radius = 0.2 }\n";
+        assert_eq!(bad(&format!("{sweep}motion = {{ translate = [0.0, 0.0, 5.0] }}\nsteps = 2")), "deform[0].steps");
+        assert_eq!(
+            bad(&format!("{sweep}lambda = -1.0\nmotion = {{ translate = [0.0, 0.0, 1.0] }}")),
+            "deform[0].lambda"
+        );
+        assert_eq!(
+            bad(&format!("{sweep}motion = {{ scale = {{ center = [0.0, 0.0, 0.0], factor = 0.0 }} }}")),
+            "deform[0].motion.scale.factor[0]"
+        );
+        assert_eq!(
+            bad("[[deform]]\nkind = \"sweeper\"\ntool = { shape = \"ball\", center = [0.0, 0.0, 0.0], radius = 0.0 }\nmotion = { translate = [0.0, 0.0, 1.0] }"),
+            "deform[0].tool.radius"
+        );
+        assert_eq!(
+            bad("[[deform]]\nkind = \"swirling_sweeper\"\nfrom = [0.0, 0.0, 0.0]\ntranslate = [0.0, 0.0, 1.0]\nradius = 0.3\nswirls = 0"),
+            "deform[0].swirls"
+        );
+        assert_eq!(bad("[[deform]]\nkind = \"sweepers\"\ntools = []"), "deform[0].tools");
+    }
+}

@@ -872,3 +872,35 @@ mod tests {
         }
     }
 }
+
+/// The kind as recipes write it: fields, files and their errors.
+#[cfg(test)]
+mod recipe_tests {
+    use crate::recipe::Recipe;
+    use crate::Deformation;
+    use glam::DVec3;
+
+    #[test]
+    fn wire_recipes_take_holders_and_locators() {
+        let text = |extra: &str| {
+            format!(
+                "[[deform]]\nkind = \"wires\"\n[[deform.wires]]\nreference = [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n\
+                 wire = [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.3], [1.0, 0.0, 0.0]]\n{extra}"
+            )
+        };
+        let held = Recipe::from_toml(&text("holder = [[-1.0, 0.5, 0.0], [0.0, 0.5, 0.0], [1.0, 0.2, 0.0]]")).unwrap();
+        let f = held.build().unwrap();
+        // The holder is 0.5 from the middle of R: a point 0.4 below moves, one 0.55 below does not.
+        assert!(f.apply(DVec3::new(0.0, 0.0, -0.4)) != DVec3::new(0.0, 0.0, -0.4));
+        assert_eq!(f.apply(DVec3::new(0.0, 0.0, -0.55)), DVec3::new(0.0, 0.0, -0.55));
+        let located = Recipe::from_toml(&text(
+            "radius = 0.3\nlocators = [{ t = 0.0, radius = 0.1 }, { t = 1.0, radius = 0.5, scale = 1.5 }]",
+        ))
+        .unwrap();
+        assert!(located.build().is_ok());
+        let bad = |extra: &str| Recipe::from_toml(&text(extra)).unwrap().build().unwrap_err().field().to_string();
+        assert_eq!(bad(""), "deform[0].wires[0].radius");
+        assert_eq!(bad("radius = 0.3\nlocators = [{ t = 2.0 }]"), "deform[0].wires[0].locators[0].t");
+        assert_eq!(bad("holder = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]"), "deform[0].wires[0].holder");
+    }
+}

@@ -10,9 +10,15 @@ pub(crate) mod chang_rockwood;
 pub(crate) mod skeleton;
 
 pub use crate::math::curve::{Curve, CurveKind};
-pub use axial::{minimal_rotation, Axial, FrameMethod};
-pub use blendeform::{Amplitude, Blendeform, HeightPoint, Profile, Streamlines};
-pub use chang_rockwood::{ChangRockwood, KnotFrame, Recursion, MAX_KNOTS};
+pub use axial::{minimal_rotation, Axial, AxialSpec, FrameMethod, FrameMethodName};
+pub use blendeform::{
+    Amplitude, BlendCurveSpec, BlendProfileName, Blendeform, BlendeformSpec, HeightPoint, Profile, Streamlines,
+    StreamlinesName,
+};
+pub use chang_rockwood::{
+    ChangRockwood, ChangRockwoodSpec, KnotFrame, KnotFrameSpec, Recursion, RecursionName, MAX_KNOTS,
+};
 pub use skeleton::{
-    Animation, Bone, Material, SkeletonFrames, SkeletonLattice, MAX_KEPT_POSITIONS, MAX_NODES, MAX_NODE_SUBSTEPS,
+    Animation, Bone, BoneSpec, KeyPoseSpec, Material, SkeletonDrivenSpec, SkeletonFrames, SkeletonLattice,
+    MAX_KEPT_POSITIONS, MAX_NODES, MAX_NODE_SUBSTEPS,
 };

@@ -260,7 +260,7 @@ impl Effd {
     /// The cells whose bounds hold p are tried first by Newton's iteration
     /// from their centres (the common case: p well inside a cell). Where that
     /// does not place p, each such cell is searched by subdividing its control
-    /// net ([`Effd::search`]), which either finds s or proves that p lies
+    /// net (`Effd::search`), which either finds s or proves that p lies
     /// outside the cell: a point outside every cell is `None`, never an error.
     #[must_use]
     pub fn locate(&self, p: DVec3) -> Option<(usize, DVec3)> {

@@ -1037,3 +1037,81 @@ mod tests {
         }
     }
 }
+
+/// The kind as recipes write it: fields, files and their errors.
+#[cfg(test)]
+mod recipe_tests {
+    use crate::lattice::Prm;
+    use crate::recipe::{Recipe, Spec};
+    use crate::Deformation;
+    use glam::DVec3;
+
+    #[test]
+    fn ffd_recipes_build_and_name_bad_fields() {
+        let r = Recipe::from_toml(
+            "[[deform]]\nkind = \"ffd\"\norigin = [-1.0, -1.0, -1.0]\nlengths = [2.0, 2.0, 2.0]\n\
+             control_points = [3, 3, 3]\ndisplacements = [[1, 1, 2, 0.0, 0.0, 0.25]]\n",
+        )
+        .unwrap();
+        let f = r.build().unwrap();
+        // The top centre control point moved up by a quarter of the box: the
+        // centre of the top face moves by 2 · 0.25 · B_1(0.5)² B_2(1) = 0.125.
+        let top = f.apply(DVec3::new(0.0, 0.0, 1.0));
+        assert!((top - DVec3::new(0.0, 0.0, 1.125)).length() < 1e-12, "{top:?}");
+        let bad = |text: &str| {
+            let r = Recipe::from_toml(&format!("[[deform]]\nkind = \"ffd\"\n{text}")).unwrap();
+            r.build().unwrap_err().field().to_string()
+        };
+        assert_eq!(bad("displacements = [[3, 0, 0, 0.1, 0.0, 0.0]]"), "deform[0].displacements[0][0]");
+        assert_eq!(bad("displacements = [[0, 0.5, 0, 0.1, 0.0, 0.0]]"), "deform[0].displacements[0][1]");
+        assert_eq!(bad("moved = [[0, 0, 0, 0.1, nan, 0.0]]"), "deform[0].moved[0][1]");
+        assert_eq!(bad("lengths = [1.0, 0.0, 1.0]"), "deform[0].lengths[1]");
+        assert_eq!(bad("basis = \"bspline\"\ndegree = 3\ncontrol_points = [4, 3, 4]"), "deform[0].control_points[1]");
+        assert_eq!(bad("prm = \"box.prm\""), "deform[0].prm");
+        assert_eq!(bad("basis = \"bspline\"\ncontrol_points = [1000, 1000, 1000]"), "deform[0].control_points");
+    }
+
+    #[test]
+    fn moved_points_and_displacements_agree() {
+        let text = |body: &str| {
+            format!("[[deform]]\nkind = \"ffd\"\norigin = [0.0, 0.0, 0.0]\nlengths = [2.0, 1.0, 1.0]\nrotation_deg = [0.0, 0.0, 90.0]\n{body}")
+        };
+        // Control point (2, 1, 1) of a 3×3×3 box rotated 90° about z rests at
+        // R·(2, 0.5, 0.5) = (−0.5, 2, 0.5); its box-x axis is world y.
+        let a = Recipe::from_toml(&text("displacements = [[2, 1, 1, 0.1, 0.0, 0.0]]")).unwrap().build().unwrap();
+        let b = Recipe::from_toml(&text("moved = [[2, 1, 1, -0.5, 2.2, 0.5]]")).unwrap().build().unwrap();
+        for p in crate::testing::cloud(200, DVec3::new(-0.5, 1.0, 0.5), 0.5) {
+            assert!((a.apply(p) - b.apply(p)).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_prm_file_fills_the_spec() {
+        let mut r = Recipe::from_toml("[[deform]]\nkind = \"ffd\"\nprm = \"box.prm\"\n").unwrap();
+        let prm = Prm {
+            control_points: [2, 3, 2],
+            lengths: [1.0, 2.0, 1.0],
+            origin: [0.5, 0.0, 0.0],
+            rotation_deg: [0.0, 10.0, 0.0],
+            mu: (0..12).map(|i| DVec3::new(0.0, 0.0, if i == 7 { 0.2 } else { 0.0 })).collect(),
+        };
+        let text = prm.to_text();
+        r.load_files(
+            |_| panic!("no mesh tools"),
+            |file| if file == "box.prm" { Ok(text.clone()) } else { Err("?".into()) },
+        )
+        .unwrap();
+        let Spec::Ffd(s) = &r.deform[0] else { panic!() };
+        assert_eq!(s.control_points, Some([2, 3, 2]));
+        assert_eq!(s.displacements, vec![[1.0, 0.0, 1.0, 0.0, 0.0, 0.2]]);
+        let (f, g) = (r.build().unwrap(), prm.to_ffd().unwrap());
+        for p in crate::testing::cloud(300, DVec3::new(1.0, 1.0, 0.5), 1.0) {
+            assert_eq!(f.apply(p), g.apply(p));
+        }
+        // Box fields beside the file are refused.
+        let mut both =
+            Recipe::from_toml("[[deform]]\nkind = \"ffd\"\nprm = \"box.prm\"\norigin = [0.0, 0.0, 0.0]\n").unwrap();
+        let e = both.load_files(|_| Err("?".into()), |_| Ok(text.clone())).unwrap_err();
+        assert!(e.to_string().contains("`origin` cannot be given with `prm`"), "{e}");
+    }
+}

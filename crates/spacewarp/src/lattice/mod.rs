@@ -18,10 +18,10 @@ pub(crate) mod prm;
 pub(crate) mod sfd;
 pub(crate) mod sffd;
 
-pub use basis::{AxisBasis, Basis, Values, MAX_CONTROL_POINTS, MAX_ORDER};
-pub use effd::Effd;
-pub use ffd::{Ffd, LatticeBox};
+pub use basis::{AxisBasis, Basis, BasisName, Values, MAX_CONTROL_POINTS, MAX_ORDER};
+pub use effd::{Effd, EffdSpec};
+pub use ffd::{Ffd, FfdSpec, LatticeBox};
 pub use foldover::{certify, gain_dodgson, Fold, Test};
 pub use prm::{Prm, PrmError};
-pub use sfd::{AnimatedField, Sfd, SfdReport};
-pub use sffd::{hexahedron_faces, Sffd, MAX_CELLS, MAX_LEVELS};
+pub use sfd::{AnimatedField, Sfd, SfdFieldSpec, SfdReport, SfdSpec};
+pub use sffd::{hexahedron_faces, Sffd, SffdSpec, MAX_CELLS, MAX_LEVELS};

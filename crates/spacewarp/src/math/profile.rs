@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 /// The shape of a profile's transition.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
-pub enum Shape {
+#[schemars(rename = "Shape")]
+pub enum ProfileShape {
     /// s(t) = t: continuous, with a kink at the interval's ends.
     #[default]
     Linear,
@@ -24,13 +25,13 @@ pub struct Profile {
     inv_len: f64,
     v0: f64,
     dv: f64,
-    shape: Shape,
+    shape: ProfileShape,
 }
 
 impl Profile {
     /// v0 below `z0`, v1 above `z1`, monotonic between. Requires finite values and z0 < z1.
     #[must_use]
-    pub fn new(z0: f64, z1: f64, v0: f64, v1: f64, shape: Shape) -> Self {
+    pub fn new(z0: f64, z1: f64, v0: f64, v1: f64, shape: ProfileShape) -> Self {
         Self { z0, inv_len: 1.0 / (z1 - z0), v0, dv: v1 - v0, shape }
     }
 
@@ -40,8 +41,8 @@ impl Profile {
     pub fn value(&self, z: f64) -> f64 {
         let t = ((z - self.z0) * self.inv_len).clamp(0.0, 1.0);
         let s = match self.shape {
-            Shape::Linear => t,
-            Shape::Smooth => t * t * (3.0 - 2.0 * t),
+            ProfileShape::Linear => t,
+            ProfileShape::Smooth => t * t * (3.0 - 2.0 * t),
         };
         self.v0 + self.dv * s
     }
@@ -55,8 +56,8 @@ impl Profile {
             return 0.0;
         }
         let ds = match self.shape {
-            Shape::Linear => 1.0,
-            Shape::Smooth => 6.0 * t * (1.0 - t),
+            ProfileShape::Linear => 1.0,
+            ProfileShape::Smooth => 6.0 * t * (1.0 - t),
         };
         self.dv * ds * self.inv_len
     }
@@ -82,7 +83,7 @@ impl Profile {
     /// Whether the transition is linear.
     #[must_use]
     pub fn is_linear(&self) -> bool {
-        self.shape == Shape::Linear
+        self.shape == ProfileShape::Linear
     }
 
     /// (z0, 1/(z1 − z0), v0, v1 − v0): the coefficients of a linear profile.
@@ -98,7 +99,7 @@ mod tests {
 
     #[test]
     fn constant_outside_and_monotonic_inside() {
-        for shape in [Shape::Linear, Shape::Smooth] {
+        for shape in [ProfileShape::Linear, ProfileShape::Smooth] {
             let p = Profile::new(-1.0, 2.0, 3.0, 5.0, shape);
             assert_eq!(p.value(-10.0), 3.0);
             assert_eq!(p.value(10.0), 5.0);

@@ -1,7 +1,7 @@
 //! Kernels compiled for the widest vectors of the CPU they run on, in one
 //! binary.
 //!
-//! [`dispatch`] runs a [`Kernel`] inside a function compiled with AVX-512
+//! The crate's `dispatch` runs a `Kernel` inside a function compiled with AVX-512
 //! enabled (the `pulp` crate's `x86::V4`) where the CPU has it, else with
 //! AVX2 and FMA (`x86::V3`), else as it is: chosen at run time by CPU
 //! detection. The kernel's code (and every `#[inline(always)]` function it
@@ -128,13 +128,13 @@ macro_rules! kernel {
 }
 pub(crate) use kernel;
 
-/// Whether [`dispatch`] runs vector code wider than the baseline's here.
+/// Whether the crate's `dispatch` runs vector code wider than the baseline's here.
 #[must_use]
 pub fn wide() -> bool {
     width() != "baseline"
 }
 
-/// The instruction set that [`dispatch`] compiles kernels for on this CPU:
+/// The instruction set that the crate's `dispatch` compiles kernels for on this CPU:
 /// `"avx512"`, `"avx2"` or `"baseline"`.
 #[must_use]
 pub fn width() -> &'static str {

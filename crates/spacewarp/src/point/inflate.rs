@@ -18,9 +18,9 @@
 //! discontinuous across the planes through c and the box's edges.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::{Inflate, Tool}};
+//! use spacewarp::{Deformation, point::{Inflate, InflateTool}};
 //! use glam::DVec3;
-//! let f = Inflate::new(DVec3::ZERO, Tool::Sphere { radius: 1.0 })?;
+//! let f = Inflate::new(DVec3::ZERO, InflateTool::Sphere { radius: 1.0 })?;
 //! // A point at distance 1 goes to distance ∛2.
 //! assert!((f.apply(DVec3::X).length() - 2f64.cbrt()).abs() < 1e-15);
 //! # Ok::<(), spacewarp::ParamError>(())
@@ -41,7 +41,8 @@ use serde::{Deserialize, Serialize};
 /// A star-convex tool centred at the inflation's centre, axis-aligned.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Tool {
+#[schemars(rename = "Tool")]
+pub enum InflateTool {
     /// A ball.
     Sphere {
         /// Radius (> 0).
@@ -66,7 +67,7 @@ pub enum Tool {
     },
 }
 
-impl Tool {
+impl InflateTool {
     /// Checks the dimensions.
     ///
     /// # Errors
@@ -164,7 +165,7 @@ fn sgn(x: f64) -> f64 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Inflate {
     center: DVec3,
-    tool: Tool,
+    tool: InflateTool,
     /// +1 for eq. 4, −1 for eq. 5.
     sigma: f64,
 }
@@ -174,7 +175,7 @@ impl Inflate {
     ///
     /// # Errors
     /// A centre that is not finite, or an invalid tool.
-    pub fn new(center: DVec3, tool: Tool) -> Result<Self, ParamError> {
+    pub fn new(center: DVec3, tool: InflateTool) -> Result<Self, ParamError> {
         if !center.is_finite() {
             return Err(ParamError::invalid("center", "must be finite"));
         }
@@ -229,7 +230,7 @@ pub struct InflateSpec {
     pub center: [f64; 3],
     /// The tool: `{ shape = "sphere", radius }`, `{ shape = "ellipsoid", radii }`,
     /// `{ shape = "box", half_extents }` or `{ shape = "superellipsoid", radii, exponents }`.
-    pub tool: Tool,
+    pub tool: InflateTool,
     /// Apply eq. 5 (the inverse, deflating) instead of eq. 4 (default false).
     #[serde(default)]
     pub inverse: bool,
@@ -272,13 +273,13 @@ mod tests {
     use crate::testing::*;
     use proptest::prelude::*;
 
-    fn tools() -> Vec<Tool> {
+    fn tools() -> Vec<InflateTool> {
         vec![
-            Tool::Sphere { radius: 0.7 },
-            Tool::Ellipsoid { radii: [0.5, 1.0, 0.3] },
-            Tool::Box { half_extents: [0.4, 0.6, 0.5] },
-            Tool::Superellipsoid { radii: [0.5, 0.6, 0.4], exponents: [0.4, 1.3] },
-            Tool::Superellipsoid { radii: [0.5, 0.6, 0.4], exponents: [2.0, 2.0] },
+            InflateTool::Sphere { radius: 0.7 },
+            InflateTool::Ellipsoid { radii: [0.5, 1.0, 0.3] },
+            InflateTool::Box { half_extents: [0.4, 0.6, 0.5] },
+            InflateTool::Superellipsoid { radii: [0.5, 0.6, 0.4], exponents: [0.4, 1.3] },
+            InflateTool::Superellipsoid { radii: [0.5, 0.6, 0.4], exponents: [2.0, 2.0] },
         ]
     }
 
@@ -300,8 +301,8 @@ mod tests {
                 // C¹ but not C² on the planes u_i = 0, where a central difference over
                 // h ≈ 1e-6 is not accurate to 1e-6. Those points are left to the others.
                 let on_plane = (p - c).abs().min_element() < 1e-3;
-                let rough = matches!(tool, Tool::Superellipsoid { .. }) && on_plane;
-                if !matches!(tool, Tool::Box { .. }) && !rough {
+                let rough = matches!(tool, InflateTool::Superellipsoid { .. }) && on_plane;
+                if !matches!(tool, InflateTool::Box { .. }) && !rough {
                     check_jacobian(&f, p, 1e-6).map_err(TestCaseError::fail)?;
                     check_normal(&f, p, DVec3::new(0.3, 0.2, 1.0), 1e-4).map_err(TestCaseError::fail)?;
                 }
@@ -311,7 +312,7 @@ mod tests {
 
     #[test]
     fn box_jacobian_away_from_kinks_and_inverse_inside_tool() {
-        let f = Inflate::new(DVec3::ZERO, Tool::Box { half_extents: [1.0, 1.0, 1.0] }).unwrap();
+        let f = Inflate::new(DVec3::ZERO, InflateTool::Box { half_extents: [1.0, 1.0, 1.0] }).unwrap();
         check_jacobian(&f, DVec3::new(1.5, 0.2, -0.4), 1e-6).unwrap();
         let inv = f.inverse().unwrap();
         assert_eq!(inv.apply(DVec3::new(0.5, 0.5, 0.5)), DVec3::ZERO);
@@ -321,7 +322,7 @@ mod tests {
     #[test]
     fn sphere_gauge_matches_the_formula_of_eq_4() {
         let r = 0.8;
-        let f = Inflate::new(DVec3::ZERO, Tool::Sphere { radius: r }).unwrap();
+        let f = Inflate::new(DVec3::ZERO, InflateTool::Sphere { radius: r }).unwrap();
         let p = DVec3::new(0.3, 0.4, 1.2);
         let rho = p.length();
         let expect = (rho.powi(3) + r * r * r).cbrt() * p / rho;
@@ -331,10 +332,10 @@ mod tests {
     #[test]
     fn invalid_tools_are_errors() {
         let c = DVec3::ZERO;
-        assert!(matches!(Inflate::new(c, Tool::Sphere { radius: -1.0 }), Err(ParamError::OutOfRange { .. })));
-        let e = Inflate::new(c, Tool::Superellipsoid { radii: [1.0; 3], exponents: [3.0, 1.0] }).unwrap_err();
+        assert!(matches!(Inflate::new(c, InflateTool::Sphere { radius: -1.0 }), Err(ParamError::OutOfRange { .. })));
+        let e = Inflate::new(c, InflateTool::Superellipsoid { radii: [1.0; 3], exponents: [3.0, 1.0] }).unwrap_err();
         assert_eq!(e.field(), "tool.exponents[0]");
-        assert!(Inflate::new(DVec3::NAN, Tool::Sphere { radius: 1.0 }).is_err());
-        assert!(Inflate::new(c, Tool::Box { half_extents: [1.0, 0.0, 1.0] }).is_err());
+        assert!(Inflate::new(DVec3::NAN, InflateTool::Sphere { radius: 1.0 }).is_err());
+        assert!(Inflate::new(c, InflateTool::Box { half_extents: [1.0, 0.0, 1.0] }).is_err());
     }
 }

@@ -11,14 +11,15 @@ pub(crate) mod taper;
 pub(crate) mod twist;
 pub(crate) mod twister;
 
-pub use bend::Bend;
+pub use bend::{Bend, BendSpec};
 pub use deflector::{
-    max_translation, Ball, DiscontinuousDeflector, RotateDeflector, ScaleDeflector, TranslateDeflector, MIN_SCALE,
+    max_translation, Ball, DeflectorMap, DiscontinuousDeflector, DiscontinuousDeflectorSpec, RotateDeflector,
+    RotateDeflectorSpec, ScaleDeflector, ScaleDeflectorSpec, TranslateDeflector, TranslateDeflectorSpec, MIN_SCALE,
 };
-pub use inflate::{Inflate, Tool};
-pub use mold::Mold;
-pub use pinch::Pinch;
-pub use shear::Shear;
-pub use taper::Taper;
-pub use twist::Twist;
-pub use twister::{Twister, WeightedTwist, MAX_TWISTS};
+pub use inflate::{Inflate, InflateSpec, InflateTool};
+pub use mold::{Mold, MoldSpec};
+pub use pinch::{Pinch, PinchSpec};
+pub use shear::{Shear, ShearSpec};
+pub use taper::{Taper, TaperSpec};
+pub use twist::{Twist, TwistSpec};
+pub use twister::{TwistSpecOfTwister, Twister, TwisterSpec, WeightedTwist, MAX_TWISTS};

@@ -6,9 +6,9 @@
 //! so a superellipsoid is squeezed flat towards one end. det J = r(z).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::Pinch, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Pinch, math::profile::ProfileShape};
 //! use glam::DVec3;
-//! let p = Pinch::new(0.0, 1.0, 1.0, 0.0, Shape::Linear)?;
+//! let p = Pinch::new(0.0, 1.0, 1.0, 0.0, ProfileShape::Linear)?;
 //! assert_eq!(p.apply(DVec3::new(2.0, 2.0, 1.0)), DVec3::new(0.0, 2.0, 1.0));
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
@@ -16,7 +16,7 @@
 use crate::error::interval;
 use crate::handle::Handle;
 use crate::kind::KindSpec;
-use crate::math::profile::Shape;
+use crate::math::profile::ProfileShape;
 use crate::placement::placed;
 use crate::point::taper::Taper;
 use crate::point::taper::TaperSpec;
@@ -34,7 +34,7 @@ impl Pinch {
     ///
     /// # Errors
     /// A value that is not finite, a negative scale, or z0 ≥ z1.
-    pub fn new(z0: f64, z1: f64, r0: f64, r1: f64, shape: Shape) -> Result<Self, ParamError> {
+    pub fn new(z0: f64, z1: f64, r0: f64, r1: f64, shape: ProfileShape) -> Result<Self, ParamError> {
         Taper::with_axes(z0, z1, r0, r1, shape, false).map(Self)
     }
 }
@@ -78,7 +78,7 @@ mod tests {
 
     #[test]
     fn pinches_x_only() {
-        let p = Pinch::new(-1.0, 1.0, 1.0, 0.25, Shape::Smooth).unwrap();
+        let p = Pinch::new(-1.0, 1.0, 1.0, 0.25, ProfileShape::Smooth).unwrap();
         let q = DVec3::new(0.7, -0.4, 0.3);
         assert_eq!(p.apply(q).y, q.y);
         assert_eq!(p.apply(q).z, q.z);

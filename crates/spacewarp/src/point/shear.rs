@@ -5,9 +5,9 @@
 //! det J = 1 (volume is preserved) and the inverse is the shear by −δ.
 //!
 //! ```
-//! use spacewarp::{Deformation, point::Shear, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Shear, math::profile::ProfileShape};
 //! use glam::DVec3;
-//! let s = Shear::new(0.0, 1.0, 0.5, Shape::Linear)?;
+//! let s = Shear::new(0.0, 1.0, 0.5, ProfileShape::Linear)?;
 //! assert_eq!(s.apply(DVec3::new(0.0, 0.0, 2.0)), DVec3::new(0.5, 0.0, 2.0));
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
@@ -15,7 +15,7 @@
 use crate::error::interval;
 use crate::handle::Handle;
 use crate::kind::KindSpec;
-use crate::math::profile::{Profile, Shape};
+use crate::math::profile::{Profile, ProfileShape};
 use crate::placement::{placed, Axis, PlacementParams};
 use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
@@ -34,7 +34,7 @@ impl Shear {
     ///
     /// # Errors
     /// A value that is not finite, or z0 ≥ z1.
-    pub fn new(z0: f64, z1: f64, offset: f64, shape: Shape) -> Result<Self, ParamError> {
+    pub fn new(z0: f64, z1: f64, offset: f64, shape: ProfileShape) -> Result<Self, ParamError> {
         crate::error::interval("range", [z0, z1])?;
         crate::error::finite("offset", offset)?;
         Ok(Self { s: Profile::new(z0, z1, 0.0, offset, shape) })
@@ -68,7 +68,7 @@ pub struct ShearSpec {
     pub offset: f64,
     /// "linear" (default) or "smooth".
     #[serde(default)]
-    pub profile: Shape,
+    pub profile: ProfileShape,
     /// Where the canonical frame goes (default: the world frame).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<PlacementParams>,
@@ -94,7 +94,7 @@ mod tests {
         #[test]
         fn properties(x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0, d in -3.0f64..3.0, smooth: bool) {
             prop_assume!(z.abs() > 1e-4 && (z - 1.0).abs() > 1e-4);
-            let s = Shear::new(0.0, 1.0, d, if smooth { Shape::Smooth } else { Shape::Linear }).unwrap();
+            let s = Shear::new(0.0, 1.0, d, if smooth { ProfileShape::Smooth } else { ProfileShape::Linear }).unwrap();
             let p = DVec3::new(x, y, z);
             check_jacobian(&s, p, 1e-6).map_err(TestCaseError::fail)?;
             check_inverse(&s, p, 1e-12).map_err(TestCaseError::fail)?;

@@ -8,9 +8,9 @@
 //! without inverse).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::Taper, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Taper, math::profile::ProfileShape};
 //! use glam::DVec3;
-//! let t = Taper::new(0.0, 1.0, 1.0, 0.5, Shape::Linear)?;
+//! let t = Taper::new(0.0, 1.0, 1.0, 0.5, ProfileShape::Linear)?;
 //! assert_eq!(t.apply(DVec3::new(2.0, 2.0, 1.0)), DVec3::new(1.0, 1.0, 1.0));
 //! # Ok::<(), spacewarp::ParamError>(())
 //! ```
@@ -18,7 +18,7 @@
 use crate::error::interval;
 use crate::handle::Handle;
 use crate::kind::KindSpec;
-use crate::math::profile::{Profile, Shape};
+use crate::math::profile::{Profile, ProfileShape};
 use crate::placement::{placed, Axis, PlacementParams};
 use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
@@ -41,11 +41,18 @@ impl Taper {
     ///
     /// # Errors
     /// A value that is not finite, a negative scale, or z0 ≥ z1.
-    pub fn new(z0: f64, z1: f64, r0: f64, r1: f64, shape: Shape) -> Result<Self, ParamError> {
+    pub fn new(z0: f64, z1: f64, r0: f64, r1: f64, shape: ProfileShape) -> Result<Self, ParamError> {
         Self::with_axes(z0, z1, r0, r1, shape, true)
     }
 
-    pub(crate) fn with_axes(z0: f64, z1: f64, r0: f64, r1: f64, shape: Shape, both: bool) -> Result<Self, ParamError> {
+    pub(crate) fn with_axes(
+        z0: f64,
+        z1: f64,
+        r0: f64,
+        r1: f64,
+        shape: ProfileShape,
+        both: bool,
+    ) -> Result<Self, ParamError> {
         crate::error::interval("range", [z0, z1])?;
         for (i, r) in [r0, r1].into_iter().enumerate() {
             let field = format!("scale[{i}]");
@@ -131,7 +138,7 @@ pub struct TaperSpec {
     pub scale: [f64; 2],
     /// "linear" (default) or "smooth".
     #[serde(default)]
-    pub profile: Shape,
+    pub profile: ProfileShape,
     /// Where the canonical frame goes (default: the world frame).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<PlacementParams>,
@@ -156,7 +163,7 @@ mod tests {
 
     #[test]
     fn the_wide_kernel_gives_the_baselines_bits() {
-        let t = Taper::new(-0.7, 0.9, 0.4, 1.7, Shape::Linear).unwrap();
+        let t = Taper::new(-0.7, 0.9, 0.4, 1.7, ProfileShape::Linear).unwrap();
         crate::math::simd::check_same_bits(&t, &cloud(4099, DVec3::ZERO, 1.5));
     }
 
@@ -165,7 +172,7 @@ mod tests {
         fn properties(x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0,
                       r0 in 0.1f64..3.0, r1 in 0.1f64..3.0, smooth: bool, both: bool) {
             prop_assume!((z + 1.0).abs() > 1e-4 && (z - 1.0).abs() > 1e-4);
-            let shape = if smooth { Shape::Smooth } else { Shape::Linear };
+            let shape = if smooth { ProfileShape::Smooth } else { ProfileShape::Linear };
             let t = Taper::with_axes(-1.0, 1.0, r0, r1, shape, both).unwrap();
             let p = DVec3::new(x, y, z);
             check_jacobian(&t, p, 1e-6).map_err(TestCaseError::fail)?;
@@ -187,10 +194,11 @@ mod tests {
             })
             .collect();
         for both in [true, false] {
-            check_batch(&Taper::with_axes(-0.5, 1.0, 1.0, 0.2, Shape::Linear, both).unwrap(), &pts, 1e-15).unwrap();
+            check_batch(&Taper::with_axes(-0.5, 1.0, 1.0, 0.2, ProfileShape::Linear, both).unwrap(), &pts, 1e-15)
+                .unwrap();
         }
-        assert!(matches!(Taper::new(0.0, 1.0, -1.0, 1.0, Shape::Linear), Err(ParamError::OutOfRange { .. })));
-        assert!(Taper::new(0.0, 1.0, 0.0, 1.0, Shape::Linear).unwrap().inverse().is_none());
-        assert!(Taper::new(0.0, 1.0, 1.0, f64::NAN, Shape::Linear).is_err());
+        assert!(matches!(Taper::new(0.0, 1.0, -1.0, 1.0, ProfileShape::Linear), Err(ParamError::OutOfRange { .. })));
+        assert!(Taper::new(0.0, 1.0, 0.0, 1.0, ProfileShape::Linear).unwrap().inverse().is_none());
+        assert!(Taper::new(0.0, 1.0, 1.0, f64::NAN, ProfileShape::Linear).is_err());
     }
 }

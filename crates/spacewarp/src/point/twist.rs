@@ -10,9 +10,9 @@
 //! preserves volume) and the inverse is the twist by −θ(z).
 //!
 //! ```
-//! use spacewarp::{Deformation, point::Twist, math::profile::Shape};
+//! use spacewarp::{Deformation, point::Twist, math::profile::ProfileShape};
 //! use glam::DVec3;
-//! let t = Twist::new(0.0, 1.0, std::f64::consts::FRAC_PI_2, Shape::Linear)?;
+//! let t = Twist::new(0.0, 1.0, std::f64::consts::FRAC_PI_2, ProfileShape::Linear)?;
 //! let p = t.apply(DVec3::new(1.0, 0.0, 1.0));
 //! assert!((p - DVec3::new(0.0, 1.0, 1.0)).length() < 1e-15);
 //! # Ok::<(), spacewarp::ParamError>(())
@@ -21,7 +21,7 @@
 use crate::error::{finite, interval};
 use crate::handle::Handle;
 use crate::kind::KindSpec;
-use crate::math::profile::{Profile, Shape};
+use crate::math::profile::{Profile, ProfileShape};
 use crate::placement::{placed, Axis, PlacementParams};
 use crate::spec::{axis_handles, default_range};
 use crate::{Deformation, ParamError};
@@ -40,7 +40,7 @@ impl Twist {
     ///
     /// # Errors
     /// A value that is not finite, or z0 ≥ z1.
-    pub fn new(z0: f64, z1: f64, angle: f64, shape: Shape) -> Result<Self, ParamError> {
+    pub fn new(z0: f64, z1: f64, angle: f64, shape: ProfileShape) -> Result<Self, ParamError> {
         crate::error::interval("range", [z0, z1])?;
         crate::error::finite("angle", angle)?;
         Ok(Self { theta: Profile::new(z0, z1, 0.0, angle, shape) })
@@ -116,7 +116,7 @@ pub struct TwistSpec {
     pub angle_deg: f64,
     /// "linear" (default) or "smooth" (C¹ smoothstep) growth of θ.
     #[serde(default)]
-    pub profile: Shape,
+    pub profile: ProfileShape,
     /// Where the canonical frame goes (default: the world frame).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<PlacementParams>,
@@ -140,7 +140,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn twist(angle: f64, shape: bool) -> Twist {
-        Twist::new(-0.5, 1.0, angle, if shape { Shape::Smooth } else { Shape::Linear }).unwrap()
+        Twist::new(-0.5, 1.0, angle, if shape { ProfileShape::Smooth } else { ProfileShape::Linear }).unwrap()
     }
 
     #[test]
@@ -192,8 +192,8 @@ mod tests {
 
     #[test]
     fn invalid_parameters_are_errors() {
-        assert!(matches!(Twist::new(1.0, 1.0, 1.0, Shape::Linear), Err(ParamError::Invalid { .. })));
-        assert!(matches!(Twist::new(0.0, 1.0, f64::NAN, Shape::Linear), Err(ParamError::NotFinite { .. })));
-        assert!(Twist::new(f64::INFINITY, 1.0, 1.0, Shape::Linear).is_err());
+        assert!(matches!(Twist::new(1.0, 1.0, 1.0, ProfileShape::Linear), Err(ParamError::Invalid { .. })));
+        assert!(matches!(Twist::new(0.0, 1.0, f64::NAN, ProfileShape::Linear), Err(ParamError::NotFinite { .. })));
+        assert!(Twist::new(f64::INFINITY, 1.0, 1.0, ProfileShape::Linear).is_err());
     }
 }

@@ -5,6 +5,6 @@ pub(crate) mod axial_surface;
 pub(crate) mod smooth;
 pub(crate) mod soffd;
 
-pub use axial_surface::SurfaceAxial;
-pub use smooth::{Smooth, TAUBIN_LAMBDA, TAUBIN_MU};
-pub use soffd::{ControlSurface, Registered, Soffd, MAX_PATCHES};
+pub use axial_surface::{SurfaceAxial, SurfaceAxialSpec};
+pub use smooth::{Smooth, SmoothSpec, TAUBIN_LAMBDA, TAUBIN_MU};
+pub use soffd::{ControlSurface, Registered, Soffd, SoffdSpec, MAX_PATCHES};

@@ -24,13 +24,13 @@
 //! singular point of the ray map, and the shape map has an infinite derivative there).
 
 pub(crate) mod discontinuous;
-pub use discontinuous::DiscontinuousDeflector;
+pub use discontinuous::{DiscontinuousDeflector, DiscontinuousDeflectorSpec};
 pub(crate) mod rotate;
-pub use rotate::RotateDeflector;
+pub use rotate::{RotateDeflector, RotateDeflectorSpec};
 pub(crate) mod scale;
-pub use scale::{ScaleDeflector, MIN_SCALE};
+pub use scale::{ScaleDeflector, ScaleDeflectorSpec, MIN_SCALE};
 pub(crate) mod translate;
-pub use translate::TranslateDeflector;
+pub use translate::{TranslateDeflector, TranslateDeflectorSpec};
 
 use crate::error::{finite3, positive};
 use crate::{Aabb, ParamError};
@@ -38,13 +38,14 @@ use glam::DVec3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-/// The ball of a deflector.
+/// The ball of a deflector: a finite centre and a positive radius (its
+/// fields are private, so a ball is always one [`Ball::new`] accepted).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ball {
     /// Centre c.
-    pub center: DVec3,
-    /// Radius r.
-    pub radius: f64,
+    pub(crate) center: DVec3,
+    /// Radius r > 0.
+    pub(crate) radius: f64,
 }
 
 impl Ball {
@@ -54,6 +55,18 @@ impl Ball {
     /// A centre that is not finite or a radius that is not positive.
     pub fn new(center: [f64; 3], radius: f64) -> Result<Self, ParamError> {
         Ok(Self { center: finite3("center", center)?, radius: positive("radius", radius)? })
+    }
+
+    /// The centre c.
+    #[must_use]
+    pub fn center(&self) -> DVec3 {
+        self.center
+    }
+
+    /// The radius r > 0.
+    #[must_use]
+    pub fn radius(&self) -> f64 {
+        self.radius
     }
 
     /// The box around the ball: outside it every deflector is the identity.
