@@ -1,10 +1,10 @@
 //! What every recipe kind provides: its conversion into a deformation, its
 //! handles, and the files it names.
 //!
-//! Each kind's spec implements [`KindSpec`] beside the technique, in its
-//! family's folder (`point/spec.rs`, `lattice/spec.rs`, …); one line of the
-//! registry in [`crate::recipe`] then makes the kind known to recipes, the
-//! catalogue and every front end.
+//! Each kind's spec implements [`KindSpec`] beside the technique, in the
+//! technique's own file (`point/twist.rs` holds `Twist` and `TwistSpec`); one
+//! line of the registry in [`crate::recipe`] then makes the kind known to
+//! recipes, the catalogue and every front end.
 
 use crate::handle::Handle;
 use crate::{Deformation, ParamError, SurfaceDeformation};

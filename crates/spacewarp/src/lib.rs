@@ -27,15 +27,17 @@
 //!   wires, sweepers with ball, ellipsoid and mesh tools, simultaneous
 //!   sweepers, swirls and the volume-preserving swirling-sweeper, on the
 //!   closed-form screw logs of [`math::screw`].
-//! * [`recipe`] — the registry: the serde description of every kind, as read
-//!   from TOML, one line per kind ([`recipe::CATALOGUE`] lists them with their
-//!   parameters); each family's `spec` module holds its kinds' parameters, their
-//!   conversion into the technique and their [`handle`]s, the control
-//!   structures every front end draws and drags.
+//! * [`recipe`] — the recipe document and the registry: the serde
+//!   description of every kind, as read from TOML, one line per kind
+//!   ([`recipe::CATALOGUE`] lists them with their parameters). Each kind's
+//!   parameters (`point::TwistSpec`, …), their conversion into the technique
+//!   and their [`handle`]s, the control structures every front end draws and
+//!   drags, live in the technique's own file.
 //!
-//! Dependencies run one way (a test checks every `crate::` path): the shared
-//! core ([`Deformation`], [`combine`], [`placement`], [`handle`], [`motion`],
-//! [`tool`], [`math`]) uses no family; a family uses the core and the families
+//! Dependencies run one way (a test parses every file and resolves every path
+//! it names): the shared core ([`Deformation`], [`combine`], [`placement`],
+//! [`handle`], [`motion`], [`tool`], [`math`], and what several kinds'
+//! parameters share) uses no family; a family uses the core and the families
 //! before it in the survey's order (point, curve, surface, lattice, blend);
 //! only [`recipe`] sees them all.
 //!

@@ -84,10 +84,10 @@ pub fn kind_info(name: &str) -> Option<&'static KindInfo> {
 
 /// The registry: one line per kind makes its [`Spec`] variant, its name in
 /// [`KINDS`], its [`CATALOGUE`] entry and every dispatch on it, exhaustively.
-/// A line reads `Variant(ItsSpec => family::Technique) = "name", "§section",
-/// "summary";`; the command line's `registry` test then names every file a new
-/// kind still lacks (example recipe, gallery table, README row, re-export,
-/// benchmark, fuzz seed).
+/// A line reads `Variant(family::ItsSpec => family::Technique) = "name",
+/// "§section", "summary";`; the command line's `registry` test then names every
+/// file a new kind still lacks (example recipe, its gallery table, README row,
+/// re-exports).
 macro_rules! registry {
     ($($variant:ident($spec:ty => $technique:path) = $name:literal, $section:literal, $summary:literal;)*) => {
         /// One deformation of a recipe, named by `kind`.
