@@ -51,7 +51,14 @@ fn examples() -> Vec<(String, Recipe)> {
     tomls("examples/recipes")
         .into_iter()
         .map(|(stem, path)| {
-            let recipe = spacewarp_mesh::run::read_recipe(&path).unwrap_or_else(|e| panic!("{e}"));
+            let recipe = spacewarp_mesh::run::read_recipe(&path).unwrap_or_else(|e| {
+                let hint = if e.contains("unknown variant") {
+                    "\nA new kind needs its line in crates/spacewarp/src/recipe/registry.rs (`registry! { … }`)."
+                } else {
+                    ""
+                };
+                panic!("{e}{hint}")
+            });
             (stem, recipe)
         })
         .collect()

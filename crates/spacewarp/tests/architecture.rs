@@ -77,6 +77,12 @@ fn is_test(attrs: &[syn::Attribute]) -> bool {
 struct Paths<'a> {
     module: &'a [String],
     out: Vec<(Vec<String>, usize)>,
+    /// Whether the path being read is a re-export (`pub use`): a name, not a dependency of code.
+    naming: bool,
+    /// The paths of code and private `use`s, for the cycle check.
+    code: Vec<Vec<String>>,
+    /// Whether the path being read is in a `use` item.
+    in_use: bool,
 }
 
 impl Paths<'_> {
@@ -95,8 +101,13 @@ impl Paths<'_> {
                 }
                 base.into_iter().chain(rest.iter().cloned()).collect()
             }
+            // A `use` path may start at a child module (`pub use twist::Twist;` in `point/mod.rs`).
+            _ if self.in_use => self.module.iter().cloned().chain(segments.iter().cloned()).collect(),
             _ => return,
         };
+        if !self.naming {
+            self.code.push(absolute.clone());
+        }
         self.out.push((absolute, line));
     }
 
@@ -128,7 +139,10 @@ impl<'ast> Visit<'ast> for Paths<'_> {
     }
     fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
         if !is_test(&u.attrs) {
+            self.naming = matches!(u.vis, syn::Visibility::Public(_));
+            self.in_use = true;
             self.tree(Vec::new(), &u.tree, u.use_token.span.start().line);
+            (self.naming, self.in_use) = (false, false);
         }
     }
     fn visit_path(&mut self, p: &'ast syn::Path) {
@@ -192,7 +206,7 @@ fn broken_paths(src: &Path) -> (usize, Vec<String>) {
         let from = module.first().cloned().unwrap_or_else(|| "lib".to_string());
         let parsed = syn::parse_file(&std::fs::read_to_string(file).unwrap())
             .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-        let mut paths = Paths { module: &module, out: Vec::new() };
+        let mut paths = Paths { module: &module, out: Vec::new(), naming: false, code: Vec::new(), in_use: false };
         paths.visit_file(&parsed);
         for (path, line) in paths.out {
             seen += 1;
@@ -249,8 +263,133 @@ fn hidden_paths_are_resolved() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A cycle through a re-export is found; a `pub use` alone makes none.
+#[test]
+fn cycles_are_found_through_re_exports() {
+    let dir = tempfile_dir().join("cycle");
+    let src = dir.join("src");
+    std::fs::create_dir_all(src.join("point")).unwrap();
+    std::fs::write(src.join("lib.rs"), "pub mod point;\n").unwrap();
+    std::fs::write(src.join("point/mod.rs"), "mod a;\nmod b;\npub use a::A;\npub use b::B;\n").unwrap();
+    std::fs::write(src.join("point/a.rs"), "pub struct A;\nfn f() -> crate::point::B { todo() }\n").unwrap();
+    std::fs::write(src.join("point/b.rs"), "use super::a::A;\npub struct B(A);\n").unwrap();
+    let graph = module_graph(&src);
+    let (a, b) = (vec!["point".to_string(), "a".to_string()], vec!["point".to_string(), "b".to_string()]);
+    assert!(graph[&a].contains(&b) && graph[&b].contains(&a), "{graph:?}");
+    assert!(graph[&vec!["point".to_string()]].is_empty(), "{graph:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 fn tempfile_dir() -> PathBuf {
     let dir = std::env::temp_dir().join(format!("spacewarp-architecture-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
+}
+
+/// Per module file: the modules its code depends on, re-exports followed to
+/// where an item is defined (a `pub use` only names, so it makes no edge).
+fn module_graph(src: &Path) -> HashMap<Vec<String>, std::collections::BTreeSet<Vec<String>>> {
+    let mut all = Vec::new();
+    files(src, &mut all);
+    let mut parsed = HashMap::new();
+    for file in &all {
+        let module = module_path(src, file);
+        parsed.insert(module, syn::parse_file(&std::fs::read_to_string(file).unwrap()).unwrap());
+    }
+    // Per module: the names its `pub use`s bring in, as absolute paths.
+    let mut names: HashMap<Vec<String>, HashMap<String, Vec<String>>> = HashMap::new();
+    for (module, file) in &parsed {
+        let mut p = Paths { module, out: Vec::new(), naming: true, code: Vec::new(), in_use: true };
+        for item in &file.items {
+            if let syn::Item::Use(u) = item {
+                if matches!(u.vis, syn::Visibility::Public(_)) {
+                    p.tree(Vec::new(), &u.tree, 0);
+                }
+            }
+        }
+        let map = names.entry(module.clone()).or_default();
+        for (path, _) in p.out {
+            if let Some(last) = path.last() {
+                map.insert(last.clone(), path);
+            }
+        }
+    }
+    // The module defining what `path` names: descend into child modules, follow re-exports.
+    let resolve = |path: &[String]| -> Vec<String> {
+        let mut at: Vec<String> = Vec::new();
+        let mut rest: Vec<String> = path.to_vec();
+        for _ in 0..16 {
+            let Some(first) = rest.first().cloned() else { break };
+            let mut child = at.clone();
+            child.push(first.clone());
+            if parsed.contains_key(&child) {
+                at = child;
+                rest.remove(0);
+            } else if let Some(target) = names.get(&at).and_then(|m| m.get(&first)) {
+                let mut next = target.clone();
+                next.extend(rest.drain(1..));
+                at = Vec::new();
+                rest = next;
+            } else {
+                break;
+            }
+        }
+        at
+    };
+    let mut graph = HashMap::new();
+    for (module, file) in &parsed {
+        let mut p = Paths { module, out: Vec::new(), naming: false, code: Vec::new(), in_use: false };
+        p.visit_file(file);
+        let deps: std::collections::BTreeSet<Vec<String>> = p
+            .code
+            .iter()
+            .map(|path| resolve(path))
+            .filter(|m| m != module && !m.is_empty() && !module.starts_with(m))
+            .collect();
+        graph.insert(module.clone(), deps);
+    }
+    graph
+}
+
+/// No two files depend on each other, directly or through others; nor do two folders.
+#[test]
+fn no_cycle_between_files_or_folders() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let graph = module_graph(&src);
+    let cycles = |graph: &HashMap<Vec<String>, std::collections::BTreeSet<Vec<String>>>| {
+        // A module is on a cycle when it reaches itself.
+        let mut found = Vec::new();
+        for start in graph.keys() {
+            let mut stack: Vec<Vec<String>> = graph[start].iter().cloned().collect();
+            let mut seen = std::collections::HashSet::new();
+            while let Some(m) = stack.pop() {
+                if &m == start {
+                    found.push(start.join("::"));
+                    break;
+                }
+                if seen.insert(m.clone()) {
+                    stack.extend(graph.get(&m).into_iter().flatten().cloned());
+                }
+            }
+        }
+        found.sort();
+        found
+    };
+    // The one cycle by nature: a recipe entry (`Spec`, the registry's enum)
+    // may be a blend or a composition of entries (`recipe/combine.rs`), so the
+    // two types hold each other.
+    let by_nature = ["recipe::combine", "recipe::registry"];
+    let files: Vec<String> = cycles(&graph).into_iter().filter(|m| !by_nature.contains(&m.as_str())).collect();
+    assert!(files.is_empty(), "files on a cycle of dependencies: {files:?}");
+    // Folders: the first segment of each module.
+    let mut folders: HashMap<Vec<String>, std::collections::BTreeSet<Vec<String>>> = HashMap::new();
+    for (m, deps) in &graph {
+        let top = m.iter().take(1).cloned().collect::<Vec<_>>();
+        let entry = folders.entry(top.clone()).or_default();
+        entry.extend(
+            deps.iter().map(|d| d.iter().take(1).cloned().collect::<Vec<_>>()).filter(|d| *d != top && !d.is_empty()),
+        );
+    }
+    let tops = cycles(&folders);
+    assert!(tops.is_empty(), "folders on a cycle of dependencies: {tops:?}");
 }

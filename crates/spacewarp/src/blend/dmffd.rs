@@ -22,7 +22,6 @@ use crate::kind::KindSpec;
 use crate::lattice::basis::{default_degree, Basis};
 use crate::lattice::ffd::{in_unit_cube, Ffd};
 use crate::lattice::ffd::{lattice_box, LatticeBox};
-use crate::lattice::foldover;
 use crate::math::real::powi;
 use crate::Deformation;
 use crate::ParamError;
@@ -307,50 +306,6 @@ impl SpaceTime {
     }
 }
 
-/// Which foldover test guards a direct-manipulation FFD.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RepairName {
-    /// Split into foldover-free steps by the survey's Gain–Dodgson test (default).
-    #[default]
-    GainDodgson,
-    /// Split by the stricter test that is sufficient by construction (more steps).
-    Certified,
-    /// No repair: one FFD, which may fold.
-    None,
-}
-
-/// Parameters of `kind = "dmffd"` (survey §2.5.1, eq. 33–36; repair §2.4.3):
-/// an FFD whose control vectors come from point constraints, split into
-/// foldover-free steps.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct DmffdSpec {
-    /// The corner of control point (0, 0, 0) (default [0, 0, 0]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub origin: Option<[f64; 3]>,
-    /// Edge lengths, each > 0 (default [1, 1, 1]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lengths: Option<[f64; 3]>,
-    /// Rotation angles about x, y and z in degrees, R = Rx·Ry·Rz (default [0, 0, 0]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rotation_deg: Option<[f64; 3]>,
-    /// Control points along the box's x, y and z (default [6, 6, 6]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub control_points: Option<[usize; 3]>,
-    /// "bspline" (default), "bernstein" or "polynomial".
-    #[serde(default)]
-    pub basis: DmffdBasisName,
-    /// The B-spline degree (1–15, default 3).
-    #[serde(default = "default_degree")]
-    pub degree: usize,
-    /// `[x, y, z, dx, dy, dz]`: move the point (x, y, z), inside the box, by (dx, dy, dz).
-    pub constraints: Vec<[f64; 6]>,
-    /// "gain_dodgson" (default), "certified" or "none".
-    #[serde(default)]
-    pub repair: RepairName,
-}
-
 /// The basis whose coefficients a direct manipulation solves for (Hsu et al.'s three).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -366,7 +321,7 @@ pub enum DmffdBasisName {
 }
 
 /// The template lattice and the unknowns of a DMFFD recipe.
-fn dmffd_template(
+pub(crate) fn dmffd_template(
     lattice: LatticeBox,
     basis: DmffdBasisName,
     degree: usize,
@@ -451,39 +406,8 @@ impl DmffdSpaceTimeSpec {
     }
 }
 
-impl DmffdSpec {
-    /// The (possibly stepped) deformation.
-    ///
-    /// # Errors
-    /// The first invalid field, a constraint outside the box, or a repair that
-    /// did not converge (`repair`).
-    pub fn technique(&self) -> Result<Box<dyn crate::Deformation>, ParamError> {
-        let lattice = lattice_box(self.origin, self.lengths, self.rotation_deg)?;
-        let (template, unknowns) = dmffd_template(lattice, self.basis, self.degree, self.control_points)?;
-        let constraints: Vec<(DVec3, DVec3)> = self
-            .constraints
-            .iter()
-            .enumerate()
-            .map(|(i, c)| {
-                let field = format!("constraints[{i}]");
-                Ok((finite3(&field, [c[0], c[1], c[2]])?, finite3(&field, [c[3], c[4], c[5]])?))
-            })
-            .collect::<Result<_, ParamError>>()?;
-        let test = match self.repair {
-            RepairName::None => return Ok(Box::new(crate::blend::dmffd::fit_with(&template, &constraints, unknowns)?)),
-            RepairName::GainDodgson => foldover::Test::GainDodgson,
-            RepairName::Certified => foldover::Test::Certified,
-        };
-        match crate::blend::repair::repair_with(&template, &constraints, test, unknowns) {
-            Ok(r) => Ok(Box::new(r)),
-            Err(crate::blend::repair::RepairError::Param(e)) => Err(e),
-            Err(e) => Err(ParamError::invalid("repair", e.to_string())),
-        }
-    }
-}
-
 /// Direct-manipulation constraints as arrows, and the lattice's box.
-fn constraint_handles(
+pub(crate) fn constraint_handles(
     constraints: impl Iterator<Item = (DVec3, DVec3)>,
     origin: Option<[f64; 3]>,
     lengths: Option<[f64; 3]>,
@@ -499,16 +423,6 @@ fn constraint_handles(
         h.push(Handle::new(Role::Anchor, Shape::Box { origin: o, edges }, "lengths"));
     }
     h
-}
-
-impl KindSpec for DmffdSpec {
-    fn build(&self) -> Result<Box<dyn Deformation>, ParamError> {
-        self.technique()
-    }
-    fn handles(&self) -> Vec<Handle> {
-        let c = self.constraints.iter().map(|c| (DVec3::new(c[0], c[1], c[2]), DVec3::new(c[3], c[4], c[5])));
-        constraint_handles(c, self.origin, self.lengths, self.rotation_deg)
-    }
 }
 
 impl KindSpec for DmffdSpaceTimeSpec {

@@ -17,13 +17,11 @@ pub(crate) mod swirling_sweeper;
 pub(crate) mod wires;
 
 pub use dffd::{Continuity, ContinuityName, Dffd, DffdSpec, Gradients, GradientsName, MAX_CONTROL_POINTS};
-pub use dmffd::{
-    fit, fit_with, DmffdBasisName, DmffdSpaceTimeSpec, DmffdSpec, RepairName, SpaceTime, Unknowns, MAX_SYSTEM,
-};
+pub use dmffd::{fit, fit_with, DmffdBasisName, DmffdSpaceTimeSpec, SpaceTime, Unknowns, MAX_SYSTEM};
 pub use idw::{Idw, IdwSpec, IdwWeights, IdwWeightsName, MAX_IDW_POINTS};
 pub use iffd::{Iffd, IffdBlending, IffdBlendingName, IffdField, IffdFieldSpec, IffdSpec, Skeleton, SkeletonSpec};
 pub use rbf::{KernelName, Rbf, RbfKernel, RbfSpec, MAX_RBF_POINTS};
-pub use repair::{repair, repair_with, RepairError, Repaired, MAX_DEPTH};
+pub use repair::{repair, repair_with, DmffdSpec, RepairError, RepairName, Repaired, MAX_DEPTH};
 pub use scodef::{phi, Scodef, ScodefSpec, MAX_CONSTRAINTS};
 pub use sweeper::{choose_steps, step_bound, steps_for, Sweeper, SweeperSpec, SweeperStep, MAX_STEPS};
 pub use sweepers::{Blending, Mirror, MirrorSpec, Sweepers, SweepersSpec, SweepersStep, ToolMotionSpec};

@@ -842,6 +842,31 @@ impl KindSpec for FfdSpec {
     }
 }
 
+/// A PyGeM parameter file's lattice as an FFD (here, so that the reader of
+/// the format, `prm.rs`, needs no FFD and the FFD's spec can read files).
+impl Prm {
+    /// PyGeM's FFD: the Bernstein lattice these parameters describe.
+    ///
+    /// # Errors
+    /// A lattice the Bernstein basis cannot hold (more than 16 points along an axis).
+    pub fn to_ffd(&self) -> Result<Ffd, ParamError> {
+        self.to_ffd_with(Basis::Bernstein)
+    }
+
+    /// The same box and weights with another basis.
+    ///
+    /// # Errors
+    /// As [`Basis::axes`].
+    pub fn to_ffd_with(&self, basis: Basis) -> Result<Ffd, ParamError> {
+        let lattice = LatticeBox::from_degrees(
+            DVec3::from_array(self.origin),
+            DVec3::from_array(self.lengths),
+            self.rotation_deg,
+        )?;
+        Ffd::from_local(lattice, basis.axes(self.control_points)?, self.mu.clone())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,9 +27,6 @@
 //! The parser is written here: it is small, it must report line numbers, and no
 //! maintained crate reads this dialect's continuation lines.
 
-use super::basis::Basis;
-use super::ffd::{Ffd, LatticeBox};
-use crate::ParamError;
 use glam::DVec3;
 use std::fmt::Write as _;
 
@@ -244,27 +241,6 @@ impl Prm {
             }
         }
         s
-    }
-
-    /// PyGeM's FFD: the Bernstein lattice these parameters describe.
-    ///
-    /// # Errors
-    /// A lattice the Bernstein basis cannot hold (more than 16 points along an axis).
-    pub fn to_ffd(&self) -> Result<Ffd, ParamError> {
-        self.to_ffd_with(Basis::Bernstein)
-    }
-
-    /// The same box and weights with another basis.
-    ///
-    /// # Errors
-    /// As [`Basis::axes`].
-    pub fn to_ffd_with(&self, basis: Basis) -> Result<Ffd, ParamError> {
-        let lattice = LatticeBox::from_degrees(
-            DVec3::from_array(self.origin),
-            DVec3::from_array(self.lengths),
-            self.rotation_deg,
-        )?;
-        Ffd::from_local(lattice, basis.axes(self.control_points)?, self.mu.clone())
     }
 }
 
