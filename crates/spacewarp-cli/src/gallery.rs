@@ -302,7 +302,7 @@ fn html_escape(s: &str) -> String {
 
 /// The index page.
 #[must_use]
-pub fn index_html(entries: &[Entry]) -> String {
+pub fn index_html(entries: &[&Entry]) -> String {
     let mut s = String::from(
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>spacewarp gallery</title>\n<style>\nbody{font-family:system-ui,sans-serif;max-width:1700px;margin:2em auto;padding:0 1em;color:#222}\n.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(520px,1fr));gap:1.5em}\nfigure{margin:0}img{width:100%;border:1px solid #ccc}figcaption{font-size:.92em}\npre{background:#f4f4f4;padding:.5em;font-size:.8em;overflow:auto}\n</style></head><body>\n<h1>spacewarp gallery</h1>\n<p>Each technique of Angelidis &amp; Singh's survey <em>Space Deformations and their Application to Shape Modeling</em>, before (left) and after (right), with its control structure in orange. Regenerate with <code>spacewarp gallery DIR</code>.</p>\n<div class=\"grid\">\n",
     );
@@ -346,7 +346,7 @@ pub fn write(
             Ok(())
         })
         .collect::<Result<Vec<()>, String>>()?;
-    let html = index_html(&entries.iter().map(|e| (*e).clone()).collect::<Vec<_>>());
+    let html = index_html(&entries);
     spacewarp_mesh::io::write_atomic(&dir.join("index.html"), html.as_bytes()).map_err(|e| e.to_string())?;
     Ok(entries.iter().map(|e| e.id).collect())
 }

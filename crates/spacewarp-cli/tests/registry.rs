@@ -6,7 +6,7 @@
 //! every kind and the recipe fuzzer read the registry and the examples
 //! themselves, so a new kind needs no edit there; two tests hold them to it.
 
-use spacewarp::recipe::{Recipe, Spec, CATALOGUE};
+use spacewarp::recipe::{Recipe, CATALOGUE};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -30,22 +30,6 @@ fn tomls(rel: &str) -> Vec<(String, PathBuf)> {
     out
 }
 
-/// Every kind an entry uses, its children's included.
-fn kinds_of(spec: &Spec, out: &mut BTreeSet<&'static str>) {
-    out.insert(spec.kind());
-    match spec {
-        Spec::Blend(b) => b.children.iter().for_each(|c| kinds_of(c, out)),
-        Spec::Compose(c) => c.children.iter().for_each(|c| kinds_of(c, out)),
-        _ => {}
-    }
-}
-
-fn kinds_used(recipe: &Recipe) -> BTreeSet<&'static str> {
-    let mut out = BTreeSet::new();
-    recipe.deform.iter().for_each(|s| kinds_of(s, &mut out));
-    out
-}
-
 /// Every example recipe: its stem and the recipe, with the files it names read.
 fn examples() -> Vec<(String, Recipe)> {
     tomls("examples/recipes")
@@ -66,7 +50,7 @@ fn examples() -> Vec<(String, Recipe)> {
 
 /// The example recipes that use `kind`, by stem.
 fn using<'a>(examples: &'a [(String, Recipe)], kind: &str) -> Vec<&'a (String, Recipe)> {
-    examples.iter().filter(|(_, r)| kinds_used(r).contains(kind)).collect()
+    examples.iter().filter(|(_, r)| r.deform.iter().any(|s| s.uses(kind))).collect()
 }
 
 #[test]

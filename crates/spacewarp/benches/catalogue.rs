@@ -9,20 +9,11 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
-use spacewarp::recipe::{Recipe, Spec, CATALOGUE};
+use spacewarp::recipe::{Recipe, CATALOGUE};
 use spacewarp::Deformation;
 use std::path::Path;
 
 const N: usize = 100_000;
-
-fn uses(spec: &Spec, kind: &str) -> bool {
-    spec.kind() == kind
-        || match spec {
-            Spec::Blend(b) => b.children.iter().any(|c| uses(c, kind)),
-            Spec::Compose(c) => c.children.iter().any(|c| uses(c, kind)),
-            _ => false,
-        }
-}
 
 /// The example recipe that shows `kind`, with its `.prm` files read (mesh tools cannot be, here).
 fn example(kind: &str) -> Option<(String, Recipe)> {
@@ -31,7 +22,7 @@ fn example(kind: &str) -> Option<(String, Recipe)> {
     files.sort_by_key(|p| (p.file_stem().is_none_or(|s| s != kind), p.clone()));
     files.into_iter().filter(|p| p.extension().is_some_and(|e| e == "toml")).find_map(|p| {
         let mut recipe = Recipe::from_toml(&std::fs::read_to_string(&p).ok()?).ok()?;
-        if !recipe.deform.iter().any(|s| uses(s, kind)) {
+        if !recipe.deform.iter().any(|s| s.uses(kind)) {
             return None;
         }
         recipe

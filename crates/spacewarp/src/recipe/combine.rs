@@ -161,6 +161,19 @@ mod compose_tests {
     /// were entries of their own; and its steps are the children's, so the
     /// adaptive surface splits between them.
     #[test]
+    fn an_entry_uses_the_kinds_it_holds_at_any_depth() {
+        let r = Recipe::from_toml(
+            "[[deform]]\nkind = \"compose\"\n[[deform.children]]\nkind = \"blend\"\nweights = [1.0, 0.5]\n\
+             [[deform.children.children]]\nkind = \"twist\"\nangle_deg = 10.0\n\
+             [[deform.children.children]]\nkind = \"bend\"\nangle_deg = 10.0\n",
+        )
+        .unwrap();
+        let e = &r.deform[0];
+        assert!(e.uses("compose") && e.uses("blend") && e.uses("twist") && e.uses("bend"));
+        assert!(!e.uses("taper") && !e.uses(""));
+    }
+
+    #[test]
     fn compose_is_its_children_in_order() {
         let text = |wrap: bool| {
             let twist = r#"{ kind = "twist", range = [-1.0, 1.0], angle_deg = 40.0 }"#;

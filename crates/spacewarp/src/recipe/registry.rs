@@ -185,6 +185,18 @@ registry! {
 }
 
 impl Spec {
+    /// Whether this entry is of `kind`, or holds an entry of it (a blend's or a
+    /// composition's children, at any depth).
+    #[must_use]
+    pub fn uses(&self, kind: &str) -> bool {
+        self.kind() == kind
+            || match self {
+                Self::Blend(b) => b.children.iter().any(|c| c.uses(kind)),
+                Self::Compose(c) => c.children.iter().any(|c| c.uses(kind)),
+                _ => false,
+            }
+    }
+
     /// The validated deformation.
     ///
     /// # Errors
