@@ -114,6 +114,7 @@ pub mod point;
 pub mod recipe;
 mod spec;
 pub mod surface;
+#[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod tool;
 

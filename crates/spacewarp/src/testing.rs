@@ -1,6 +1,11 @@
 //! Checks that any [`Deformation`] should pass, for this crate's tests and for
 //! implementers of new techniques. Each returns `Err` with a description of
-//! the first failure instead of panicking.
+//! the first failure instead of panicking. Also the point clouds and the
+//! sphere the tests and benchmarks share.
+//!
+//! Behind the `testing` feature (`spacewarp = { …, features = ["testing"] }`
+//! in a crate's dev-dependencies), so that a library user's API holds the
+//! deformations alone; the crate's own tests have it always.
 
 use crate::{deform_normal, Deformation};
 use glam::DVec3;

@@ -49,7 +49,7 @@
 //!
 //! **Points are located through the Delaunay tetrahedra** of the control
 //! points and frame corners ([`crate::math::delaunay`]) by Watson's method
-//! (see `Watson`): a point's stolen volumes are sums of one small signed
+//! ([`crate::math::natural`]): a point's stolen volumes are sums of one small signed
 //! volume per tetrahedron whose sphere holds it, with no cell clipped
 //! (on 10⁵ points, 13× faster than the clipping for C0 and 8× for C1). The clipping above remains
 //! the reference, and the way for the rare points (about 0.2 %) that lie
@@ -66,7 +66,8 @@
 
 use crate::handle::{Handle, Role, Shape};
 use crate::kind::KindSpec;
-use crate::math::delaunay::{coord, Tetrahedra};
+use crate::math::delaunay::Tetrahedra;
+use crate::math::natural::{Marks, Search, Watson};
 use crate::math::polytope::{Cell, Polytope};
 use crate::math::real::powi;
 use crate::{Aabb, Deformation, ParamError};
@@ -109,17 +110,13 @@ pub enum Gradients {
 /// Per-query work space, reused across the points of a chunk.
 #[derive(Debug, Default)]
 struct Scratch {
-    /// The control points a search has seen.
+    /// The control points a search of the cells has seen.
     seen: Marks,
     stack: Vec<usize>,
     dist: Vec<f64>,
     found: Vec<(usize, f64)>,
-    /// Per control point, its place in `found` (valid where `seen` is current).
-    slot: Vec<u32>,
-    /// The tetrahedra whose sphere holds the point.
-    hits: Vec<u32>,
-    /// The tetrahedra a search has seen.
-    marks: Marks,
+    /// The search of the tetrahedra.
+    search: Search,
 }
 
 /// A validated DFFD.
@@ -137,7 +134,7 @@ pub struct Dffd {
     /// (A·o − A·r)/6 to the stolen volume without being clipped.
     areas: Vec<Vec<(DVec3, f64)>>,
     tree: RTree<GeomWithData<[f64; 3], usize>>,
-    /// The Delaunay tetrahedra, where they could be built (see [`Watson`]).
+    /// The Delaunay tetrahedra, where they could be built.
     watson: Option<Watson>,
     frame: Aabb,
     continuity: Continuity,
@@ -365,59 +362,11 @@ impl Dffd {
             return;
         }
         if let Some(w) = &self.watson {
-            if self.sibson_from_tetrahedra(w, x, s) {
+            if w.coordinates(x, &mut s.search, &mut s.found) {
                 return;
             }
         }
         self.sibson_from_cells(x, s);
-    }
-
-    /// A fresh stamp of the scratch's per-point marks.
-    #[inline(always)]
-    fn next_generation(&self, s: &mut Scratch) -> u32 {
-        s.slot.resize(self.points.len(), 0);
-        s.seen.next(self.points.len())
-    }
-
-    /// Sibson coordinates by [`Watson`]'s corners; `false` where x must fall
-    /// back to the cells. Stolen volumes below 10⁻¹³ of the cell's (their
-    /// rounding) are dropped.
-    #[inline(always)]
-    fn sibson_from_tetrahedra(&self, w: &Watson, x: DVec3, s: &mut Scratch) -> bool {
-        let generation = self.next_generation(s);
-        s.found.clear();
-        let (stamp, slot, found) = (&mut s.seen.stamp, &mut s.slot, &mut s.found);
-        let removed = w.removed(x, &mut s.hits, &mut s.marks);
-        let n = removed.unwrap_or(0);
-        let mut ok = removed.is_some();
-        for &t in &s.hits[..n] {
-            let Some(corner) = w.corners(t as usize, x) else {
-                ok = false;
-                break;
-            };
-            for (&i, v) in w.tets[t as usize].iter().zip(corner) {
-                let i = i as usize;
-                if stamp[i] == generation {
-                    found[slot[i] as usize].1 += v;
-                } else {
-                    stamp[i] = generation;
-                    slot[i] = found.len() as u32;
-                    found.push((i, v));
-                }
-            }
-        }
-        let total: f64 = found.iter().map(|e| e.1).sum();
-        if !ok || total.is_nan() || total <= 0.0 {
-            found.clear();
-            return false;
-        }
-        let floor = (1e-13 * total).max(self.tiny);
-        found.retain(|e| e.1 > floor);
-        let total: f64 = found.iter().map(|e| e.1).sum();
-        for e in found.iter_mut() {
-            e.1 /= total;
-        }
-        true
     }
 
     /// Sibson coordinates by clipping the cells of the natural neighbours.
@@ -430,7 +379,7 @@ impl Dffd {
             s.found.push((m, 1.0));
             return;
         }
-        let generation = self.next_generation(s);
+        let generation = s.seen.next(self.points.len());
         s.stack.clear();
         s.stack.push(m);
         s.seen.stamp[m] = generation;
@@ -602,332 +551,6 @@ fn estimate_gradient(i: usize, points: &[DVec3], vectors: &[DVec3], cell: &Cell)
     }
 }
 
-/// The faces of one tetrahedron as lanes (lane k: the face opposite vertex
-/// k): their circles' centres o, unit normals n along (b − a)×(c − a) for
-/// the face a, b, c in the tetrahedron's order, o − c_T, squared radii and
-/// 1/|(b − a)×(c − a)|, and the displacements of the vertices (lane k: vertex k).
-#[derive(Clone, Copy, Debug, Default)]
-struct Lanes {
-    o: [[f64; 4]; 3],
-    n: [[f64; 4]; 3],
-    oc: [[f64; 4]; 3],
-    r2: [f64; 4],
-    inv_area: [f64; 4],
-    v: [[f64; 4]; 3],
-    /// The sign of n·(v_k − o) for the vertex k opposite the face: x is
-    /// beyond face k where it times n·(o − x) is positive.
-    inward: [f64; 4],
-}
-
-/// Stamps marking what one search has seen (control points or tetrahedra),
-/// reused across the points of a chunk.
-#[derive(Debug, Default)]
-struct Marks {
-    stamp: Vec<u32>,
-    generation: u32,
-}
-
-impl Marks {
-    /// A fresh stamp for `n` things.
-    #[inline(always)]
-    fn next(&mut self, n: usize) -> u32 {
-        if self.stamp.len() != n {
-            self.stamp = vec![0; n];
-            self.generation = 0;
-        }
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            self.stamp.fill(0);
-            self.generation = 1;
-        }
-        self.generation
-    }
-}
-
-/// Sibson coordinates from the Delaunay tetrahedra of the control points
-/// (Watson's method, D. F. Watson, *Contouring*, 1992, in three dimensions).
-///
-/// Inserting x removes the tetrahedra whose circumsphere holds it. At the
-/// centre c_T of such a tetrahedron T, the cell of each vertex p_i of T is a
-/// corner with three edges: the Voronoi edges dual to the three faces of T at
-/// p_i. The bisector plane of x and p_i cuts those edge lines at the centres
-/// g_F of the spheres through x and each face F, so the corner cut off is the
-/// tetrahedron (c_T, g_F1, g_F2, g_F3), and the volume x steals from p_i is the
-/// sum of these corners' signed volumes over the tetrahedra removed at p_i
-/// (the corners cut beyond a removed neighbour cancel). No cell is clipped.
-/// A grid over the frame lists, per cell, the tetrahedra whose sphere meets
-/// it, and a point tests those without a branch. Where a cell's list would
-/// pass [`LISTED`] (the large spheres of the frame's corners, or many control
-/// points), the point instead walks from a tetrahedron near it (one per cell)
-/// to the one holding it, whose sphere holds it, and visits the others across
-/// faces (the removed tetrahedra are connected): one sphere test per
-/// tetrahedron removed or next to one, whatever the number of control points.
-/// Then 4 sphere centres (in 4 lanes, one per face, that [`crate::math::simd`]
-/// compiles wide) and 4 determinants per tetrahedron removed.
-///
-/// Where x lies near the plane of a face of a removed tetrahedron (within
-/// 10⁻⁵ of its circumradius), g_F is far off and the signed volumes cancel
-/// badly; such a point (a control point among them) falls back to the cells.
-/// The corner cells of the frame are unbounded here: within about 10⁻³
-/// diagonal of the frame's faces, where the cells cut at [`FAR`] and the
-/// tetrahedra differ, the two ways differ by about 10⁻⁴ of the displacement
-/// (both tending to the identity at the faces).
-#[derive(Clone, Debug)]
-struct Watson {
-    /// The control points and frame corners, for the exact orientations.
-    points: Vec<DVec3>,
-    tets: Vec<[u32; 4]>,
-    /// Per tetrahedron: circumcentre and squared circumradius.
-    spheres: Vec<(DVec3, f64)>,
-    lanes: Vec<Lanes>,
-    adjacent: Vec<[u32; 4]>,
-    /// The frame cut in cells; per cell, the tetrahedron holding its centre,
-    /// and the tetrahedra whose sphere meets it (`start[c]..start[c + 1]` of
-    /// `items`), or none where the cell walks (`walks[c]`).
-    origin: DVec3,
-    per_unit: DVec3,
-    dims: [usize; 3],
-    hints: Vec<u32>,
-    walks: Vec<bool>,
-    start: Vec<u32>,
-    items: Vec<u32>,
-}
-
-/// The longest list of a grid cell; a cell that would list more walks.
-const LISTED: usize = 96;
-
-/// The centre and squared radius of the sphere through a, b, c, d (not coplanar).
-fn circumsphere(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> (DVec3, f64) {
-    let (u, v, w) = (b - a, c - a, d - a);
-    let o = (v.cross(w) * u.length_squared() + w.cross(u) * v.length_squared() + u.cross(v) * w.length_squared())
-        / (2.0 * u.dot(v.cross(w)));
-    (a + o, o.length_squared())
-}
-
-/// The circle through a, b, c (not collinear): centre, unit normal along
-/// (b − a)×(c − a), squared radius, 1/|(b − a)×(c − a)|.
-fn circumcircle(a: DVec3, b: DVec3, c: DVec3) -> (DVec3, DVec3, f64, f64) {
-    let (u, v) = (b - a, c - a);
-    let w = u.cross(v);
-    let o = (v.cross(w) * u.length_squared() + w.cross(u) * v.length_squared()) / (2.0 * w.length_squared());
-    (a + o, w.normalize(), o.length_squared(), 1.0 / w.length())
-}
-
-impl Watson {
-    fn new(points: &[DVec3], displacements: &[DVec3], d: Tetrahedra, frame: &Aabb) -> Self {
-        let p = |v: u32| points[v as usize];
-        let spheres: Vec<(DVec3, f64)> =
-            d.tets.iter().map(|t| circumsphere(p(t[0]), p(t[1]), p(t[2]), p(t[3]))).collect();
-        let lanes = d
-            .tets
-            .iter()
-            .zip(&spheres)
-            .map(|(t, &(c, _))| {
-                let mut l = Lanes::default();
-                for k in 0..4 {
-                    let (o, n, r2, inv_area) = circumcircle(p(t[(k + 1) % 4]), p(t[(k + 2) % 4]), p(t[(k + 3) % 4]));
-                    let v = displacements[t[k] as usize];
-                    for a in 0..3 {
-                        (l.o[a][k], l.n[a][k], l.oc[a][k], l.v[a][k]) = (o[a], n[a], (o - c)[a], v[a]);
-                    }
-                    (l.r2[k], l.inv_area[k]) = (r2, inv_area);
-                    l.inward[k] = if n.dot(p(t[k]) - o) < 0.0 { -1.0 } else { 1.0 };
-                }
-                l
-            })
-            .collect();
-        // About 8 cells per tetrahedron, at most 48 a side.
-        let side = (crate::math::real::cbrt(8.0 * d.tets.len() as f64).round() as usize).clamp(1, 48);
-        let dims = [side; 3];
-        let size = frame.size() / side as f64;
-        let cell_of = |x: f64, a: usize| (((x - frame.min()[a]) / size[a]).floor().max(0.0) as usize).min(side - 1);
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); side * side * side];
-        let mut walks = vec![false; side * side * side];
-        for (t, &(c, r2)) in spheres.iter().enumerate() {
-            let r = r2.sqrt();
-            let lo: [usize; 3] = std::array::from_fn(|a| cell_of(c[a] - r, a));
-            let hi: [usize; 3] = std::array::from_fn(|a| cell_of(c[a] + r, a));
-            for k in lo[2]..=hi[2] {
-                for j in lo[1]..=hi[1] {
-                    for i in lo[0]..=hi[0] {
-                        let index = (k * side + j) * side + i;
-                        if walks[index] {
-                            continue;
-                        }
-                        let cell_lo = frame.min() + DVec3::new(i as f64, j as f64, k as f64) * size;
-                        let nearest = c.clamp(cell_lo, cell_lo + size);
-                        // A margin, so that every sphere a query finds holding x is listed.
-                        if (nearest - c).length_squared() <= r2 * (1.0 + 1e-9) {
-                            lists[index].push(t as u32);
-                            if lists[index].len() > LISTED {
-                                walks[index] = true;
-                                lists[index] = Vec::new();
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let mut start = Vec::with_capacity(lists.len() + 1);
-        let mut items = Vec::new();
-        for l in &lists {
-            start.push(items.len() as u32);
-            items.extend_from_slice(l);
-        }
-        start.push(items.len() as u32);
-        // The walking cells' starts: the tetrahedron holding the cell's centre, walked to from the last's.
-        let mut hints = vec![0; walks.len()];
-        let mut last = 0;
-        for (index, hint) in hints.iter_mut().enumerate().filter(|(index, _)| walks[*index]) {
-            let (i, j, k) = (index % side, index / side % side, index / (side * side));
-            let centre = frame.min() + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * size;
-            last = d.locate(points, centre, last).unwrap_or(last);
-            *hint = last;
-        }
-        Self {
-            points: points.to_vec(),
-            tets: d.tets,
-            spheres,
-            lanes,
-            adjacent: d.adjacent,
-            origin: frame.min(),
-            per_unit: DVec3::ONE / size,
-            dims,
-            hints,
-            walks,
-            start,
-            items,
-        }
-    }
-
-    /// The tetrahedra whose sphere holds x, into `hits` (their count): from
-    /// x's grid cell's list, or by a walk to x and a search across faces
-    /// (stamps mark the tetrahedra seen). `None` where none is found, or the
-    /// walk does not end in a tetrahedron whose sphere holds x (x within
-    /// rounding of a vertex, or a walk that cycles on rounding): x falls back
-    /// to the cells.
-    #[inline(always)]
-    fn removed(&self, x: DVec3, hits: &mut Vec<u32>, marks: &mut Marks) -> Option<usize> {
-        let q = ((x - self.origin) * self.per_unit).floor();
-        let cell = |a: usize| (q[a].max(0.0) as usize).min(self.dims[a] - 1);
-        let index = (cell(2) * self.dims[1] + cell(1)) * self.dims[0] + cell(0);
-        let holds = |t: usize| {
-            let (c, r2) = self.spheres[t];
-            (x - c).length_squared() < r2
-        };
-        if !self.walks[index] {
-            let listed = &self.items[self.start[index] as usize..self.start[index + 1] as usize];
-            hits.resize(listed.len(), 0);
-            // Without a branch: whether a sphere holds x is not predictable.
-            let mut n = 0;
-            for &t in listed {
-                hits[n] = t;
-                n += usize::from(holds(t as usize));
-            }
-            return (n > 0).then_some(n);
-        }
-        let mut t = self.hints[index] as usize;
-        let mut steps = 0;
-        loop {
-            // Across the face x is farthest beyond, if any.
-            let l = &self.lanes[t];
-            let (mut best, mut across) = (0.0, 4);
-            for k in 0..4 {
-                let h = l.n[0][k] * (l.o[0][k] - x.x) + l.n[1][k] * (l.o[1][k] - x.y) + l.n[2][k] * (l.o[2][k] - x.z);
-                let beyond = h * l.inward[k];
-                if beyond > best {
-                    (best, across) = (beyond, k);
-                }
-            }
-            if across == 4 || self.adjacent[t][across] == crate::math::delaunay::NONE {
-                break;
-            }
-            t = self.adjacent[t][across] as usize;
-            steps += 1;
-            if steps > 1000 {
-                return None;
-            }
-        }
-        if !holds(t) {
-            return None;
-        }
-        let generation = marks.next(self.tets.len());
-        hits.clear();
-        hits.push(t as u32);
-        marks.stamp[t] = generation;
-        let mut next = 0;
-        while next < hits.len() {
-            let t = hits[next] as usize;
-            next += 1;
-            for &u in &self.adjacent[t] {
-                if u != crate::math::delaunay::NONE && marks.stamp[u as usize] != generation {
-                    marks.stamp[u as usize] = generation;
-                    if holds(u as usize) {
-                        hits.push(u);
-                    }
-                }
-            }
-        }
-        Some(hits.len())
-    }
-
-    /// The signed volumes of tetrahedron t's corners cut off by x (lane k:
-    /// vertex k's), or `None` where x must fall back to the cells.
-    #[inline(always)]
-    fn corners(&self, t: usize, x: DVec3) -> Option<[f64; 4]> {
-        let l = &self.lanes[t];
-        let r2 = self.spheres[t].1;
-        let d: [[f64; 4]; 3] = std::array::from_fn(|a| std::array::from_fn(|k| l.o[a][k] - x[a]));
-        // x's height over each face, n·(o − x) = n·(a − x).
-        let mut h: [f64; 4] = std::array::from_fn(|k| l.n[0][k] * d[0][k] + l.n[1][k] * d[1][k] + l.n[2][k] * d[2][k]);
-        let dd: [f64; 4] = std::array::from_fn(|k| d[0][k] * d[0][k] + d[1][k] * d[1][k] + d[2][k] * d[2][k]);
-        // The height's rounding, about 10⁻¹⁶ r, moves g by (r/h)² of that: where x is within r/1000
-        // of a face's plane, the height comes from the exact orientation; within 10⁻⁵ r, g is far
-        // off along the face's normal and the signed volumes would cancel badly.
-        if h.iter().any(|&hk| hk * hk < 1e-6 * r2) {
-            for (k, hk) in h.iter_mut().enumerate() {
-                if *hk * *hk < 1e-6 * r2 {
-                    let v = |j: usize| coord(self.points[self.tets[t][(k + j) % 4] as usize]);
-                    *hk = robust::orient3d(v(1), v(2), v(3), coord(x)) * l.inv_area[k];
-                    if *hk * *hk < 1e-10 * r2 {
-                        return None;
-                    }
-                }
-            }
-        }
-        // g_F − c_T, with g_F = o + n (r_F² − |o − x|²)/(2h): the centre of the sphere through x and face F.
-        let s: [f64; 4] = std::array::from_fn(|k| (l.r2[k] - dd[k]) / (2.0 * h[k]));
-        let e: [[f64; 4]; 3] = std::array::from_fn(|a| std::array::from_fn(|k| l.oc[a][k] + s[k] * l.n[a][k]));
-        // Vertex k's corner is spanned by the g of the three faces holding it.
-        let g = |k: usize| DVec3::new(e[0][k], e[1][k], e[2][k]);
-        let (e0, e1, e2, e3) = (g(0), g(1), g(2), g(3));
-        let c23 = e2.cross(e3);
-        let w = [e1.dot(c23), e0.dot(c23), e0.dot(e1.cross(e3)), e0.dot(e1.cross(e2))];
-        Some([w[0], -w[1], w[2], -w[3]])
-    }
-
-    /// C0's displacement at x (eq. 43) summed over the corners directly, with
-    /// no coordinates gathered; `None` where x must fall back to the cells.
-    #[inline(always)]
-    fn displacement_c0(&self, x: DVec3, hits: &mut Vec<u32>, marks: &mut Marks) -> Option<DVec3> {
-        let n = self.removed(x, hits, marks)?;
-        let (mut total, mut sum) = ([0.0; 4], [[0.0; 4]; 3]);
-        for &t in &hits[..n] {
-            let w = self.corners(t as usize, x)?;
-            let v = &self.lanes[t as usize].v;
-            for k in 0..4 {
-                total[k] += w[k];
-                for a in 0..3 {
-                    sum[a][k] += v[a][k] * w[k];
-                }
-            }
-        }
-        let total = (total[0] + total[1]) + (total[2] + total[3]);
-        let sum = sum.map(|s| (s[0] + s[1]) + (s[2] + s[3]));
-        (total > 0.0).then(|| DVec3::from_array(sum) / total)
-    }
-}
-
 crate::math::simd::kernel!(
     /// DFFD on a chunk through the tetrahedra, compiled for the CPU: C0 sums
     /// the corners' weighted vectors directly, C1 gathers the coordinates for
@@ -944,9 +567,9 @@ crate::math::simd::kernel!(
                 continue;
             }
             let d = match dffd.continuity {
-                Continuity::C0 => watson.displacement_c0(*p, &mut scratch.hits, &mut scratch.marks),
-                Continuity::C1 => dffd
-                    .sibson_from_tetrahedra(watson, *p, scratch)
+                Continuity::C0 => watson.interpolate(*p, &mut scratch.search),
+                Continuity::C1 => watson
+                    .coordinates(*p, &mut scratch.search, &mut scratch.found)
                     .then(|| dffd.bernstein(&scratch.found)),
             };
             match d {
@@ -1172,7 +795,7 @@ mod tests {
             for x in samples(&f, 2000) {
                 let mut cells = Scratch::default();
                 f.sibson_from_cells(x, &mut cells);
-                if !f.sibson_from_tetrahedra(w, x, &mut s) {
+                if !w.coordinates(x, &mut s.search, &mut s.found) {
                     continue;
                 }
                 fast += 1;
@@ -1193,31 +816,6 @@ mod tests {
                 }
             }
             assert!(fast > 1900, "{name}: {fast} of 2000 points from the tetrahedra");
-        }
-    }
-
-    #[test]
-    fn walking_to_the_removed_tetrahedra_finds_those_the_grid_lists() {
-        for pts in [scattered(60, 9.0), grid(), sphere()] {
-            let f = dffd(&pts, Continuity::C0, Gradients::Zero);
-            let listed = f.watson.clone().unwrap();
-            let mut walking = listed.clone();
-            walking.walks.fill(true);
-            walking.hints = (0..walking.walks.len()).map(|_| 0).collect();
-            let (mut a, mut b) = (Scratch::default(), Scratch::default());
-            let mut both = 0;
-            for x in samples(&f, 1000) {
-                let (ra, rb) =
-                    (listed.removed(x, &mut a.hits, &mut a.marks), walking.removed(x, &mut b.hits, &mut b.marks));
-                let (Some(na), Some(nb)) = (ra, rb) else { continue };
-                both += 1;
-                let mut ta = a.hits[..na].to_vec();
-                let mut tb = b.hits[..nb].to_vec();
-                ta.sort_unstable();
-                tb.sort_unstable();
-                assert_eq!(ta, tb, "at {x:?}");
-            }
-            assert!(both > 950, "{both}");
         }
     }
 
