@@ -891,6 +891,7 @@ pub fn detail_spec(edge_max: f64) -> AdaptiveSpec {
         angle_min_deg: 5.0,
         max_faces: None,
         step_faces: None,
+        travel_max: None,
     }
 }
 

@@ -58,6 +58,17 @@ pub trait Deformation: Send + Sync + std::fmt::Debug {
         None
     }
 
+    /// f split into s equal substeps g (gˢ = f in exact arithmetic), with s
+    /// the fewest such that along one substep no point of `region` travels
+    /// farther than `length`: (s, g). The survey's adaptive surface (§3.2)
+    /// "requires the deformation to be capable of being split into substeps",
+    /// and updates the mesh after each, so that no step greatly distorts the
+    /// triangulation. `None` (the default) where f has no such split; then a
+    /// surface takes f as one step. s saturates at `usize::MAX`.
+    fn substeps(&self, _region: &Aabb, _length: f64) -> Option<(usize, Box<dyn Deformation>)> {
+        None
+    }
+
     /// Whether f holds p still on purpose (a mask painted over it,
     /// [`crate::mask`]): then f(p) = p, and a surface refined between the
     /// steps keeps a vertex at p where it is (the adaptive surface neither
@@ -248,6 +259,9 @@ impl<D: Deformation + ?Sized> Deformation for Box<D> {
     }
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         (**self).as_stepped()
+    }
+    fn substeps(&self, region: &Aabb, length: f64) -> Option<(usize, Box<dyn Deformation>)> {
+        (**self).substeps(region, length)
     }
     fn keeps(&self, p: DVec3) -> bool {
         (**self).keeps(p)

@@ -203,6 +203,13 @@ impl<D: Deformation + ?Sized> Deformation for Placed<D> {
         }
     }
 
+    fn substeps(&self, region: &Aabb, length: f64) -> Option<(usize, Box<dyn Deformation>)> {
+        // The region in the canonical frame: the box of the box's corners carried there.
+        let local = Aabb::from_points(region.corners().into_iter().map(|c| self.frame.to_local(c)))?;
+        let (s, g) = self.inner.substeps(&local, length)?;
+        Some((s, Box::new(Placed { frame: self.frame, inner: g })))
+    }
+
     fn apply_with_normal(&self, p: DVec3, n: DVec3) -> (DVec3, DVec3) {
         let r = self.frame.rotation;
         let (q, m) = self.inner.apply_with_normal(self.frame.to_local(p), r.transpose() * n);

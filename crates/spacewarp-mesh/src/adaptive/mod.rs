@@ -182,6 +182,17 @@ pub const DEFAULT_MAX_FACES: usize = 10_000_000;
 /// The default of [`AdaptiveParams::step_faces`].
 pub const DEFAULT_STEP_FACES: usize = 1_000_000;
 
+/// The default [`AdaptiveParams::travel_max`], in L_max. Measured on a 360°
+/// and a 720° twist of an icosphere of level 5 (L_max = 0.05): the cost of a
+/// step grows fast with its travel (the 720° in one step took 22 s, in 4 to
+/// 16 substeps 5 to 7 s), while each step costs at least one pass over the
+/// vertices it moves (the 360° took 2.8 s in 1 to 8 substeps, 7 s in 32).
+pub const DEFAULT_TRAVEL: f64 = 32.0;
+
+/// The most substeps one step is split into; a deformation that would need
+/// more is applied as one step, which the budgets then judge.
+pub const MAX_SUBSTEPS: usize = 1024;
+
 /// Parameters of the adaptive surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AdaptiveParams {
@@ -199,6 +210,12 @@ pub struct AdaptiveParams {
     /// The most faces one step's refinement may make ([`DEFAULT_STEP_FACES`];
     /// two a split): past it the step is refused ([`Stopped::Budget`]).
     pub step_faces: usize,
+    /// The farthest one step may carry a point along its path
+    /// ([`DEFAULT_TRAVEL`] L_max): a deformation that can be split into
+    /// substeps ([`Deformation::substeps`], a twist) and carries points
+    /// farther is applied as that many equal substeps, the surface updated
+    /// after each (§3.2).
+    pub travel_max: f64,
 }
 
 impl AdaptiveParams {
@@ -212,6 +229,7 @@ impl AdaptiveParams {
             angle_min: 5f64.to_radians(),
             max_faces: DEFAULT_MAX_FACES,
             step_faces: DEFAULT_STEP_FACES,
+            travel_max: DEFAULT_TRAVEL * edge_max,
         }
     }
 
@@ -225,6 +243,7 @@ impl AdaptiveParams {
             angle_min: s.angle_min_deg.to_radians(),
             max_faces: s.max_faces.unwrap_or(DEFAULT_MAX_FACES),
             step_faces: s.step_faces.unwrap_or(DEFAULT_STEP_FACES),
+            travel_max: s.travel_max.unwrap_or(DEFAULT_TRAVEL * s.edge_max),
         }
     }
 
@@ -252,6 +271,9 @@ impl AdaptiveParams {
         }
         if self.step_faces < 2 {
             return bad("step_faces", self.step_faces as f64);
+        }
+        if !(self.travel_max.is_finite() && self.travel_max > 0.0) {
+            return bad("travel_max", self.travel_max);
         }
         Ok(())
     }

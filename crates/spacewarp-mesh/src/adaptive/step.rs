@@ -10,7 +10,10 @@
 use super::*;
 
 impl AdaptiveMesh {
-    /// Applies a deformation: step by step if it is stepped, else as one step.
+    /// Applies a deformation: step by step if it is stepped; else as equal
+    /// substeps where it can be split into them and would carry a point
+    /// farther than [`AdaptiveParams::travel_max`] (at most [`MAX_SUBSTEPS`]);
+    /// else as one step.
     pub fn deform(&mut self, d: &dyn Deformation) -> AdaptiveStats {
         let mut stats = AdaptiveStats::default();
         match d.as_stepped() {
@@ -21,9 +24,29 @@ impl AdaptiveMesh {
                     }
                 }
             }
-            None => stats += self.step(d),
+            None => match self.substeps(d) {
+                Some((s, g)) => {
+                    for _ in 0..s {
+                        stats += self.step(&*g);
+                    }
+                }
+                None => stats += self.step(d),
+            },
         }
         stats
+    }
+
+    /// The substeps `d` is taken in, where there are several: the region is
+    /// the support, or the surface's box where `d` moves all of space.
+    fn substeps(&self, d: &dyn Deformation) -> Option<(usize, Box<dyn Deformation>)> {
+        let region = match d.support() {
+            Some(b) => b,
+            None => {
+                Aabb::from_points(self.pos.iter().zip(&self.vertex_alive).filter(|(_, &alive)| alive).map(|(p, _)| *p))?
+            }
+        };
+        let (s, g) = d.substeps(&region, self.params.travel_max)?;
+        (2..=MAX_SUBSTEPS).contains(&s).then_some((s, g))
     }
 
     /// One step f_k: move the vertices in its support, then split and collapse.
@@ -260,6 +283,34 @@ mod tests {
         assert!(stats.splits > 1000, "{stats:?}");
         let lengths = am.edge_lengths(None);
         assert!(lengths.iter().all(|&l| l <= 0.1 * 1.000_001), "the twisted surface is refined to L_max");
+    }
+
+    /// Survey §3.2: a twist that carries points farther than `travel_max` is
+    /// taken in as many equal substeps as the twist's arcs need, the surface
+    /// updated after each; the vertices stay on the sphere the twist maps to
+    /// itself. A motion that would need more than [`MAX_SUBSTEPS`] is one
+    /// step, refused as above.
+    #[test]
+    fn a_twist_that_travels_far_is_taken_in_substeps() {
+        let sphere = crate::primitives::icosphere(1.0, 3);
+        let params = AdaptiveParams::new(0.1);
+        let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+        let stats = am.deform(&twist(720.0));
+        let bounds = Aabb::from_points(sphere.positions().iter().copied()).unwrap();
+        let r = bounds.corners().iter().map(|c| DVec3::new(c.x, 0.0, c.z).length()).fold(0.0, f64::max);
+        let s = (r * 4.0 * std::f64::consts::PI / (DEFAULT_TRAVEL * 0.1)).ceil() as usize;
+        assert!(s > 1);
+        assert_eq!(stats.steps, s, "{stats:?}");
+        assert_eq!(am.stopped(), None, "{stats:?}");
+        invariants(&am, None).unwrap();
+        for p in am.to_mesh().positions() {
+            assert!((p.length() - 1.0).abs() < 0.01, "{p:?} left the sphere");
+        }
+        let mut once = AdaptiveMesh::new(&sphere, AdaptiveParams { travel_max: 1e9, ..params }).unwrap();
+        assert_eq!(once.deform(&twist(720.0)).steps, 1);
+        let mut am = AdaptiveMesh::new(&sphere, params).unwrap();
+        assert_eq!(am.deform(&twist(1.43e10)).steps, 1);
+        assert!(matches!(am.stopped(), Some(Stopped::Unresolved { .. })), "{:?}", am.stopped());
     }
 
     /// A step whose map is undefined (NaN) at some vertices: the surface is

@@ -126,17 +126,20 @@ fn budgets_are_validated_and_read_from_the_recipe() {
     for params in [
         AdaptiveParams { max_faces: 1, ..AdaptiveParams::new(0.1) },
         AdaptiveParams { step_faces: 0, ..AdaptiveParams::new(0.1) },
+        AdaptiveParams { travel_max: 0.0, ..AdaptiveParams::new(0.1) },
+        AdaptiveParams { travel_max: f64::NAN, ..AdaptiveParams::new(0.1) },
     ] {
         assert!(matches!(params.validate(), Err(AdaptiveError::Param { .. })), "{params:?}");
     }
     let recipe = spacewarp::recipe::Recipe::from_toml(
-        "[adaptive]\nedge_max = 0.1\nmax_faces = 5000\nstep_faces = 300\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 1.0\n",
+        "[adaptive]\nedge_max = 0.1\nmax_faces = 5000\nstep_faces = 300\ntravel_max = 0.5\n\n[[deform]]\nkind = \"twist\"\nangle_deg = 1.0\n",
     )
     .unwrap();
     let params = AdaptiveParams::from_spec(recipe.adaptive.as_ref().unwrap());
-    assert_eq!((params.max_faces, params.step_faces), (5000, 300));
+    assert_eq!((params.max_faces, params.step_faces, params.travel_max), (5000, 300, 0.5));
     let defaults = AdaptiveParams::new(0.1);
     assert_eq!((defaults.max_faces, defaults.step_faces), (DEFAULT_MAX_FACES, DEFAULT_STEP_FACES));
+    assert_eq!(defaults.travel_max, DEFAULT_TRAVEL * 0.1);
 }
 
 #[test]

@@ -24,7 +24,7 @@ use crate::kind::KindSpec;
 use crate::math::profile::{Profile, ProfileShape};
 use crate::placement::{placed, Axis, PlacementParams};
 use crate::spec::{axis_handles, default_range};
-use crate::{Deformation, ParamError};
+use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DVec3};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -72,6 +72,21 @@ impl Deformation for Twist {
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { theta: self.theta.scaled(-1.0) }))
+    }
+
+    /// The twist by θ(z)/s: z is kept, so the substeps' angles add up. A
+    /// point at distance r from the axis travels r |θ(z)| ≤ r |θ| along an
+    /// arc, and r is largest at a corner of the region.
+    fn substeps(&self, region: &Aabb, length: f64) -> Option<(usize, Box<dyn Deformation>)> {
+        let r = region.corners().iter().map(|c| c.truncate().length()).fold(0.0, f64::max);
+        let angle = self.theta.start().abs().max(self.theta.end().abs());
+        let travel = r * angle;
+        if !(travel.is_finite() && length > 0.0) {
+            return None;
+        }
+        let s = (travel / length).ceil().max(1.0);
+        let s = if s >= usize::MAX as f64 { usize::MAX } else { s as usize };
+        Some((s, Box::new(Self { theta: self.theta.scaled(1.0 / s as f64) })))
     }
 
     fn apply_chunk(&self, points: &mut [DVec3]) {
@@ -147,6 +162,46 @@ mod tests {
     fn the_wide_kernel_gives_the_baselines_bits() {
         for shape in [false, true] {
             crate::math::simd::check_same_bits(&twist(2.5, shape), &cloud(4099, DVec3::ZERO, 1.5));
+        }
+    }
+
+    /// §3.2's substeps: s twists by θ(z)/s make the twist by θ(z), and s is
+    /// the fewest whose arcs stay within the length asked, at the region's
+    /// farthest corner from the axis; placed along y, the same.
+    #[test]
+    fn its_substeps_compose_to_the_twist_and_are_as_few_as_the_length_allows() {
+        let region = Aabb::new(DVec3::new(-1.0, -0.5, -1.0), DVec3::new(2.0, 1.0, 1.5));
+        let r = 5f64.sqrt();
+        for (angle, length) in
+            [(std::f64::consts::TAU, 0.5), (-12.0, 0.3), (0.01, 1.0), (4.0 * std::f64::consts::PI, 2.0)]
+        {
+            for shape in [false, true] {
+                let t = twist(angle, shape);
+                let (s, g) = t.substeps(&region, length).unwrap();
+                let travel = r * angle.abs();
+                assert!(s >= 1 && s as f64 * length >= travel * (1.0 - 1e-12), "{angle} {length}: {s}");
+                assert!(s == 1 || (s - 1) as f64 * length < travel, "{angle} {length}: {s} is not the fewest");
+                for p in cloud(200, DVec3::new(0.5, 0.25, 0.25), 1.0) {
+                    let q = (0..s).fold(p, |q, _| g.apply(q));
+                    assert!((q - t.apply(p)).length() < 1e-12 * s as f64, "{angle}, {s} substeps, at {p:?}");
+                }
+            }
+        }
+        assert!(twist(f64::MAX, false).substeps(&region, 0.1).is_none_or(|(s, _)| s == usize::MAX));
+        let spec = |angle_deg: f64| TwistSpec {
+            axis: Axis::Y,
+            range: [-1.0, 1.0],
+            angle_deg,
+            profile: ProfileShape::Linear,
+            placement: None,
+        };
+        let (f, sphere) = (spec(720.0).build().unwrap(), Aabb::cube(DVec3::ZERO, 1.0));
+        let (s, g) = f.substeps(&sphere, 0.5).unwrap();
+        // About y, the box's corners are √2 from the axis.
+        assert_eq!(s, (2f64.sqrt() * 4.0 * std::f64::consts::PI / 0.5).ceil() as usize);
+        for p in cloud(200, DVec3::ZERO, 1.0) {
+            let q = (0..s).fold(p, |q, _| g.apply(q));
+            assert!((q - f.apply(p)).length() < 1e-12 * s as f64, "{p:?}");
         }
     }
 

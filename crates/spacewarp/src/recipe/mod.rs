@@ -151,6 +151,11 @@ pub struct AdaptiveSpec {
     /// raise it for one large step on a coarse mesh.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step_faces: Option<usize>,
+    /// The farthest one step may carry a point along its path (length,
+    /// default 32 edge_max): a twist that carries points farther is applied
+    /// as that many equal smaller twists, the surface updated after each.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub travel_max: Option<f64>,
 }
 
 fn default_angle_max() -> f64 {
