@@ -202,32 +202,65 @@ impl Prm {
         Ok(p)
     }
 
-    /// The file's text, in PyGeM's layout (every weight listed); numbers are
-    /// written so that they read back exactly.
+    /// The file's text, byte for byte what PyGeM's `FFD.write_parameters`
+    /// writes (its comments, every weight listed, numbers spelt as Python's
+    /// `str` spells them); the numbers read back exactly.
     #[must_use]
     pub fn to_text(&self) -> String {
-        let mut s = String::from("\n[Box info]\n# The FFD bounding box (PyGeM parameter file).\n\n");
         let axes = ["x", "y", "z"];
+        let mut s = String::from(
+            "\n[Box info]\n# This section collects all the properties of the FFD bounding box.\n\n\
+             # n control points indicates the number of control points in each direction (x, y, z).\n\
+             # For example, to create a 2 x 3 x 2 grid, use the following: n control points: 2, 3, 2\n",
+        );
         for (a, axis) in axes.iter().enumerate() {
             let _ = writeln!(s, "n control points {axis}: {}", self.control_points[a]);
         }
-        s.push_str("\n# Lengths along the box's own axes.\n");
+        s.push_str(
+            "\n# box length indicates the length of the FFD bounding box along the three canonical directions (x, y, z).\n\
+             # It uses the local coordinate system.\n\
+             # For example to create a 2 x 1.5 x 3 meters box use the following: box length: 2.0, 1.5, 3.0\n",
+        );
         for (a, axis) in axes.iter().enumerate() {
-            let _ = writeln!(s, "box length {axis}: {:?}", self.lengths[a]);
+            let _ = writeln!(s, "box length {axis}: {}", python_float(self.lengths[a]));
         }
-        s.push_str("\n# The corner of control point [0][0][0], also the centre of rotation.\n");
+        s.push_str(
+            "\n# box origin indicates the x, y, and z coordinates of the origin of the FFD bounding box. That is center of\n\
+             # rotation of the bounding box. It corresponds to the point coordinates with position [0][0][0].\n\
+             # See section \"Parameters weights\" for more details.\n\
+             # For example, if the origin is equal to 0., 0., 0., use the following: box origin: 0., 0., 0.\n",
+        );
         for (a, axis) in axes.iter().enumerate() {
-            let _ = writeln!(s, "box origin {axis}: {:?}", self.origin[a]);
+            let _ = writeln!(s, "box origin {axis}: {}", python_float(self.origin[a]));
         }
-        s.push_str("\n# Rotation angles about x, y and z in degrees: R = Rx Ry Rz.\n");
+        s.push_str(
+            "\n# rotation angle indicates the rotation angle around the x, y, and z axis of the FFD bounding box in degrees.\n\
+             # The rotation is done with respect to the box origin.\n\
+             # For example, to rotate the box by 2 deg along the z direction, use the following: rotation angle: 0., 0., 2.\n",
+        );
         for (a, axis) in axes.iter().enumerate() {
-            let _ = writeln!(s, "rotation angle {axis}: {:?}", self.rotation_deg[a]);
+            let _ = writeln!(s, "rotation angle {axis}: {}", python_float(self.rotation_deg[a]));
         }
-        s.push_str("\n\n[Parameters weights]\n# i j k weight: the displacement of control point (i, j, k) along the box axis,\n");
-        s.push_str("# as a fraction of the box length. Entries left out are 0.\n");
+        s.push_str(
+            "\n\n[Parameters weights]\n\
+             # This section describes the weights of the FFD control points.\n\
+             # We adopt the following convention:\n\
+             # For example with a 2x2x2 grid of control points we have to fill a 2x2x2 matrix of weights.\n\
+             # If a weight is equal to zero you can discard the line since the default is zero.\n\
+             #\n\
+             # | x index | y index | z index | weight |\n\
+             #  --------------------------------------\n\
+             # |    0    |    0    |    0    |  1.0   |\n\
+             # |    0    |    1    |    1    |  0.0   | --> you can erase this line without effects\n\
+             # |    0    |    1    |    0    | -2.1   |\n\
+             # |    0    |    0    |    1    |  3.4   |\n",
+        );
         let [nx, ny, nz] = self.control_points;
         for (a, axis) in axes.iter().enumerate() {
-            let _ = write!(s, "\nparameter {axis}:");
+            let _ = write!(
+                s,
+                "\n# parameter {axis} collects the displacements along {axis}, normalized with the box length {axis}.\nparameter {axis}:"
+            );
             let mut first = true;
             for i in 0..nx {
                 for j in 0..ny {
@@ -235,13 +268,35 @@ impl Prm {
                         let w = self.mu.get((i * ny + j) * nz + k).map_or(0.0, |m| m[a]);
                         let pad = if first { " " } else { "             " };
                         first = false;
-                        let _ = writeln!(s, "{pad}{i}   {j}   {k}   {w:?}");
+                        let _ = writeln!(s, "{pad}{i}   {j}   {k}   {}", python_float(w));
                     }
                 }
             }
         }
         s
     }
+}
+
+/// A float as Python's `str` (and `repr`) spells it: the shortest digits
+/// that read back exactly, as Rust's `{:?}` finds them, in Python's notation
+/// (`1e-05`, `1.5e+16`, `inf`, `nan`).
+#[must_use]
+pub(crate) fn python_float(v: f64) -> String {
+    if v.is_nan() {
+        return "nan".into();
+    }
+    if v.is_infinite() {
+        return if v > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    let rust = format!("{v:?}");
+    let Some((mantissa, exponent)) = rust.split_once('e') else {
+        return rust;
+    };
+    let (sign, digits) = match exponent.strip_prefix('-') {
+        Some(d) => ('-', d),
+        None => ('+', exponent),
+    };
+    format!("{mantissa}e{sign}{digits:0>2}")
 }
 
 fn title(section: &str) -> &str {
@@ -326,6 +381,49 @@ parameter z:
         p.origin[1] = std::f64::consts::PI;
         let q = Prm::parse(&p.to_text()).unwrap();
         assert_eq!(p, q);
+    }
+
+    /// Python's own `repr` of these floats (CPython 3.11), the spelling
+    /// PyGeM's files have.
+    #[test]
+    fn floats_are_spelt_as_python_spells_them() {
+        for (v, python) in [
+            (2.0, "2.0"),
+            (0.25, "0.25"),
+            (-0.1, "-0.1"),
+            (1e-5, "1e-05"),
+            (1.2345e-7, "1.2345e-07"),
+            (0.0001, "0.0001"),
+            (1e16, "1e+16"),
+            (1.5e16, "1.5e+16"),
+            (1e15, "1000000000000000.0"),
+            (123_456_789_012_345_680.0, "1.2345678901234568e+17"),
+            (5e-324, "5e-324"),
+            (-0.0, "-0.0"),
+            (1.0 / 3.0, "0.3333333333333333"),
+            (1e300, "1e+300"),
+            (-2.5e-10, "-2.5e-10"),
+            (f64::INFINITY, "inf"),
+            (f64::NAN, "nan"),
+        ] {
+            assert_eq!(python_float(v), python, "{v:e}");
+            if v.is_finite() {
+                assert_eq!(python.parse::<f64>().ok(), Some(v), "{python} reads back");
+            }
+        }
+    }
+
+    /// PyGeM's own files (written by its `FFD.write_parameters`, in
+    /// `tests/pygem_reference/` of the Python crate): read, written again,
+    /// the same bytes.
+    #[test]
+    fn pygems_written_files_are_written_again_byte_for_byte() {
+        for text in [
+            include_str!("../../../spacewarp-py/tests/pygem_reference/ffd_default_written.prm"),
+            include_str!("../../../spacewarp-py/tests/pygem_reference/ffd_2x3x2_written.prm"),
+        ] {
+            assert_eq!(Prm::parse(text).unwrap().to_text(), text);
+        }
     }
 
     #[test]

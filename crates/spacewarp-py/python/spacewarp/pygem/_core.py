@@ -1,32 +1,6 @@
-"""A PyGeM-compatible layer: ``from spacewarp.pygem import FFD, RBF, IDW``.
-
-Scripts written for PyGeM (github.com/mathLab/PyGeM) run with only the import
-changed: the classes have PyGeM's constructors, attribute names and units
-(``rot_angle`` in degrees, ``array_mu_*`` as fractions of the box length along
-the box's own axes), its ``.prm`` parameter files, and compute what PyGeM
-computes (checked against PyGeM's own outputs). The deformation itself runs in
-spacewarp's Rust kernels: the classes build a spacewarp recipe from their
-current attributes at each call (cached while they do not change).
-
-Where this layer differs from PyGeM, on purpose:
-
-* ``FFD`` deforms every point whose box coordinates lie in [0, 1]³, faces
-  included. PyGeM finds box coordinates by a least-squares fit, so points
-  exactly on a face can come out at -1e-17 and stay unmoved (PyGeM issue #272:
-  the corners of an unrotated unit box do not move).
-* ``RBF.write_parameters`` writes the kernel in use; PyGeM always writes
-  ``gaussian_spline``. ``func`` must be one of PyGeM's six kernel names (a
-  Python callable kernel is not supported).
-* ``IDW`` weighs by what PyGeM computes, 1/‖x − X_i‖_p (the Minkowski p-norm
-  distance), not by the Shepard weights its documentation states;
-  ``spacewarp.deformation("idw", weights="shepard", ...)`` gives the latter.
-* ``CFFD.adjust_control_points`` finds the affine map from weights to the
-  constraint as PyGeM does (sampled weights, least squares) but with its own
-  random generator, leaving numpy's global one alone. ``BFFD`` and ``VFFD``
-  compute that map exactly (the barycentre is linear in the weights; the
-  volume is linear in each axis's weights), which is PyGeM's answer up to
-  round-off.
-"""
+"""The classes of the PyGeM-compatible layer; the package's docstring says
+how they differ from PyGeM's. Users import them from ``spacewarp.pygem`` or
+its submodules, named as PyGeM's."""
 
 from __future__ import annotations
 
@@ -36,7 +10,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import Recipe
+from .. import Recipe
+from .rbf_factory import RBFFactory
 
 __all__ = ["FFD", "RBF", "IDW", "CFFD", "BFFD", "VFFD", "CustomDeformation", "Deformation"]
 
@@ -136,8 +111,8 @@ class FFD(_Cached, Deformation):
     @n_control_points.setter
     def n_control_points(self, npts: Any) -> None:
         n = _integers(npts, "n_control_points")
-        if n.shape != (3,) or np.any(n < 2):
-            raise ValueError(f"n_control_points must be three integers ≥ 2; got {npts}")
+        if n.shape != (3,) or np.any(n < 1):
+            raise ValueError(f"n_control_points must be three integers ≥ 1; got {npts}")
         self._n_control_points = n
         self.array_mu_x = np.zeros(n)
         self.array_mu_y = np.zeros(n)
@@ -232,7 +207,7 @@ class FFD(_Cached, Deformation):
         """Writes the parameters as a PyGeM FFD parameter file."""
         if not isinstance(filename, (str, os.PathLike)):
             raise TypeError("filename must be a string")
-        from . import _native
+        from .. import _native
 
         text = _native.write_ffd_prm(
             [int(n) for n in self.n_control_points],
@@ -253,7 +228,7 @@ class FFD(_Cached, Deformation):
 
 
 def _native_prm(text: str, filename: Any) -> dict[str, Any]:
-    from . import _native
+    from .. import _native
 
     try:
         return _native.read_ffd_prm(text)
@@ -299,13 +274,29 @@ def _open_prm(obj: Any, filename: Any) -> configparser.RawConfigParser | None:
     return config
 
 
-def _control_points_text(original: Any, deformed: Any) -> str:
-    """The [Control points] section of an RBF or IDW parameter file."""
+# The [Control points] section's comments, as PyGeM writes them for an RBF
+# and for an IDW file.
+_CONTROL_COMMENTS = {
+    "RBF": (
+        "# This section describes the RBF control points.\n",
+        "# original control points collects the coordinates of the interpolation control points before the deformation.\n",
+        "# deformed control points collects the coordinates of the interpolation control points after the deformation.\n",
+    ),
+    "IDW": (
+        "# This section describes the IDW control points.\n",
+        "# original control points collects the coordinates\n# of the interpolation control points before the\n# deformation.\n",
+        "# deformed control points collects the coordinates\n# of the interpolation control points after the\n# deformation.\n",
+    ),
+}
+
+
+def _control_points_text(original: Any, deformed: Any, kind: str) -> str:
+    """The [Control points] section of an RBF or IDW parameter file, as PyGeM
+    writes it."""
+    section, before, after = _CONTROL_COMMENTS[kind]
     return (
-        "[Control points]\n"
-        "# The control points before the deformation, one per line.\n"
-        f"original control points: {_point_lines(np.asarray(original), 25)}\n\n"
-        "# Where they go, one per line.\n"
+        f"[Control points]\n{section}\n{before}"
+        f"original control points: {_point_lines(np.asarray(original), 25)}\n\n{after}"
         f"deformed control points: {_point_lines(np.asarray(deformed), 25)}\n"
     )
 
@@ -315,22 +306,20 @@ class RBF(_Cached, Deformation):
     X go to ``deformed_control_points`` Y (positions, default both the unit
     cube's corners) through the kernel ``func`` of ``radius`` with
     ``extra_parameter`` (a dict, ``{"k": 4}`` for the thin plate and
-    polyharmonic kernels) and an affine part."""
+    polyharmonic kernels) and an affine part.
 
-    KERNELS = (
-        "gaussian_spline",
-        "multi_quadratic_biharmonic_spline",
-        "inv_multi_quadratic_biharmonic_spline",
-        "thin_plate_spline",
-        "beckert_wendland_c2_basis",
-        "polyharmonic_spline",
-    )
+    ``func`` is one of PyGeM's kernel names (``RBFFactory.bases``), evaluated
+    in Rust, or any callable ``φ(distances, radius, **extra_parameter)`` on a
+    numpy array, as in PyGeM: the slow path, which solves and evaluates in
+    numpy (an n × n and an m × n matrix of the kernel's values)."""
+
+    KERNELS = tuple(RBFFactory.bases)
 
     def __init__(
         self,
         original_control_points: Any = None,
         deformed_control_points: Any = None,
-        func: str = "gaussian_spline",
+        func: str | Callable[..., Any] = "gaussian_spline",
         radius: float = 0.5,
         extra_parameter: dict[str, Any] | None = None,
     ) -> None:
@@ -339,20 +328,28 @@ class RBF(_Cached, Deformation):
         self.original_control_points = _CUBE.copy() if original_control_points is None else _points(original_control_points, "original_control_points")
         self.deformed_control_points = _CUBE.copy() if deformed_control_points is None else _points(deformed_control_points, "deformed_control_points")
         self.extra = dict(extra_parameter) if extra_parameter else {}
-        self.recipe()
+        if self._kernel is not None:
+            self.recipe()
 
     @property
-    def basis(self) -> str:
-        """The kernel's name."""
+    def basis(self) -> Callable[..., Any]:
+        """The kernel function, as in PyGeM: set it by name (one of
+        ``RBFFactory.bases``, ``NameError`` otherwise) or as a callable."""
         return self._basis
 
     @basis.setter
     def basis(self, func: Any) -> None:
-        if callable(func):
-            raise TypeError("a Python callable kernel is not supported: give one of " + ", ".join(self.KERNELS))
-        if func not in self.KERNELS:
-            raise ValueError(f"unknown kernel {func!r}: choose one of " + ", ".join(self.KERNELS))
-        self._basis = func
+        if isinstance(func, str):
+            self._basis = RBFFactory(func)
+        elif callable(func):
+            self._basis = func
+        else:
+            raise TypeError("`func` is not valid: give a kernel's name or a callable")
+
+    @property
+    def _kernel(self) -> str | None:
+        """The name of the kernel, ``None`` for a callable of the user's."""
+        return RBFFactory.name_of(self._basis)
 
     @property
     def n_control_points(self) -> int:
@@ -364,22 +361,90 @@ class RBF(_Cached, Deformation):
         """The solved weights, as PyGeM lays them out: an (n + 4, 3) array of
         the kernel weights, the constant, then the rows of the linear part
         Qᵀ (out = Σ W_i φ(‖x − X_i‖) + c + x Qᵀ). Solved once per set of
-        parameters (the solve is cubic in the number of control points)."""
-        recipe = self.recipe()
-        if getattr(self, "_weights_of", None) is not recipe:
-            self._weights = recipe._rbf_weights()
-            self._weights_of = recipe
+        parameters (the solve is cubic in the number of control points). It
+        may be set, as in PyGeM, where the deformation solves again at each
+        call: the value set is read back until the parameters change, and
+        does not change what the deformation computes."""
+        key = self._weights_key()
+        if getattr(self, "_weights_of", None) != key:
+            self._weights = self.recipe()._rbf_weights() if self._kernel else self._python_weights()
+            self._weights_of = key
         return self._weights
+
+    @weights.setter
+    def weights(self, value: Any) -> None:
+        self._weights = np.asarray(value, dtype=np.float64)
+        self._weights_of = self._weights_key()
+
+    def _weights_key(self) -> Any:
+        return (_key(self._spec()), id(self._basis) if self._kernel is None else None)
+
+    def compute_weights(self) -> None:
+        """Solves for the weights of the current control points (PyGeM's
+        ``compute_weights``)."""
+        self._weights_of = None
+        self.weights  # noqa: B018 - solves and stores
+
+    def _kernel_values(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        distances = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1))
+        return np.asarray(self._basis(distances, self.radius, **self.extra), dtype=np.float64)
+
+    def _python_weights(self) -> np.ndarray:
+        x = _points(self.original_control_points, "original_control_points")
+        y = _points(self.deformed_control_points, "deformed_control_points")
+        n = len(x)
+        h = np.zeros((n + 4, n + 4))
+        h[:n, :n] = self._kernel_values(x, x)
+        h[n, :n] = h[:n, n] = 1.0
+        h[:n, n + 1 :] = x
+        h[n + 1 :, :n] = x.T
+        rhs = np.zeros((n + 4, 3))
+        rhs[:n] = y
+        try:
+            return np.linalg.solve(h, rhs)
+        except np.linalg.LinAlgError as e:
+            raise ValueError(f"RBF: the interpolation system of the {n} control points is singular ({e})") from None
+
+    def __call__(self, src_pts: Any) -> np.ndarray:
+        if self._kernel is not None:
+            return self.recipe().apply(_points(src_pts, "src_pts"))
+        src = _points(src_pts, "src_pts")
+        w = self.weights
+        x = _points(self.original_control_points, "original_control_points")
+        return self._kernel_values(src, x) @ w[: len(x)] + w[len(x)] + src @ w[len(x) + 1 :]
+
+    def __str__(self) -> str:
+        return (
+            f"basis function = {self.basis}\nradius = {self.radius}\nextra_parameter = {self.extra}\n"
+            f"\noriginal control points =\n{self.original_control_points}\n"
+            f"\ndeformed control points =\n{self.deformed_control_points}\n"
+        )
+
+    def plot_points(self, filename: str | None = None) -> None:
+        """Draws the original (blue circles) and deformed (red crosses)
+        control points in 3D with matplotlib (an optional dependency), shown
+        on screen or saved to ``filename``."""
+        fig = _figure_3d()
+        axes = fig.axes[0]
+        x = np.asarray(self.original_control_points)
+        y = np.asarray(self.deformed_control_points)
+        before = axes.scatter(x[:, 0], x[:, 1], x[:, 2], c="blue", marker="o")
+        after = axes.scatter(y[:, 0], y[:, 1], y[:, 2], c="red", marker="x")
+        axes.set_xlabel("X axis")
+        axes.set_ylabel("Y axis")
+        axes.set_zlabel("Z axis")
+        axes.legend((before, after), ("Original", "Deformed"), scatterpoints=1, loc="lower left", ncol=2, fontsize=10)
+        _show_or_save(fig, filename)
 
     def _spec(self) -> dict[str, Any]:
         unknown = set(self.extra) - {"k"}
-        if unknown:
+        if unknown and self._kernel is not None:
             raise ValueError(f"extra_parameter: unknown key(s) {sorted(unknown)}; the kernels take k")
         spec: dict[str, Any] = {
             "kind": "rbf",
             "original": _points(self.original_control_points, "original_control_points"),
             "deformed": _points(self.deformed_control_points, "deformed_control_points"),
-            "kernel": self.basis,
+            "kernel": self._kernel or "gaussian_spline",
             "radius": float(self.radius),
         }
         if "k" in self.extra:
@@ -404,20 +469,49 @@ class RBF(_Cached, Deformation):
         if len(self.original_control_points) != len(self.deformed_control_points):
             raise ValueError(f"{os.fspath(filename)}: the original and deformed control points differ in number")
 
+    def _kernel_for_file(self) -> str:
+        if self._kernel is None:
+            raise ValueError("RBF.write_parameters: a Python callable kernel has no name to write; set `basis` to one of " + ", ".join(self.KERNELS))
+        return self._kernel
+
     def write_parameters(self, filename: str = "parameters_rbf.prm") -> None:
         """Writes the parameters as a PyGeM RBF parameter file."""
         extra = "".join(f"{k}: {v}\n" for k, v in self.extra.items())
         text = (
             "\n[Radial Basis Functions]\n"
-            "# The kernel: gaussian_spline, multi_quadratic_biharmonic_spline,\n"
-            "# inv_multi_quadratic_biharmonic_spline, thin_plate_spline,\n"
-            "# beckert_wendland_c2_basis or polyharmonic_spline.\n"
-            f"basis function: {self.basis}\n\n"
-            "# The kernel's radius r.\n"
-            f"radius: {float(self.radius)!r}\n{extra}\n\n"
-            + _control_points_text(self.original_control_points, self.deformed_control_points)
+            "# This section describes the radial basis functions shape.\n\n"
+            "# basis funtion is the name of the basis functions to use in the transformation. The functions\n"
+            "# implemented so far are: gaussian_spline, multi_quadratic_biharmonic_spline,\n"
+            "# inv_multi_quadratic_biharmonic_spline, thin_plate_spline, beckert_wendland_c2_basis, polyharmonic_spline.\n"
+            "# For a comprehensive list with details see the class RBF.\n"
+            f"basis function: {self._kernel_for_file()}\n\n"
+            "# radius is the scaling parameter r that affects the shape of the basis functions. See the documentation\n"
+            "# of the class RBF for details.\n"
+            f"radius: {self.radius}\n{extra}\n\n"
+            + _control_points_text(self.original_control_points, self.deformed_control_points, "RBF")
         )
         _write_text(filename, text)
+
+
+def _figure_3d() -> Any:
+    """A matplotlib figure with one 3D axes; a clear error without matplotlib."""
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ImportError("plotting needs matplotlib: pip install matplotlib") from None
+    fig = plt.figure()
+    fig.add_subplot(111, projection="3d")
+    return fig
+
+
+def _show_or_save(fig: Any, filename: str | None) -> None:
+    import matplotlib.pyplot as plt
+
+    if filename is None:
+        plt.show()
+    else:
+        fig.savefig(filename)
+        plt.close(fig)
 
 
 class IDW(_Cached, Deformation):
@@ -430,6 +524,12 @@ class IDW(_Cached, Deformation):
         self.original_control_points = _CUBE.copy() if original_control_points is None else _points(original_control_points, "original_control_points")
         self.deformed_control_points = _CUBE.copy() if deformed_control_points is None else _points(deformed_control_points, "deformed_control_points")
         self.recipe()
+
+    def __str__(self) -> str:
+        return (
+            f"p = {self.power}\n\noriginal_control_points =\n{self.original_control_points}\n"
+            f"\ndeformed_control_points =\n{self.deformed_control_points}\n"
+        )
 
     def _spec(self) -> dict[str, Any]:
         return {
@@ -457,9 +557,10 @@ class IDW(_Cached, Deformation):
         """Writes the parameters as a PyGeM IDW parameter file."""
         text = (
             "\n[Inverse Distance Weighting]\n"
-            "# The power p of the distances.\n"
+            "# This section describes the settings of idw.\n\n"
+            "# the power parameter\n"
             f"power = {self.power}\n\n\n"
-            + _control_points_text(self.original_control_points, self.deformed_control_points)
+            + _control_points_text(self.original_control_points, self.deformed_control_points, "IDW")
         )
         _write_text(filename, text)
 
