@@ -224,3 +224,108 @@ def test_one_control_point_on_an_axis_is_a_constant_along_it() -> None:
     assert np.abs(flat(points) - points).max() > 0.01
     with pytest.raises(ValueError, match="≥ 1"):
         pygem.FFD([3, 0, 3])
+
+
+def _ffd_from(attributes: dict, n) -> pygem.FFD:
+    ffd = pygem.FFD(n)
+    for name in ("box_origin", "box_length", "rot_angle", "array_mu_x", "array_mu_y", "array_mu_z"):
+        setattr(ffd, name, np.array(attributes[name], dtype=np.float64))
+    return ffd
+
+
+@pytest.mark.parametrize("case", API["ffd_reflect"], ids=lambda c: f"axis{c['axis']}")
+def test_reflect_gives_pygems_lattice_and_outputs(case: dict) -> None:
+    ffd = _ffd_from(case["before"], case["n_control_points"])
+    mirrored = ffd.reflect(axis=case["axis"], in_place=False)
+    # The original is left as it was.
+    assert list(ffd.n_control_points) == case["n_control_points"]
+    after = case["after"]
+    assert list(mirrored.n_control_points) == after["n_control_points"]
+    for name in ("box_origin", "box_length", "rot_angle", "array_mu_x", "array_mu_y", "array_mu_z"):
+        assert np.array_equal(getattr(mirrored, name), np.array(after[name])), name
+    out = mirrored(np.array(case["points"]))
+    assert np.abs(out - np.array(case["reflected_outputs"])).max() < 1e-12
+    assert ffd.reflect(axis=case["axis"]) is None
+    assert list(ffd.n_control_points) == after["n_control_points"]
+
+
+def test_reflect_refuses_a_bad_axis_and_a_moved_symmetry_plane() -> None:
+    ffd = pygem.FFD([3, 3, 3])
+    with pytest.raises(ValueError, match="0, 1, or 2"):
+        ffd.reflect(axis=3)
+    ffd.array_mu_y[1, -1, 2] = 0.1
+    with pytest.raises(RuntimeError, match="symmetry plane"):
+        ffd.reflect(axis=1)
+    ffd.reflect(axis=0)  # the plane x = L moves along y only: allowed
+    assert list(ffd.n_control_points) == [5, 3, 3]
+
+
+def test_psi_maps_the_box_to_the_unit_cube_and_t_is_the_deformation_there() -> None:
+    ffd = pygem.FFD([3, 2, 4])
+    ffd.box_origin = np.array([0.2, -0.4, 1.0])
+    ffd.box_length = np.array([1.5, 0.7, 2.0])
+    ffd.rot_angle = np.array([10.0, -25.0, 40.0])
+    rng = np.random.default_rng(9)
+    for name in ("array_mu_x", "array_mu_y", "array_mu_z"):
+        setattr(ffd, name, rng.normal(0, 0.1, (3, 2, 4)))
+    frame = ffd.position_vertices - ffd.box_origin
+    assert np.abs(ffd.psi(frame) - ffd.reference_frame).max() < 1e-15
+    q = rng.uniform(-1, 1, (50, 3))
+    assert np.abs(ffd.inverse_psi(ffd.psi(q)) - q).max() < 1e-14
+    # Inside the cube, T is the deformation read in the box's frame.
+    u = rng.uniform(0, 1, (200, 3))
+    physical = ffd.inverse_psi(u) + ffd.box_origin
+    by_t = ffd.inverse_psi(ffd.T(u)) + ffd.box_origin
+    assert np.abs(by_t - ffd(physical)).max() < 1e-12
+    # A trilinear lattice with one weight: T's shift is that weight times u_x u_y u_z.
+    one = pygem.FFD([2, 2, 2])
+    one.array_mu_x[1, 1, 1] = 0.3
+    shifted = one.T(u)
+    assert np.abs(shifted[:, 0] - (u[:, 0] + 0.3 * u[:, 0] * u[:, 1] * u[:, 2])).max() < 1e-15
+    assert np.array_equal(shifted[:, 1:], u[:, 1:])
+
+
+def test_any_number_of_control_points_on_an_axis_against_exact_values() -> None:
+    from fractions import Fraction
+    from math import comb
+
+    # Σ_i (i/d)² B_i^d(t) = t² (d − 1)/d + t/d exactly (degree elevation of t²).
+    for n in (17, 25, 60):
+        d = n - 1
+        ffd = pygem.FFD([n, 2, 3])
+        ffd.array_mu_x[:] = (np.arange(n) / d)[:, None, None] ** 2
+        ts = [Fraction(1, 3), Fraction(2, 7), Fraction(1, 2), Fraction(9, 10), Fraction(0), Fraction(1)]
+        points = np.array([[float(t), 0.25, 0.75] for t in ts])
+        out = ffd(points)
+        for row, t in zip(out, ts):
+            exact = t + t * t * (d - 1) / d + t / d
+            assert abs(row[0] - float(exact)) < 1e-14, (n, t)
+            assert row[1] == 0.25 and row[2] == 0.75
+    # Random weights at degree 39: the sum of exact rational Bernstein values.
+    rng = np.random.default_rng(10)
+    ffd = pygem.FFD([40, 1, 1])
+    ffd.array_mu_z[:, 0, 0] = rng.normal(0, 0.1, 40)
+    for t in (Fraction(1, 5), Fraction(5, 8)):
+        exact = sum(
+            Fraction(float(w)) * comb(39, i) * t**i * (1 - t) ** (39 - i) for i, w in enumerate(ffd.array_mu_z[:, 0, 0])
+        )
+        got = ffd(np.array([[float(t), 0.5, 0.5]]))[0, 2]
+        assert abs(got - (0.5 + float(exact))) < 1e-14
+    # Points outside the box stay where they are.
+    assert np.array_equal(ffd(np.array([[1.5, 0.5, 0.5]])), np.array([[1.5, 0.5, 0.5]]))
+
+
+def test_the_numpy_lattice_agrees_with_the_rust_one_where_both_run() -> None:
+    rng = np.random.default_rng(11)
+    rust = pygem.FFD([16, 3, 2])
+    rust.rot_angle = np.array([5.0, 10.0, -20.0])
+    for name in ("array_mu_x", "array_mu_y", "array_mu_z"):
+        setattr(rust, name, rng.normal(0, 0.05, (16, 3, 2)))
+    points = rng.uniform(-0.1, 1.1, (300, 3))
+    # 16 along x, the most the Rust kernel takes: the numpy path (psi, T,
+    # inverse_psi), which larger lattices use, gives the same points.
+    u = rust.psi(points - rust.box_origin)
+    inside = np.all((u >= 0) & (u <= 1), axis=1)
+    by_numpy = points.copy()
+    by_numpy[inside] = rust.inverse_psi(rust.T(u[inside])) + rust.box_origin
+    assert np.abs(rust(points) - by_numpy).max() < 1e-12

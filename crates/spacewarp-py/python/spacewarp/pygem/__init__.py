@@ -24,6 +24,10 @@ Where this layer differs from PyGeM, on purpose:
   ``gaussian_spline``. A Python callable kernel (``func=callable``) works as
   in PyGeM but runs in numpy, not Rust, and has no name to write: its
   ``write_parameters`` raises ``ValueError``.
+* ``FFD`` takes any number of control points along an axis, as PyGeM does:
+  up to 16 in spacewarp's Rust kernel, more through ``psi``, ``T`` and
+  ``inverse_psi`` in numpy (Bernstein values by de Casteljau's recurrence,
+  stable at any degree; slower).
 * ``IDW.write_parameters`` writes the first deformed control point; PyGeM
   writes the first original one in its place (its files lose that point).
   Otherwise the files of ``FFD``, ``RBF`` and ``IDW`` are PyGeM's, byte for

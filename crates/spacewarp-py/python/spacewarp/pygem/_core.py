@@ -5,6 +5,7 @@ its submodules, named as PyGeM's."""
 from __future__ import annotations
 
 import configparser
+import copy
 import os
 from typing import Any, Callable
 
@@ -167,6 +168,82 @@ class FFD(_Cached, Deformation):
             grid = grid + self._mu().reshape(-1, 3)
         return (self.rotation_matrix @ (grid * self.box_length).T).T + self.box_origin
 
+    def __call__(self, src_pts: Any) -> np.ndarray:
+        if int(np.max(self.n_control_points)) <= _MAX_BERNSTEIN:
+            return super().__call__(src_pts)
+        # Past the Rust lattice's order: the same map through psi, T and
+        # inverse_psi in numpy (slower, any number of control points).
+        p = _points(src_pts, "src_pts")
+        u = self.psi(p - np.asarray(self.box_origin, dtype=np.float64))
+        inside = np.all((u >= 0.0) & (u <= 1.0), axis=1)
+        out = p.copy()
+        out[inside] = self.inverse_psi(self.T(u[inside])) + self.box_origin
+        return out
+
+    @property
+    def reference_frame(self) -> np.ndarray:
+        """The unit cube's origin and the ends of its three edges from it,
+        (4, 3): what ``psi`` maps ``position_vertices − box_origin`` to."""
+        return np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+    @property
+    def psi(self) -> Callable[[Any], np.ndarray]:
+        """The map from the box (points relative to ``box_origin``, by row) to
+        the unit cube: u = diag(1/L) Rᵀ q."""
+        r, lengths = self.rotation_matrix, np.asarray(self.box_length, dtype=np.float64)
+        return lambda q: (np.asarray(q, dtype=np.float64) @ r) / lengths
+
+    @property
+    def inverse_psi(self) -> Callable[[Any], np.ndarray]:
+        """The map from the unit cube back to the box: q = R diag(L) u."""
+        r, lengths = self.rotation_matrix, np.asarray(self.box_length, dtype=np.float64)
+        return lambda u: (np.asarray(u, dtype=np.float64) * lengths) @ r.T
+
+    @property
+    def T(self) -> Callable[[Any], np.ndarray]:  # noqa: N802 - PyGeM's name
+        """The deformation of the unit cube, u + Σ B_i(u_x) B_j(u_y) B_k(u_z)
+        μ_ijk, for points by row anywhere (the polynomial, not clipped to the
+        cube as the deformation is). Evaluated in numpy, the Bernstein values
+        by de Casteljau's recurrence."""
+        mu = self._mu()
+
+        def mapping(points: Any) -> np.ndarray:
+            u = np.asarray(points, dtype=np.float64)
+            bx, by, bz = (_bernstein(n, u[:, a]) for a, n in enumerate(mu.shape[:3]))
+            return u + np.einsum("pi,pj,pk,ijkc->pc", bx, by, bz, mu)
+
+        return mapping
+
+    def reflect(self, axis: int = 0, in_place: bool = True) -> "FFD | None":
+        """Mirrors the lattice in its face opposite the origin across ``axis``
+        (0, 1 or 2): 2n − 1 control points and twice the box length along it,
+        the weights mirrored (those along ``axis`` negated). The weights along
+        ``axis`` in that face must be 0 (``RuntimeError`` otherwise). Returns
+        the mirrored copy when ``in_place`` is False, else None."""
+        if axis not in (0, 1, 2):
+            raise ValueError(f"The axis has to be 0, 1, or 2. Current value {axis}.")
+        along = (self.array_mu_x, self.array_mu_y, self.array_mu_z)[axis]
+        if np.count_nonzero(np.take(np.asarray(along), -1, axis=axis)) != 0:
+            raise RuntimeError(
+                f"If you want to reflect the FFD bounding box along axis {axis} you can not displace "
+                "the control points in the symmetry plane along that axis."
+            )
+        target = self if in_place else copy.deepcopy(self)
+        inner = [slice(None)] * 3
+        inner[axis] = slice(1, None)
+        mirrored = []
+        for c, m in enumerate((target.array_mu_x, target.array_mu_y, target.array_mu_z)):
+            m = np.asarray(m, dtype=np.float64)
+            sign = -1.0 if c == axis else 1.0
+            mirrored.append(np.append(m, sign * np.flip(m, axis)[tuple(inner)], axis=axis))
+        n = np.array(target.n_control_points)
+        n[axis] = 2 * n[axis] - 1
+        target._n_control_points = n
+        target.box_length = np.array(target.box_length, dtype=np.float64)
+        target.box_length[axis] *= 2
+        target.array_mu_x, target.array_mu_y, target.array_mu_z = mirrored
+        return None if in_place else target
+
     def fit_to_points(self, points: Any, padding_factor: float = 0.05) -> None:
         """Places an unrotated box around ``points``, grown on every side by
         ``padding_factor`` of its extent (an axis where the points are flat
@@ -225,6 +302,22 @@ class FFD(_Cached, Deformation):
             f"array_mu_x =\n{self.array_mu_x}\n\narray_mu_y =\n{self.array_mu_y}\n\narray_mu_z =\n{self.array_mu_z}\n\n"
             f"rotation_matrix = \n{self.rotation_matrix}\n\nposition_vertices = {self.position_vertices}\n"
         )
+
+
+# The most control points along an axis that spacewarp's Rust Bernstein
+# lattice takes (`spacewarp::lattice::MAX_ORDER`); an FFD with more runs in numpy.
+_MAX_BERNSTEIN = 16
+
+
+def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
+    """The n Bernstein polynomials of degree n − 1 at each t, (len(t), n), by
+    de Casteljau's recurrence (stable at any degree)."""
+    b = np.zeros((len(t), n))
+    b[:, 0] = 1.0
+    for m in range(1, n):
+        b[:, 1 : m + 1] = (1 - t)[:, None] * b[:, 1 : m + 1] + t[:, None] * b[:, :m]
+        b[:, 0] *= 1 - t
+    return b
 
 
 def _native_prm(text: str, filename: Any) -> dict[str, Any]:
