@@ -18,7 +18,7 @@ __all__ = ["RBFFactory"]
 class _ClassProperty:
     """A read-only property of the class itself (``RBFFactory.bases``)."""
 
-    def __init__(self, getter: Callable[[type], Any]) -> None:
+    def __init__(self, getter: Callable[[Any], Any]) -> None:
         self.getter = getter
 
     def __get__(self, obj: Any, owner: type) -> Any:
