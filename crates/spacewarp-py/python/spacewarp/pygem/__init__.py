@@ -41,7 +41,10 @@ Where this layer differs from PyGeM, on purpose:
   random generator, leaving numpy's global one alone. ``BFFD`` and ``VFFD``
   compute that map exactly (the barycentre is linear in the weights; the
   volume is linear in each axis's weights), which is PyGeM's answer up to
-  round-off.
+  round-off. Where a constraint does not depend on one axis's weights (its
+  share of the change is then never made, as in PyGeM), PyGeM divides by a
+  Gram matrix of rounding noise and moves those weights by amounts of 10¹³;
+  this layer leaves them as they are.
 """
 
 from ._core import BFFD, CFFD, FFD, IDW, RBF, VFFD, CustomDeformation, Deformation

@@ -729,6 +729,10 @@ class CFFD(FFD):
             target = self._constraint(self.ffd(pts)) + share[:, axis] * missing
             a, b = self._linear_map(pts, axis, free)
             a, b, target = a[rows], b[rows], target[rows]
+            if np.abs(a).max() <= 1e-12 * max(1.0, float(np.abs(b).max())):
+                # The constraint does not depend on these weights (its map is
+                # rounding noise): PyGeM's step divides by that noise; none here.
+                continue
             mu = self._get_weights()
             flat = mu[..., axis].reshape(-1).copy()
             current = a @ flat[free] + b
@@ -780,6 +784,13 @@ class BFFD(_ExactCFFD):
         return a, b
 
 
+def _volume(points: Any, triangles: Any) -> float:
+    """PyGeM's "volume" of a closed triangulated surface (``pygem.vffd._volume``):
+    Σ det([a; b; c]) over the triangles, six times the signed volume."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return float(np.sum(np.linalg.det(p[np.asarray(triangles)])))
+
+
 class VFFD(_ExactCFFD):
     """PyGeM's volume-constrained FFD: ``adjust_control_points(points)`` moves
     the weights so that the closed surface ``triangles`` over the points gets
@@ -791,7 +802,7 @@ class VFFD(_ExactCFFD):
         self.triangles = np.asarray(triangles, dtype=np.int64)
         if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
             raise ValueError(f"triangles must have shape (m, 3); got {self.triangles.shape}")
-        self.fun = lambda x: np.array([np.sum(np.linalg.det(np.asarray(x).reshape(-1, 3)[self.triangles]))])
+        self.fun = lambda x: np.array([_volume(x, self.triangles)])
 
     def _linear_map(self, src_pts: np.ndarray, axis: int, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # Σ det is linear in each coordinate column of the box frame, so along
