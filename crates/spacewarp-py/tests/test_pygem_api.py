@@ -329,3 +329,18 @@ def test_the_numpy_lattice_agrees_with_the_rust_one_where_both_run() -> None:
     by_numpy = points.copy()
     by_numpy[inside] = rust.inverse_psi(rust.T(u[inside])) + rust.box_origin
     assert np.abs(rust(points) - by_numpy).max() < 1e-12
+
+
+def test_errors_are_of_pygems_types(tmp_path) -> None:
+    for obj in (pygem.FFD(), RBF(), IDW()):
+        for method in (obj.read_parameters, obj.write_parameters):
+            with pytest.raises(TypeError, match="filename must be a string"):
+                method(3)
+    # An RBF file whose point counts differ: PyGeM's TypeError (and a ValueError).
+    path = tmp_path / "uneven.prm"
+    RBF().write_parameters(str(path))
+    text = path.read_text().replace("                         1.0   1.0   1.0\n", "", 1)
+    path.write_text(text)
+    with pytest.raises(TypeError, match="differ in number") as caught:
+        RBF().read_parameters(str(path))
+    assert isinstance(caught.value, ValueError)

@@ -265,8 +265,7 @@ class FFD(_Cached, Deformation):
     def read_parameters(self, filename: str = "parameters.prm") -> None:
         """Reads a PyGeM FFD parameter file (writes the current parameters
         there first when it does not exist, as PyGeM does)."""
-        if not isinstance(filename, (str, os.PathLike)):
-            raise TypeError("filename must be a string")
+        _check_filename(filename)
         if not os.path.isfile(filename):
             self.write_parameters(filename)
             return
@@ -282,8 +281,7 @@ class FFD(_Cached, Deformation):
 
     def write_parameters(self, filename: str = "parameters.prm") -> None:
         """Writes the parameters as a PyGeM FFD parameter file."""
-        if not isinstance(filename, (str, os.PathLike)):
-            raise TypeError("filename must be a string")
+        _check_filename(filename)
         from .. import _native
 
         text = _native.write_ffd_prm(
@@ -329,8 +327,21 @@ def _native_prm(text: str, filename: Any) -> dict[str, Any]:
         raise ValueError(f"{os.fspath(filename)}: {e}") from None
 
 
+def _check_filename(filename: Any) -> None:
+    """PyGeM's ``TypeError`` for a filename that is not a string (a path
+    object is taken too)."""
+    if not isinstance(filename, (str, os.PathLike)):
+        raise TypeError(f"filename must be a string; got {filename!r}")
+
+
+class CountMismatchError(ValueError, TypeError):
+    """A parameter file whose original and deformed control points differ
+    in number: a ``TypeError``, as PyGeM raises, and a ``ValueError``."""
+
+
 def _write_text(filename: Any, text: str) -> None:
     """Writes ``text`` atomically: a temporary file beside, then a rename."""
+    _check_filename(filename)
     path = os.fspath(filename)
     tmp = f"{path}.tmp-{os.getpid()}"
     with open(tmp, "w", encoding="utf-8") as f:
@@ -359,6 +370,7 @@ def _read_points(config: configparser.RawConfigParser, filename: Any, key: str) 
 def _open_prm(obj: Any, filename: Any) -> configparser.RawConfigParser | None:
     """The parameter file's contents, or None after writing `obj`'s current
     parameters there when it does not exist (as PyGeM does)."""
+    _check_filename(filename)
     if not os.path.isfile(filename):
         obj.write_parameters(filename)
         return None
@@ -560,7 +572,7 @@ class RBF(_Cached, Deformation):
         self.original_control_points = _read_points(config, filename, "original control points")
         self.deformed_control_points = _read_points(config, filename, "deformed control points")
         if len(self.original_control_points) != len(self.deformed_control_points):
-            raise ValueError(f"{os.fspath(filename)}: the original and deformed control points differ in number")
+            raise CountMismatchError(f"{os.fspath(filename)}: the original and deformed control points differ in number")
 
     def _kernel_for_file(self) -> str:
         if self._kernel is None:
