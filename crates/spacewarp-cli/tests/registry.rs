@@ -161,14 +161,19 @@ fn every_technique_is_re_exported() {
                 k.name
             ));
         }
-        let family_only = ["combine"].contains(&family);
-        if !family_only && !root_names.contains(ty) {
+        // The root's are the registry's own (`recipe::techniques`): listed again, a name would have two homes.
+        if root_names.contains(ty) {
             missing.push(format!(
-                "{lib}: kind `{}`'s technique `{ty}` is not re-exported at the root. Add it to `pub use {family}::{{…}}`",
+                "{lib}: kind `{}`'s technique `{ty}` is listed there, but the registry line re-exports it already \
+                 (`pub use recipe::techniques::*`): remove it",
                 k.name
             ));
         }
     }
+    assert!(
+        read(lib).contains("pub use recipe::techniques::*;"),
+        "{lib}: the root no longer re-exports the registry's techniques (`pub use recipe::techniques::*;`)"
+    );
     assert!(missing.is_empty(), "\n{}", missing.join("\n"));
 }
 

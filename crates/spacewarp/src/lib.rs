@@ -126,15 +126,10 @@ pub use deformation::{
 pub use error::ParamError;
 
 // The techniques, flat (each family's module has them all, with their
-// parameter types): files can move without breaking users.
-pub use blend::{
-    Dffd, Idw, Iffd, Rbf, Repaired, Scodef, SpaceTime as DmffdSpaceTime, Sweeper, Sweepers, Swirl, SwirlingSweeper,
-    Wire, Wires,
-};
-pub use curve::{Axial, Blendeform, ChangRockwood, Curve, CurveKind, SkeletonFrames, SkeletonLattice};
-pub use lattice::{Effd, Ffd, LatticeBox, Prm, Sfd, Sffd};
-pub use point::{
-    Bend, DiscontinuousDeflector, Inflate, Mold, Pinch, RotateDeflector, ScaleDeflector, Shear, Taper,
-    TranslateDeflector, Twist, Twister,
-};
-pub use surface::{ControlSurface, Smooth, Soffd, SurfaceAxial};
+// parameter types): files can move without breaking users. Every kind's
+// technique comes from its registry line; the types beside them are listed.
+pub use blend::Wire;
+pub use curve::{Curve, CurveKind, SkeletonFrames};
+pub use lattice::{LatticeBox, Prm};
+pub use recipe::techniques::*;
+pub use surface::ControlSurface;

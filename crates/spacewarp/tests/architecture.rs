@@ -172,6 +172,14 @@ fn root_names(lib: &syn::File) -> HashMap<String, String> {
                     out.insert(r.rename.to_string(), top.clone());
                 }
             }
+            // The registry's techniques (`recipe::techniques::*`): each kind's `family::Type`.
+            syn::UseTree::Glob(_) if prefix.iter().map(String::as_str).eq(["recipe", "techniques"]) => {
+                for k in spacewarp::recipe::CATALOGUE {
+                    if let Some((family, ty)) = k.technique.split_once("::") {
+                        out.insert(ty.to_string(), family.to_string());
+                    }
+                }
+            }
             syn::UseTree::Glob(_) => {}
             syn::UseTree::Group(g) => g.items.iter().for_each(|t| walk(prefix, t, out)),
         }
@@ -264,6 +272,22 @@ fn hidden_paths_are_resolved() {
 }
 
 /// A cycle through a re-export is found; a `pub use` alone makes none.
+/// The root's flat names for the kinds' techniques come from the registry
+/// (`pub use recipe::techniques::*`): each is resolved to its family, so an
+/// import of `crate::Twist` is `point`'s.
+#[test]
+fn the_registrys_root_names_are_resolved_to_their_families() {
+    let lib =
+        syn::parse_file(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/lib.rs")).unwrap())
+            .unwrap();
+    let roots = root_names(&lib);
+    for (name, family) in
+        [("Twist", "point"), ("Wires", "blend"), ("Ffd", "lattice"), ("Blend", "combine"), ("Wire", "blend")]
+    {
+        assert_eq!(roots.get(name).map(String::as_str), Some(family), "{name}");
+    }
+}
+
 #[test]
 fn cycles_are_found_through_re_exports() {
     let dir = tempfile_dir().join("cycle");

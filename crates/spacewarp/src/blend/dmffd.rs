@@ -13,7 +13,7 @@
 //! costs what its constraints touch.
 //!
 //! [`crate::blend::repair::repair`] splits a fit that may fold into
-//! foldover-free steps (§2.4.3). [`SpaceTime`] is Borrel and Bechmann's form
+//! foldover-free steps (§2.4.3). [`DmffdSpaceTime`] is Borrel and Bechmann's form
 //! for animation, with the time basis of eq. 38.
 
 use crate::error::finite3;
@@ -207,7 +207,7 @@ fn monomials_to_bernstein(template: &Ffd, c: &[DVec3]) -> Vec<DVec3> {
 /// — the shapes at the start and the end of an animation stay as they are —
 /// fitted to constraints (p_i, t_i, v_i): move p_i by v_i at time t_i.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SpaceTime {
+pub struct DmffdSpaceTime {
     template: Ffd,
     unknowns: Unknowns,
     t0: f64,
@@ -216,7 +216,7 @@ pub struct SpaceTime {
     terms: Vec<Vec<DVec3>>,
 }
 
-impl SpaceTime {
+impl DmffdSpaceTime {
     /// Fits `constraints` (p, t, v) with `terms` (1–8) time terms between t₀ < t_f.
     ///
     /// # Errors
@@ -232,10 +232,10 @@ impl SpaceTime {
         Self::fit_with(template, t0, tf, terms, constraints, Unknowns::ControlVectors)
     }
 
-    /// [`SpaceTime::fit`], with the minimum norm taken over `unknowns` (per time term).
+    /// [`DmffdSpaceTime::fit`], with the minimum norm taken over `unknowns` (per time term).
     ///
     /// # Errors
-    /// As [`SpaceTime::fit`]; [`Unknowns::Monomials`] on a lattice that is not Bernstein (`basis`).
+    /// As [`DmffdSpaceTime::fit`]; [`Unknowns::Monomials`] on a lattice that is not Bernstein (`basis`).
     pub fn fit_with(
         template: &Ffd,
         t0: f64,
@@ -400,8 +400,14 @@ impl DmffdSpaceTimeSpec {
                 Ok((finite3(&field, [c[0], c[1], c[2]])?, c[3], finite3(&field, [c[4], c[5], c[6]])?))
             })
             .collect::<Result<_, ParamError>>()?;
-        let st =
-            crate::blend::dmffd::SpaceTime::fit_with(&template, self.t0, self.tf, self.terms, &constraints, unknowns)?;
+        let st = crate::blend::dmffd::DmffdSpaceTime::fit_with(
+            &template,
+            self.t0,
+            self.tf,
+            self.terms,
+            &constraints,
+            unknowns,
+        )?;
         st.at(self.time)
     }
 }
@@ -566,7 +572,7 @@ mod tests {
         for (t, unknowns) in
             [(t.clone(), Unknowns::ControlVectors), (template(Basis::Bernstein, 4), Unknowns::Monomials)]
         {
-            let st = SpaceTime::fit_with(&t, 0.0, 1.0, 3, &c, unknowns).unwrap();
+            let st = DmffdSpaceTime::fit_with(&t, 0.0, 1.0, 3, &c, unknowns).unwrap();
             for time in [0.0, 1.0] {
                 let f = st.at(time).unwrap();
                 for p in crate::testing::cloud(200, DVec3::ZERO, 0.9) {
@@ -578,11 +584,11 @@ mod tests {
             }
         }
         assert_eq!(
-            SpaceTime::fit(&t, 0.0, 1.0, 3, &[(DVec3::ZERO, 1.0, DVec3::X)]).unwrap_err().field(),
+            DmffdSpaceTime::fit(&t, 0.0, 1.0, 3, &[(DVec3::ZERO, 1.0, DVec3::X)]).unwrap_err().field(),
             "constraints[0].time"
         );
-        assert_eq!(SpaceTime::fit(&t, 1.0, 0.0, 3, &[]).unwrap_err().field(), "time");
-        assert_eq!(SpaceTime::fit(&t, 0.0, 1.0, 0, &[]).unwrap_err().field(), "terms");
+        assert_eq!(DmffdSpaceTime::fit(&t, 1.0, 0.0, 3, &[]).unwrap_err().field(), "time");
+        assert_eq!(DmffdSpaceTime::fit(&t, 0.0, 1.0, 0, &[]).unwrap_err().field(), "terms");
     }
 
     #[test]

@@ -17,7 +17,7 @@ pub(crate) mod swirling_sweeper;
 pub(crate) mod wires;
 
 pub use dffd::{Continuity, ContinuityName, Dffd, DffdSpec, Gradients, GradientsName, MAX_CONTROL_POINTS};
-pub use dmffd::{fit, fit_with, DmffdBasisName, DmffdSpaceTimeSpec, SpaceTime, Unknowns, MAX_SYSTEM};
+pub use dmffd::{fit, fit_with, DmffdBasisName, DmffdSpaceTime, DmffdSpaceTimeSpec, Unknowns, MAX_SYSTEM};
 pub use idw::{Idw, IdwSpec, IdwWeights, IdwWeightsName, MAX_IDW_POINTS};
 pub use iffd::{Iffd, IffdBlending, IffdBlendingName, IffdField, IffdFieldSpec, IffdSpec, Skeleton, SkeletonSpec};
 pub use rbf::{KernelName, Rbf, RbfKernel, RbfSpec, MAX_RBF_POINTS};

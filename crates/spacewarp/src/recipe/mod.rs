@@ -45,6 +45,7 @@ mod combine;
 mod registry;
 
 pub use combine::{BlendSpec, ComposeSpec, FalloffName, RadialWeightSpec, WeightSpec};
+pub(crate) use registry::techniques;
 pub use registry::{kind_info, KindInfo, ParamInfo, Spec, CATALOGUE, KINDS};
 
 pub use crate::kind::{Files, KindSpec, MeshData};

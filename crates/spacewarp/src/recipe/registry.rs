@@ -89,7 +89,7 @@ pub fn kind_info(name: &str) -> Option<&'static KindInfo> {
 /// file a new kind still lacks (example recipe, its gallery table, README row,
 /// re-exports).
 macro_rules! registry {
-    ($($variant:ident($spec:ty => $technique:path) = $name:literal, $section:literal, $summary:literal;)*) => {
+    ($($variant:ident($spec:ty => $family:ident::$ty:ident) = $name:literal, $section:literal, $summary:literal;)*) => {
         /// One deformation of a recipe, named by `kind`.
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
         #[serde(tag = "kind")]
@@ -101,12 +101,19 @@ macro_rules! registry {
             )*
         }
 
+        /// The technique of every kind, which the crate root re-exports (STYLE's
+        /// flat API, `spacewarp::Twist`): a kind's registry line is its root
+        /// re-export too.
+        pub(crate) mod techniques {
+            $(pub use crate::$family::$ty;)*
+        }
+
         /// Every recipe kind, in the survey's order (the names [`Spec::kind`] returns).
         pub const KINDS: &[&str] = &[$($name),*];
 
         /// Every recipe kind, with its section, summary and parameters.
         pub const CATALOGUE: &[KindInfo] = &[
-            $(KindInfo { name: $name, section: $section, summary: $summary, technique: stringify!($technique), schema: schema_of::<$spec> },)*
+            $(KindInfo { name: $name, section: $section, summary: $summary, technique: concat!(stringify!($family), "::", stringify!($ty)), schema: schema_of::<$spec> },)*
         ];
 
         impl Spec {
@@ -175,7 +182,7 @@ registry! {
     Sffd(lattice::SffdSpec => lattice::Sffd) = "sffd", "§2.4.4", "FFD with lattices of arbitrary topology: cells of any shape refined by volumetric subdivision";
     Sfd(lattice::SfdSpec => lattice::Sfd) = "sfd", "§2.4.5, eq. 25–32", "Scalar-field guided deformation: vertices ride an animated field's level sets; meshes only";
     Dmffd(blend::DmffdSpec => blend::Repaired) = "dmffd", "§2.5.1, eq. 33–36; §2.4.3", "Direct manipulation of FFD: point constraints, split into foldover-free steps";
-    DmffdSpaceTime(blend::DmffdSpaceTimeSpec => blend::SpaceTime) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
+    DmffdSpaceTime(blend::DmffdSpaceTimeSpec => blend::DmffdSpaceTime) = "dmffd_space_time", "§2.5.1, eq. 38", "Space-time DMFFD: timed constraints, the shapes at t0 and tf untouched; the frame at `time`";
     Scodef(blend::ScodefSpec => blend::Scodef) = "scodef", "§2.5.2, eq. 39–42", "Simple constrained deformations: point constraints with radii of influence";
     Rbf(blend::RbfSpec => blend::Rbf) = "rbf", "§2.5.2 (beside scodef)", "Radial basis functions with an affine part: control points moved to their images (PyGeM's RBF, six kernels)";
     Idw(blend::IdwSpec => blend::Idw) = "idw", "§2.5.3 (beside DFFD)", "Inverse distance weighting: space follows the control points' motions by Shepard's weights (PyGeM's IDW)";
