@@ -11,6 +11,9 @@
 //! * [`io`] — OBJ, PLY, STL, OFF, GLB and XYZ, read and written; LAS and LAZ read.
 //! * [`stream`] — point files (XYZ, PLY, LAS, LAZ) deformed a chunk at a time,
 //!   in bounded memory whatever their size.
+//! * [`volume`] — volume meshes (VTK `.vtk`/`.vtu`, Gmsh `.msh`): every cell
+//!   type read and written back with its data, and the cell-quality
+//!   certificate (scaled Jacobians, inverted cells).
 //! * [`adaptive`] — the surface that splits and collapses its edges between the
 //!   steps of a deformation (survey §3.2).
 //!
@@ -47,5 +50,7 @@ mod mesh;
 pub mod primitives;
 pub mod run;
 pub mod stream;
+#[cfg(feature = "volume")]
+pub mod volume;
 
 pub use mesh::{neighbours, DeformStats, Mesh, MeshError, Surface, Topology};
