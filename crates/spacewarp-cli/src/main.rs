@@ -42,7 +42,8 @@ enum Command {
         #[command(subcommand)]
         shape: cmd::primitive::PrimitiveKind,
     },
-    /// Print counts, bounding box, area, volume, edge lengths, manifoldness, self-intersections and a bit-for-bit fingerprint.
+    /// Print counts, bounding box, area, volume, edge lengths, manifoldness, self-intersections and a bit-for-bit fingerprint;
+    /// for a volume mesh (.vtk .vtu .msh), its cells by type and their quality (scaled Jacobians, inverted cells).
     Info {
         /// The mesh.
         mesh: PathBuf,

@@ -604,3 +604,117 @@ fn a_point_sent_to_infinity_is_refused_naming_it_and_nothing_is_written() {
         assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me\n", "{output}");
     }
 }
+
+/// A Gmsh 4.1 ASCII box [-1, 1]³ of n³ hexahedra, with a physical name and
+/// node data that must come through untouched.
+fn gmsh_box(n: usize) -> String {
+    let m = n + 1;
+    let mut s =
+        String::from("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$PhysicalNames\n1\n3 1 \"fluid\"\n$EndPhysicalNames\n");
+    s += &format!("$Nodes\n1 {0} 1 {0}\n3 1 0 {0}\n", m * m * m);
+    for t in 1..=m * m * m {
+        s += &format!("{t}\n");
+    }
+    let c = |i: usize| -1.0 + 2.0 * i as f64 / n as f64;
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                s += &format!("{:?} {:?} {:?}\n", c(i), c(j), c(k));
+            }
+        }
+    }
+    s += &format!("$EndNodes\n$Elements\n1 {0} 1 {0}\n3 1 5 {0}\n", n * n * n);
+    let tag = |i: usize, j: usize, k: usize| 1 + i + m * (j + m * k);
+    let mut e = 1;
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let q = [tag(i, j, k), tag(i + 1, j, k), tag(i + 1, j + 1, k), tag(i, j + 1, k)];
+                let r = q.map(|t| t + m * m);
+                s += &format!("{e} {} {} {} {} {} {} {} {}\n", q[0], q[1], q[2], q[3], r[0], r[1], r[2], r[3]);
+                e += 1;
+            }
+        }
+    }
+    s += "$EndElements\n$NodeData\n1\n\"p\"\n1\n0.0\n3\n0\n1\n1\n1 42.0\n$EndNodeData\n";
+    s
+}
+
+#[test]
+fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = write(dir.path(), "box.msh", &gmsh_box(8));
+    let info = info_json(&input);
+    assert_eq!(info["cells_by_type"]["hexahedron"], 512);
+    assert_eq!(info["points"], 729);
+    assert_eq!(info["inverted_cells"], 0);
+    assert!((info["scaled_jacobian_min"].as_f64().unwrap_or(0.0) - 1.0).abs() < 1e-12);
+    // The direct-manipulation FFD that folds space inverts cells: refused,
+    // naming the first, and nothing is written.
+    let folded = dir.path().join("folded.msh");
+    sw().args(["apply"])
+        .arg(recipes_dir().join("dmffd_folding.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(&folded)
+        .assert()
+        .code(2)
+        .stdout(predicate::str::contains("before: least scaled Jacobian 1.000000, 0 inverted"))
+        .stderr(
+            predicate::str::contains("inverted or flat cells (0 before); the first is cell")
+                .and(predicate::str::contains("a hexahedron").and(predicate::str::contains("--allow-inverted"))),
+        );
+    assert!(!folded.exists());
+    sw().args(["apply"])
+        .arg(recipes_dir().join("dmffd_folding.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(&folded)
+        .arg("--allow-inverted")
+        .assert()
+        .success();
+    let f = info_json(&folded);
+    assert!(f["inverted_cells"].as_u64().unwrap_or(0) > 0, "{f}");
+    // Gain–Dodgson's repair meets the same constraints without a fold.
+    let repaired = dir.path().join("repaired.msh");
+    sw().args(["apply"])
+        .arg(recipes_dir().join("dmffd_repaired.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(&repaired)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("after:  least scaled Jacobian").and(predicate::str::contains(", 0 inverted")),
+        );
+    let r = info_json(&repaired);
+    assert_eq!(r["inverted_cells"], 0, "{r}");
+    let text = std::fs::read_to_string(&repaired).unwrap_or_default();
+    assert!(
+        text.contains("$PhysicalNames\n1\n3 1 \"fluid\"\n$EndPhysicalNames\n")
+            && text.ends_with("1 42.0\n$EndNodeData\n")
+    );
+    assert_eq!(std::fs::read_to_string(&input).ok(), Some(gmsh_box(8)), "the input is left alone");
+    // A volume mesh goes to a volume format, and the airfoil grid is valid.
+    sw().args(["apply"])
+        .arg(recipes_dir().join("twist.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(dir.path().join("x.vtu"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("written to its own format"));
+    sw().args(["apply"])
+        .arg(recipes_dir().join("twist.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(dir.path().join("x.ply"))
+        .assert()
+        .code(2);
+    let grid = dir.path().join("airfoil.vtu");
+    sw().args(["primitive", "airfoil-grid", "-o"]).arg(&grid).assert().success();
+    let a = info_json(&grid);
+    assert_eq!((a["cells_by_type"]["hexahedron"].as_u64(), a["inverted_cells"].as_u64()), (Some(9216), Some(0)));
+    let bad = write(dir.path(), "bad.msh", &gmsh_box(2).replace("-1.0 -1.0 -1.0", "-1.0 nan -1.0"));
+    sw().arg("info").arg(&bad).assert().code(2).stderr(predicate::str::contains("bad.msh:38: y is not finite"));
+}

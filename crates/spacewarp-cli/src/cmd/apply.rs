@@ -6,6 +6,7 @@ use clap::Args;
 use spacewarp_mesh::io;
 use spacewarp_mesh::run::{self, RunError};
 use spacewarp_mesh::stream;
+use spacewarp_mesh::volume::{self, Certificate, VolumeMesh};
 use std::path::{Path, PathBuf};
 
 /// The arguments of `spacewarp apply`.
@@ -13,7 +14,8 @@ use std::path::{Path, PathBuf};
 pub struct ApplyArgs {
     /// The recipe.
     recipe: PathBuf,
-    /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv .las .laz); never
+    /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv .las .laz), or a
+    /// volume mesh (.vtk .vtu .msh: its cells are certified, see --allow-inverted); never
     /// modified. Point files (XYZ/CSV, PLY without faces, LAS/LAZ) written to .ply, .xyz or
     /// .las/.laz are deformed a chunk at a time, in bounded memory whatever their size.
     /// Default: the recipe's [start] (a modeling session names its start shape there).
@@ -33,6 +35,10 @@ pub struct ApplyArgs {
     /// recipe's edge_max, else 1.5 times the input's mean edge length).
     #[arg(long)]
     edge_max: Option<f64>,
+    /// Write a volume mesh even if the deformation leaves inverted or flat cells
+    /// (scaled Jacobian ≤ 0); without it such a mesh is refused, naming the first.
+    #[arg(long)]
+    allow_inverted: bool,
     #[command(flatten)]
     write: WriteArgs,
 }
@@ -55,6 +61,16 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         recipe.build_inverse().map_err(|e| in_recipe(&e))?;
     } else {
         recipe.stages().map_err(|e| in_recipe(&e))?;
+    }
+    if let Some(input) = a.input.as_deref().filter(|i| volume::is_volume(i)) {
+        return deform_volume(a, &recipe, input);
+    }
+    if volume::is_volume(&a.output) {
+        return Err(Failure::Input(format!(
+            "{}: a volume mesh is written from a volume mesh input ({})",
+            a.output.display(),
+            volume::VolumeFormat::EXTENSIONS
+        )));
     }
     if let Some(input) = a.input.as_deref().filter(|i| streamed(a, &recipe, i)) {
         return stream(a, &recipe, input);
@@ -137,4 +153,53 @@ fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Ou
         }
         Err(e) => Err(super::input(e)),
     }
+}
+
+/// The certificate in one line.
+fn summary(c: &Certificate) -> String {
+    match c.min {
+        Some(m) => {
+            format!("least scaled Jacobian {m:.6}, {} inverted or flat of {} cells measured", c.inverted, c.measured)
+        }
+        None => "no volume cells to measure".to_string(),
+    }
+}
+
+/// Deforms a volume mesh's points, certifies its cells before and after, and
+/// writes it unless the deformation inverted a cell (or `--allow-inverted`).
+fn deform_volume(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Outcome {
+    let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
+    if a.adaptive || a.edge_max.is_some() || recipe.adaptive.is_some() {
+        return Err(Failure::Input(format!(
+            "{}: the adaptive surface refines triangle meshes; a volume mesh keeps its cells (leave out --adaptive, --edge-max and [adaptive])",
+            input.display()
+        )));
+    }
+    if recipe.needs_surface() {
+        return Err(Failure::Input(format!(
+            "{}: this recipe needs a surface mesh's vertex neighbours; a volume mesh has cells",
+            a.recipe.display()
+        )));
+    }
+    let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
+    let mut mesh = VolumeMesh::read(input).map_err(super::input)?;
+    let before = mesh.certificate();
+    mesh.deform(&f).map_err(|e| {
+        Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display()))
+    })?;
+    let after = mesh.certificate();
+    crate::out!("before: {}", summary(&before));
+    crate::out!("after:  {}", summary(&after));
+    if let (Some(first), false) = (after.first_inverted, a.allow_inverted) {
+        let name = mesh.cell(first).map_or("cell", |(k, _)| k.name.as_str());
+        let value = after.scaled.get(first).copied().flatten().unwrap_or(f64::NAN);
+        return Err(Failure::Input(format!(
+            "{}: not written: the deformation leaves {} inverted or flat cells ({} before); the first is cell {first} \
+             (counted from 0, a {name}), scaled Jacobian {value:.6}; pass --allow-inverted to write it anyway",
+            a.output.display(),
+            after.inverted,
+            before.inverted
+        )));
+    }
+    mesh.write(&a.output).map_err(super::input)
 }

@@ -7,6 +7,9 @@ use spacewarp_mesh::{io, measure};
 use std::path::Path;
 
 pub fn run(path: &Path, json: bool) -> Outcome {
+    if spacewarp_mesh::volume::is_volume(path) {
+        return volume(path, json);
+    }
     let mesh = io::read(path).map_err(input)?;
     let topo = mesh.topology();
     let bbox = mesh.bounding_box();
@@ -72,4 +75,47 @@ fn histogram(values: &[f64], bins: usize) -> serde_json::Value {
         counts[k.min(bins - 1)] += 1;
     }
     serde_json::json!({ "min": lo, "max": hi, "counts": counts })
+}
+
+/// `info` of a volume mesh: points, cells by type, bounding box, the certificate.
+fn volume(path: &Path, json: bool) -> Outcome {
+    let mesh = spacewarp_mesh::volume::VolumeMesh::read(path).map_err(input)?;
+    let counts = mesh.cell_counts();
+    let c = mesh.certificate();
+    let (lo, hi) = mesh
+        .points()
+        .iter()
+        .fold((glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY), |(a, b), p| (a.min(*p), b.max(*p)));
+    let bbox = (!mesh.points().is_empty()).then_some((lo.to_array(), hi.to_array()));
+    if json {
+        let report = serde_json::json!({
+            "file": path.display().to_string(),
+            "points": mesh.points().len(),
+            "cells": mesh.cell_count(),
+            "cells_by_type": counts,
+            "bbox_min": bbox.map(|b| b.0),
+            "bbox_max": bbox.map(|b| b.1),
+            "cells_measured": c.measured,
+            "scaled_jacobian_min": c.min,
+            "inverted_cells": c.inverted,
+            "first_inverted_cell": c.first_inverted,
+        });
+        out!("{report}");
+        return Ok(());
+    }
+    out!("file                {}", path.display());
+    out!("points              {}", mesh.points().len());
+    out!("cells               {}", mesh.cell_count());
+    for (name, n) in &counts {
+        out!("  {name:<18}{n}");
+    }
+    if let Some((a, b)) = bbox {
+        out!("bounding box        [{:.6}, {:.6}, {:.6}] .. [{:.6}, {:.6}, {:.6}]", a[0], a[1], a[2], b[0], b[1], b[2]);
+    }
+    match c.min {
+        Some(m) => out!("scaled Jacobian     min {m:.6} over {} cells", c.measured),
+        None => out!("scaled Jacobian     no volume cells"),
+    }
+    out!("inverted or flat    {}", c.inverted);
+    Ok(())
 }

@@ -40,11 +40,12 @@ impl From<WriteArgs> for WriteOptions {
 }
 
 pub fn check_output(path: &Path) -> Outcome {
-    if Format::from_path(path).is_none() {
+    if Format::from_path(path).is_none() && !spacewarp_mesh::volume::is_volume(path) {
         return Err(Failure::Input(format!(
-            "{}: unknown extension: use one of {}",
+            "{}: unknown extension: use one of {}, or for volume meshes {}",
             path.display(),
-            Format::EXTENSIONS
+            Format::EXTENSIONS,
+            spacewarp_mesh::volume::VolumeFormat::EXTENSIONS
         )));
     }
     Ok(())

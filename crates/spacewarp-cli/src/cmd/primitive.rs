@@ -72,6 +72,31 @@ pub enum PrimitiveKind {
         #[command(flatten)]
         out: Out,
     },
+    /// A volume mesh for CFD: a hexahedral O-grid around a NACA 00xx section, extruded along z
+    /// (.vtu or .vtk).
+    AirfoilGrid {
+        /// Cells around the section.
+        #[arg(long, default_value_t = 96)]
+        around: usize,
+        /// Cells from the section to the far field.
+        #[arg(long, default_value_t = 24)]
+        out_cells: usize,
+        /// Cell layers along the span.
+        #[arg(long, default_value_t = 4)]
+        layers: usize,
+        /// Thickness over chord (0.12 for NACA 0012).
+        #[arg(long, default_value_t = 0.12)]
+        thickness: f64,
+        /// Far-field radius, in chords.
+        #[arg(long, default_value_t = 3.0)]
+        radius: f64,
+        /// Span along z, in chords.
+        #[arg(long, default_value_t = 0.5)]
+        span: f64,
+        /// Where to write it (.vtu or .vtk).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// The U-shape of the survey's figure 35 (sharp edges).
     UShape {
         /// Cells across the width (a multiple of 4).
@@ -134,6 +159,15 @@ pub fn run(shape: PrimitiveKind) -> Outcome {
             (primitives::cuboid(h, divisions.clamp(1, 1024)), out)
         }
         PrimitiveKind::UShape { divisions, out } => (primitives::u_shape(divisions.clamp(4, 1024)), out),
+        PrimitiveKind::AirfoilGrid { around, out_cells, layers, thickness, radius, span, output } => {
+            use spacewarp_mesh::volume::{airfoil_grid, AirfoilGrid, VolumeFormat};
+            if !matches!(VolumeFormat::from_path(&output), Some(VolumeFormat::Vtu | VolumeFormat::VtkLegacy)) {
+                return Err(Failure::Input(format!("{}: write the grid to a .vtu or .vtk file", output.display())));
+            }
+            let grid = AirfoilGrid { around, out: out_cells, layers, thickness, radius, span };
+            let mesh = airfoil_grid(grid).map_err(|e| Failure::Input(format!("airfoil-grid: {e}")))?;
+            return mesh.write(&output).map_err(input);
+        }
     };
     check_output(&out.output)?;
     io::write(&mesh, &out.output, out.write.into()).map_err(input)

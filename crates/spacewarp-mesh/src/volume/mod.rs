@@ -27,6 +27,7 @@
 //! Writes are atomic and a file is written in its own format (`.vtk` and
 //! `.vtu` convert into each other).
 
+mod airfoil;
 mod gmsh;
 pub mod quality;
 mod vtk;
@@ -34,6 +35,7 @@ mod vtk;
 #[cfg(test)]
 mod tests;
 
+pub use airfoil::{airfoil_grid, AirfoilGrid};
 pub use quality::{scaled_jacobian, Certificate, Shape};
 
 use crate::io::{Location, ReadError, WriteError};
@@ -196,6 +198,34 @@ impl VolumeMesh {
             )));
         }
         Ok(Self { points, cells, format, source })
+    }
+
+    /// A new mesh of `points` and `cells`, each a meshio cell name (VTK's
+    /// node order: `tetra`, `hexahedron`, `wedge`, `pyramid`, `triangle`, …)
+    /// and its node indices. It is written as VTK (`.vtu` or `.vtk`, binary).
+    ///
+    /// # Errors
+    /// An unknown name, a node past the points, or a point that is not finite.
+    pub fn new(points: Vec<DVec3>, cells: &[(&str, Vec<usize>)]) -> Result<Self, String> {
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(format!("point {i} (counted from 0) is not finite: {}", points[i]));
+        }
+        let mut types = Vec::with_capacity(cells.len());
+        let mut table = Cells::new();
+        let (mut connectivity, mut offsets) = (Vec::new(), Vec::with_capacity(cells.len()));
+        for (i, (name, nodes)) in cells.iter().enumerate() {
+            let t = vtk::cell_type(name).ok_or_else(|| format!("cell {i}: unknown cell type `{name}`"))?;
+            if let Some(&n) = nodes.iter().find(|&&n| n >= points.len()) {
+                return Err(format!("cell {i} names point {n}, past the {} points", points.len()));
+            }
+            types.push(t);
+            let k = table.kind_index(vtk::kind(t));
+            table.push(k, nodes.iter().copied());
+            connectivity.extend(nodes.iter().map(|&n| n as u64));
+            offsets.push(connectivity.len() as u64);
+        }
+        let source = vtk::VtkSource::new(points.len(), types, connectivity, offsets);
+        Ok(Self { points, cells: table, format: VolumeFormat::Vtu, source: Source::Vtk(source) })
     }
 
     /// The file format it was read from.

@@ -139,7 +139,12 @@ pub(crate) fn kind(t: CellType) -> CellKind {
 
 /// The kind of a meshio cell name (VTK's node order).
 pub(crate) fn kind_of_name(name: &str) -> Option<CellKind> {
-    ALL.iter().map(|&t| kind(t)).find(|k| k.name == name)
+    cell_type(name).map(kind)
+}
+
+/// The VTK cell type of a meshio cell name.
+pub(crate) fn cell_type(name: &str) -> Option<CellType> {
+    ALL.iter().copied().find(|&t| kind(t).name == name)
 }
 
 /// Cells of one piece, from VTK's vertex numbers; nodes offset by `base`.
@@ -245,6 +250,23 @@ fn legacy_is_ascii(bytes: &[u8]) -> bool {
 }
 
 impl VtkSource {
+    /// A new unstructured grid of one piece, without data.
+    pub(crate) fn new(points: usize, types: Vec<CellType>, connectivity: Vec<u64>, offsets: Vec<u64>) -> Self {
+        use vtkio::model::{Attributes, ByteOrder, Cells as VtkCells, UnstructuredGridPiece, Version};
+        let vtk = Vtk {
+            version: Version::Auto,
+            title: "unstructured grid".into(),
+            byte_order: ByteOrder::LittleEndian,
+            file_path: None,
+            data: DataSet::inline(UnstructuredGridPiece {
+                points: vec![0.0f64; 3 * points].into(),
+                cells: VtkCells { cell_verts: VertexNumbers::XML { connectivity, offsets }, types },
+                data: Attributes::new(),
+            }),
+        };
+        Self { vtk, ascii: false, piece_points: vec![points] }
+    }
+
     /// The file with `points` in place of its own, in `format`.
     pub(crate) fn write(&self, points: &[DVec3], format: VolumeFormat) -> Result<Vec<u8>, String> {
         let mut vtk = self.vtk.clone();
