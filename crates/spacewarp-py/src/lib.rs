@@ -365,6 +365,17 @@ impl Recipe {
         Ok(Self { data, inverse, space })
     }
 
+    /// Refuses a recipe that is not linear in its parameters, or an inverse.
+    fn linear(&self, f: &Compose) -> PyResult<()> {
+        if self.inverse || f.as_linear().is_none() {
+            return Err(value_error(
+                "sensitivities are exact for a recipe of one entry linear in its parameters (ffd, with either basis); \
+                 this recipe is not",
+            ));
+        }
+        Ok(())
+    }
+
     fn space(&self) -> PyResult<Arc<Compose>> {
         self.space.clone().ok_or_else(|| {
             let kind = self.data.deform.iter().find(|s| s.is_surface()).map_or("a surface kind", |s| s.kind());
@@ -493,6 +504,78 @@ impl Recipe {
         }
         let deform = parts.iter().flat_map(|p| p.data.deform.iter().cloned()).collect();
         Self::make(RecipeData { deform, ..RecipeData::default() }, false)
+    }
+
+    /// The weights matrix W of a recipe linear in its parameters (see
+    /// `sensitivity`), as compressed rows: (indptr, indices, values, rows, cols).
+    #[pyo3(signature = (points, threads = None))]
+    fn _sensitivity_csr<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        let points = read_points(points, "points")?;
+        self.linear(&f)?;
+        let w = run(py, threads, || f.as_linear().map(|l| spacewarp::sensitivity::weights_matrix(l, &points)))?
+            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?;
+        let indptr = numpy::PyArray1::from_vec(py, w.indptr.iter().map(|&v| v as i64).collect()).into_any();
+        let indices = numpy::PyArray1::from_vec(py, w.indices.iter().map(|&v| v as i32).collect()).into_any();
+        let values = numpy::PyArray1::from_vec(py, w.values).into_any();
+        let rows = w.rows.into_pyobject(py)?.into_any();
+        let cols = w.cols.into_pyobject(py)?.into_any();
+        PyTuple::new(py, [indptr, indices, values, rows, cols])
+    }
+
+    /// W·delta without forming W: the first-order motion of each point when
+    /// the parameters change by `delta` (an (m, 3) array, one row per parameter).
+    #[pyo3(signature = (points, delta, threads = None))]
+    fn jvp<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        delta: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        self.linear(&f)?;
+        let points = read_points(points, "points")?;
+        let delta = read_points(delta, "delta")?;
+        let out = run(py, threads, || f.as_linear().map(|l| spacewarp::sensitivity::jvp(l, &points, &delta)))?
+            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?
+            .map_err(|e| value_error(format!("delta: {e}")))?;
+        Ok(points_array::<f64>(py, &out))
+    }
+
+    /// Wᵀ·g without forming W: the gradient in the parameters (an (m, 3)
+    /// array) of an objective whose gradient in the deformed points is `g`.
+    #[pyo3(signature = (points, g, threads = None))]
+    fn vjp<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        g: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        self.linear(&f)?;
+        let points = read_points(points, "points")?;
+        let g = read_points(g, "g")?;
+        let out = run(py, threads, || f.as_linear().map(|l| spacewarp::sensitivity::vjp(l, &points, &g)))?
+            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?
+            .map_err(|e| value_error(format!("g: {e}")))?;
+        Ok(points_array::<f64>(py, &out))
+    }
+
+    /// The number of 3-vector parameters of a recipe linear in them (the
+    /// columns of `sensitivity`), or None.
+    #[getter]
+    fn parameter_count(&self) -> Option<usize> {
+        self.space.as_ref().and_then(|f| f.as_linear().map(|l| l.parameter_count()))
     }
 
     /// f(points): a new (n, 3) array of the same float type (float64 for
@@ -968,6 +1051,81 @@ fn mesh_from<'py>(vertices: &Bound<'py, PyAny>, faces: &Bound<'py, PyAny>) -> Py
     spacewarp_mesh::Mesh::new(positions, tris).map_err(value_error)
 }
 
+/// The certificate of cells given in blocks of one meshio type each (VTK's
+/// node order): per cell its scaled Jacobian (NaN where not measured), and
+/// (measured, min, inverted, first inverted).
+#[pyfunction]
+fn _cell_quality<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    names: Vec<String>,
+    blocks: Vec<numpy::PyReadonlyArray2<'py, i64>>,
+) -> PyResult<Bound<'py, PyTuple>> {
+    use spacewarp_mesh::volume::{kind_of_name, Certificate, Shape};
+    let points = read_points(points, "points")?;
+    let mut cells: Vec<(Shape, Vec<usize>)> = Vec::new();
+    for (name, block) in names.iter().zip(&blocks) {
+        let kind = kind_of_name(name).ok_or_else(|| {
+            value_error(format!(
+                "cells: unknown cell type `{name}` (meshio's names: tetra, hexahedron, wedge, pyramid, …)"
+            ))
+        })?;
+        let a = block.as_array();
+        let need = kind.shape.corners();
+        if kind.shape.is_volume() && a.ncols() < need {
+            return Err(value_error(format!(
+                "cells[\"{name}\"]: {} nodes per cell, a {name} has at least {need}",
+                a.ncols()
+            )));
+        }
+        for (i, row) in a.rows().into_iter().enumerate() {
+            let mut nodes = Vec::with_capacity(kind.corners.len());
+            for &c in &kind.corners {
+                let v = row[c];
+                let n = usize::try_from(v).ok().filter(|&n| n < points.len()).ok_or_else(|| {
+                    value_error(format!(
+                        "cells[\"{name}\"][{i}] names point {v}, but there are {} points",
+                        points.len()
+                    ))
+                })?;
+                nodes.push(n);
+            }
+            cells.push((if kind.shape.is_volume() { kind.shape } else { Shape::Other }, nodes));
+        }
+    }
+    let c = py.detach(|| Certificate::of(&points, cells.iter().map(|(s, n)| (*s, n.as_slice()))));
+    let scaled: Vec<f64> = c.scaled.iter().map(|s| s.unwrap_or(f64::NAN)).collect();
+    let arr = numpy::PyArray1::from_vec(py, scaled).into_any();
+    let rest = (c.measured, c.min, c.inverted, c.first_inverted).into_pyobject(py)?.into_any();
+    PyTuple::new(py, [arr, rest])
+}
+
+/// Reads a volume mesh (.vtk, .vtu, .msh): its points and its cells as
+/// (meshio name, node array) blocks of consecutive cells of one type.
+#[pyfunction]
+fn read_volume(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Bound<'_, PyTuple>> {
+    let mesh = py.detach(|| spacewarp_mesh::volume::VolumeMesh::read(&path)).map_err(value_error)?;
+    let points = points_array::<f64>(py, mesh.points()).into_any();
+    let blocks = pyo3::types::PyList::empty(py);
+    let mut i = 0;
+    while let Some((kind, nodes)) = mesh.cell(i) {
+        let width = nodes.len();
+        let mut flat: Vec<i64> = Vec::new();
+        let mut rows = 0;
+        while let Some((k, n)) = mesh.cell(i) {
+            if k != kind || n.len() != width {
+                break;
+            }
+            flat.extend(n.iter().map(|&v| v as i64));
+            rows += 1;
+            i += 1;
+        }
+        let arr = numpy::PyArray1::from_vec(py, flat).reshape([rows, width])?;
+        blocks.append((kind.name.clone(), arr))?;
+    }
+    PyTuple::new(py, [points, blocks.into_any()])
+}
+
 /// Reads a mesh file (any format of the library): (vertices, faces), and the
 /// file's normals as a third array (None when it has none) with `normals`.
 #[pyfunction]
@@ -1083,6 +1241,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_ffd_prm, m)?)?;
     m.add_function(wrap_pyfunction!(write_ffd_prm, m)?)?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(read_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(_cell_quality, m)?)?;
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(deform_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;

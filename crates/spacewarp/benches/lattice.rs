@@ -66,5 +66,27 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The design sensitivity of a 4×4×4 Bernstein FFD on 10⁶ points: the weights
+/// matrix W (64 entries a point), and the products W·δ and Wᵀ·g without it.
+fn sensitivity(c: &mut Criterion) {
+    use spacewarp::sensitivity::{jvp, vjp, weights_matrix};
+    let src = spacewarp::testing::cloud(N, DVec3::ZERO, 0.99);
+    let Ok(lattice) = LatticeBox::axis_aligned(DVec3::splat(-1.0), DVec3::splat(2.0)) else { return };
+    let Ok(bases) = Basis::Bernstein.axes([4; 3]) else { return };
+    let Ok(rest) = Ffd::rest(lattice, bases.clone()) else { return };
+    let Ok(f) = Ffd::from_positions(lattice, bases, &moved(&rest.rest_positions())) else { return };
+    let mut group = c.benchmark_group("ffd-sensitivity");
+    group
+        .throughput(Throughput::Elements(N as u64))
+        .sample_size(10)
+        .measurement_time(std::time::Duration::from_secs(5));
+    group.bench_function("bernstein-4x4x4/matrix", |b| b.iter(|| weights_matrix(&f, &src).values.len()));
+    let delta = vec![DVec3::new(0.1, -0.2, 0.3); 64];
+    group.bench_function("bernstein-4x4x4/jvp", |b| b.iter(|| jvp(&f, &src, &delta).map(|v| v.len())));
+    let g = src.clone();
+    group.bench_function("bernstein-4x4x4/vjp", |b| b.iter(|| vjp(&f, &src, &g).map(|v| v.len())));
+    group.finish();
+}
+
+criterion_group!(benches, bench, sensitivity);
 criterion_main!(benches);

@@ -59,6 +59,14 @@ impl Deformation for Compose {
         Some(self)
     }
 
+    /// A composition of one part is that part.
+    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+        match &self.parts[..] {
+            [one] => one.as_linear(),
+            _ => None,
+        }
+    }
+
     fn keeps(&self, p: DVec3) -> bool {
         !self.parts.is_empty() && self.parts.iter().all(|f| f.keeps(p))
     }

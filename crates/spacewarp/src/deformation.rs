@@ -58,6 +58,12 @@ pub trait Deformation: Send + Sync + std::fmt::Debug {
         None
     }
 
+    /// The deformation as linear in its parameters, for its exact design
+    /// sensitivities ([`crate::sensitivity`]); `None` for kinds that are not.
+    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+        None
+    }
+
     /// f split into s equal substeps g (gˢ = f in exact arithmetic), with s
     /// the fewest such that along one substep no point of `region` travels
     /// farther than `length`: (s, g). The survey's adaptive surface (§3.2)
@@ -259,6 +265,9 @@ impl<D: Deformation + ?Sized> Deformation for Box<D> {
     }
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         (**self).as_stepped()
+    }
+    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+        (**self).as_linear()
     }
     fn substeps(&self, region: &Aabb, length: f64) -> Option<(usize, Box<dyn Deformation>)> {
         (**self).substeps(region, length)

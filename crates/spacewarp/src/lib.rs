@@ -112,6 +112,7 @@ pub mod motion;
 pub mod placement;
 pub mod point;
 pub mod recipe;
+pub mod sensitivity;
 mod spec;
 pub mod surface;
 #[cfg(any(test, feature = "testing"))]

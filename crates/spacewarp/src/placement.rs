@@ -193,6 +193,15 @@ impl<D: Deformation + ?Sized> Deformation for Placed<D> {
         Some(Box::new(Placed { frame: self.frame, inner: self.inner.inverse()? }))
     }
 
+    /// Only unplaced: a frame would turn each parameter's motion.
+    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+        if self.frame.is_identity() {
+            self.inner.as_linear()
+        } else {
+            None
+        }
+    }
+
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         // The steps of a placed stepped deformation are placed too; expose them
         // only where the frame is trivial, else treat the whole as one step.

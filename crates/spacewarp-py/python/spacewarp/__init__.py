@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as _np
 
 from . import _native
-from ._native import Recipe, default_threads, deform_mesh, icosphere, read_mesh
+from ._native import Recipe, default_threads, deform_mesh, icosphere, read_mesh, read_volume
 
 __all__ = [
     "Recipe",
@@ -40,6 +40,9 @@ __all__ = [
     "compose",
     "blend",
     "read_mesh",
+    "read_volume",
+    "cell_quality",
+    "sensitivity",
     "write_mesh",
     "deform_mesh",
     "icosphere",
@@ -125,3 +128,75 @@ def kinds() -> list[dict[str, Any]]:
 def schema() -> dict[str, Any]:
     """The JSON Schema of recipes."""
     return _json.loads(_native.schema_json())
+
+
+def cell_quality(points: Any, cells: Any) -> dict[str, Any]:
+    """The cell-quality certificate of a volume mesh: each cell's scaled
+    Jacobian (the least over its corners of the normalised corner Jacobian,
+    1 for the ideal cell, <= 0 for an inverted or flat one; Verdict's
+    definitions for tetrahedra, hexahedra, wedges and pyramids).
+
+    ``points`` is an (n, 3) array; ``cells`` is meshio's form, a list of
+    ``(type, array)`` pairs or a ``{type: array}`` dict, with meshio's type
+    names and VTK's node order (``"tetra"``, ``"hexahedron"``, ``"wedge"``,
+    ``"pyramid"``, their higher-order forms by their corners, and any other
+    type, which is kept but not measured). ``read_volume`` returns this form.
+
+    Returns a dict: ``scaled_jacobian`` (one float per cell, in the order
+    given, NaN for cells not measured), ``measured``, ``min`` (None when
+    nothing was measured), ``inverted`` (the count of cells <= 0) and
+    ``first_inverted`` (its index, or None), as ``spacewarp apply`` reports
+    them.
+    """
+    pairs = list(cells.items()) if isinstance(cells, Mapping) else list(cells)
+    names: list[str] = []
+    blocks: list[Any] = []
+    for i, pair in enumerate(pairs):
+        try:
+            name, block = pair
+        except (TypeError, ValueError):
+            block = getattr(pair, "data", None)
+            name = getattr(pair, "type", None)
+            if block is None or name is None:
+                raise ValueError(f"cells[{i}]: expected a (type, array) pair") from None
+        arr = _np.asarray(block)
+        if arr.ndim != 2 or not _np.issubdtype(arr.dtype, _np.integer):
+            raise ValueError(f"cells[{i}] ({name}): expected a 2-d integer array, got shape {arr.shape} of {arr.dtype}")
+        names.append(str(name))
+        blocks.append(_np.ascontiguousarray(arr, dtype=_np.int64))
+    scaled, (measured, least, inverted, first) = _native._cell_quality(points, names, blocks)
+    return {
+        "scaled_jacobian": scaled,
+        "measured": measured,
+        "min": least,
+        "inverted": inverted,
+        "first_inverted": first,
+    }
+
+
+def sensitivity(recipe: Recipe, points: Any, expand: bool = False, threads: int | None = None) -> Any:
+    """The exact design sensitivity of a recipe linear in its parameters,
+    as a ``scipy.sparse.csr_array`` (scipy is needed for this function only).
+
+    For an FFD (``kind = "ffd"``, Bernstein or B-spline, one entry, no
+    placement) the parameters are the world displacements of the control
+    points, control point (i, j, k) at index (i*ny + j)*nz + k, and the
+    deformed points are ``f(x) = f0(x) + sum_q W[x, q] * theta_q``. The
+    default result is W, of shape (points, control points): moving control
+    point q by d moves point p by ``W[p, q] * d``. With ``expand=True`` it is
+    the full Jacobian W ⊗ I3, of shape (3 points, 3 control points), rows and
+    columns ordered x, y, z per point and per control point.
+
+    ``recipe.jvp(points, delta)`` and ``recipe.vjp(points, g)`` give W @ delta
+    and W.T @ g for (m, 3) and (n, 3) arrays without forming the matrix.
+    A recipe that is not linear raises ValueError.
+    """
+    try:
+        import scipy.sparse as _sparse
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("spacewarp.sensitivity returns a scipy.sparse matrix: pip install scipy") from e
+    indptr, indices, values, rows, cols = recipe._sensitivity_csr(points, threads=threads)
+    w = _sparse.csr_array((values, indices, indptr), shape=(rows, cols))
+    if expand:
+        return _sparse.kron(w, _sparse.eye_array(3), format="csr")
+    return w

@@ -476,6 +476,32 @@ impl Ffd {
     }
 }
 
+/// Linear in the control points' world displacements: f(p) = p + Σ B_ijk(u) v_ijk
+/// inside the lattice (eq. 23), the identity outside.
+impl crate::sensitivity::Linear for Ffd {
+    fn parameter_count(&self) -> usize {
+        self.mu.len()
+    }
+
+    fn weights(&self, p: DVec3, out: &mut Vec<(u32, f64)>) {
+        let u = self.lattice.to_local(p);
+        if !in_unit_cube(u) {
+            return;
+        }
+        let [bx, by, bz] = &self.bases;
+        let (ex, ey, ez) = (bx.eval(u.x), by.eval(u.y), bz.eval(u.z));
+        for a in 0..ex.len {
+            for b in 0..ey.len {
+                let wab = ex.value[a] * ey.value[b];
+                for c in 0..ez.len {
+                    let q = self.index(ex.first + a, ey.first + b, ez.first + c);
+                    out.push((q as u32, wab * ez.value[c]));
+                }
+            }
+        }
+    }
+}
+
 impl Ffd {
     /// f(p) by the basis functions, point by point (no power table).
     fn apply_scalar(&self, p: DVec3) -> DVec3 {
@@ -513,6 +539,10 @@ impl Deformation for Ffd {
 
     fn support(&self) -> Option<Aabb> {
         Some(self.support)
+    }
+
+    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+        Some(self)
     }
 
     fn apply_chunk(&self, points: &mut [DVec3]) {

@@ -1,0 +1,136 @@
+"""Volume meshes from Python: the cell-quality certificate, reading VTK and
+Gmsh files, and the exact design sensitivities of an FFD."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+import spacewarp
+
+CUBE = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float
+)
+
+
+def test_cell_quality_of_cells_whose_answers_are_known() -> None:
+    s = 0.75
+    sheared = CUBE + np.outer(CUBE[:, 2], [s, 0, 0])
+    tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 0.0]])
+    points = np.vstack([CUBE, sheared, tet])
+    cells = [
+        ("hexahedron", np.array([range(8), range(8, 16)])),
+        ("tetra", np.array([[16, 17, 18, 19]])),
+        ("triangle", np.array([[0, 1, 2]])),
+    ]
+    q = spacewarp.cell_quality(points, cells)
+    sj = q["scaled_jacobian"]
+    assert sj[0] == pytest.approx(1.0, abs=1e-15)
+    # A cube sheared by x += s z: 1 / sqrt(1 + s^2) at every corner.
+    assert sj[1] == pytest.approx(1 / math.sqrt(1 + s * s), abs=1e-15)
+    # A tetrahedron pressed flat is 0: counted, and named first.
+    assert sj[2] == 0.0
+    assert math.isnan(sj[3])
+    assert (q["measured"], q["inverted"], q["first_inverted"]) == (3, 1, 2)
+    assert q["min"] == 0.0
+    # The same in a dict, and a mirror image inverts the hexahedra.
+    mirrored = points * np.array([-1.0, 1.0, 1.0])
+    q2 = spacewarp.cell_quality(mirrored, {"hexahedron": cells[0][1]})
+    assert q2["inverted"] == 2 and q2["first_inverted"] == 0 and q2["min"] < 0
+
+
+def test_cell_quality_refuses_bad_cells() -> None:
+    with pytest.raises(ValueError, match="unknown cell type `cube`"):
+        spacewarp.cell_quality(CUBE, [("cube", np.array([range(8)]))])
+    with pytest.raises(ValueError, match=r"names point 8, but there are 8 points"):
+        spacewarp.cell_quality(CUBE, [("hexahedron", np.array([range(1, 9)]))])
+    with pytest.raises(ValueError, match="2-d integer array"):
+        spacewarp.cell_quality(CUBE, [("hexahedron", np.zeros((1, 8)))])
+    bad = CUBE.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="points"):
+        spacewarp.cell_quality(bad, [("hexahedron", np.array([range(8)]))])
+
+
+def test_read_volume_agrees_with_the_command(tmp_path: pathlib.Path, cli: pathlib.Path) -> None:
+    grid = tmp_path / "airfoil.vtu"
+    subprocess.run([str(cli), "primitive", "airfoil-grid", "--around", "32", "-o", str(grid)], check=True)
+    points, cells = spacewarp.read_volume(grid)
+    assert points.shape == (32 * 25 * 5, 3)
+    assert [(name, block.shape) for name, block in cells] == [("hexahedron", (32 * 24 * 4, 8))]
+    q = spacewarp.cell_quality(points, cells)
+    info = subprocess.run([str(cli), "info", "--json", str(grid)], check=True, capture_output=True, text=True)
+    report = json.loads(info.stdout)
+    assert q["min"] == report["scaled_jacobian_min"] and q["inverted"] == report["inverted_cells"] == 0
+
+
+FFD = """
+[[deform]]
+kind = "ffd"
+origin = [-0.6, -0.6, -0.6]
+lengths = [1.2, 1.2, 1.2]
+control_points = [4, 3, 5]
+basis = "{basis}"
+moved = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 2, 4, 0.7, 0.5, 0.8]]
+"""
+
+
+def ffd(basis: str, moved: list[list[float]] | None = None) -> spacewarp.Recipe:
+    text = FFD.format(basis=basis)
+    if moved is not None:
+        text = text.split("moved")[0] + "moved = " + repr(moved) + "\n"
+    return spacewarp.Recipe.from_toml(text)
+
+
+@pytest.mark.parametrize("basis", ["bernstein", "bspline"])
+def test_ffd_sensitivity_equals_finite_differences(basis: str) -> None:
+    pytest.importorskip("scipy")
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-0.8, 0.8, (400, 3))
+    r = ffd(basis)
+    w = spacewarp.sensitivity(r, points)
+    assert w.shape == (400, 60) and r.parameter_count == 60
+    full = spacewarp.sensitivity(r, points, expand=True)
+    assert full.shape == (1200, 180)
+    # Control point (i, j, k) is column (i*ny + j)*nz + k, at its rest position unless moved.
+    h = 1e-4
+    for q in [0, 17, 33, 59]:
+        i, j, k = q // 15, (q // 5) % 3, q % 5
+        for c in range(3):
+            rest = [-0.6 + 1.2 * i / 3, -0.6 + 1.2 * j / 2, -0.6 + 1.2 * k / 4]
+            base = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 2, 4, 0.7, 0.5, 0.8]]
+            moved = {(m[0], m[1], m[2]): m[3:] for m in base}
+
+            def shifted(sign: float) -> np.ndarray:
+                target = list(moved.get((i, j, k), rest))
+                target[c] += sign * h
+                entries = {**moved, (i, j, k): target}
+                return ffd(basis, [[*key, *val] for key, val in entries.items()]).apply(points)
+            fd = (shifted(1.0) - shifted(-1.0)) / (2 * h)
+            want = np.zeros_like(points)
+            want[:, c] = w[:, [q]].toarray()[:, 0]
+            assert np.allclose(fd, want, rtol=1e-7, atol=1e-7), (q, c)
+            assert np.array_equal(full[:, [3 * q + c]].toarray()[:, 0].reshape(-1, 3), want)
+
+
+def test_jvp_and_vjp_without_the_matrix() -> None:
+    pytest.importorskip("scipy")
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-0.7, 0.7, (5000, 3))
+    r = ffd("bernstein")
+    w = spacewarp.sensitivity(r, points)
+    delta = rng.normal(size=(60, 3))
+    assert np.allclose(r.jvp(points, delta), w @ delta, rtol=1e-12, atol=1e-12)
+    g = rng.normal(size=(5000, 3))
+    assert np.allclose(r.vjp(points, g), w.T @ g, rtol=1e-10, atol=1e-10)
+    with pytest.raises(ValueError, match="delta"):
+        r.jvp(points, delta[:5])
+    twist = spacewarp.deformation("twist", angle_deg=30)
+    assert twist.parameter_count is None
+    with pytest.raises(ValueError, match="not"):
+        spacewarp.sensitivity(twist, points)
