@@ -74,9 +74,9 @@ FFD = """
 kind = "ffd"
 origin = [-0.6, -0.6, -0.6]
 lengths = [1.2, 1.2, 1.2]
-control_points = [4, 3, 5]
+control_points = [4, 4, 5]
 basis = "{basis}"
-moved = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 2, 4, 0.7, 0.5, 0.8]]
+moved = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 3, 4, 0.7, 0.5, 0.8]]
 """
 
 
@@ -94,16 +94,17 @@ def test_ffd_sensitivity_equals_finite_differences(basis: str) -> None:
     points = rng.uniform(-0.8, 0.8, (400, 3))
     r = ffd(basis)
     w = spacewarp.sensitivity(r, points)
-    assert w.shape == (400, 60) and r.parameter_count == 60
+    assert w.shape == (400, 80) and r.parameter_count == 80
     full = spacewarp.sensitivity(r, points, expand=True)
-    assert full.shape == (1200, 180)
-    # Control point (i, j, k) is column (i*ny + j)*nz + k, at its rest position unless moved.
+    assert full.shape == (1200, 240)
+    # Control point (i, j, k) is column (i*ny + j)*nz + k; the base position of the
+    # difference need not be its rest one (the map is linear in it).
     h = 1e-4
-    for q in [0, 17, 33, 59]:
-        i, j, k = q // 15, (q // 5) % 3, q % 5
+    for q in [0, 17, 47, 79]:
+        i, j, k = q // 20, (q // 5) % 4, q % 5
         for c in range(3):
-            rest = [-0.6 + 1.2 * i / 3, -0.6 + 1.2 * j / 2, -0.6 + 1.2 * k / 4]
-            base = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 2, 4, 0.7, 0.5, 0.8]]
+            rest = [-0.6 + 1.2 * i / 3, -0.6 + 1.2 * j / 3, -0.6 + 1.2 * k / 4]
+            base = [[1, 1, 2, 0.1, 0.2, 0.3], [3, 3, 4, 0.7, 0.5, 0.8]]
             moved = {(m[0], m[1], m[2]): m[3:] for m in base}
 
             def shifted(sign: float) -> np.ndarray:
@@ -124,7 +125,7 @@ def test_jvp_and_vjp_without_the_matrix() -> None:
     points = rng.uniform(-0.7, 0.7, (5000, 3))
     r = ffd("bernstein")
     w = spacewarp.sensitivity(r, points)
-    delta = rng.normal(size=(60, 3))
+    delta = rng.normal(size=(80, 3))
     assert np.allclose(r.jvp(points, delta), w @ delta, rtol=1e-12, atol=1e-12)
     g = rng.normal(size=(5000, 3))
     assert np.allclose(r.vjp(points, g), w.T @ g, rtol=1e-10, atol=1e-10)

@@ -27,6 +27,9 @@
 //!   wires, sweepers with ball, ellipsoid and mesh tools, simultaneous
 //!   sweepers, swirls and the volume-preserving swirling-sweeper, on the
 //!   closed-form screw logs of [`math::screw`].
+//! * [`sensitivity`] — exact design sensitivities ∂(points)/∂(parameters)
+//!   for the kinds linear in their parameters (FFD): the sparse weights matrix
+//!   and its products, for shape optimisation.
 //! * [`recipe`] — the recipe document and the registry: the serde
 //!   description of every kind, as read from TOML, one line per kind
 //!   ([`recipe::CATALOGUE`] lists them with their parameters). Each kind's
@@ -78,7 +81,9 @@
 //! (the stiffness, turned into the bones' frames, changes every step, and is
 //! applied cell by cell instead of assembled); and a copy by non-temporal
 //! stores ([`math::simd::stream_copy`], the crate's one `unsafe`: `std::arch`
-//! has no safe form, and no maintained crate offers one). Linear algebra beyond 3×3 (the
+//! has no safe form, and no maintained crate offers one); the sensitivities'
+//! compressed-row matrix (three arrays, handed to `scipy.sparse` as they are,
+//! with no sparse-algebra dependency in the browser's build). Linear algebra beyond 3×3 (the
 //! pseudo-inverse of direct manipulation, small solves) is `nalgebra`'s;
 //! spatial queries are `rstar`'s.
 //!
