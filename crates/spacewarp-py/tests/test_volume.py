@@ -135,3 +135,26 @@ def test_jvp_and_vjp_without_the_matrix() -> None:
     assert twist.parameter_count is None
     with pytest.raises(ValueError, match="not"):
         spacewarp.sensitivity(twist, points)
+
+
+def test_idw_sensitivity_in_the_deformed_control_points() -> None:
+    pytest.importorskip("scipy")
+    rng = np.random.default_rng(8)
+    original = rng.uniform(-1, 1, (10, 3))
+    deformed = original + rng.normal(scale=0.1, size=original.shape)
+    points = rng.uniform(-1.2, 1.2, (300, 3))
+
+    def idw(d: np.ndarray) -> spacewarp.Recipe:
+        return spacewarp.deformation("idw", original=original, deformed=d)
+
+    w = spacewarp.sensitivity(idw(deformed), points)
+    assert w.shape == (300, 10)
+    assert np.allclose(w.sum(axis=1), 1.0, atol=1e-13)
+    h = 1e-5
+    for q in (0, 9):
+        d_plus, d_minus = deformed.copy(), deformed.copy()
+        d_plus[q, 1] += h
+        d_minus[q, 1] -= h
+        fd = (idw(d_plus).apply(points) - idw(d_minus).apply(points)) / (2 * h)
+        assert np.allclose(fd[:, 1], w[:, [q]].toarray()[:, 0], rtol=1e-7, atol=1e-7)
+        assert np.allclose(fd[:, [0, 2]], 0.0, atol=1e-7)

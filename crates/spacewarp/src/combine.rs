@@ -60,7 +60,7 @@ impl Deformation for Compose {
     }
 
     /// A composition of one part is that part.
-    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
         match &self.parts[..] {
             [one] => one.as_linear(),
             _ => None,

@@ -60,7 +60,7 @@ pub trait Deformation: Send + Sync + std::fmt::Debug {
 
     /// The deformation as linear in its parameters, for its exact design
     /// sensitivities ([`crate::sensitivity`]); `None` for kinds that are not.
-    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+    fn as_linear(&self) -> Option<&dyn Linear> {
         None
     }
 
@@ -122,6 +122,17 @@ pub trait Deformation: Send + Sync + std::fmt::Debug {
             .for_each(|(ps, ns)| self.apply_chunk_with_normals(ps, ns));
         Ok(())
     }
+}
+
+/// A deformation linear in a vector of 3-vector parameters (see [`crate::sensitivity`]):
+/// f(x) = f₀(x) + Σ_q w_q(x) θ_q, the same weight for each coordinate.
+pub trait Linear: Deformation {
+    /// The number of 3-vector parameters.
+    fn parameter_count(&self) -> usize;
+
+    /// Appends to `out` the non-zero weights w_q(x) of point `x`, as
+    /// (q, w_q), each q once.
+    fn weights(&self, x: DVec3, out: &mut Vec<(u32, f64)>);
 }
 
 /// Points and normals given to a batch call differ in number.
@@ -266,7 +277,7 @@ impl<D: Deformation + ?Sized> Deformation for Box<D> {
     fn as_stepped(&self) -> Option<&dyn Stepped> {
         (**self).as_stepped()
     }
-    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+    fn as_linear(&self) -> Option<&dyn Linear> {
         (**self).as_linear()
     }
     fn substeps(&self, region: &Aabb, length: f64) -> Option<(usize, Box<dyn Deformation>)> {

@@ -127,7 +127,7 @@ pub mod tool;
 pub use aabb::Aabb;
 pub use deformation::{
     apply_checked, central_difference, comatrix, deform_normal, first_non_finite, in_support, Deformation, Identity,
-    LengthMismatch, NonFinite, Stepped, SurfaceDeformation, SurfaceView, CHUNK,
+    LengthMismatch, Linear, NonFinite, Stepped, SurfaceDeformation, SurfaceView, CHUNK,
 };
 pub use error::ParamError;
 

@@ -194,7 +194,7 @@ impl<D: Deformation + ?Sized> Deformation for Placed<D> {
     }
 
     /// Only unplaced: a frame would turn each parameter's motion.
-    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
         if self.frame.is_identity() {
             self.inner.as_linear()
         } else {

@@ -7,7 +7,7 @@
 //!
 //! f(x) = f₀(x) + Σ_q w_q(x) θ_q   (the same weight for each coordinate),
 //!
-//! so ∂f_c(x)/∂θ_{q,c'} = w_q(x) δ_cc′: the whole Jacobian is W ⊗ I₃ with W the
+//! so ∂f_c(x)/∂θ_{q,c'} = w_q(x) δ_cc′ (such a kind implements [`Linear`]): the whole Jacobian is W ⊗ I₃ with W the
 //! sparse matrix of weights, points by parameters. [`weights_matrix`] builds W
 //! (compressed rows, the layout of `scipy.sparse.csr_array`), and [`jvp`] and
 //! [`vjp`] give W·δθ and Wᵀ·g without forming it.
@@ -17,24 +17,16 @@
 //!   control point (i, j, k), at index (i·n_y + j)·n_z + k — moving a control
 //!   point by δ moves each point inside the lattice by B_ijk(u) δ; points
 //!   outside the lattice do not move.
+//! * IDW ([`crate::Idw`]): the deformed control point Y_i (equally its
+//!   move), at index i; the weights are Shepard's normalised weights.
 //!
 //! The sparse matrix is a small struct of three arrays, written here: it is
 //! what the Python layer hands to `scipy.sparse` as it is, and it keeps the
 //! core crate free of a sparse-algebra dependency in the browser's build.
 
-use crate::Deformation;
+use crate::Linear;
 use glam::DVec3;
 use rayon::prelude::*;
-
-/// A deformation linear in a vector of 3-vector parameters (see the module).
-pub trait Linear: Deformation {
-    /// The number of 3-vector parameters.
-    fn parameter_count(&self) -> usize;
-
-    /// Appends to `out` the non-zero weights w_q(x) of point `x`, as
-    /// (q, w_q), each q once.
-    fn weights(&self, x: DVec3, out: &mut Vec<(u32, f64)>);
-}
 
 /// W in compressed rows: row p's entries are `indices[indptr[p]..indptr[p + 1]]`
 /// (parameter indices, increasing) with `values` alongside.
@@ -173,6 +165,7 @@ pub fn vjp(f: &dyn Linear, points: &[DVec3], g: &[DVec3]) -> Result<Vec<DVec3>, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Deformation;
     use crate::lattice::basis::Basis;
     use crate::testing::cloud;
     use crate::{Ffd, LatticeBox};
@@ -271,6 +264,44 @@ mod tests {
                 assert!((*a - *b).length() <= 1e-10 * a.length().max(1.0));
             }
             assert!(jvp(&f, &points, &delta[1..]).is_err() && vjp(&f, &points, &g[1..]).is_err());
+        }
+    }
+
+    /// IDW's weights are the finite differences in each deformed control
+    /// point, a partition of unity, and 1 at a control point.
+    #[test]
+    fn idw_weights_are_the_finite_differences() {
+        let original = cloud(12, DVec3::ZERO, 1.0);
+        let deformed: Vec<DVec3> = original.iter().map(|p| *p + DVec3::new(p.y, -p.x, 0.3) * 0.2).collect();
+        let make = |d: &[DVec3]| {
+            crate::Idw::new(&original, d, 2.0, crate::blend::idw::IdwWeights::Shepard).expect("valid IDW")
+        };
+        let f = make(&deformed);
+        let mut points = cloud(200, DVec3::ZERO, 1.3);
+        points.push(original[3]);
+        let w = weights_matrix(&f, &points);
+        for p in 0..w.rows {
+            let s: f64 = w.values[w.indptr[p]..w.indptr[p + 1]].iter().sum();
+            assert!((s - 1.0).abs() < 1e-13);
+        }
+        assert_eq!((&w.indices[w.indptr[200]..], &w.values[w.indptr[200]..]), (&[3u32][..], &[1.0][..]));
+        let h = 1e-4;
+        for q in [0, 5, 11] {
+            for c in 0..3 {
+                let shifted = |sign: f64| {
+                    let mut d = deformed.clone();
+                    d[q][c] += sign * h;
+                    make(&d)
+                };
+                let (plus, minus) = (shifted(1.0), shifted(-1.0));
+                for (p, &x) in points.iter().enumerate() {
+                    let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
+                    let r = w.indptr[p]..w.indptr[p + 1];
+                    let wq = w.indices[r.clone()].iter().position(|&i| i as usize == q).map_or(0.0, |k| w.values[r][k]);
+                    let want = DVec3::from_array(std::array::from_fn(|k| if k == c { wq } else { 0.0 }));
+                    assert!((fd - want).length() <= 1e-7 * want.length().max(1.0), "q {q} c {c} p {p}: {fd} vs {want}");
+                }
+            }
         }
     }
 

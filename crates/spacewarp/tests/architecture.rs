@@ -12,8 +12,9 @@ use std::path::{Path, PathBuf};
 use syn::visit::Visit;
 
 const FAMILIES: [&str; 5] = ["point", "curve", "surface", "lattice", "blend"];
-const CORE: [&str; 13] = [
+const CORE: [&str; 14] = [
     "aabb",
+    "sensitivity",
     "deformation",
     "error",
     "kind",

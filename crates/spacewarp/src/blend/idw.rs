@@ -102,7 +102,37 @@ impl Idw {
     }
 }
 
+/// Linear in the deformed control points Y_i (equally, in their moves v_i):
+/// f(x) = x + Σ λ_i(x) v_i with λ_i = w_i / Σ w, and λ = 1 for the one centre
+/// that x is.
+impl crate::Linear for Idw {
+    fn parameter_count(&self) -> usize {
+        self.centers.len()
+    }
+
+    fn weights(&self, x: DVec3, out: &mut Vec<(u32, f64)>) {
+        if let Some(i) = self.at_center(x) {
+            out.push((i as u32, 1.0));
+            return;
+        }
+        let start = out.len();
+        let mut total = 0.0;
+        for (i, c) in self.centers.iter().enumerate() {
+            let w = self.weight(x - *c).0;
+            total += w;
+            out.push((i as u32, w));
+        }
+        for e in &mut out[start..] {
+            e.1 /= total;
+        }
+    }
+}
+
 impl Deformation for Idw {
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
+        Some(self)
+    }
+
     fn apply(&self, p: DVec3) -> DVec3 {
         if let Some(i) = self.at_center(p) {
             return p + self.moves[i];

@@ -478,7 +478,7 @@ impl Ffd {
 
 /// Linear in the control points' world displacements: f(p) = p + Σ B_ijk(u) v_ijk
 /// inside the lattice (eq. 23), the identity outside.
-impl crate::sensitivity::Linear for Ffd {
+impl crate::Linear for Ffd {
     fn parameter_count(&self) -> usize {
         self.mu.len()
     }
@@ -541,7 +541,7 @@ impl Deformation for Ffd {
         Some(self.support)
     }
 
-    fn as_linear(&self) -> Option<&dyn crate::sensitivity::Linear> {
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
         Some(self)
     }
 
