@@ -715,6 +715,16 @@ fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
     sw().args(["primitive", "airfoil-grid", "-o"]).arg(&grid).assert().success();
     let a = info_json(&grid);
     assert_eq!((a["cells_by_type"]["hexahedron"].as_u64(), a["inverted_cells"].as_u64()), (Some(9216), Some(0)));
+    // The example morph cambers the section and folds no cell.
+    let cambered = dir.path().join("cambered.vtu");
+    let example = recipes_dir().join("../volume/airfoil_ffd.toml");
+    sw().arg("apply").arg(&example).arg(&grid).arg("-o").arg(&cambered).assert().success();
+    let c = info_json(&cambered);
+    assert_eq!(c["inverted_cells"], 0);
+    let (before, after) =
+        (a["scaled_jacobian_min"].as_f64().unwrap_or(0.0), c["scaled_jacobian_min"].as_f64().unwrap_or(0.0));
+    assert!(after > 0.5 * before && after < before, "{before} -> {after}");
+    assert!(c["bbox_max"] == a["bbox_max"] && c["bbox_min"] == a["bbox_min"], "the far field does not move");
     let bad = write(dir.path(), "bad.msh", &gmsh_box(2).replace("-1.0 -1.0 -1.0", "-1.0 nan -1.0"));
     sw().arg("info").arg(&bad).assert().code(2).stderr(predicate::str::contains("bad.msh:38: y is not finite"));
 }

@@ -158,3 +158,16 @@ def test_idw_sensitivity_in_the_deformed_control_points() -> None:
         fd = (idw(d_plus).apply(points) - idw(d_minus).apply(points)) / (2 * h)
         assert np.allclose(fd[:, 1], w[:, [q]].toarray()[:, 0], rtol=1e-7, atol=1e-7)
         assert np.allclose(fd[:, [0, 2]], 0.0, atol=1e-7)
+
+
+def test_rbf_sensitivity_reproduces_its_control_points() -> None:
+    pytest.importorskip("scipy")
+    rng = np.random.default_rng(9)
+    original = rng.uniform(-1, 1, (20, 3))
+    deformed = original + rng.normal(scale=0.1, size=original.shape)
+    r = spacewarp.deformation("rbf", original=original, deformed=deformed, kernel="thin_plate_spline", radius=0.5)
+    points = rng.uniform(-1, 1, (100, 3))
+    w = spacewarp.sensitivity(r, np.vstack([points, original]))
+    # W @ Y is the deformation itself, and W is the identity at the control points.
+    assert np.allclose(w @ deformed, r.apply(np.vstack([points, original])), atol=1e-9)
+    assert np.allclose(w[100:].toarray(), np.eye(20), atol=1e-9)

@@ -19,6 +19,9 @@
 //!   outside the lattice do not move.
 //! * IDW ([`crate::Idw`]): the deformed control point Y_i (equally its
 //!   move), at index i; the weights are Shepard's normalised weights.
+//! * RBF ([`crate::Rbf`]): the deformed control point Y_j, at index j; the
+//!   weights are dense, (A⁻¹[:, ..n])ᵀ b(x) with A the interpolation matrix
+//!   and b(x) the kernel values and (1, x), so W has n entries a point.
 //!
 //! The sparse matrix is a small struct of three arrays, written here: it is
 //! what the Python layer hands to `scipy.sparse` as it is, and it keeps the
@@ -165,9 +168,9 @@ pub fn vjp(f: &dyn Linear, points: &[DVec3], g: &[DVec3]) -> Result<Vec<DVec3>, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Deformation;
     use crate::lattice::basis::Basis;
     use crate::testing::cloud;
+    use crate::Deformation;
     use crate::{Ffd, LatticeBox};
     use glam::DMat3;
 
@@ -300,6 +303,53 @@ mod tests {
                     let wq = w.indices[r.clone()].iter().position(|&i| i as usize == q).map_or(0.0, |k| w.values[r][k]);
                     let want = DVec3::from_array(std::array::from_fn(|k| if k == c { wq } else { 0.0 }));
                     assert!((fd - want).length() <= 1e-7 * want.length().max(1.0), "q {q} c {c} p {p}: {fd} vs {want}");
+                }
+            }
+        }
+    }
+
+    /// RBF's weights: the finite differences in each deformed control point,
+    /// a partition of unity (the constant is reproduced), and the identity at
+    /// the control points (interpolation).
+    #[test]
+    fn rbf_weights_are_the_finite_differences() {
+        use crate::blend::rbf::RbfKernel;
+        let original = cloud(15, DVec3::ZERO, 1.0);
+        let deformed: Vec<DVec3> = original.iter().map(|p| *p + DVec3::new(p.y, -p.x, 0.3) * 0.2).collect();
+        for kernel in [RbfKernel::Gaussian, RbfKernel::ThinPlate { k: 2.0 }, RbfKernel::MultiQuadratic] {
+            let make = |d: &[DVec3]| crate::Rbf::new(&original, d, kernel, 0.8).expect("valid RBF");
+            let f = make(&deformed);
+            let mut points = cloud(150, DVec3::ZERO, 1.3);
+            points.extend_from_slice(&original[..3]);
+            let w = weights_matrix(&f, &points);
+            assert_eq!(w.values.len(), points.len() * 15);
+            for p in 0..w.rows {
+                let s: f64 = w.values[w.indptr[p]..w.indptr[p + 1]].iter().sum();
+                assert!((s - 1.0).abs() < 1e-9, "{kernel:?}: {s}");
+            }
+            for i in 0..3 {
+                let row = &w.values[w.indptr[150 + i]..w.indptr[151 + i]];
+                for (j, v) in row.iter().enumerate() {
+                    assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-9, "{kernel:?} {i} {j}: {v}");
+                }
+            }
+            let h = 1e-4;
+            for q in [0, 14] {
+                let c = 2;
+                let shifted = |sign: f64| {
+                    let mut d = deformed.clone();
+                    d[q][c] += sign * h;
+                    make(&d)
+                };
+                let (plus, minus) = (shifted(1.0), shifted(-1.0));
+                for (p, &x) in points.iter().enumerate() {
+                    let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
+                    let wq = w.values[w.indptr[p] + q];
+                    let want = DVec3::new(0.0, 0.0, wq);
+                    assert!(
+                        (fd - want).length() <= 1e-7 * want.length().max(1.0),
+                        "{kernel:?} q {q} p {p}: {fd} vs {want}"
+                    );
                 }
             }
         }

@@ -183,9 +183,11 @@ def sensitivity(recipe: Recipe, points: Any, expand: bool = False, threads: int 
     points, control point (i, j, k) at index (i*ny + j)*nz + k, and the
     deformed points are ``f(x) = f0(x) + sum_q W[x, q] * theta_q``. The
     default result is W, of shape (points, control points): moving control
-    point q by d moves point p by ``W[p, q] * d``. For IDW (``kind = "idw"``)
-    the parameters are the deformed control points, in their order, and W
-    holds Shepard's normalised weights. With ``expand=True`` it is
+    point q by d moves point p by ``W[p, q] * d``. For RBF and IDW
+    (``kind = "rbf"``, ``"idw"``) the parameters are the deformed control
+    points, in their order; W is dense for an RBF (its first use solves the
+    interpolation system for every control point, cubic in their number) and
+    holds Shepard's normalised weights for IDW. With ``expand=True`` it is
     the full Jacobian W ⊗ I3, of shape (3 points, 3 control points), rows and
     columns ordered x, y, z per point and per control point.
 

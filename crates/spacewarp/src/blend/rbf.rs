@@ -146,6 +146,20 @@ pub struct Rbf {
     linear: DMat3,
     kernel: RbfKernel,
     radius: f64,
+    /// A⁻¹'s first n columns, (n + 4) × n column-major, made on the first
+    /// sensitivity query.
+    inverse: Lazy,
+}
+
+/// A value computed once when first asked for; equal whatever it holds (it is
+/// a function of the rest of the struct).
+#[derive(Clone, Debug, Default)]
+struct Lazy(std::sync::OnceLock<Vec<f64>>);
+
+impl PartialEq for Lazy {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl Rbf {
@@ -196,6 +210,38 @@ impl Rbf {
             linear,
             kernel,
             radius,
+            inverse: Lazy::default(),
+        })
+    }
+
+    /// The interpolation matrix A (see the module) for these centres.
+    fn system(&self) -> nalgebra::DMatrix<f64> {
+        let n = self.centers.len();
+        let mut a = nalgebra::DMatrix::<f64>::zeros(n + 4, n + 4);
+        for (i, xi) in self.centers.iter().enumerate() {
+            for (j, xj) in self.centers.iter().enumerate() {
+                a[(i, j)] = self.kernel.eval(xi.distance(*xj), self.radius).0;
+            }
+            a[(i, n)] = 1.0;
+            a[(n, i)] = 1.0;
+            for c in 0..3 {
+                a[(i, n + 1 + c)] = xi[c];
+                a[(n + 1 + c, i)] = xi[c];
+            }
+        }
+        a
+    }
+
+    /// A⁻¹[:, ..n], solved once (the system was solvable when built, so the
+    /// LU solves again; a failure leaves it empty and the weights zero).
+    fn inverse_columns(&self) -> &[f64] {
+        self.inverse.0.get_or_init(|| {
+            let n = self.centers.len();
+            let mut rhs = nalgebra::DMatrix::<f64>::zeros(n + 4, n);
+            for i in 0..n {
+                rhs[(i, i)] = 1.0;
+            }
+            self.system().lu().solve(&rhs).map(|m| m.as_slice().to_vec()).unwrap_or_default()
         })
     }
 
@@ -224,7 +270,35 @@ const BLOCK_AVX512: usize = 8;
 /// Points per block of the batch kernel without AVX-512.
 const BLOCK: usize = 64;
 
+/// Linear in the deformed control points Y_j: f(x) = Σ_j g_j(x) Y_j with
+/// g(x) = (A⁻¹[:, ..n])ᵀ b(x), b(x) = (φ(‖x − X_i‖)_i, 1, x), A the
+/// interpolation matrix. The first query solves A for n right-hand sides
+/// (cubic in n); each point then costs (n + 4)·n products.
+impl crate::Linear for Rbf {
+    fn parameter_count(&self) -> usize {
+        self.centers.len()
+    }
+
+    fn weights(&self, x: DVec3, out: &mut Vec<(u32, f64)>) {
+        let n = self.centers.len();
+        let c = self.inverse_columns();
+        if c.len() != (n + 4) * n {
+            return;
+        }
+        let mut b: Vec<f64> = self.centers.iter().map(|xi| self.kernel.eval(x.distance(*xi), self.radius).0).collect();
+        b.extend([1.0, x.x, x.y, x.z]);
+        for j in 0..n {
+            let column = &c[j * (n + 4)..(j + 1) * (n + 4)];
+            out.push((j as u32, column.iter().zip(&b).map(|(a, v)| a * v).sum()));
+        }
+    }
+}
+
 impl Deformation for Rbf {
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
+        Some(self)
+    }
+
     /// By the batch kernel, so that one point and a batch agree bit for bit.
     fn apply(&self, p: DVec3) -> DVec3 {
         let mut one = [p];
