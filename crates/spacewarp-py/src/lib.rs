@@ -376,6 +376,26 @@ impl Recipe {
         Ok(())
     }
 
+    /// `op(W, points, other)` for jvp and vjp, `other` named in errors.
+    fn product<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        (other, name): (&Bound<'py, PyAny>, &str),
+        threads: Option<usize>,
+        op: Product,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        check_threads(threads)?;
+        let f = self.space()?;
+        self.linear(&f)?;
+        let points = read_points(points, "points")?;
+        let other = read_points(other, name)?;
+        let out = run(py, threads, || f.as_linear().map(|l| op(l, &points, &other)))?
+            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?
+            .map_err(|e| value_error(format!("{name}: {e}")))?;
+        Ok(points_array::<f64>(py, &out))
+    }
+
     fn space(&self) -> PyResult<Arc<Compose>> {
         self.space.clone().ok_or_else(|| {
             let kind = self.data.deform.iter().find(|s| s.is_surface()).map_or("a surface kind", |s| s.kind());
@@ -385,6 +405,9 @@ impl Recipe {
         })
     }
 }
+
+/// jvp or vjp: (W, points, the other array) to the product.
+type Product = fn(&dyn spacewarp::Linear, &[DVec3], &[DVec3]) -> Result<Vec<DVec3>, String>;
 
 /// The most threads a call may ask for, per hardware thread of the machine.
 const THREADS_PER_CPU: usize = 4;
@@ -539,15 +562,7 @@ impl Recipe {
         delta: &Bound<'py, PyAny>,
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        check_threads(threads)?;
-        let f = self.space()?;
-        self.linear(&f)?;
-        let points = read_points(points, "points")?;
-        let delta = read_points(delta, "delta")?;
-        let out = run(py, threads, || f.as_linear().map(|l| spacewarp::sensitivity::jvp(l, &points, &delta)))?
-            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?
-            .map_err(|e| value_error(format!("delta: {e}")))?;
-        Ok(points_array::<f64>(py, &out))
+        self.product(py, points, (delta, "delta"), threads, spacewarp::sensitivity::jvp)
     }
 
     /// Wᵀ·g without forming W: the gradient in the parameters (an (m, 3)
@@ -560,15 +575,7 @@ impl Recipe {
         g: &Bound<'py, PyAny>,
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        check_threads(threads)?;
-        let f = self.space()?;
-        self.linear(&f)?;
-        let points = read_points(points, "points")?;
-        let g = read_points(g, "g")?;
-        let out = run(py, threads, || f.as_linear().map(|l| spacewarp::sensitivity::vjp(l, &points, &g)))?
-            .ok_or_else(|| value_error("the recipe is not linear in its parameters"))?
-            .map_err(|e| value_error(format!("g: {e}")))?;
-        Ok(points_array::<f64>(py, &out))
+        self.product(py, points, (g, "g"), threads, spacewarp::sensitivity::vjp)
     }
 
     /// The number of 3-vector parameters of a recipe linear in them (the

@@ -22,6 +22,11 @@
 //! * RBF ([`crate::Rbf`]): the deformed control point Y_j, at index j; the
 //!   weights are dense, (A⁻¹[:, ..n])ᵀ b(x) with A the interpolation matrix
 //!   and b(x) the kernel values and (1, x), so W has n entries a point.
+//! * DMFFD without repair, and its space-time form at one time, build an FFD:
+//!   theirs is the FFD's, in the fitted lattice's control displacements (the
+//!   derivative in the constraints' targets, through the minimum-norm solve,
+//!   is not offered yet). A repaired DMFFD is a composition of steps, not
+//!   linear.
 //!
 //! The sparse matrix is a small struct of three arrays, written here: it is
 //! what the Python layer hands to `scipy.sparse` as it is, and it keeps the
@@ -174,6 +179,30 @@ mod tests {
     use crate::{Ffd, LatticeBox};
     use glam::DMat3;
 
+    /// Checks every weight of `w` for parameters `qs` in every coordinate
+    /// against the central difference of `make(q, c, ±h)` at `points`, to 1e-7
+    /// relative.
+    fn check_differences<F: Deformation>(
+        w: &Weights,
+        points: &[DVec3],
+        qs: &[usize],
+        h: f64,
+        make: impl Fn(usize, usize, f64) -> F,
+    ) {
+        for &q in qs {
+            for c in 0..3 {
+                let (plus, minus) = (make(q, c, h), make(q, c, -h));
+                for (p, &x) in points.iter().enumerate() {
+                    let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
+                    let r = w.indptr[p]..w.indptr[p + 1];
+                    let wq = w.indices[r.clone()].iter().position(|&i| i as usize == q).map_or(0.0, |k| w.values[r][k]);
+                    let want = DVec3::from_array(std::array::from_fn(|k| if k == c { wq } else { 0.0 }));
+                    assert!((fd - want).length() <= 1e-7 * want.length().max(1.0), "q {q} c {c} p {p}: {fd} vs {want}");
+                }
+            }
+        }
+    }
+
     /// FFDs, Bernstein 4×3×5 and cubic B-spline 6×5×4, in a turned box, with
     /// some control points already moved.
     fn ffds() -> Vec<Ffd> {
@@ -218,28 +247,11 @@ mod tests {
                 }
             }
             assert!(inside > 50 && inside < points.len(), "{inside}");
-            let h = 1e-3;
-            for q in [0, 7, w.cols / 2, w.cols - 1] {
-                for c in 0..3 {
-                    let shifted = |sign: f64| {
-                        let mut v = f.vectors();
-                        v[q][c] += sign * h;
-                        Ffd::new(*f.lattice(), f.bases().clone(), &v).expect("valid")
-                    };
-                    let (plus, minus) = (shifted(1.0), shifted(-1.0));
-                    for (p, &x) in points.iter().enumerate() {
-                        let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
-                        let r = w.indptr[p]..w.indptr[p + 1];
-                        let wq =
-                            w.indices[r.clone()].iter().position(|&i| i as usize == q).map_or(0.0, |k| w.values[r][k]);
-                        let want = DVec3::from_array(std::array::from_fn(|k| if k == c { wq } else { 0.0 }));
-                        assert!(
-                            (fd - want).length() <= 1e-7 * want.length().max(1.0),
-                            "q {q} c {c} p {p}: {fd} vs {want}"
-                        );
-                    }
-                }
-            }
+            check_differences(&w, &points, &[0, 7, w.cols / 2, w.cols - 1], 1e-3, |q, c, d| {
+                let mut v = f.vectors();
+                v[q][c] += d;
+                Ffd::new(*f.lattice(), f.bases().clone(), &v).expect("valid")
+            });
         }
     }
 
@@ -288,24 +300,11 @@ mod tests {
             assert!((s - 1.0).abs() < 1e-13);
         }
         assert_eq!((&w.indices[w.indptr[200]..], &w.values[w.indptr[200]..]), (&[3u32][..], &[1.0][..]));
-        let h = 1e-4;
-        for q in [0, 5, 11] {
-            for c in 0..3 {
-                let shifted = |sign: f64| {
-                    let mut d = deformed.clone();
-                    d[q][c] += sign * h;
-                    make(&d)
-                };
-                let (plus, minus) = (shifted(1.0), shifted(-1.0));
-                for (p, &x) in points.iter().enumerate() {
-                    let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
-                    let r = w.indptr[p]..w.indptr[p + 1];
-                    let wq = w.indices[r.clone()].iter().position(|&i| i as usize == q).map_or(0.0, |k| w.values[r][k]);
-                    let want = DVec3::from_array(std::array::from_fn(|k| if k == c { wq } else { 0.0 }));
-                    assert!((fd - want).length() <= 1e-7 * want.length().max(1.0), "q {q} c {c} p {p}: {fd} vs {want}");
-                }
-            }
-        }
+        check_differences(&w, &points, &[0, 5, 11], 1e-4, |q, c, h| {
+            let mut d = deformed.clone();
+            d[q][c] += h;
+            make(&d)
+        });
     }
 
     /// RBF's weights: the finite differences in each deformed control point,
@@ -333,25 +332,11 @@ mod tests {
                     assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-9, "{kernel:?} {i} {j}: {v}");
                 }
             }
-            let h = 1e-4;
-            for q in [0, 14] {
-                let c = 2;
-                let shifted = |sign: f64| {
-                    let mut d = deformed.clone();
-                    d[q][c] += sign * h;
-                    make(&d)
-                };
-                let (plus, minus) = (shifted(1.0), shifted(-1.0));
-                for (p, &x) in points.iter().enumerate() {
-                    let fd = (plus.apply(x) - minus.apply(x)) / (2.0 * h);
-                    let wq = w.values[w.indptr[p] + q];
-                    let want = DVec3::new(0.0, 0.0, wq);
-                    assert!(
-                        (fd - want).length() <= 1e-7 * want.length().max(1.0),
-                        "{kernel:?} q {q} p {p}: {fd} vs {want}"
-                    );
-                }
-            }
+            check_differences(&w, &points, &[0, 14], 1e-4, |q, c, h| {
+                let mut d = deformed.clone();
+                d[q][c] += h;
+                make(&d)
+            });
         }
     }
 
