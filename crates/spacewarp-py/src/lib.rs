@@ -369,7 +369,7 @@ impl Recipe {
     fn linear(&self, f: &Compose) -> PyResult<()> {
         if self.inverse || f.as_linear().is_none() {
             return Err(value_error(
-                "sensitivities are exact for a recipe of one entry linear in its parameters (ffd with either basis, rbf, idw); \
+                "sensitivities are exact for a recipe of one entry linear in its parameters (ffd with either basis, rbf, idw, dmffd without repair); \
                  this recipe is not",
             ));
         }

@@ -22,11 +22,13 @@
 //! * RBF ([`crate::Rbf`]): the deformed control point Y_j, at index j; the
 //!   weights are dense, (A⁻¹[:, ..n])ᵀ b(x) with A the interpolation matrix
 //!   and b(x) the kernel values and (1, x), so W has n entries a point.
-//! * DMFFD without repair, and its space-time form at one time, build an FFD:
-//!   theirs is the FFD's, in the fitted lattice's control displacements (the
-//!   derivative in the constraints' targets, through the minimum-norm solve,
-//!   is not offered yet). A repaired DMFFD is a composition of steps, not
-//!   linear.
+//! * DMFFD without repair (`repair = "none"`): the displacement d_k of
+//!   constraint k (its target minus its point), at index k; G_k(x) is the
+//!   displacement of the fit that moves constraint k alone by a unit vector
+//!   (the minimum-norm solve is linear, and the same for each coordinate). A
+//!   repaired DMFFD is a composition of foldover-free steps, not linear; the
+//!   space-time form at one time builds a plain FFD, whose sensitivity is in
+//!   its fitted control displacements.
 //!
 //! The sparse matrix is a small struct of three arrays, written here: it is
 //! what the Python layer hands to `scipy.sparse` as it is, and it keeps the
@@ -337,6 +339,45 @@ mod tests {
                 d[q][c] += h;
                 make(&d)
             });
+        }
+    }
+
+    /// A DMFFD without repair, through its recipe: linear in the constraints'
+    /// displacements, each weight the finite difference in one of them, with
+    /// Bernstein and B-spline lattices; the constraints are met (weight 1 of a
+    /// constraint at its own point when the system is exact). A repaired one
+    /// is a composition of steps, not linear.
+    #[test]
+    fn dmffd_weights_are_the_finite_differences_in_the_targets() {
+        let recipe = |basis: &str, d: &[[f64; 3]; 3], repair: &str| {
+            let c: Vec<String> = [[0.1, 0.2, 0.3], [-0.4, 0.1, 0.0], [0.3, -0.3, -0.2]]
+                .iter()
+                .zip(d)
+                .map(|(p, v)| format!("[{}, {}, {}, {}, {}, {}]", p[0], p[1], p[2], v[0], v[1], v[2]))
+                .collect();
+            let text = format!(
+                "[[deform]]\nkind = \"dmffd\"\norigin = [-1, -1, -1]\nlengths = [2, 2, 2]\ncontrol_points = [5, 5, 5]\n\
+                 basis = \"{basis}\"\nconstraints = [{}]\nrepair = \"{repair}\"\n",
+                c.join(", ")
+            );
+            crate::recipe::Recipe::from_toml(&text).and_then(|r| r.build().map_err(Into::into)).expect("valid recipe")
+        };
+        let d = [[0.05, 0.0, 0.1], [0.0, -0.1, 0.02], [0.03, 0.03, -0.04]];
+        for basis in ["bernstein", "bspline"] {
+            let f = recipe(basis, &d, "none");
+            let linear = f.as_linear().expect("linear without repair");
+            assert_eq!(linear.parameter_count(), 3);
+            let points = cloud(200, DVec3::ZERO, 0.95);
+            let w = weights_matrix(linear, &points);
+            check_differences(&w, &points, &[0, 1, 2], 1e-4, |q, c, h| {
+                let mut e = d;
+                e[q][c] += h;
+                recipe(basis, &e, "none")
+            });
+            let at = weights_matrix(linear, &[DVec3::new(0.1, 0.2, 0.3)]);
+            let own = at.indices.iter().position(|&i| i == 0).map_or(0.0, |k| at.values[k]);
+            assert!((own - 1.0).abs() < 1e-9, "{basis}: {own}");
+            assert!(recipe(basis, &d, "gain_dodgson").as_linear().is_none());
         }
     }
 

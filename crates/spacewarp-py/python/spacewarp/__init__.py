@@ -187,7 +187,9 @@ def sensitivity(recipe: Recipe, points: Any, expand: bool = False, threads: int 
     (``kind = "rbf"``, ``"idw"``) the parameters are the deformed control
     points, in their order; W is dense for an RBF (its first use solves the
     interpolation system for every control point, cubic in their number) and
-    holds Shepard's normalised weights for IDW. With ``expand=True`` it is
+    holds Shepard's normalised weights for IDW. For a direct-manipulation FFD
+    without repair (``kind = "dmffd"``, ``repair = "none"``) they are the
+    constraints' displacements (target minus point), in their order. With ``expand=True`` it is
     the full Jacobian W ⊗ I3, of shape (3 points, 3 control points), rows and
     columns ordered x, y, z per point and per control point.
 

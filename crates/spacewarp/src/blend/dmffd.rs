@@ -153,6 +153,91 @@ pub fn fit_with(template: &Ffd, constraints: &[(DVec3, DVec3)], unknowns: Unknow
     }
 }
 
+/// A direct-manipulation FFD without repair, keeping its constraints: it
+/// moves points as its fitted FFD does, and it is linear in the constraints'
+/// displacements d_k (eq. 34–37 are a linear least-squares solve, the same
+/// for each coordinate): f(x) = x + Σ_k G_k(x) d_k, with G_k(x) the
+/// displacement at x of the fit that moves constraint k by a unit vector and
+/// the others by nothing. Those K fits are made on the first sensitivity
+/// query, not when the deformation is built.
+#[derive(Debug)]
+pub(crate) struct DmffdFit {
+    ffd: Ffd,
+    template: Ffd,
+    points: Vec<DVec3>,
+    unknowns: Unknowns,
+    units: std::sync::OnceLock<Vec<Ffd>>,
+}
+
+impl DmffdFit {
+    /// [`fit_with`], kept with its constraints.
+    ///
+    /// # Errors
+    /// As [`fit_with`].
+    pub(crate) fn new(template: &Ffd, constraints: &[(DVec3, DVec3)], unknowns: Unknowns) -> Result<Self, ParamError> {
+        let ffd = fit_with(template, constraints, unknowns)?;
+        Ok(Self {
+            ffd,
+            template: template.clone(),
+            points: constraints.iter().map(|c| c.0).collect(),
+            unknowns,
+            units: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// The unit fits G_k (empty if one failed, which the first fit excludes).
+    fn units(&self) -> &[Ffd] {
+        self.units.get_or_init(|| {
+            (0..self.points.len())
+                .map(|k| {
+                    let c: Vec<(DVec3, DVec3)> = self
+                        .points
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &p)| (p, if i == k { DVec3::X } else { DVec3::ZERO }))
+                        .collect();
+                    fit_with(&self.template, &c, self.unknowns)
+                })
+                .collect::<Result<Vec<_>, _>>()
+                .unwrap_or_default()
+        })
+    }
+}
+
+impl Deformation for DmffdFit {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        self.ffd.apply(p)
+    }
+    fn jacobian(&self, p: DVec3) -> glam::DMat3 {
+        self.ffd.jacobian(p)
+    }
+    fn support(&self) -> Option<crate::Aabb> {
+        self.ffd.support()
+    }
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        self.ffd.apply_chunk(points);
+    }
+    fn as_linear(&self) -> Option<&dyn crate::Linear> {
+        Some(self)
+    }
+}
+
+/// Linear in the constraints' displacements d_k, at index k (see [`DmffdFit`]).
+impl crate::Linear for DmffdFit {
+    fn parameter_count(&self) -> usize {
+        self.points.len()
+    }
+
+    fn weights(&self, x: DVec3, out: &mut Vec<(u32, f64)>) {
+        for (k, g) in self.units().iter().enumerate() {
+            let w = g.displacement_at(x).x;
+            if w != 0.0 {
+                out.push((k as u32, w));
+            }
+        }
+    }
+}
+
 /// The monomials u^a v^b w^c at p, indexed like the control points.
 fn monomial_row(template: &Ffd, p: DVec3, field: &str) -> Result<Vec<(usize, f64)>, ParamError> {
     crate::error::finite3(field, p.to_array())?;

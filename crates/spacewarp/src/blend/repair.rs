@@ -153,7 +153,9 @@ impl DmffdSpec {
             })
             .collect::<Result<_, ParamError>>()?;
         let test = match self.repair {
-            RepairName::None => return Ok(Box::new(crate::blend::dmffd::fit_with(&template, &constraints, unknowns)?)),
+            RepairName::None => {
+                return Ok(Box::new(crate::blend::dmffd::DmffdFit::new(&template, &constraints, unknowns)?))
+            }
             RepairName::GainDodgson => foldover::Test::GainDodgson,
             RepairName::Certified => foldover::Test::Certified,
         };

@@ -469,6 +469,17 @@ impl Ffd {
         d
     }
 
+    /// The world displacement Σ B v at p (zero outside the lattice), without
+    /// adding p: no digit is lost to p's magnitude.
+    #[must_use]
+    pub fn displacement_at(&self, p: DVec3) -> DVec3 {
+        let u = self.lattice.to_local(p);
+        if !in_unit_cube(u) {
+            return DVec3::ZERO;
+        }
+        self.lattice.vector_to_world(self.displacement(u, false).0)
+    }
+
     /// The displaced local coordinates u' = u + Σ B μ, for u in the unit cube.
     #[must_use]
     pub fn local_map(&self, u: DVec3) -> DVec3 {
