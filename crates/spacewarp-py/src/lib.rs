@@ -16,7 +16,7 @@ use numpy::ndarray::{ArrayView2, ArrayViewMut2, Axis};
 use numpy::{Element, PyArray2, PyArray3, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple};
 use rayon::prelude::*;
 use spacewarp::combine::Compose;
 use spacewarp::recipe::Recipe as RecipeData;
@@ -406,6 +406,11 @@ impl Recipe {
     }
 }
 
+/// A dict from field paths to numbers, in its order.
+fn field_values(d: &Bound<'_, PyDict>) -> PyResult<Vec<(String, f64)>> {
+    d.iter().map(|(k, v)| Ok((k.extract::<String>()?, v.extract::<f64>()?))).collect()
+}
+
 /// jvp or vjp: (W, points, the other array) to the product.
 type Product = fn(&dyn spacewarp::Linear, &[DVec3], &[DVec3]) -> Result<Vec<DVec3>, String>;
 
@@ -576,6 +581,58 @@ impl Recipe {
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.product(py, points, (g, "g"), threads, spacewarp::sensitivity::vjp)
+    }
+
+    /// Every numeric field of the recipe's entries, as a dict from its path
+    /// (`"deform[0].angle_deg"`, `"deform[1].moved[2][3]"`) to its value: the
+    /// design variables that `tangent` differentiates in and `with_fields` sets.
+    fn fields<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for f in self.data.fields().map_err(value_error)? {
+            d.set_item(f.path, f.value)?;
+        }
+        Ok(d)
+    }
+
+    /// A new recipe with the fields named by `values` (a dict from path to
+    /// number, paths as `fields` names them) set, validated as it is built.
+    fn with_fields(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let pairs = field_values(values)?;
+        let refs: Vec<(&str, f64)> = pairs.iter().map(|(p, v)| (p.as_str(), *v)).collect();
+        Self::make(self.data.with_fields(&refs).map_err(value_error)?, self.inverse)
+    }
+
+    /// The forward-mode product: the first-order motion of each deformed
+    /// point, an (n, 3) array, when the recipe's fields move along
+    /// `direction` (a field's path for a unit move of it, or a dict from
+    /// paths to their rates). It works for every kind of space deformation
+    /// (Richardson-extrapolated central differences of the recipe rebuilt
+    /// at nearby values; see `spacewarp.sensitivity` for the exact matrix
+    /// of the linear kinds).
+    #[pyo3(signature = (points, direction, threads = None))]
+    fn tangent<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        direction: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        check_threads(threads)?;
+        if self.inverse {
+            return Err(value_error("the tangent is of a recipe, not of its inverse"));
+        }
+        let pairs: Vec<(String, f64)> = match direction.extract::<String>() {
+            Ok(path) => vec![(path, 1.0)],
+            Err(_) => field_values(
+                direction
+                    .cast::<PyDict>()
+                    .map_err(|_| value_error("direction must be a field's path or a dict from paths to numbers"))?,
+            )?,
+        };
+        let points = read_points(points, "points")?;
+        let refs: Vec<(&str, f64)> = pairs.iter().map(|(p, v)| (p.as_str(), *v)).collect();
+        let t = run(py, threads, || self.data.tangent(&points, &refs))?.map_err(value_error)?;
+        Ok(points_array::<f64>(py, &t))
     }
 
     /// The number of 3-vector parameters of a recipe linear in them (the

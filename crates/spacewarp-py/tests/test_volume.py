@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import spacewarp
+from conftest import RECIPES
 
 CUBE = np.array(
     [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float
@@ -171,3 +172,63 @@ def test_rbf_sensitivity_reproduces_its_control_points() -> None:
     # W @ Y is the deformation itself, and W is the identity at the control points.
     assert np.allclose(w @ deformed, r.apply(np.vstack([points, original])), atol=1e-9)
     assert np.allclose(w[100:].toarray(), np.eye(20), atol=1e-9)
+
+
+def test_dmffd_sensitivity_in_its_targets() -> None:
+    pytest.importorskip("scipy")
+    points_at = np.array([[0.1, 0.2, 0.3], [-0.4, 0.1, 0.0]])
+
+    def dmffd(moves: np.ndarray) -> spacewarp.Recipe:
+        return spacewarp.deformation(
+            "dmffd", origin=[-1, -1, -1], lengths=[2, 2, 2], control_points=[5, 5, 5],
+            constraints=np.hstack([points_at, moves]), repair="none",
+        )
+
+    moves = np.array([[0.05, 0.0, 0.1], [0.0, -0.1, 0.02]])
+    points = np.random.default_rng(2).uniform(-0.9, 0.9, (300, 3))
+    w = spacewarp.sensitivity(dmffd(moves), points)
+    assert w.shape == (300, 2)
+    h = 1e-5
+    for k in range(2):
+        plus, minus = moves.copy(), moves.copy()
+        plus[k, 0] += h
+        minus[k, 0] -= h
+        fd = (dmffd(plus).apply(points) - dmffd(minus).apply(points)) / (2 * h)
+        assert np.allclose(fd[:, 0], w[:, [k]].toarray()[:, 0], rtol=1e-7, atol=1e-7)
+
+
+def test_fields_are_listed_and_set_by_path() -> None:
+    r = spacewarp.Recipe.from_toml('[[deform]]\nkind = "twist"\nrange = [-1.0, 1.0]\nangle_deg = 120.0\n')
+    assert r.fields() == {"deform[0].angle_deg": 120.0, "deform[0].range[0]": -1.0, "deform[0].range[1]": 1.0}
+    moved = r.with_fields({"deform[0].angle_deg": 30.0})
+    assert moved.fields()["deform[0].angle_deg"] == 30.0 and r.fields()["deform[0].angle_deg"] == 120.0
+    with pytest.raises(ValueError, match=r"deform\[0\]\.radius"):
+        r.with_fields({"deform[0].radius": 1.0})
+    with pytest.raises(ValueError, match="must be"):
+        r.with_fields({"deform[0].range[1]": -2.0})
+
+
+def test_the_tangent_of_a_twist_is_its_rotation_rate() -> None:
+    # x' = R_z(angle * s(z)) x, s = (z + 1) / 2 on [-1, 1]: d x'/d angle = s * pi/180 * (z x x').
+    r = spacewarp.Recipe.from_toml('[[deform]]\nkind = "twist"\nrange = [-1.0, 1.0]\nangle_deg = 120.0\n')
+    points = np.random.default_rng(3).uniform(-0.9, 0.9, (200, 3))
+    t = r.tangent(points, "deform[0].angle_deg")
+    moved = r.apply(points)
+    s = (points[:, 2] + 1) / 2
+    exact = np.cross([0.0, 0.0, 1.0], moved) * (s * np.pi / 180)[:, None]
+    assert np.allclose(t, exact, rtol=1e-9, atol=1e-12)
+    # A direction over several fields is the sum of their tangents.
+    both = r.tangent(points, {"deform[0].angle_deg": 2.0, "deform[0].range[1]": -0.5})
+    parts = 2 * t - 0.5 * r.tangent(points, "deform[0].range[1]")
+    assert np.allclose(both, parts, rtol=1e-8, atol=1e-10)
+
+
+def test_the_tangent_of_a_nonlinear_kind_is_the_finite_difference() -> None:
+    r = spacewarp.Recipe.load(RECIPES / "inflate.toml")
+    points = np.random.default_rng(4).uniform(-1, 1, (200, 3))
+    for path, value in list(r.fields().items())[:4]:
+        h = 1e-6 * max(abs(value), 1.0)
+        fd = (r.with_fields({path: value + h}).apply(points) - r.with_fields({path: value - h}).apply(points)) / (2 * h)
+        assert np.allclose(r.tangent(points, path), fd, rtol=1e-6, atol=1e-7), path
+    with pytest.raises(ValueError, match="direction"):
+        r.tangent(points, 3.0)  # type: ignore[arg-type]

@@ -30,6 +30,11 @@
 //!   space-time form at one time builds a plain FFD, whose sensitivity is in
 //!   its fitted control displacements.
 //!
+//! Every other kind is nonlinear in its parameters: its forward-mode product
+//! in any numeric field of a recipe is [`crate::recipe::Recipe::tangent`]
+//! (the fields listed by `Recipe::fields`), which works for the linear kinds
+//! too, one direction at a time.
+//!
 //! The sparse matrix is a small struct of three arrays, written here: it is
 //! what the Python layer hands to `scipy.sparse` as it is, and it keeps the
 //! core crate free of a sparse-algebra dependency in the browser's build.

@@ -196,6 +196,14 @@ def sensitivity(recipe: Recipe, points: Any, expand: bool = False, threads: int 
     ``recipe.jvp(points, delta)`` and ``recipe.vjp(points, g)`` give W @ delta
     and W.T @ g for (m, 3) and (n, 3) arrays without forming the matrix.
     A recipe that is not linear raises ValueError.
+
+    For every other kind, ``recipe.tangent(points, direction)`` gives the
+    forward-mode product in any numeric field: ``recipe.fields()`` lists them
+    by path (``"deform[0].angle_deg"``), ``direction`` is one path or a dict
+    from paths to rates, and the result is the (n, 3) first-order motion of
+    the deformed points (Richardson-extrapolated central differences of the
+    recipe rebuilt at nearby values, about 1e-10 relative on smooth kernels).
+    ``recipe.with_fields({path: value})`` sets design variables.
     """
     try:
         import scipy.sparse as _sparse

@@ -42,9 +42,11 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 mod combine;
+mod fields;
 mod registry;
 
 pub use combine::{BlendSpec, ComposeSpec, FalloffName, RadialWeightSpec, WeightSpec};
+pub use fields::Field;
 pub(crate) use registry::techniques;
 pub use registry::{kind_info, KindInfo, ParamInfo, Spec, CATALOGUE, KINDS};
 
