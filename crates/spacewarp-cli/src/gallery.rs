@@ -32,6 +32,10 @@ pub enum Base {
     TwoPlanes,
     /// The U-shape of figure 35.
     UShape,
+    /// The span's end face of the hexahedral O-grid around a NACA 0012
+    /// section (`spacewarp primitive airfoil-grid`, cut to 1.3 chords), seen
+    /// from above: the mesh of a CFD shape optimisation.
+    Airfoil,
 }
 
 /// One picture of the gallery: an example recipe with a `[gallery]` table.
@@ -53,6 +57,10 @@ pub struct Entry {
     pub wireframe: bool,
     /// What the left panel shows.
     pub left: Left,
+    /// Colour the right panel by the first entry's design sensitivity in
+    /// this parameter (`[gallery] sensitivity = q`, for a kind linear in its
+    /// parameters: see `spacewarp::sensitivity`) instead of one colour.
+    pub sensitivity: Option<u32>,
 }
 
 /// The left panel of a gallery picture.
@@ -82,6 +90,8 @@ struct Shown {
     wireframe: bool,
     #[serde(default)]
     left: LeftSpec,
+    #[serde(default)]
+    sensitivity: Option<u32>,
 }
 
 /// `left = "base"` (the default), `left = { after = N }` or `left = { recipe = "ID" }`.
@@ -124,6 +134,7 @@ fn entry(id: &'static str, text: &'static str) -> Result<Option<Entry>, String> 
         base: shown.base,
         wireframe: shown.wireframe,
         left,
+        sensitivity: shown.sensitivity,
     }))
 }
 
@@ -175,7 +186,14 @@ impl Base {
                 out
             }
             Self::UShape => primitives::u_shape(32),
+            Self::Airfoil => airfoil_face().0,
         }
+    }
+
+    /// The grid lines to draw instead of the triangles' edges, for a base
+    /// made of quadrilaterals.
+    fn edges(self) -> Option<Vec<(u32, u32)>> {
+        matches!(self, Self::Airfoil).then(|| airfoil_face().1)
     }
 
     fn view(self) -> View {
@@ -183,9 +201,70 @@ impl Base {
             Self::Plane | Self::CutPlane => View { azimuth_deg: -60.0, elevation_deg: 35.0 },
             Self::TwoPlanes => View { azimuth_deg: -60.0, elevation_deg: 12.0 },
             Self::SphereTop => View { azimuth_deg: -60.0, elevation_deg: 55.0 },
+            Self::Airfoil => View { azimuth_deg: -90.0, elevation_deg: 89.0 },
             _ => View::default(),
         }
     }
+}
+
+/// The end face (z = span) of a one-layer airfoil O-grid, its inner rings:
+/// each hexahedron's top quadrilateral (corners 4–7 in VTK's order) as two
+/// triangles, and the quadrilaterals' edges (the grid lines).
+fn airfoil_face() -> (Mesh, Vec<(u32, u32)>) {
+    use spacewarp_mesh::volume::{airfoil_grid, AirfoilGrid};
+    let grid = AirfoilGrid { radius: 3.0, layers: 1, out: 24, around: 96, ..AirfoilGrid::default() };
+    let Ok(volume) = airfoil_grid(grid) else { return (Mesh::default(), Vec::new()) };
+    // The cells run around, then out, then along the span: the inner 11 rings.
+    let cells = (0..grid.around * 11).filter_map(|i| volume.cell(i)).filter(|(_, c)| c.len() == 8);
+    let p = volume.points();
+    let mut index = std::collections::HashMap::new();
+    let (mut positions, mut faces, mut edges) = (Vec::new(), Vec::new(), Vec::new());
+    for (_, c) in cells {
+        let mut at = |v: usize| {
+            *index.entry(v).or_insert_with(|| {
+                positions.push(p[v]);
+                (positions.len() - 1) as u32
+            })
+        };
+        let q = [at(c[4]), at(c[5]), at(c[6]), at(c[7])];
+        faces.extend([[q[0], q[1], q[2]], [q[0], q[2], q[3]]]);
+        edges.extend((0..4).map(|e| (q[e], q[(e + 1) % 4])));
+    }
+    let mut out = Mesh::new(positions, faces).unwrap_or_default();
+    out.recompute_normals();
+    (out, edges)
+}
+
+/// A value in [0, 1] as a colour of a perceptually even map (dark blue,
+/// teal, green, yellow: matplotlib's viridis at five stops), linear RGB.
+fn field_color(t: f64) -> [f32; 3] {
+    const STOPS: [[f32; 3]; 5] =
+        [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
+    let x = (t.clamp(0.0, 1.0) * 4.0) as f32;
+    let i = (x.floor() as usize).min(3);
+    let f = x - i as f32;
+    std::array::from_fn(|c| ((STOPS[i][c] * (1.0 - f) + STOPS[i + 1][c] * f) / 255.0).powf(2.2))
+}
+
+/// The weight w_q(x) of parameter `q` of a linear deformation at each
+/// vertex of `rest`, scaled to [0, 1] by the largest, as colours.
+fn sensitivity_colors(f: &dyn Deformation, q: u32, rest: &Mesh) -> Result<Vec<[f32; 3]>, String> {
+    let linear = f.as_linear().ok_or("[gallery].sensitivity: the recipe is not linear in its parameters")?;
+    if q as usize >= linear.parameter_count() {
+        return Err(format!("[gallery].sensitivity: {q} is past the {} parameters", linear.parameter_count()));
+    }
+    let mut row = Vec::new();
+    let w: Vec<f64> = rest
+        .positions()
+        .iter()
+        .map(|&x| {
+            row.clear();
+            linear.weights(x, &mut row);
+            row.iter().find(|e| e.0 == q).map_or(0.0, |e| e.1.abs())
+        })
+        .collect();
+    let top = w.iter().copied().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    Ok(w.iter().map(|v| field_color(v / top)).collect())
 }
 
 /// The mesh with the vertices on x = 0 doubled: faces on the positive side use
@@ -278,18 +357,45 @@ pub fn picture(entry: &Entry, size: u32) -> Result<Vec<u8>, String> {
         .reduce(|a, b| a.union(&b))
         .unwrap_or(Aabb::cube(DVec3::ZERO, 1.0));
     let cam = Camera::framing(bbox, entry.base.view(), size, size);
+    // The parameter a sensitivity picture shows, marked where it is in each panel.
+    let mark = |role: Role| -> Vec<(DVec3, DVec3)> {
+        let Some(q) = entry.sensitivity else { return Vec::new() };
+        let at = recipe.deform.first().into_iter().flat_map(Spec::handles).find_map(|h| match h.shape {
+            spacewarp::handle::Shape::Lattice { points, .. } if h.role == role => points.get(q as usize).copied(),
+            _ => None,
+        });
+        let r = 0.025 * bbox.size().max_element();
+        at.map(|p| [DVec3::X, DVec3::Y, DVec3::Z].map(|e| (p - e * r, p + e * r)).to_vec()).unwrap_or_default()
+    };
     let color_before = [0.55, 0.62, 0.72];
     let color_after = [0.85, 0.55, 0.35];
     let overlay = |segments| Overlay { segments, color: [230, 120, 20] };
+    let edges = entry.base.edges();
+    let colors = match entry.sensitivity {
+        Some(q) => Some(sensitivity_colors(&f, q, &before).map_err(|e| format!("{}: {e}", entry.id))?),
+        None => None,
+    };
     let a = render(
-        &[Layer { mesh: &before, color: color_before, wireframe: entry.wireframe }],
-        &[overlay(rest)],
+        &[Layer {
+            mesh: &before,
+            color: color_before,
+            colors: None,
+            wireframe: entry.wireframe,
+            edges: edges.as_deref(),
+        }],
+        &[overlay(rest), Overlay { segments: mark(Role::Reference), color: [200, 20, 60] }],
         &cam,
         Light::default(),
     );
     let b = render(
-        &[Layer { mesh: &after, color: color_after, wireframe: entry.wireframe }],
-        &[overlay(moved)],
+        &[Layer {
+            mesh: &after,
+            color: color_after,
+            colors: colors.as_deref(),
+            wireframe: entry.wireframe,
+            edges: edges.as_deref(),
+        }],
+        &[overlay(moved), Overlay { segments: mark(Role::Deformed), color: [200, 20, 60] }],
         &cam,
         Light::default(),
     );
@@ -370,6 +476,32 @@ mod tests {
                 assert!(n >= 1 && n < len, "examples/recipes/{}.toml: [gallery].left.after = {n} of {len}", e.id);
             }
         }
+    }
+
+    #[test]
+    fn a_sensitivity_picture_colours_each_vertex_by_its_weight() {
+        let text = recipe_text("ffd_airfoil").unwrap();
+        let f = Recipe::from_toml(text).unwrap().build().unwrap();
+        let (face, edges) = airfoil_face();
+        assert!(!face.faces().is_empty() && edges.len() >= face.faces().len());
+        let colors = sensitivity_colors(&f, 15, &face).unwrap();
+        // Outside the lattice a vertex does not move: the map's first colour;
+        // the most sensitive vertex gets its last.
+        let (zero, one) = (field_color(0.0), field_color(1.0));
+        let lattice = Aabb::new(DVec3::new(-0.05, -0.25, -0.05), DVec3::new(1.05, 0.25, 0.55));
+        for (p, c) in face.positions().iter().zip(&colors) {
+            if !lattice.contains(*p) {
+                assert_eq!(*c, zero, "{p}");
+            }
+        }
+        assert!(colors.contains(&one));
+        assert!(sensitivity_colors(&f, 30, &face).unwrap_err().contains("past the 30 parameters"));
+        let twist = Recipe::from_toml(recipe_text("twist").unwrap()).unwrap().build().unwrap();
+        assert!(sensitivity_colors(&twist, 0, &face).unwrap_err().contains("not linear"));
+        // The map runs from dark to light.
+        let luminance = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+        assert!((0..10)
+            .all(|i| luminance(field_color(f64::from(i) / 10.0)) < luminance(field_color(f64::from(i + 1) / 10.0))));
     }
 
     #[test]

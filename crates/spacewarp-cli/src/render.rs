@@ -94,8 +94,14 @@ pub struct Layer<'a> {
     pub mesh: &'a Mesh,
     /// Base colour, linear RGB in [0, 1].
     pub color: [f32; 3],
+    /// A colour for each vertex instead (linear RGB), interpolated over
+    /// the faces: a field drawn on the mesh.
+    pub colors: Option<&'a [[f32; 3]]>,
     /// Draw the edges too.
     pub wireframe: bool,
+    /// The edges to draw instead of every triangle's (a quadrilateral
+    /// mesh's grid lines), when `wireframe` is set.
+    pub edges: Option<&'a [(u32, u32)]>,
 }
 
 /// Line segments drawn over the meshes (control structures): solid where
@@ -158,8 +164,11 @@ pub fn render(layers: &[Layer], overlays: &[Overlay], camera: &Camera, light: Li
     }
     for layer in layers.iter().filter(|l| l.wireframe && !l.mesh.is_point_set()) {
         let p = layer.mesh.positions();
-        for (a, b) in layer.mesh.topology().edges() {
-            draw_line(&mut t, &cam, p[a as usize], p[b as usize], Vec3::new(0.15, 0.17, 0.22), 0.55, 1.0);
+        let edges: Vec<(u32, u32)> =
+            layer.edges.map_or_else(|| layer.mesh.topology().edges().collect(), <[(u32, u32)]>::to_vec);
+        for (a, b) in edges {
+            let (Some(&a), Some(&b)) = (p.get(a as usize), p.get(b as usize)) else { continue };
+            draw_line(&mut t, &cam, a, b, Vec3::new(0.15, 0.17, 0.22), 0.55, 1.0);
         }
     }
     for o in overlays {
@@ -194,6 +203,7 @@ fn draw_mesh(t: &mut Target, cam: &Camera, layer: &Layer, light: Light) {
         }
     };
     let base = Vec3::from_array(layer.color);
+    let vertex_color = |i: u32| layer.colors.and_then(|c| c.get(i as usize)).map_or(base, |c| Vec3::from_array(*c));
     // Normals in camera space.
     let to_cam = |n: DVec3| Vec3::new(n.dot(cam.right) as f32, n.dot(cam.up) as f32, -n.dot(cam.forward) as f32);
     let projected: Vec<Option<(f64, f64, f64)>> = mesh.positions().iter().map(|p| cam.project(*p)).collect();
@@ -204,6 +214,7 @@ fn draw_mesh(t: &mut Target, cam: &Camera, layer: &Layer, light: Light) {
             continue;
         };
         let n = f.map(|i| normals.get(i as usize).map_or(Vec3::Z, |n| to_cam(*n)));
+        let colors = f.map(vertex_color);
         let area = (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
         if area.abs() < 1e-12 {
             continue;
@@ -246,6 +257,7 @@ fn draw_mesh(t: &mut Target, cam: &Camera, layer: &Layer, light: Light) {
                 if back {
                     nn = -nn;
                 }
+                let base = colors[0] * ka + colors[1] * kb + colors[2] * kc;
                 let tint = if back { base * Vec3::new(0.85, 0.8, 0.75) } else { base };
                 t.color[k] = shade(nn, tint, light);
             }
@@ -355,7 +367,15 @@ mod tests {
     fn sphere_picture(light: Light) -> (RgbImage, Camera) {
         let s = primitives::icosphere(1.0, 4);
         let cam = Camera::framing(s.bounding_box().unwrap_or(Aabb::cube(DVec3::ZERO, 1.0)), View::default(), 200, 200);
-        (render(&[Layer { mesh: &s, color: [0.8, 0.3, 0.2], wireframe: false }], &[], &cam, light), cam)
+        (
+            render(
+                &[Layer { mesh: &s, color: [0.8, 0.3, 0.2], colors: None, wireframe: false, edges: None }],
+                &[],
+                &cam,
+                light,
+            ),
+            cam,
+        )
     }
 
     #[test]

@@ -717,7 +717,7 @@ fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
     assert_eq!((a["cells_by_type"]["hexahedron"].as_u64(), a["inverted_cells"].as_u64()), (Some(9216), Some(0)));
     // The example morph cambers the section and folds no cell.
     let cambered = dir.path().join("cambered.vtu");
-    let example = recipes_dir().join("../volume/airfoil_ffd.toml");
+    let example = recipes_dir().join("ffd_airfoil.toml");
     sw().arg("apply").arg(&example).arg(&grid).arg("-o").arg(&cambered).assert().success();
     let c = info_json(&cambered);
     assert_eq!(c["inverted_cells"], 0);

@@ -96,7 +96,7 @@ pub fn run(a: &RenderArgs) -> Outcome {
     let bbox = mesh.bounding_box().ok_or_else(|| Failure::Input(format!("{}: the mesh is empty", a.mesh.display())))?;
     let cam = render::Camera::framing(bbox, render::View { azimuth_deg: az, elevation_deg: el }, w, h);
     let img = render::render(
-        &[render::Layer { mesh: &mesh, color: [0.85, 0.55, 0.35], wireframe: a.wireframe }],
+        &[render::Layer { mesh: &mesh, color: [0.85, 0.55, 0.35], colors: None, wireframe: a.wireframe, edges: None }],
         &[],
         &cam,
         render::Light::default(),
