@@ -11,11 +11,14 @@
 //! differentiating the recipe as the command runs it: the entries rebuilt at
 //! θ ± t δθ for three steps t = h, h/2, h/4 and the central differences
 //! combined by Richardson's extrapolation, which cancels the error terms in
-//! h² and h⁴ (truncation O(h⁶)). The first step is h = 2⁻¹²·max(|θ_f|, 1)
-//! in the field that limits it, or 2⁻¹²·|θ_f| when that leaves the
-//! parameter's range (a small radius); a field at the edge of its range (a
-//! weight of 0 that may not go negative) is differentiated one-sided, with
-//! four forward steps extrapolated to O(h⁴). On smooth kernels the product
+//! h² and h⁴ (truncation O(h⁶)). Two first steps are candidates:
+//! h = 2⁻¹²·max(|θ_f|, 1), which suits a coordinate near 0, and
+//! h = 2⁻¹²·|θ_f|, which suits a small length (a radius of 10⁻³); where they
+//! differ both are taken and the one whose tableau's last two levels agree
+//! better is kept (they differ by about the error of the first). A field at
+//! the edge of its range (a taper's scale of 0, which may not go negative)
+//! is differentiated one-sided, with four forward steps extrapolated to
+//! O(h⁴). On smooth kernels the product
 //! agrees with the exact derivative to about 1e-10 relative (tested on
 //! Barr's twist, whose derivative in its rate is known, and on the linear
 //! kinds against their exact matrix); where a kernel is only piecewise
@@ -26,7 +29,7 @@
 //! Why not automatic differentiation: the catalogue's kernels are written in
 //! `f64` and vectorised by hand (the same bits on every target, see
 //! `math::real`); a dual-number path would double every kernel. The
-//! extrapolated difference costs six evaluations of the recipe and works for
+//! extrapolated difference costs six to twelve evaluations of the recipe and works for
 //! every kind, including those added later.
 
 use super::Recipe;
@@ -169,7 +172,8 @@ impl Recipe {
     /// first-order motion of each deformed point when the fields move along
     /// `direction` (pairs of a path and its δθ). See the module's docs for
     /// the method and its accuracy; the cost is six evaluations of the
-    /// recipe (eight at a field's range edge).
+    /// recipe (five one-sided), twice that when a field's value lies in
+    /// (−1, 1) and both steps are tried.
     ///
     /// # Errors
     /// A path that names no float field; a recipe with a surface
@@ -209,41 +213,71 @@ impl Recipe {
         let builds = |t: f64| moved(&root, direction, &base, t).is_ok();
         let absolute = step(&|v: f64| v.abs().max(1.0));
         let relative = step(&|v: f64| v.abs());
-        let h = [absolute, relative].into_iter().find(|&h| h > 0.0 && h.is_finite() && builds(h) && builds(-h));
         let diff = |a: &[DVec3], b: &[DVec3], over: f64| -> Vec<DVec3> {
             a.iter().zip(b).map(|(p, q)| (*p - *q) / over).collect()
         };
         let combine = |a: &[DVec3], b: &[DVec3], k: f64| -> Vec<DVec3> {
             a.iter().zip(b).map(|(fine, coarse)| (*fine * k - *coarse) / (k - 1.0)).collect()
         };
-        if let Some(h) = h {
+        // The tableau's last two levels differ by about the first's error:
+        // the estimate that picks between the two steps.
+        let estimate =
+            |a: &[DVec3], b: &[DVec3]| a.iter().zip(b).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f64::max);
+        let central = |h: f64| -> Result<(Vec<DVec3>, f64), ParamError> {
             let d = [h, h / 2.0, h / 4.0]
                 .iter()
                 .map(|&t| Ok(diff(&at(t)?, &at(-t)?, 2.0 * t)))
                 .collect::<Result<Vec<_>, ParamError>>()?;
             let r1 = [combine(&d[1], &d[0], 4.0), combine(&d[2], &d[1], 4.0)];
-            return Ok(combine(&r1[1], &r1[0], 16.0));
+            let r2 = combine(&r1[1], &r1[0], 16.0);
+            let e = estimate(&r2, &r1[1]);
+            Ok((r2, e))
+        };
+        let forward = |h: f64| -> Result<(Vec<DVec3>, f64), ParamError> {
+            let f0 = at(0.0)?;
+            let mut d = [h, h / 2.0, h / 4.0, h / 8.0]
+                .iter()
+                .map(|&t| Ok(diff(&at(t)?, &f0, t)))
+                .collect::<Result<Vec<_>, ParamError>>()?;
+            // Error terms in h, h², h³ cancelled in turn.
+            let mut e = 0.0;
+            for k in [2.0, 4.0, 8.0] {
+                let next: Vec<Vec<DVec3>> = d.windows(2).map(|w| combine(&w[1], &w[0], k)).collect();
+                e = estimate(&next[next.len() - 1], &d[d.len() - 1]);
+                d = next;
+            }
+            Ok((d.swap_remove(0), e))
+        };
+        // The absolute step suits a coordinate near 0, the relative one a
+        // small length; where both are candidates the better estimate wins.
+        let candidates: Vec<f64> =
+            [absolute, relative].into_iter().filter(|h| *h > 0.0 && h.is_finite()).fold(Vec::new(), |mut v, h| {
+                if !v.contains(&h) {
+                    v.push(h);
+                }
+                v
+            });
+        let mut best: Option<(Vec<DVec3>, f64)> = None;
+        for &h in &candidates {
+            let tried = if builds(h) && builds(-h) {
+                central(h)?
+            } else if builds(h) {
+                forward(h)?
+            } else if builds(-h) {
+                forward(-h)?
+            } else {
+                continue;
+            };
+            if best.as_ref().is_none_or(|b| tried.1 < b.1) {
+                best = Some(tried);
+            }
         }
-        // At the edge of a range: one-sided, the side that builds.
-        let h = [absolute, -absolute, relative, -relative]
-            .into_iter()
-            .find(|&h| h != 0.0 && h.is_finite() && builds(h))
-            .ok_or_else(|| {
-                ParamError::invalid(
-                    direction[moving[0]].0,
-                    format!("cannot move along the direction either way: the recipe does not build at ±{absolute:e}"),
-                )
-            })?;
-        let f0 = at(0.0)?;
-        let mut d = [h, h / 2.0, h / 4.0, h / 8.0]
-            .iter()
-            .map(|&t| Ok(diff(&at(t)?, &f0, t)))
-            .collect::<Result<Vec<_>, ParamError>>()?;
-        // Error terms in h, h², h³ cancelled in turn.
-        for k in [2.0, 4.0, 8.0] {
-            d = d.windows(2).map(|w| combine(&w[1], &w[0], k)).collect();
-        }
-        Ok(d.swap_remove(0))
+        best.map(|b| b.0).ok_or_else(|| {
+            ParamError::invalid(
+                direction[moving[0]].0,
+                format!("cannot move along the direction either way: the recipe does not build at ±{absolute:e}"),
+            )
+        })
     }
 }
 
@@ -367,9 +401,9 @@ mod tests {
     }
 
     #[test]
-    fn a_field_at_the_edge_of_its_range_is_differentiated_one_sided() {
-        // A twist's range may not be empty: with z1 a hair above z0,
-        // z1 − h does not build, so z1 is differentiated forward only.
+    fn a_small_field_is_differentiated_with_a_step_to_its_scale() {
+        // A twist over [0, 1e-3]: a step of 2⁻¹² would move z1 by a quarter
+        // of the range; the step relative to z1 is the one chosen.
         let r = Recipe::from_toml("[[deform]]\nkind = \"twist\"\nrange = [0.0, 1e-3]\nangle_deg = 90.0\n").unwrap();
         let pts = points();
         // θ = angle (z − z0)/(z1 − z0): ∂θ/∂z1 = −angle (z − z0)/(z1 − z0)² inside.
@@ -383,6 +417,23 @@ mod tests {
             let exact = DVec3::Z.cross(f.apply(*p)) * (-90f64.to_radians() * p.z / 1e-6);
             assert!((*d - exact).length() <= 1e-9 * exact.length().max(1e-3), "{p}: {d} against {exact}");
         }
+    }
+
+    #[test]
+    fn a_field_at_the_edge_of_its_range_is_differentiated_one_sided() {
+        // A taper's scale may not be negative: at 0 only the forward side
+        // builds. r(z) = r0 + (r1 − r0) s(z), so ∂x'/∂r1 = s(z) (x, y, 0).
+        let r = Recipe::from_toml("[[deform]]\nkind = \"taper\"\nrange = [-1.0, 1.0]\nscale = [1.0, 0.0]\n").unwrap();
+        let pts = points();
+        let t = r.tangent(&pts, &[("deform[0].scale[1]", 1.0)]).unwrap();
+        for (p, d) in pts.iter().zip(&t) {
+            let s = ((p.z + 1.0) / 2.0).clamp(0.0, 1.0);
+            let exact = DVec3::new(p.x, p.y, 0.0) * s;
+            assert!((*d - exact).length() <= 1e-9, "{p}: {d} against {exact}");
+        }
+        // Backwards along the direction is the other side, which builds too.
+        let back = r.tangent(&pts, &[("deform[0].scale[1]", -1.0)]).unwrap();
+        assert!(t.iter().zip(&back).all(|(a, b)| (*a + *b).length() <= 1e-9));
     }
 
     #[test]
