@@ -37,9 +37,19 @@
 //! series of degree [`DEGREE`] on 2^k equal intervals of [0, 1], k the least
 //! for which the series agree with the recursion to 10⁻¹³ of the frames'
 //! size at 6 points between the nodes of every interval (the map is analytic
-//! in t: the screws avoid half turns). A point then costs one series
-//! evaluation. Where no k ≤ 12 reaches the tolerance the recursion itself is
-//! evaluated per point ([`ChangRockwood::is_tabulated`]).
+//! in t: the screws avoid half turns). Each interval's series is stored in
+//! the power basis of its local x ∈ [−1, 1] (converted from Chebyshev's,
+//! a few ulps at this degree; the fit is checked in that form), and a point
+//! costs Horner's rule for 9 polynomials, their rows padded to 16 so that
+//! the chunk kernel runs them in whole vectors (`math::simd`). The degree is
+//! low (5) and the intervals many: Horner's cost grows with the degree and
+//! the table stays small (the example's 32 intervals of 6 × 16 coefficients
+//! are 24 KiB, fitted in 1 ms).
+//! `spacewarp bench --recipe examples/recipes/chang_rockwood_rigid.toml`,
+//! 10⁶ points, 2 threads, AVX-512: 31 ms with Clenshaw at degree 12, 17.5
+//! at degree 7 in the power basis, 15.8 at degree 5 — 2.7× Barr's bend
+//! (5.9 ms) in the same run. Where no k ≤ 12 reaches the tolerance the
+//! recursion itself is evaluated per point ([`ChangRockwood::is_tabulated`]).
 
 use crate::error::{finite, finite3, interval};
 use crate::handle::{Handle, Role, Shape};
@@ -85,7 +95,7 @@ impl KnotFrame {
 }
 
 /// The degree of the rigid recursion's Chebyshev series.
-pub const DEGREE: usize = 12;
+pub const DEGREE: usize = 5;
 
 /// A validated Chang–Rockwood deformation.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,8 +114,10 @@ pub struct ChangRockwood {
 #[derive(Clone, Debug, PartialEq)]
 struct Table {
     intervals: usize,
-    /// Per interval, DEGREE + 1 coefficients of the 9 functions.
-    coefficients: Vec<[[f64; 9]; DEGREE + 1]>,
+    /// Per interval, DEGREE + 1 power-basis coefficients of the 9
+    /// functions, padded with zeros to 16 (two whole vectors of 8, which the
+    /// compiler vectorises; 9 it does not).
+    coefficients: Vec<[[f64; PADDED]; DEGREE + 1]>,
 }
 
 impl Table {
@@ -118,7 +130,7 @@ impl Table {
             (0..m).map(|k| crate::math::real::cos(std::f64::consts::PI * (k as f64 + 0.5) / m as f64)).collect();
         for k in 2..=12 {
             let intervals = 1usize << k;
-            let fitted: Option<Vec<[[f64; 9]; DEGREE + 1]>> = (0..intervals)
+            let fitted: Option<Vec<[[f64; PADDED]; DEGREE + 1]>> = (0..intervals)
                 .into_par_iter()
                 .map(|i| {
                     let at = |x: f64| (i as f64 + 0.5 * (x + 1.0)) / intervals as f64;
@@ -135,12 +147,13 @@ impl Table {
                         let scale = if j == 0 { 1.0 / m as f64 } else { 2.0 / m as f64 };
                         cj.iter_mut().for_each(|x| *x *= scale);
                     }
+                    let a = monomial(&c).map(|am| std::array::from_fn(|k| if k < 9 { am[k] } else { 0.0 }));
                     let ok = (0..6).all(|q| {
                         let x = -1.0 + (2.0 * q as f64 + 1.0) / 6.0;
-                        let (want, got) = (f(at(x)), clenshaw(&c, x));
+                        let (want, got) = (f(at(x)), horner(&a, x));
                         want.iter().zip(&got).all(|(a, b)| (a - b).abs() <= tolerance)
                     });
-                    ok.then_some(c)
+                    ok.then_some(a)
                 })
                 .collect();
             if let Some(coefficients) = fitted {
@@ -150,28 +163,55 @@ impl Table {
         None
     }
 
-    /// The 9 functions at t ∈ [0, 1].
-    #[inline]
-    fn eval(&self, t: f64) -> [f64; 9] {
+    /// The 9 functions at t ∈ [0, 1] (and 7 zeros).
+    #[inline(always)]
+    fn eval(&self, t: f64) -> [f64; PADDED] {
         let u = t * self.intervals as f64;
         let i = (u as usize).min(self.intervals - 1);
-        clenshaw(&self.coefficients[i], 2.0 * (u - i as f64) - 1.0)
+        horner(&self.coefficients[i], 2.0 * (u - i as f64) - 1.0)
     }
 }
 
-/// Σ c_j T_j(x) for the 9 functions, by Clenshaw's recurrence.
-#[inline]
-fn clenshaw(c: &[[f64; 9]; DEGREE + 1], x: f64) -> [f64; 9] {
-    let (mut b1, mut b2) = ([0.0; 9], [0.0; 9]);
-    for cj in c[1..].iter().rev() {
-        let mut b = [0.0; 9];
-        for k in 0..9 {
-            b[k] = 2.0 * x * b1[k] - b2[k] + cj[k];
+/// The power-basis coefficients of Σ c_j T_j(x) (T_{j+1} = 2x T_j − T_{j−1}):
+/// on x ∈ [−1, 1] at this degree the conversion loses a few ulps, and Horner's
+/// rule then costs half of Clenshaw's recurrence.
+fn monomial(c: &[[f64; 9]; DEGREE + 1]) -> [[f64; 9]; DEGREE + 1] {
+    let mut a = [[0.0; 9]; DEGREE + 1];
+    // The power coefficients of T_{j−1} and T_j.
+    let (mut prev, mut cur) = ([0.0; DEGREE + 1], [0.0; DEGREE + 1]);
+    prev[0] = 1.0;
+    cur[1] = 1.0;
+    for (j, cj) in c.iter().enumerate() {
+        let t = if j == 0 { prev } else { cur };
+        for (am, tm) in a.iter_mut().zip(t) {
+            for (slot, ck) in am.iter_mut().zip(cj) {
+                *slot += ck * tm;
+            }
         }
-        b2 = b1;
-        b1 = b;
+        if j >= 1 {
+            let mut next = [0.0; DEGREE + 1];
+            for m in 0..=DEGREE {
+                next[m] = if m > 0 { 2.0 * cur[m - 1] } else { 0.0 } - prev[m];
+            }
+            (prev, cur) = (cur, next);
+        }
     }
-    std::array::from_fn(|k| x * b1[k] - b2[k] + c[0][k])
+    a
+}
+
+/// The table's row width: the 9 functions and 7 zeros.
+const PADDED: usize = 16;
+
+/// Σ a_m x^m for each function of a row, by Horner's rule.
+#[inline(always)]
+fn horner(a: &[[f64; PADDED]; DEGREE + 1], x: f64) -> [f64; PADDED] {
+    let mut acc = a[DEGREE];
+    for am in a[..DEGREE].iter().rev() {
+        for (s, c) in acc.iter_mut().zip(am) {
+            *s = *s * x + c;
+        }
+    }
+    acc
 }
 
 impl ChangRockwood {
@@ -289,6 +329,7 @@ impl ChangRockwood {
     }
 
     /// The image of (x, y) at the axis parameter t ∈ [0, 1].
+    #[inline(always)]
     fn inside(&self, x: f64, y: f64, t: f64) -> DVec3 {
         let local = DVec3::new(x, y, t);
         match self.recursion {
@@ -316,8 +357,10 @@ impl ChangRockwood {
     }
 }
 
-impl Deformation for ChangRockwood {
-    fn apply(&self, p: DVec3) -> DVec3 {
+impl ChangRockwood {
+    /// The point's image (see [`Deformation::apply`]), inlined into the chunk kernel.
+    #[inline(always)]
+    fn map(&self, p: DVec3) -> DVec3 {
         let t = (p.z - self.z0) / self.length;
         let tc = t.clamp(0.0, 1.0);
         let q = self.inside(p.x, p.y, tc);
@@ -334,6 +377,31 @@ impl Deformation for ChangRockwood {
         q + end.linear.z_axis * (per_t * (t - tc))
     }
 }
+
+impl Deformation for ChangRockwood {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        self.map(p)
+    }
+
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        if self.table.is_some() {
+            crate::math::simd::dispatch(RigidChunk { f: self, points });
+        } else {
+            points.iter_mut().for_each(|p| *p = self.map(*p));
+        }
+    }
+}
+
+crate::math::simd::kernel!(
+    /// The tabulated rigid recursion on a chunk, compiled for the CPU: a
+    /// point's 9 series (padded to 16) evaluated side by side, in two
+    /// vectors of 8 under AVX-512.
+    RigidChunk<'a> { f: &'a ChangRockwood, points: &'a mut [DVec3] } => {
+        for p in points.iter_mut() {
+            *p = f.map(*p);
+        }
+    }
+);
 
 /// One knot frame of a Chang–Rockwood deformation: where the knot goes, and
 /// its handles, given or as a turned and scaled rest frame.
@@ -582,6 +650,28 @@ mod tests {
                 assert!((f.apply(p) - exact).length() < 1e-11, "{n} knots, {p}: {} vs {exact}", f.apply(p));
             }
         }
+    }
+
+    #[test]
+    fn the_rigid_chunk_kernel_gives_the_same_bits_on_every_path() {
+        let frames: Vec<KnotFrame> = (0..=4)
+            .map(|i| {
+                let a = f64::from(i) / 4.0;
+                let r = about_axis(DVec3::new(0.5, -0.8, 0.2).normalize(), 1.2 * a);
+                KnotFrame { center: DVec3::new(0.4 * a * a, 0.1 * a, 2.0 * a - 1.0), u: r * DVec3::X, v: r * DVec3::Y }
+            })
+            .collect();
+        let f = ChangRockwood::new(-1.0, 1.0, &frames, Recursion::RigidMaps).unwrap();
+        assert!(f.is_tabulated());
+        // Inside the range and beyond both ends.
+        let points = cloud(2000, DVec3::ZERO, 1.5);
+        crate::math::simd::check_same_bits(&f, &points);
+        let mut chunk = points.clone();
+        f.apply_chunk(&mut chunk);
+        assert!(chunk
+            .iter()
+            .zip(&points)
+            .all(|(c, p)| c.to_array().map(f64::to_bits) == f.apply(*p).to_array().map(f64::to_bits)));
     }
 
     #[test]
