@@ -70,7 +70,7 @@ def table(rows: list[tuple[str, str, float, float, float, str]], points: int, th
         "|---|---|---|---|---|---|",
     ]
     for name, kind, ms, ratio, mps, simd in rows:
-        out.append(f"| `{name}` | {kind} | {ms:.2f} | {ratio:.2f} | {mps:.0f} | {simd} |")
+        out.append(f"| `{name}` | {kind} | {ms:.2f} | {ratio:.2f} | {mps:.3g} | {simd} |")
     return "\n".join(out)
 
 
