@@ -101,6 +101,13 @@ impl Stepped for Compose {
 pub trait WeightField: Send + Sync + std::fmt::Debug {
     /// w(p).
     fn value(&self, p: DVec3) -> f64;
+    /// w at each point into `out` (as long as `points`): a block for the
+    /// blend's chunk kernel, the same bits as [`WeightField::value`].
+    fn values(&self, points: &[DVec3], out: &mut [f64]) {
+        for (o, p) in out.iter_mut().zip(points) {
+            *o = self.value(*p);
+        }
+    }
     /// ∇w(p); central differences by default.
     fn gradient(&self, p: DVec3) -> DVec3 {
         let h = 1e-6 * (1.0 + p.abs().max_element());
@@ -147,6 +154,12 @@ impl RadialWeight {
 impl WeightField for RadialWeight {
     fn value(&self, p: DVec3) -> f64 {
         self.falloff.value((p - self.center).length() / self.radius)
+    }
+    fn values(&self, points: &[DVec3], out: &mut [f64]) {
+        let (center, radius, falloff) = (self.center, self.radius, self.falloff);
+        for (o, p) in out.iter_mut().zip(points) {
+            *o = falloff.value((*p - center).length() / radius);
+        }
     }
     fn gradient(&self, p: DVec3) -> DVec3 {
         let u = p - self.center;
@@ -198,6 +211,51 @@ impl Deformation for Blend {
             sum /= total;
         }
         p + sum
+    }
+
+    /// Eq. 3 a block of points at a time: each child's weights for the
+    /// block first, then the child's own chunk kernel on the block (twist's
+    /// and bend's vectorised sines, the FFD's batch), skipped where every
+    /// weight is 0. Each point gets `apply`'s operations in its order, so the
+    /// bits are `apply`'s (tested).
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        const BLOCK: usize = 256;
+        let mut moved = [DVec3::ZERO; BLOCK];
+        let mut sum = [DVec3::ZERO; BLOCK];
+        let mut total = [0.0; BLOCK];
+        let mut w = [0.0; BLOCK];
+        for block in points.chunks_mut(BLOCK) {
+            let n = block.len();
+            sum[..n].fill(DVec3::ZERO);
+            total[..n].fill(0.0);
+            for (f, field) in &self.children {
+                field.values(block, &mut w[..n]);
+                let mut any = false;
+                for (ti, &wi) in total.iter_mut().zip(&w[..n]) {
+                    *ti += wi;
+                    any |= wi != 0.0;
+                }
+                if !any {
+                    continue;
+                }
+                moved[..n].copy_from_slice(block);
+                f.apply_chunk(&mut moved[..n]);
+                for (((s, &wi), q), p) in sum.iter_mut().zip(&w).zip(&moved[..n]).zip(block.iter()) {
+                    if wi != 0.0 {
+                        *s += wi * (*q - *p);
+                    }
+                }
+            }
+            for ((p, s), &t) in block.iter_mut().zip(&sum).zip(&total) {
+                *p = if !self.normalize {
+                    *p + *s
+                } else if t == 0.0 {
+                    *p
+                } else {
+                    *p + *s / t
+                };
+            }
+        }
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
@@ -339,6 +397,28 @@ mod tests {
             Box::new(Twist::new(0.0, 1.0, 1.2, ProfileShape::Linear).unwrap()),
             Box::new(Taper::new(-0.5, 1.5, 1.0, 0.5, ProfileShape::Smooth).unwrap()),
         ]
+    }
+
+    #[test]
+    fn a_blend_of_chunks_gives_the_bits_of_one_point_at_a_time() {
+        // The example (twist and bend under radial weights), normalised and
+        // not, and with an FFD among the children: chunks of every size.
+        let ffd = "{ kind = \"ffd\", origin = [-1.0, -1.0, -1.0], lengths = [2.0, 2.0, 2.0], control_points = [4, 4, 4], moved = [[1.0, 2.0, 1.0, -0.1, 0.5, -0.2]] }";
+        for normalize in ["false", "true"] {
+            let text = format!(
+                "[[deform]]\nkind = \"blend\"\nnormalize = {normalize}\nchildren = [\n  {{ kind = \"twist\", range = [-1.0, 1.0], angle_deg = 240.0 }},\n  {{ kind = \"bend\", range = [-1.0, 1.0], angle_deg = 90.0 }},\n  {ffd},\n]\nweights = [\n  {{ center = [0.0, 0.0, 1.0], radius = 2.0, falloff = \"smooth\" }},\n  {{ center = [0.0, 0.0, -1.0], radius = 1.0, falloff = \"smooth\" }},\n  {{ center = [0.5, 0.0, 0.0], radius = 0.7 }},\n]\n"
+            );
+            let f = crate::recipe::Recipe::from_toml(&text).unwrap().build().unwrap();
+            let points = crate::testing::cloud(1500, DVec3::ZERO, 3.0);
+            let one: Vec<DVec3> = points.iter().map(|p| f.apply(*p)).collect();
+            for size in [1, 7, 256, 600] {
+                let mut chunked = points.clone();
+                chunked.chunks_mut(size).for_each(|c| f.apply_chunk(c));
+                let bits = |v: &[DVec3]| v.iter().map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+                assert_eq!(bits(&chunked), bits(&one), "normalize = {normalize}, chunks of {size}");
+            }
+            assert!(one.iter().zip(&points).any(|(a, b)| a != b) && one.iter().zip(&points).any(|(a, b)| a == b));
+        }
     }
 
     #[test]
