@@ -210,7 +210,6 @@ impl Recipe {
         let step = |scale: &dyn Fn(f64) -> f64| {
             moving.iter().map(|&i| FIRST_STEP * scale(base[i]) / direction[i].1.abs()).fold(f64::INFINITY, f64::min)
         };
-        let builds = |t: f64| moved(&root, direction, &base, t).is_ok();
         let absolute = step(&|v: f64| v.abs().max(1.0));
         let relative = step(&|v: f64| v.abs());
         let diff = |a: &[DVec3], b: &[DVec3], over: f64| -> Vec<DVec3> {
@@ -257,26 +256,23 @@ impl Recipe {
                 }
                 v
             });
+        // Central where both sides build, else forward on the side that does.
         let mut best: Option<(Vec<DVec3>, f64)> = None;
+        let mut failed = None;
         for &h in &candidates {
-            let tried = if builds(h) && builds(-h) {
-                central(h)?
-            } else if builds(h) {
-                forward(h)?
-            } else if builds(-h) {
-                forward(-h)?
-            } else {
-                continue;
-            };
-            if best.as_ref().is_none_or(|b| tried.1 < b.1) {
-                best = Some(tried);
+            match central(h).or_else(|_| forward(h)).or_else(|_| forward(-h)) {
+                Ok(tried) => {
+                    if best.as_ref().is_none_or(|b| tried.1 < b.1) {
+                        best = Some(tried);
+                    }
+                }
+                Err(e) => failed = Some(e),
             }
         }
         best.map(|b| b.0).ok_or_else(|| {
-            ParamError::invalid(
-                direction[moving[0]].0,
-                format!("cannot move along the direction either way: the recipe does not build at ±{absolute:e}"),
-            )
+            failed.unwrap_or_else(|| {
+                ParamError::invalid(direction[moving[0]].0, "has no step to differentiate with (a zero direction?)")
+            })
         })
     }
 }
