@@ -411,6 +411,11 @@ fn field_values(d: &Bound<'_, PyDict>) -> PyResult<Vec<(String, f64)>> {
     d.iter().map(|(k, v)| Ok((k.extract::<String>()?, v.extract::<f64>()?))).collect()
 }
 
+/// The pairs as the library takes them.
+fn as_refs(pairs: &[(String, f64)]) -> Vec<(&str, f64)> {
+    pairs.iter().map(|(p, v)| (p.as_str(), *v)).collect()
+}
+
 /// jvp or vjp: (W, points, the other array) to the product.
 type Product = fn(&dyn spacewarp::Linear, &[DVec3], &[DVec3]) -> Result<Vec<DVec3>, String>;
 
@@ -598,8 +603,7 @@ impl Recipe {
     /// number, paths as `fields` names them) set, validated as it is built.
     fn with_fields(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let pairs = field_values(values)?;
-        let refs: Vec<(&str, f64)> = pairs.iter().map(|(p, v)| (p.as_str(), *v)).collect();
-        Self::make(self.data.with_fields(&refs).map_err(value_error)?, self.inverse)
+        Self::make(self.data.with_fields(&as_refs(&pairs)).map_err(value_error)?, self.inverse)
     }
 
     /// The forward-mode product: the first-order motion of each deformed
@@ -630,7 +634,7 @@ impl Recipe {
             )?,
         };
         let points = read_points(points, "points")?;
-        let refs: Vec<(&str, f64)> = pairs.iter().map(|(p, v)| (p.as_str(), *v)).collect();
+        let refs = as_refs(&pairs);
         let t = run(py, threads, || self.data.tangent(&points, &refs))?.map_err(value_error)?;
         Ok(points_array::<f64>(py, &t))
     }

@@ -8,12 +8,7 @@ use spacewarp::{Aabb, Deformation};
 
 fn points(support: Option<Aabb>) -> Vec<DVec3> {
     let b = support.unwrap_or(Aabb::cube(DVec3::ZERO, 1.2));
-    let mut s = 0x2545_f491_4f6c_dd1d_u64;
-    let mut r = move || {
-        s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    (0..48).map(|_| b.min() + b.size() * DVec3::new(r(), r(), r())).collect()
+    spacewarp::testing::cloud(48, DVec3::ZERO, 1.0).into_iter().map(|u| b.center() + u * b.size() * 0.5).collect()
 }
 
 /// f(θ + h e) − f(θ − h e) over 2h, with h = `step` of the field's scale.

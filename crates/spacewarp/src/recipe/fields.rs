@@ -195,7 +195,7 @@ impl Recipe {
             }
             base.push(*float_at(&mut root, path)?);
         }
-        self.build()?;
+        let built = self.build()?;
         let moving: Vec<usize> = (0..direction.len()).filter(|&i| direction[i].1 != 0.0).collect();
         if moving.is_empty() {
             return Ok(vec![DVec3::ZERO; points.len()]);
@@ -233,7 +233,9 @@ impl Recipe {
             Ok((r2, e))
         };
         let forward = |h: f64| -> Result<(Vec<DVec3>, f64), ParamError> {
-            let f0 = at(0.0)?;
+            // The recipe as given: built once above.
+            let f0 = crate::apply_checked(&built, points)
+                .map_err(|e| ParamError::invalid(direction[moving[0]].0, e.to_string()))?;
             let mut d = [h, h / 2.0, h / 4.0, h / 8.0]
                 .iter()
                 .map(|&t| Ok(diff(&at(t)?, &f0, t)))
