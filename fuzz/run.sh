@@ -17,7 +17,7 @@ if rustup toolchain list 2>/dev/null | grep -q nightly; then
 else
     export RUSTC_BOOTSTRAP=1
 fi
-targets=(obj ply stl off glb xyz las recipe prm)
+targets=(obj ply stl off glb xyz las msh vtk vtu recipe prm)
 # Some targets only: fuzz/run.sh SECONDS ply stl
 if [ $# -gt 1 ]; then targets=("${@:2}"); fi
 # A recipe may legitimately simulate: the skeleton example's 13 frames take

@@ -136,3 +136,23 @@ fn streamed(format: Format, data: &[u8], whole: Option<&crate::Mesh>) {
     let exact = same || format == Format::Las;
     assert!(exact && back.vertex_count() == mesh.vertex_count(), "the stream moved points that the identity keeps");
 }
+
+/// Reads `data` as a volume mesh of `format`; what reads is certified, and
+/// written in its own format reads again with the same points and cells (the
+/// Gmsh parser that reads is the one that streams).
+#[cfg(feature = "volume")]
+pub fn volume(format: crate::volume::VolumeFormat, data: &[u8]) {
+    use crate::volume::VolumeMesh;
+    let name = std::path::Path::new("fuzz");
+    let Ok(mesh) = VolumeMesh::from_bytes(data, format, name) else {
+        return;
+    };
+    let _ = mesh.certificate();
+    let bytes = mesh.to_bytes(format).unwrap_or_else(|e| panic!("what reads is written: {e}"));
+    let back = VolumeMesh::from_bytes(&bytes, format, name).unwrap_or_else(|e| panic!("what is written reads: {e}"));
+    assert_eq!(back.points(), mesh.points());
+    assert_eq!(back.cell_count(), mesh.cell_count());
+    for i in 0..mesh.cell_count() {
+        assert_eq!(back.cell(i), mesh.cell(i), "cell {i}");
+    }
+}

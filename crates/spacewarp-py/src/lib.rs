@@ -1164,7 +1164,8 @@ fn _cell_quality<'py>(
     let c = py.detach(|| Certificate::of(&points, cells.iter().map(|(s, n)| (*s, n.as_slice()))));
     let scaled: Vec<f64> = c.scaled.iter().map(|s| s.unwrap_or(f64::NAN)).collect();
     let arr = numpy::PyArray1::from_vec(py, scaled).into_any();
-    let rest = (c.measured, c.min, c.inverted, c.first_inverted).into_pyobject(py)?.into_any();
+    let s = c.summary;
+    let rest = (s.measured, s.min, s.inverted, s.first_inverted).into_pyobject(py)?.into_any();
     PyTuple::new(py, [arr, rest])
 }
 

@@ -6,7 +6,7 @@ use clap::Args;
 use spacewarp_mesh::io;
 use spacewarp_mesh::run::{self, RunError};
 use spacewarp_mesh::stream;
-use spacewarp_mesh::volume::{self, Certificate, VolumeMesh};
+use spacewarp_mesh::volume::{self, Summary, VolumeMesh};
 use std::path::{Path, PathBuf};
 
 /// The arguments of `spacewarp apply`.
@@ -17,7 +17,8 @@ pub struct ApplyArgs {
     /// The mesh or point set to deform (.obj .ply .stl .off .glb .xyz .csv .las .laz), or a
     /// volume mesh (.vtk .vtu .msh: its cells are certified, see --allow-inverted); never
     /// modified. Point files (XYZ/CSV, PLY without faces, LAS/LAZ) written to .ply, .xyz or
-    /// .las/.laz are deformed a chunk at a time, in bounded memory whatever their size.
+    /// .las/.laz are deformed a chunk at a time, in bounded memory whatever their size; a
+    /// Gmsh file written to .msh streams too, holding only its points.
     /// Default: the recipe's [start] (a modeling session names its start shape there).
     input: Option<PathBuf>,
     /// Where to write the result; its extension picks the format. Written atomically.
@@ -136,13 +137,7 @@ fn streamed(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> 
 fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Outcome {
     let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
     let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
-    let size = std::fs::metadata(input).map_or(0, |m| m.len());
-    let bar = progress(size, "deforming");
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{msg} [{bar:30}] {bytes}/{total_bytes} {binary_bytes_per_sec} {elapsed}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
+    let bar = byte_progress(input);
     let options = stream::Options { write: a.write.into(), ..stream::Options::default() };
     let result = stream::deform_file(input, &a.output, &f, options, &|done| bar.set_position(done));
     bar.finish_and_clear();
@@ -155,8 +150,19 @@ fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Ou
     }
 }
 
+/// A progress bar over the bytes of `input`.
+fn byte_progress(input: &Path) -> indicatif::ProgressBar {
+    let bar = progress(std::fs::metadata(input).map_or(0, |m| m.len()), "deforming");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:30}] {bytes}/{total_bytes} {binary_bytes_per_sec} {elapsed}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
 /// The certificate in one line.
-fn summary(c: &Certificate) -> String {
+fn summary(c: &Summary) -> String {
     match c.min {
         Some(m) => {
             format!("least scaled Jacobian {m:.6}, {} inverted or flat of {} cells measured", c.inverted, c.measured)
@@ -182,24 +188,45 @@ fn deform_volume(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path
         )));
     }
     let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
-    let mut mesh = VolumeMesh::read(input).map_err(super::input)?;
-    let before = mesh.certificate();
-    mesh.deform(&f).map_err(|e| {
+    let non_finite = |e: &dyn std::fmt::Display| {
         Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display()))
-    })?;
-    let after = mesh.certificate();
-    crate::out!("before: {}", summary(&before));
-    crate::out!("after:  {}", summary(&after));
-    if let (Some(first), false) = (after.first_inverted, a.allow_inverted) {
-        let name = mesh.cell(first).map_or("cell", |(k, _)| k.name.as_str());
-        let value = after.scaled.get(first).copied().flatten().unwrap_or(f64::NAN);
-        return Err(Failure::Input(format!(
+    };
+    if volume::streams(input) && volume::VolumeFormat::from_path(&a.output) == volume::VolumeFormat::from_path(input) {
+        // Read, deformed, certified and written in one pass; kept only if accepted.
+        let bar = byte_progress(input);
+        let accept = &mut |r: &volume::Streamed| r.after.inverted == 0 || a.allow_inverted;
+        let result = volume::deform_file(input, &a.output, &f, accept, &|done| bar.set_position(done));
+        bar.finish_and_clear();
+        let r = result.map_err(|e| match e {
+            e @ stream::StreamError::NonFinite(_) => non_finite(&e),
+            e => super::input(e),
+        })?;
+        return certified(a, &r.before, &r.after, r.first_inverted_kind.as_deref());
+    }
+    let mut mesh = VolumeMesh::read(input).map_err(super::input)?;
+    let before = mesh.certificate().summary;
+    mesh.deform(&f).map_err(|e| non_finite(&e))?;
+    let after = mesh.certificate().summary;
+    let kind = after.first_inverted.and_then(|i| mesh.cell(i)).map(|(k, _)| k.name.as_str());
+    certified(a, &before, &after, kind)?;
+    mesh.write(&a.output).map_err(super::input)
+}
+
+/// Prints the certificate before and after; refuses a result with inverted
+/// cells (the first of type `kind`) unless `--allow-inverted`.
+fn certified(a: &ApplyArgs, before: &Summary, after: &Summary, kind: Option<&str>) -> Outcome {
+    crate::out!("before: {}", summary(before));
+    crate::out!("after:  {}", summary(after));
+    match (after.first_inverted, a.allow_inverted) {
+        (Some(first), false) => Err(Failure::Input(format!(
             "{}: not written: the deformation leaves {} inverted or flat cells ({} before); the first is cell {first} \
-             (counted from 0, a {name}), scaled Jacobian {value:.6}; pass --allow-inverted to write it anyway",
+             (counted from 0, a {}), scaled Jacobian {:.6}; pass --allow-inverted to write it anyway",
             a.output.display(),
             after.inverted,
-            before.inverted
-        )));
+            before.inverted,
+            kind.unwrap_or("cell"),
+            after.first_value.unwrap_or(f64::NAN),
+        ))),
+        _ => Ok(()),
     }
-    mesh.write(&a.output).map_err(super::input)
 }

@@ -95,10 +95,10 @@ fn volume(path: &Path, json: bool) -> Outcome {
             "cells_by_type": counts,
             "bbox_min": bbox.map(|b| b.0),
             "bbox_max": bbox.map(|b| b.1),
-            "cells_measured": c.measured,
-            "scaled_jacobian_min": c.min,
-            "inverted_cells": c.inverted,
-            "first_inverted_cell": c.first_inverted,
+            "cells_measured": c.summary.measured,
+            "scaled_jacobian_min": c.summary.min,
+            "inverted_cells": c.summary.inverted,
+            "first_inverted_cell": c.summary.first_inverted,
         });
         out!("{report}");
         return Ok(());
@@ -112,10 +112,10 @@ fn volume(path: &Path, json: bool) -> Outcome {
     if let Some((a, b)) = bbox {
         out!("bounding box        [{:.6}, {:.6}, {:.6}] .. [{:.6}, {:.6}, {:.6}]", a[0], a[1], a[2], b[0], b[1], b[2]);
     }
-    match c.min {
-        Some(m) => out!("scaled Jacobian     min {m:.6} over {} cells", c.measured),
+    match c.summary.min {
+        Some(m) => out!("scaled Jacobian     min {m:.6} over {} cells", c.summary.measured),
         None => out!("scaled Jacobian     no volume cells"),
     }
-    out!("inverted or flat    {}", c.inverted);
+    out!("inverted or flat    {}", c.summary.inverted);
     Ok(())
 }

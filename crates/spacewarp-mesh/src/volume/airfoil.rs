@@ -106,8 +106,8 @@ mod tests {
     fn every_cell_is_valid_and_the_wall_is_the_section() {
         let m = airfoil_grid(AirfoilGrid::default()).expect("valid parameters");
         let c = m.certificate();
-        assert_eq!((c.measured, c.inverted), (96 * 24 * 4, 0));
-        assert!(c.min.is_some_and(|v| v > 0.05 && v <= 1.0), "{:?}", c.min);
+        assert_eq!((c.summary.measured, c.summary.inverted), (96 * 24 * 4, 0));
+        assert!(c.summary.min.is_some_and(|v| v > 0.05 && v <= 1.0), "{:?}", c.summary.min);
         // The inner ring lies on the section, |y| = y_t(x).
         for p in &m.points()[..96] {
             assert!((p.y.abs() - half_thickness(p.x, 0.12)).abs() < 1e-12);

@@ -1,20 +1,59 @@
-//! Gmsh 4.1 meshes (`.msh`), ASCII and binary.
+//! Gmsh 4.1 meshes (`.msh`), ASCII and binary, read in one forward pass.
 //!
-//! The file is kept as its sections; writing it back replaces the node
-//! coordinates in `$Nodes` and copies every other byte. Only `$MeshFormat`,
-//! `$Nodes` and `$Elements` are parsed.
+//! One parser serves three uses: reading a file into memory, writing a mesh
+//! back over the file it came from, and deforming a file as it streams
+//! ([`super::deform_file`]). It reads the file forward once, hands each block
+//! of nodes and each element to a [`Visit`] (which may replace the nodes'
+//! coordinates), and copies every other byte to the output when there is one.
+//! Only `$MeshFormat`, `$Nodes` and `$Elements` are parsed; every other
+//! section (entities, physical names, node and element data, anything
+//! unknown) passes through byte for byte, and `$Nodes` keeps its blocks, tags
+//! and parametric coordinates. A binary `$Nodes` changes only in its
+//! coordinates' bytes; an ASCII one is written anew, each number in its
+//! shortest exact form.
 
 use super::{CellKind, Cells, Shape};
 use crate::io::Location;
 use glam::DVec3;
 use rustc_hash::FxHashMap;
 use std::fmt::Write as _;
-use std::ops::Range;
+use std::io::{BufRead, Write};
+use std::ops::ControlFlow;
 
-type Fault = (Location, String);
+pub(crate) type Fault = (Location, String);
 
-/// The `$Nodes` header and its blocks, each with its points.
-type NodeSection = ([u64; 4], Vec<(NodeBlock, Vec<DVec3>)>);
+/// Why a pass stopped.
+#[derive(Debug)]
+pub(crate) enum Stop {
+    /// The input is malformed or unreadable.
+    Fault(Fault),
+    /// The output could not be written.
+    Output(std::io::Error),
+    /// The visitor stopped it (and keeps why).
+    Visitor,
+}
+
+impl Stop {
+    /// The fault, for passes that neither write nor stop.
+    fn into_fault(self) -> Fault {
+        match self {
+            Self::Fault(f) => f,
+            Self::Output(e) => (Location::File, format!("cannot write: {e}")),
+            Self::Visitor => (Location::File, "the pass was stopped".into()),
+        }
+    }
+}
+
+/// What a pass hands on, in file order.
+pub(crate) trait Visit {
+    /// Nodes `first..first + points.len()`, one block of the file; the visitor
+    /// may overwrite `points` with the coordinates to write in their place.
+    fn nodes(&mut self, first: usize, points: &mut [DVec3]) -> ControlFlow<()>;
+    /// The elements that follow are of Gmsh type `ty`.
+    fn block(&mut self, ty: i64);
+    /// An element: its nodes' indices (counted from 0 in file order).
+    fn element(&mut self, nodes: &[usize]);
+}
 
 /// The encoding of a binary file.
 #[derive(Clone, Copy, Debug)]
@@ -22,28 +61,6 @@ struct Binary {
     big_endian: bool,
     /// The size of Gmsh's size_t in bytes (4 or 8).
     size_t: usize,
-}
-
-/// One block of nodes as the file has it.
-#[derive(Clone, Debug)]
-struct NodeBlock {
-    header: [i64; 3],
-    tags: Vec<u64>,
-    /// The parametric coordinates (entity dimension of them per node) if any.
-    params: Vec<f64>,
-    /// The byte offset of the block's first coordinate (binary files).
-    coords_at: usize,
-}
-
-/// The file, for writing it back.
-#[derive(Clone, Debug)]
-pub(crate) struct GmshSource {
-    bytes: Vec<u8>,
-    /// The body of `$Nodes`: after its line, up to `$EndNodes`.
-    nodes: Range<usize>,
-    header: [u64; 4],
-    blocks: Vec<NodeBlock>,
-    binary: Option<Binary>,
 }
 
 /// Gmsh's element types: meshio's name, the shape and the number of nodes.
@@ -87,97 +104,171 @@ pub(crate) fn element_type(t: i64) -> Option<(&'static str, Shape, usize)> {
     })
 }
 
-/// The line of byte `at` (from 1).
-fn line_of(bytes: &[u8], at: usize) -> usize {
-    1 + bytes[..at.min(bytes.len())].iter().filter(|&&b| b == b'\n').count()
+/// The kind of a Gmsh element type.
+pub(crate) fn kind_of(t: i64) -> CellKind {
+    match element_type(t) {
+        Some((name, shape, _)) => CellKind::new(name, shape),
+        None => CellKind::new(format!("gmsh type {t}"), Shape::Other),
+    }
 }
 
-/// The ASCII tokens of a section, with their byte offsets.
-struct Tokens<'a> {
-    bytes: &'a [u8],
+/// Bytes read between two calls of the progress callback.
+const PROGRESS_EVERY: usize = 4 << 20;
+
+/// The input, read forward: its place kept for messages, and what is read
+/// copied to the output while `copy` is on.
+struct Input<'o, R> {
+    r: R,
+    /// Bytes read so far.
     at: usize,
-    end: usize,
+    /// The input's size in bytes (a bound on the counts it holds).
+    len: usize,
+    /// The current line (read whole, for ASCII parts), its number from 1, and
+    /// the place reached in it.
+    line: Vec<u8>,
+    line_no: usize,
+    cur: usize,
+    out: Option<&'o mut dyn Write>,
+    copy: bool,
+    /// The section being read, for messages.
+    section: &'static str,
+    binary: Option<Binary>,
+    progress: &'o mut dyn FnMut(usize),
+    next_progress: usize,
 }
 
-impl<'a> Tokens<'a> {
-    fn fault(&self, at: usize, m: impl Into<String>) -> Fault {
-        (Location::Line(line_of(self.bytes, at)), m.into())
+impl<R: BufRead> Input<'_, R> {
+    /// A fault at the place reached: a line in an ASCII file, a byte in a binary one.
+    fn fault(&self, m: impl Into<String>) -> Stop {
+        Stop::Fault((self.place(), m.into()))
     }
 
-    fn skip_space(&mut self, newlines: bool) {
-        while self.at < self.end
-            && self.bytes[self.at].is_ascii_whitespace()
-            && (newlines || self.bytes[self.at] != b'\n')
-        {
-            self.at += 1;
+    fn place(&self) -> Location {
+        if self.binary.is_some() {
+            Location::Byte(self.at)
+        } else {
+            Location::Line(self.line_no)
         }
     }
 
-    fn next(&mut self, what: &str) -> Result<(&'a str, usize), Fault> {
-        self.skip_space(true);
-        let start = self.at;
-        while self.at < self.end && !self.bytes[self.at].is_ascii_whitespace() {
-            self.at += 1;
+    fn emit(out: &mut Option<&mut dyn Write>, bytes: &[u8]) -> Result<(), Stop> {
+        match out {
+            Some(o) => o.write_all(bytes).map_err(Stop::Output),
+            None => Ok(()),
         }
-        if start == self.at {
-            return Err(self.fault(start, format!("the section ends where {what} was expected")));
+    }
+
+    fn advance(&mut self, n: usize) {
+        self.at += n;
+        if self.at >= self.next_progress {
+            (self.progress)(self.at);
+            self.next_progress = self.at + PROGRESS_EVERY;
         }
-        let s = std::str::from_utf8(&self.bytes[start..self.at]).map_err(|_| self.fault(start, "not ASCII text"))?;
-        Ok((s, start))
+    }
+
+    /// Reads the next line whole (copied while `copy` is on); false at the end.
+    fn pull(&mut self) -> Result<bool, Stop> {
+        self.line.clear();
+        self.cur = 0;
+        let n = self
+            .r
+            .read_until(b'\n', &mut self.line)
+            .map_err(|e| Stop::Fault((Location::Byte(self.at), format!("cannot read: {e}"))))?;
+        self.advance(n);
+        self.line_no += 1;
+        if self.copy {
+            Self::emit(&mut self.out, &self.line)?;
+        }
+        Ok(n > 0)
+    }
+
+    /// The next whitespace-separated token of an ASCII section, as a range of `line`.
+    fn token(&mut self, what: &str) -> Result<std::ops::Range<usize>, Stop> {
+        loop {
+            while self.cur < self.line.len() && self.line[self.cur].is_ascii_whitespace() {
+                self.cur += 1;
+            }
+            if self.cur < self.line.len() {
+                break;
+            }
+            if !self.pull()? {
+                let s = self.section;
+                return Err(self.fault(format!("the file ends inside ${s} where {what} was expected (no $End{s})")));
+            }
+        }
+        let start = self.cur;
+        while self.cur < self.line.len() && !self.line[self.cur].is_ascii_whitespace() {
+            self.cur += 1;
+        }
+        if self.line[start] == b'$' {
+            return Err(self.fault(format!("the section ends where {what} was expected")));
+        }
+        Ok(start..self.cur)
+    }
+
+    fn text(&self, t: std::ops::Range<usize>) -> &str {
+        std::str::from_utf8(&self.line[t]).unwrap_or("(not ASCII text)")
+    }
+
+    fn int(&mut self, what: &str) -> Result<i64, Stop> {
+        let t = self.token(what)?;
+        let s = self.text(t);
+        s.parse().map_err(|_| self.fault(format!("expected an integer for {what}, found `{s}`")))
+    }
+
+    fn real(&mut self, what: &str) -> Result<f64, Stop> {
+        let t = self.token(what)?;
+        let s = self.text(t);
+        match s.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(self.fault(format!("{what} is not finite: `{s}`"))),
+            Err(_) => Err(self.fault(format!("expected a number for {what}, found `{s}`"))),
+        }
     }
 
     /// Whether more tokens follow on the current line.
     fn more_on_line(&mut self) -> bool {
-        self.skip_space(false);
-        self.at < self.end && self.bytes[self.at] != b'\n'
-    }
-
-    fn int(&mut self, what: &str) -> Result<i64, Fault> {
-        let (s, at) = self.next(what)?;
-        s.parse().map_err(|_| self.fault(at, format!("expected an integer for {what}, found `{s}`")))
-    }
-
-    fn real(&mut self, what: &str) -> Result<f64, Fault> {
-        let (s, at) = self.next(what)?;
-        let v: f64 = s.parse().map_err(|_| self.fault(at, format!("expected a number for {what}, found `{s}`")))?;
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(self.fault(at, format!("{what} is not finite: `{s}`")))
+        while self.cur < self.line.len() && self.line[self.cur].is_ascii_whitespace() {
+            self.cur += 1;
         }
+        self.cur < self.line.len()
     }
-}
 
-/// Binary values of a section.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-    enc: Binary,
-}
-
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self, what: &str) -> Result<[u8; N], Fault> {
-        let b: [u8; N] = self
-            .bytes
-            .get(self.at..self.at + N)
-            .and_then(|s| s.try_into().ok())
-            .ok_or_else(|| (Location::Byte(self.at), format!("the file ends where {what} was expected")))?;
-        self.at += N;
+    /// `N` bytes of a binary section.
+    fn take<const N: usize>(&mut self, what: &str) -> Result<[u8; N], Stop> {
+        let mut b = [0u8; N];
+        self.r.read_exact(&mut b).map_err(|e| {
+            let m = if e.kind() == std::io::ErrorKind::UnexpectedEof {
+                format!("the file ends where {what} was expected")
+            } else {
+                format!("cannot read: {e}")
+            };
+            Stop::Fault((Location::Byte(self.at), m))
+        })?;
+        self.advance(N);
+        if self.copy {
+            Self::emit(&mut self.out, &b)?;
+        }
         Ok(b)
     }
 
-    fn int(&mut self, what: &str) -> Result<i64, Fault> {
-        let b = self.take::<4>(what)?;
-        Ok(i64::from(if self.enc.big_endian { i32::from_be_bytes(b) } else { i32::from_le_bytes(b) }))
+    fn enc(&self) -> Binary {
+        self.binary.unwrap_or(Binary { big_endian: false, size_t: 8 })
     }
 
-    fn size(&mut self, what: &str) -> Result<u64, Fault> {
-        Ok(if self.enc.size_t == 4 {
+    fn bin_int(&mut self, what: &str) -> Result<i64, Stop> {
+        let b = self.take::<4>(what)?;
+        Ok(i64::from(if self.enc().big_endian { i32::from_be_bytes(b) } else { i32::from_le_bytes(b) }))
+    }
+
+    fn bin_size(&mut self, what: &str) -> Result<u64, Stop> {
+        let big = self.enc().big_endian;
+        Ok(if self.enc().size_t == 4 {
             let b = self.take::<4>(what)?;
-            u64::from(if self.enc.big_endian { u32::from_be_bytes(b) } else { u32::from_le_bytes(b) })
+            u64::from(if big { u32::from_be_bytes(b) } else { u32::from_le_bytes(b) })
         } else {
             let b = self.take::<8>(what)?;
-            if self.enc.big_endian {
+            if big {
                 u64::from_be_bytes(b)
             } else {
                 u64::from_le_bytes(b)
@@ -185,108 +276,119 @@ impl Reader<'_> {
         })
     }
 
-    fn real(&mut self, what: &str) -> Result<f64, Fault> {
+    fn bin_real(&mut self, what: &str) -> Result<f64, Stop> {
         let at = self.at;
         let b = self.take::<8>(what)?;
-        let v = if self.enc.big_endian { f64::from_be_bytes(b) } else { f64::from_le_bytes(b) };
+        let v = if self.enc().big_endian { f64::from_be_bytes(b) } else { f64::from_le_bytes(b) };
         if v.is_finite() {
             Ok(v)
         } else {
-            Err((Location::Byte(at), format!("{what} is not finite")))
+            Err(Stop::Fault((Location::Byte(at), format!("{what} is not finite"))))
         }
     }
-}
 
-/// A count read from the file, bounded by what the rest of the file could hold.
-fn count(n: i64, at: usize, what: &str, left: usize, line: Option<usize>) -> Result<usize, Fault> {
-    let loc = line.map_or(Location::Byte(at), Location::Line);
-    usize::try_from(n)
-        .ok()
-        .filter(|&n| n <= left)
-        .ok_or_else(|| (loc, format!("{what} {n} is negative or more than the file can hold")))
-}
+    fn put_real(&mut self, v: f64) -> Result<(), Stop> {
+        let b = if self.enc().big_endian { v.to_be_bytes() } else { v.to_le_bytes() };
+        Self::emit(&mut self.out, &b)
+    }
 
-/// The sections of the file: (name, body range, whole range).
-fn sections(bytes: &[u8], binary: Option<Binary>) -> Result<Vec<(String, Range<usize>)>, Fault> {
-    let mut out = Vec::new();
-    let mut at = 0usize;
-    loop {
-        while at < bytes.len() && bytes[at].is_ascii_whitespace() {
-            at += 1;
-        }
-        if at >= bytes.len() {
-            return Ok(out);
-        }
-        if bytes[at] != b'$' {
-            return Err((Location::Line(line_of(bytes, at)), "expected a section (`$Name`)".into()));
-        }
-        let line_end = bytes[at..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |k| at + k);
-        let name = String::from_utf8_lossy(&bytes[at + 1..line_end]).trim().to_string();
-        let body = (line_end + 1).min(bytes.len());
-        let marker = format!("$End{name}");
-        let end = if let Some(enc) = binary.filter(|_| name == "Nodes" || name == "Elements") {
-            // Binary bodies are skipped by their parsed length, where a search
-            // could stop inside the data.
-            let len = if name == "Nodes" {
-                parse_nodes_binary(bytes, body, enc)?.1
-            } else {
-                parse_elements_binary(bytes, body, enc, &FxHashMap::default(), false)?.1
-            };
-            let mut e = len;
-            while e < bytes.len() && bytes[e].is_ascii_whitespace() {
-                e += 1;
-            }
-            if !bytes[e..].starts_with(marker.as_bytes()) {
-                return Err((Location::Byte(e), format!("expected {marker} after the section's data")));
-            }
-            e
+    /// A count read from the file, bounded by what the rest of it could hold
+    /// at `each` bytes an entry.
+    fn count(&self, n: i64, what: &str, each: usize) -> Result<usize, Stop> {
+        let left = self.len.saturating_sub(self.at) / each.max(1);
+        usize::try_from(n)
+            .ok()
+            .filter(|&n| n <= left)
+            .ok_or_else(|| self.fault(format!("{what} {n} is negative or more than the file can hold")))
+    }
+
+    /// An integer of the section in the file's encoding.
+    fn int_any(&mut self, what: &str) -> Result<i64, Stop> {
+        if self.binary.is_some() {
+            self.bin_int(what)
         } else {
-            find(bytes, marker.as_bytes(), body)
-                .ok_or_else(|| (Location::Line(line_of(bytes, at)), format!("section ${name} has no {marker}")))?
-        };
-        out.push((name, body..end));
-        at = end + marker.len();
+            self.int(what)
+        }
     }
-}
 
-fn find(hay: &[u8], needle: &[u8], from: usize) -> Option<usize> {
-    hay.get(from..)?.windows(needle.len()).position(|w| w == needle).map(|k| from + k)
-}
+    /// A size (a count or a tag) in the file's encoding: not negative.
+    fn size_any(&mut self, what: &str) -> Result<u64, Stop> {
+        if self.binary.is_some() {
+            return self.bin_size(what);
+        }
+        let v = self.int(what)?;
+        u64::try_from(v).map_err(|_| self.fault(format!("{what} is negative")))
+    }
 
-/// Binary nodes from `at`: the header, the blocks, the points and where they end.
-fn parse_nodes_binary(bytes: &[u8], at: usize, enc: Binary) -> Result<(NodeSection, usize), Fault> {
-    let mut r = Reader { bytes, at, enc };
-    let header = [
-        r.size("the number of node blocks")?,
-        r.size("the number of nodes")?,
-        r.size("the least node tag")?,
-        r.size("the largest node tag")?,
-    ];
-    let nb = count(header[0] as i64, r.at, "node block count", bytes.len(), None)?;
-    let mut blocks = Vec::with_capacity(nb.min(1 << 16));
-    for _ in 0..nb {
-        let h = [r.int("an entity dimension")?, r.int("an entity tag")?, r.int("the parametric flag")?];
-        let n = r.size("a block's node count")?;
-        let n = count(n as i64, r.at, "node count", bytes.len() / 8, None)?;
-        let tags = (0..n).map(|_| r.size("a node tag")).collect::<Result<Vec<_>, _>>()?;
-        let per = if h[2] != 0 { h[0].clamp(0, 3) as usize } else { 0 };
-        let coords_at = r.at;
-        let mut points = Vec::with_capacity(n);
-        let mut params = Vec::with_capacity(n * per);
-        for _ in 0..n {
-            points.push(DVec3::new(r.real("x")?, r.real("y")?, r.real("z")?));
-            for _ in 0..per {
-                params.push(r.real("a parametric coordinate")?);
+    fn real_any(&mut self, what: &str) -> Result<f64, Stop> {
+        if self.binary.is_some() {
+            self.bin_real(what)
+        } else {
+            self.real(what)
+        }
+    }
+
+    /// Past the data of a section: nothing but blank lines up to `$End…`,
+    /// whose line is written; blank lines are copied while `copy` is on.
+    fn end_of_section(&mut self) -> Result<(), Stop> {
+        let marker = format!("$End{}", self.section);
+        let expected = |s: &Self| s.fault(format!("expected {marker} after the section's data"));
+        if !self.line[self.cur.min(self.line.len())..].trim_ascii().is_empty() {
+            return Err(expected(self));
+        }
+        loop {
+            let copy = std::mem::replace(&mut self.copy, false);
+            let more = self.pull();
+            self.copy = copy;
+            if !more? {
+                return Err(self.fault(format!("the file ends without {marker}")));
+            }
+            let t = self.line.trim_ascii_start();
+            if t.starts_with(marker.as_bytes()) {
+                self.cur = self.line.len();
+                self.copy = true;
+                return Self::emit(&mut self.out, &self.line);
+            }
+            if !t.is_empty() {
+                return Err(expected(self));
+            }
+            if self.copy {
+                Self::emit(&mut self.out, &self.line)?;
             }
         }
-        blocks.push((NodeBlock { header: h, tags, params, coords_at }, points));
     }
-    Ok(((header, blocks), r.at))
+
+    /// A section not parsed: its lines copied up to its `$End…` line.
+    fn skip_section(&mut self, name: &str) -> Result<(), Stop> {
+        let start = self.place();
+        let marker = format!("$End{name}");
+        loop {
+            if !self.pull()? {
+                return Err(Stop::Fault((start, format!("section ${name} has no {marker}"))));
+            }
+            if self.line.trim_ascii_start().starts_with(marker.as_bytes()) {
+                self.cur = self.line.len();
+                return Ok(());
+            }
+        }
+    }
 }
 
-/// ASCII nodes of a body.
-fn parse_nodes_ascii(bytes: &[u8], body: &Range<usize>) -> Result<NodeSection, Fault> {
-    let mut t = Tokens { bytes, at: body.start, end: body.end };
+/// The state of a pass across sections.
+#[derive(Default)]
+struct Nodes {
+    /// Node tag to index.
+    index: FxHashMap<u64, usize>,
+    count: usize,
+    seen: bool,
+}
+
+/// `$Nodes`: each block handed to the visitor, and written back with the
+/// coordinates it leaves.
+fn nodes<R: BufRead>(input: &mut Input<'_, R>, state: &mut Nodes, visit: &mut dyn Visit) -> Result<(), Stop> {
+    let ascii = input.binary.is_none();
+    // An ASCII section is written anew; a binary one is copied but for its coordinates.
+    input.copy = !ascii;
     let mut header = [0u64; 4];
     for (h, what) in header.iter_mut().zip([
         "the number of node blocks",
@@ -294,260 +396,309 @@ fn parse_nodes_ascii(bytes: &[u8], body: &Range<usize>) -> Result<NodeSection, F
         "the least node tag",
         "the largest node tag",
     ]) {
-        let at = t.at;
-        let v = t.int(what)?;
-        *h = u64::try_from(v).map_err(|_| t.fault(at, format!("{what} is negative")))?;
+        *h = input.size_any(what)?;
     }
-    let left = body.len();
-    let nb = count(header[0] as i64, 0, "node block count", left, Some(line_of(bytes, body.start)))?;
-    let mut blocks = Vec::with_capacity(nb);
+    let mut text = String::new();
+    if ascii {
+        let _ = writeln!(text, "{} {} {} {}", header[0], header[1], header[2], header[3]);
+    }
+    let nb = input.count(header[0] as i64, "node block count", 1)?;
+    let (mut tags, mut points, mut params) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..nb {
-        let start = t.at;
-        let h = [t.int("an entity dimension")?, t.int("an entity tag")?, t.int("the parametric flag")?];
-        let n = t.int("a block's node count")?;
-        let n = count(n, 0, "node count", left, Some(line_of(bytes, start)))?;
-        let mut tags = Vec::with_capacity(n);
+        let h = [
+            input.int_any("an entity dimension")?,
+            input.int_any("an entity tag")?,
+            input.int_any("the parametric flag")?,
+        ];
+        let n = input.size_any("a block's node count")?;
+        let n = input.count(n as i64, "node count", if ascii { 1 } else { 8 })?;
+        tags.clear();
         for _ in 0..n {
-            let at = t.at;
-            let v = t.int("a node tag")?;
-            tags.push(u64::try_from(v).map_err(|_| t.fault(at, "a node tag is negative"))?);
+            tags.push(input.size_any("a node tag")?);
         }
         let per = if h[2] != 0 { h[0].clamp(0, 3) as usize } else { 0 };
-        let mut points = Vec::with_capacity(n);
-        let mut params = Vec::with_capacity(n * per);
+        points.clear();
+        params.clear();
+        input.copy = false;
         for _ in 0..n {
-            points.push(DVec3::new(t.real("x")?, t.real("y")?, t.real("z")?));
+            points.push(DVec3::new(input.real_any("x")?, input.real_any("y")?, input.real_any("z")?));
             for _ in 0..per {
-                params.push(t.real("a parametric coordinate")?);
+                params.push(input.real_any("a parametric coordinate")?);
             }
         }
-        blocks.push((NodeBlock { header: h, tags, params, coords_at: 0 }, points));
-    }
-    Ok((header, blocks))
-}
-
-/// The kind of a Gmsh element type.
-fn kind_of(t: i64) -> CellKind {
-    match element_type(t) {
-        Some((name, shape, _)) => CellKind::new(name, shape),
-        None => CellKind::new(format!("gmsh type {t}"), Shape::Other),
-    }
-}
-
-/// Binary elements from `at`, nodes mapped through `index` when `map`; returns the cells and the end.
-fn parse_elements_binary(
-    bytes: &[u8],
-    at: usize,
-    enc: Binary,
-    index: &FxHashMap<u64, usize>,
-    map: bool,
-) -> Result<(Cells, usize), Fault> {
-    let mut r = Reader { bytes, at, enc };
-    let nb = r.size("the number of element blocks")?;
-    let _ = (r.size("the number of elements")?, r.size("the least element tag")?, r.size("the largest element tag")?);
-    let nb = count(nb as i64, r.at, "element block count", bytes.len(), None)?;
-    let mut cells = Cells::new();
-    for _ in 0..nb {
-        let (_, _, ty) = (r.int("an entity dimension")?, r.int("an entity tag")?, r.int("an element type")?);
-        let type_at = r.at - 4;
-        let n = r.size("a block's element count")?;
-        let n = count(n as i64, r.at, "element count", bytes.len() / 8, None)?;
-        let Some((_, _, nodes)) = element_type(ty) else {
-            return Err((
-                Location::Byte(type_at),
-                format!("element type {ty} is not one spacewarp can read in a binary file"),
-            ));
-        };
-        let k = cells.kind_index(kind_of(ty));
-        let mut ids = Vec::with_capacity(nodes);
-        for _ in 0..n {
-            r.size("an element tag")?;
-            ids.clear();
-            for _ in 0..nodes {
-                let tag_at = r.at;
-                let tag = r.size("a node tag")?;
-                if map {
-                    ids.push(
-                        *index
-                            .get(&tag)
-                            .ok_or_else(|| (Location::Byte(tag_at), format!("node {tag} is not in $Nodes")))?,
-                    );
+        input.copy = !ascii;
+        for (j, &tag) in tags.iter().enumerate() {
+            if state.index.insert(tag, state.count + j).is_some() {
+                return Err(Stop::Fault((Location::File, format!("node tag {tag} appears twice in $Nodes"))));
+            }
+        }
+        if visit.nodes(state.count, &mut points).is_break() {
+            return Err(Stop::Visitor);
+        }
+        state.count += n;
+        if input.out.is_none() {
+            continue;
+        }
+        if ascii {
+            let _ = writeln!(text, "{} {} {} {}", h[0], h[1], h[2], n);
+            for t in &tags {
+                let _ = writeln!(text, "{t}");
+            }
+        }
+        for (i, p) in points.iter().enumerate() {
+            let extra = &params[i * per..(i + 1) * per];
+            if ascii {
+                let _ = write!(text, "{:?} {:?} {:?}", p.x, p.y, p.z);
+                for u in extra {
+                    let _ = write!(text, " {u:?}");
+                }
+                text.push('\n');
+            } else {
+                for v in p.to_array().into_iter().chain(extra.iter().copied()) {
+                    input.put_real(v)?;
                 }
             }
-            if map {
-                cells.push(k, ids.iter().copied());
+            if text.len() >= 1 << 16 {
+                Input::<R>::emit(&mut input.out, text.as_bytes())?;
+                text.clear();
             }
         }
+        Input::<R>::emit(&mut input.out, text.as_bytes())?;
+        text.clear();
     }
-    Ok((cells, r.at))
+    Input::<R>::emit(&mut input.out, text.as_bytes())?;
+    input.end_of_section()
 }
 
-/// ASCII elements of a body.
-fn parse_elements_ascii(bytes: &[u8], body: &Range<usize>, index: &FxHashMap<u64, usize>) -> Result<Cells, Fault> {
-    let mut t = Tokens { bytes, at: body.start, end: body.end };
-    let start = t.at;
-    let nb = t.int("the number of element blocks")?;
+/// `$Elements`: each block's type and each element handed to the visitor.
+fn elements<R: BufRead>(input: &mut Input<'_, R>, state: &Nodes, visit: &mut dyn Visit) -> Result<(), Stop> {
+    let ascii = input.binary.is_none();
+    input.copy = true;
+    let nb = input.size_any("the number of element blocks")?;
     for what in ["the number of elements", "the least element tag", "the largest element tag"] {
-        t.int(what)?;
+        input.size_any(what)?;
     }
-    let nb = count(nb, 0, "element block count", body.len(), Some(line_of(bytes, start)))?;
-    let mut cells = Cells::new();
+    let nb = input.count(nb as i64, "element block count", 1)?;
     let mut ids = Vec::new();
     for _ in 0..nb {
-        let start = t.at;
-        let (_, _, ty) = (t.int("an entity dimension")?, t.int("an entity tag")?, t.int("an element type")?);
-        let n = t.int("a block's element count")?;
-        let n = count(n, 0, "element count", body.len(), Some(line_of(bytes, start)))?;
-        let k = cells.kind_index(kind_of(ty));
+        input.int_any("an entity dimension")?;
+        input.int_any("an entity tag")?;
+        let type_at = input.at;
+        let ty = input.int_any("an element type")?;
+        let n = input.size_any("a block's element count")?;
+        let n = input.count(n as i64, "element count", if ascii { 1 } else { 8 })?;
         let nodes = element_type(ty).map(|e| e.2);
+        if nodes.is_none() && !ascii {
+            return Err(Stop::Fault((
+                Location::Byte(type_at),
+                format!("element type {ty} is not one spacewarp can read in a binary file"),
+            )));
+        }
+        visit.block(ty);
         for _ in 0..n {
-            t.int("an element tag")?;
+            input.size_any("an element tag")?;
             ids.clear();
-            let mut read_one = |t: &mut Tokens<'_>| -> Result<(), Fault> {
-                let at = t.at;
-                let v = t.int("a node tag")?;
-                let tag = u64::try_from(v).map_err(|_| t.fault(at, "a node tag is negative"))?;
-                ids.push(*index.get(&tag).ok_or_else(|| t.fault(at, format!("node {tag} is not in $Nodes")))?);
-                Ok(())
+            let mut one = |input: &mut Input<'_, R>| -> Result<(), Stop> {
+                let tag = input.size_any("a node tag")?;
+                match state.index.get(&tag) {
+                    Some(&i) => {
+                        ids.push(i);
+                        Ok(())
+                    }
+                    None => Err(input.fault(format!("node {tag} is not in $Nodes"))),
+                }
             };
             match nodes {
-                Some(m) => (0..m).try_for_each(|_| read_one(&mut t))?,
-                // An element type of no table: its nodes are the rest of its line.
+                Some(m) => (0..m).try_for_each(|_| one(input))?,
+                // An element type of no table (ASCII only): its nodes are the rest of its line.
                 None => {
-                    while t.more_on_line() {
-                        read_one(&mut t)?;
+                    while input.more_on_line() {
+                        one(input)?;
                     }
                 }
             }
-            cells.push(k, ids.iter().copied());
+            visit.element(&ids);
         }
     }
-    Ok(cells)
+    input.end_of_section()
+}
+
+/// Reads a Gmsh 4.1 file through once: nodes and elements to `visit`, every
+/// byte to `out` (if any) but the nodes' coordinates, which are the ones the
+/// visitor leaves. `len` is the input's size; `progress` is told the bytes
+/// read from time to time. Returns the number of nodes.
+pub(crate) fn pass<'o, R: BufRead>(
+    r: R,
+    len: usize,
+    out: Option<&'o mut dyn Write>,
+    visit: &mut dyn Visit,
+    progress: &'o mut dyn FnMut(usize),
+) -> Result<usize, Stop> {
+    let mut input = Input {
+        r,
+        at: 0,
+        len,
+        line: Vec::new(),
+        line_no: 0,
+        cur: 0,
+        out,
+        copy: true,
+        section: "MeshFormat",
+        binary: None,
+        progress,
+        next_progress: PROGRESS_EVERY,
+    };
+    let file = |m: &str| Stop::Fault((Location::File, m.to_string()));
+    if !input.pull()? || !input.line.starts_with(b"$MeshFormat") {
+        return Err(Stop::Fault((Location::Line(1), "a Gmsh file begins with $MeshFormat".into())));
+    }
+    if !input.pull()? {
+        return Err(file("the file ends inside $MeshFormat"));
+    }
+    let format_line = String::from_utf8_lossy(&input.line).trim().to_string();
+    let words: Vec<&str> = format_line.split_whitespace().collect();
+    let [version, file_type, data_size] = words[..] else {
+        return Err(Stop::Fault((
+            Location::Line(2),
+            format!("expected `version file-type data-size`, found `{format_line}`"),
+        )));
+    };
+    if version != "4.1" {
+        return Err(Stop::Fault((
+            Location::Line(2),
+            format!("Gmsh format {version}: spacewarp reads version 4.1 (save as 4.1 ASCII or binary in Gmsh)"),
+        )));
+    }
+    match file_type {
+        "0" => {}
+        "1" => {
+            let size_t = match data_size {
+                "8" => 8,
+                "4" => 4,
+                _ => return Err(Stop::Fault((Location::Line(2), format!("data size {data_size}: expected 4 or 8")))),
+            };
+            let at = input.at;
+            if !input.pull()? {
+                return Err(file("the file ends inside $MeshFormat"));
+            }
+            let big_endian = match input.line.get(..4) {
+                Some([1, 0, 0, 0]) => false,
+                Some([0, 0, 0, 1]) => true,
+                _ => {
+                    return Err(Stop::Fault((
+                        Location::Byte(at),
+                        "the binary $MeshFormat's integer 1 is not 1 in either byte order".into(),
+                    )))
+                }
+            };
+            input.binary = Some(Binary { big_endian, size_t });
+        }
+        _ => {
+            return Err(Stop::Fault((
+                Location::Line(2),
+                format!("file type {file_type}: expected 0 (ASCII) or 1 (binary)"),
+            )))
+        }
+    }
+    input.skip_section("MeshFormat")?;
+    let mut state = Nodes::default();
+    while input.pull()? {
+        let t = input.line.trim_ascii();
+        if t.is_empty() {
+            continue;
+        }
+        if t[0] != b'$' {
+            return Err(input.fault("expected a section (`$Name`)"));
+        }
+        let name = String::from_utf8_lossy(&t[1..]).into_owned();
+        input.cur = input.line.len();
+        match name.as_str() {
+            "Nodes" if state.seen => return Err(input.fault("a second $Nodes section")),
+            "Nodes" => {
+                input.section = "Nodes";
+                nodes(&mut input, &mut state, visit)?;
+                state.seen = true;
+            }
+            "Elements" if !state.seen => return Err(input.fault("$Elements before $Nodes")),
+            "Elements" => {
+                input.section = "Elements";
+                elements(&mut input, &state, visit)?;
+            }
+            _ => input.skip_section(&name)?,
+        }
+    }
+    if !state.seen {
+        return Err(file("the file has no $Nodes section"));
+    }
+    (input.progress)(input.at);
+    Ok(state.count)
+}
+
+/// A visitor that keeps what it is handed.
+struct Collect {
+    points: Vec<DVec3>,
+    cells: Cells,
+    kind: u32,
+}
+
+impl Visit for Collect {
+    fn nodes(&mut self, _first: usize, points: &mut [DVec3]) -> ControlFlow<()> {
+        self.points.extend_from_slice(points);
+        ControlFlow::Continue(())
+    }
+
+    fn block(&mut self, ty: i64) {
+        self.kind = self.cells.kind_index(kind_of(ty));
+    }
+
+    fn element(&mut self, nodes: &[usize]) {
+        self.cells.push(self.kind, nodes.iter().copied());
+    }
+}
+
+/// The file, for writing it back.
+#[derive(Clone, Debug)]
+pub(crate) struct GmshSource {
+    bytes: Vec<u8>,
+    /// The number of nodes.
+    nodes: usize,
 }
 
 /// Reads a Gmsh 4.1 file.
 pub(crate) fn read(bytes: &[u8]) -> Result<(Vec<DVec3>, Cells, GmshSource), Fault> {
-    let file = |m: &str| (Location::File, m.to_string());
-    if !bytes.starts_with(b"$MeshFormat") {
-        return Err((Location::Line(1), "a Gmsh file begins with $MeshFormat".into()));
-    }
-    let first = bytes.iter().position(|&b| b == b'\n').ok_or_else(|| file("the file ends after $MeshFormat"))?;
-    let rest = &bytes[first + 1..];
-    let line_end = rest.iter().position(|&b| b == b'\n').ok_or_else(|| file("the file ends inside $MeshFormat"))?;
-    let format_line = String::from_utf8_lossy(&rest[..line_end]);
-    let words: Vec<&str> = format_line.split_whitespace().collect();
-    let [version, file_type, data_size] = words[..] else {
-        return Err((Location::Line(2), format!("expected `version file-type data-size`, found `{format_line}`")));
-    };
-    if version != "4.1" {
-        return Err((
-            Location::Line(2),
-            format!("Gmsh format {version}: spacewarp reads version 4.1 (save as 4.1 ASCII or binary in Gmsh)"),
-        ));
-    }
-    let binary = match file_type {
-        "0" => None,
-        "1" => {
-            let at = first + 1 + line_end + 1;
-            let one = bytes.get(at..at + 4).ok_or_else(|| file("the file ends inside $MeshFormat"))?;
-            let big_endian = match one {
-                [1, 0, 0, 0] => false,
-                [0, 0, 0, 1] => true,
-                _ => {
-                    return Err((
-                        Location::Byte(at),
-                        "the binary $MeshFormat's integer 1 is not 1 in either byte order".into(),
-                    ))
-                }
-            };
-            let size_t = match data_size {
-                "8" => 8,
-                "4" => 4,
-                _ => return Err((Location::Line(2), format!("data size {data_size}: expected 4 or 8"))),
-            };
-            Some(Binary { big_endian, size_t })
-        }
-        _ => return Err((Location::Line(2), format!("file type {file_type}: expected 0 (ASCII) or 1 (binary)"))),
-    };
-    let sections = sections(bytes, binary)?;
-    let find_section = |name: &str| sections.iter().find(|(n, _)| n == name).map(|(_, r)| r.clone());
-    let nodes_body = find_section("Nodes").ok_or_else(|| file("the file has no $Nodes section"))?;
-    let (header, blocks) = match binary {
-        Some(enc) => parse_nodes_binary(bytes, nodes_body.start, enc)?.0,
-        None => parse_nodes_ascii(bytes, &nodes_body)?,
-    };
-    let mut points = Vec::new();
-    let mut index = FxHashMap::default();
-    let mut kept = Vec::with_capacity(blocks.len());
-    for (block, ps) in blocks {
-        for (j, &tag) in block.tags.iter().enumerate() {
-            if index.insert(tag, points.len() + j).is_some() {
-                return Err((Location::File, format!("node tag {tag} appears twice in $Nodes")));
+    let mut c = Collect { points: Vec::new(), cells: Cells::new(), kind: 0 };
+    let nodes = pass(bytes, bytes.len(), None, &mut c, &mut |_| {}).map_err(Stop::into_fault)?;
+    Ok((c.points, c.cells, GmshSource { bytes: bytes.to_vec(), nodes }))
+}
+
+/// A visitor that puts given coordinates in place of the file's.
+struct Put<'a>(&'a [DVec3]);
+
+impl Visit for Put<'_> {
+    fn nodes(&mut self, first: usize, points: &mut [DVec3]) -> ControlFlow<()> {
+        match self.0.get(first..first + points.len()) {
+            Some(p) => {
+                points.copy_from_slice(p);
+                ControlFlow::Continue(())
             }
+            None => ControlFlow::Break(()),
         }
-        points.extend(ps);
-        kept.push(block);
     }
-    let cells = match find_section("Elements") {
-        None => Cells::new(),
-        Some(body) => match binary {
-            Some(enc) => parse_elements_binary(bytes, body.start, enc, &index, true)?.0,
-            None => parse_elements_ascii(bytes, &body, &index)?,
-        },
-    };
-    let source = GmshSource { bytes: bytes.to_vec(), nodes: nodes_body, header, blocks: kept, binary };
-    Ok((points, cells, source))
+
+    fn block(&mut self, _ty: i64) {}
+
+    fn element(&mut self, _nodes: &[usize]) {}
 }
 
 impl GmshSource {
     /// The file with `points` in place of its nodes' coordinates.
     pub(crate) fn write(&self, points: &[DVec3]) -> Result<Vec<u8>, String> {
-        let total: usize = self.blocks.iter().map(|b| b.tags.len()).sum();
-        if points.len() != total {
-            return Err(format!("{} points for the file's {total} nodes", points.len()));
+        if points.len() != self.nodes {
+            return Err(format!("{} points for the file's {} nodes", points.len(), self.nodes));
         }
-        if let Some(enc) = self.binary {
-            // The same layout: each coordinate overwritten in place.
-            let mut out = self.bytes.clone();
-            let mut k = 0;
-            for b in &self.blocks {
-                let per = b.params.len().checked_div(b.tags.len()).unwrap_or(0);
-                let stride = 8 * (3 + per);
-                for i in 0..b.tags.len() {
-                    for (c, v) in points[k].to_array().into_iter().enumerate() {
-                        let at = b.coords_at + i * stride + 8 * c;
-                        let bytes = if enc.big_endian { v.to_be_bytes() } else { v.to_le_bytes() };
-                        out[at..at + 8].copy_from_slice(&bytes);
-                    }
-                    k += 1;
-                }
-            }
-            return Ok(out);
-        }
-        let mut s = String::with_capacity(self.nodes.len() + points.len() * 16);
-        let h = self.header;
-        let _ = writeln!(s, "{} {} {} {}", h[0], h[1], h[2], h[3]);
-        let mut k = 0;
-        for b in &self.blocks {
-            let _ = writeln!(s, "{} {} {} {}", b.header[0], b.header[1], b.header[2], b.tags.len());
-            for t in &b.tags {
-                let _ = writeln!(s, "{t}");
-            }
-            let per = b.params.len().checked_div(b.tags.len()).unwrap_or(0);
-            for i in 0..b.tags.len() {
-                let p = points[k];
-                let _ = write!(s, "{:?} {:?} {:?}", p.x, p.y, p.z);
-                for u in &b.params[i * per..(i + 1) * per] {
-                    let _ = write!(s, " {u:?}");
-                }
-                s.push('\n');
-                k += 1;
-            }
-        }
-        let mut out = Vec::with_capacity(self.bytes.len() + s.len());
-        out.extend_from_slice(&self.bytes[..self.nodes.start]);
-        out.extend_from_slice(s.as_bytes());
-        out.extend_from_slice(&self.bytes[self.nodes.end..]);
+        let mut out = Vec::with_capacity(self.bytes.len());
+        pass(&self.bytes[..], self.bytes.len(), Some(&mut out), &mut Put(points), &mut |_| {})
+            .map_err(|s| s.into_fault().1)?;
         Ok(out)
     }
 }

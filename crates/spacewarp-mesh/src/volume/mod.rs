@@ -26,17 +26,22 @@
 //! points' precision: a single-precision file is written in single precision.
 //! Writes are atomic and a file is written in its own format (`.vtk` and
 //! `.vtu` convert into each other).
+//!
+//! [`deform_file`] deforms a Gmsh file as it streams, certifying each cell as
+//! it is read; [`VolumeMesh`] holds a whole file, for every format.
 
 mod airfoil;
 mod gmsh;
 pub mod quality;
+mod stream;
 mod vtk;
 
 #[cfg(test)]
 mod tests;
 
 pub use airfoil::{airfoil_grid, AirfoilGrid};
-pub use quality::{scaled_jacobian, Certificate, Shape};
+pub use quality::{scaled_jacobian, Certificate, Shape, Summary};
+pub use stream::{deform_file, streams, Streamed};
 
 use crate::io::{Location, ReadError, WriteError};
 use glam::DVec3;
@@ -94,6 +99,20 @@ impl CellKind {
     fn with_corners(mut self, corners: &[usize]) -> Self {
         self.corners = corners.to_vec();
         self
+    }
+
+    /// The scaled Jacobian of a cell of this kind with `nodes` over `points`;
+    /// `None` where the kind is not measured or a corner is missing.
+    #[must_use]
+    pub fn measure(&self, nodes: &[usize], points: &[DVec3]) -> Option<f64> {
+        if self.corners.is_empty() || self.corners.len() > 8 {
+            return None;
+        }
+        let mut corners = [DVec3::ZERO; 8];
+        for (c, &j) in corners.iter_mut().zip(&self.corners) {
+            *c = *points.get(*nodes.get(j)?)?;
+        }
+        scaled_jacobian(self.shape, &corners[..self.corners.len()])
     }
 }
 
@@ -272,17 +291,14 @@ impl VolumeMesh {
     #[must_use]
     pub fn certificate(&self) -> Certificate {
         let c = &self.cells;
-        let mut corner_nodes = Vec::with_capacity(8);
-        let cells: Vec<(Shape, Vec<usize>)> = (0..c.len())
-            .map(|i| {
-                let kind = &c.kinds[c.kind[i] as usize];
-                let nodes = &c.nodes[c.offsets[i]..c.offsets[i + 1]];
-                corner_nodes.clear();
-                corner_nodes.extend(kind.corners.iter().filter_map(|&j| nodes.get(j).copied()));
-                (if corner_nodes.len() == kind.corners.len() { kind.shape } else { Shape::Other }, corner_nodes.clone())
-            })
+        let scaled: Vec<Option<f64>> = (0..c.len())
+            .map(|i| c.kinds[c.kind[i] as usize].measure(&c.nodes[c.offsets[i]..c.offsets[i + 1]], &self.points))
             .collect();
-        Certificate::of(&self.points, cells.iter().map(|(s, n)| (*s, n.as_slice())))
+        let mut summary = Summary::default();
+        for (i, s) in scaled.iter().enumerate() {
+            summary.add(i, *s);
+        }
+        Certificate { scaled, summary }
     }
 
     /// Moves the points by `f`, every result checked; on error nothing changes.

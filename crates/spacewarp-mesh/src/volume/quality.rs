@@ -143,11 +143,10 @@ pub fn scaled_jacobian(shape: Shape, p: &[DVec3]) -> Option<f64> {
     })
 }
 
-/// What the certificate says of a set of cells.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Certificate {
-    /// The scaled Jacobian of each cell, `None` for those not measured.
-    pub scaled: Vec<Option<f64>>,
+/// What the certificate says of a set of cells, gathered a cell at a time
+/// (so a file can be certified as it streams).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Summary {
     /// The number of cells measured.
     pub measured: usize,
     /// The least scaled Jacobian over the measured cells (`None` if none).
@@ -156,6 +155,34 @@ pub struct Certificate {
     pub inverted: usize,
     /// The first of them, by index.
     pub first_inverted: Option<usize>,
+    /// Its scaled Jacobian.
+    pub first_value: Option<f64>,
+}
+
+impl Summary {
+    /// Counts cell `i`, of scaled Jacobian `s` (`None`: not measured).
+    pub fn add(&mut self, i: usize, s: Option<f64>) {
+        let Some(s) = s else { return };
+        self.measured += 1;
+        self.min = Some(self.min.map_or(s, |m| if s.is_nan() || m.is_nan() { f64::NAN } else { m.min(s) }));
+        if s.is_nan() || s <= 0.0 {
+            self.inverted += 1;
+            if self.first_inverted.is_none() {
+                self.first_inverted = Some(i);
+                self.first_value = Some(s);
+            }
+        }
+    }
+}
+
+/// The certificate of a set of cells: each one's scaled Jacobian, and the
+/// summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Certificate {
+    /// The scaled Jacobian of each cell, `None` for those not measured.
+    pub scaled: Vec<Option<f64>>,
+    /// The count, the least value and the inverted cells.
+    pub summary: Summary,
 }
 
 impl Certificate {
@@ -173,19 +200,11 @@ impl Certificate {
                 scaled_jacobian(shape, &corners)
             })
             .collect();
-        let mut min: Option<f64> = None;
-        let (mut measured, mut inverted, mut first_inverted) = (0, 0, None);
+        let mut summary = Summary::default();
         for (i, s) in scaled.iter().enumerate() {
-            if let Some(s) = *s {
-                measured += 1;
-                min = Some(min.map_or(s, |m| if s.is_nan() || m.is_nan() { f64::NAN } else { m.min(s) }));
-                if s.is_nan() || s <= 0.0 {
-                    inverted += 1;
-                    first_inverted.get_or_insert(i);
-                }
-            }
+            summary.add(i, *s);
         }
-        Self { scaled, measured, min, inverted, first_inverted }
+        Self { scaled, summary }
     }
 }
 
@@ -263,9 +282,9 @@ mod tests {
             (Shape::Tetra, vec![0, 1, 2, 5]),
         ];
         let c = Certificate::of(&points, cells.iter().map(|(s, n)| (*s, n.as_slice())));
-        assert_eq!((c.measured, c.inverted, c.first_inverted), (3, 2, Some(2)));
+        assert_eq!((c.summary.measured, c.summary.inverted, c.summary.first_inverted), (3, 2, Some(2)));
         assert_eq!(c.scaled[0], None);
-        assert!(c.min.is_some_and(|m| m < 0.0));
+        assert!(c.summary.min.is_some_and(|m| m < 0.0));
     }
 
     /// Pushing the apex of a pyramid through its base, or a hexahedron's top

@@ -225,7 +225,7 @@ fn certificate_of_a_vtk_file() {
     let bytes = vtk_bytes(v, VolumeFormat::VtkLegacy, true);
     let mut mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::VtkLegacy, &path("q.vtk")).expect("reads");
     let c = mesh.certificate();
-    assert_eq!((c.measured, c.inverted), (3, 0));
+    assert_eq!((c.summary.measured, c.summary.inverted), (3, 0));
     let s: Vec<f64> = c.scaled.iter().flatten().copied().collect();
     assert!((s[0] - 1.0).abs() < 1e-15 && (s[1] - 0.5f64.sqrt()).abs() < 1e-15 && (s[2] - 1.0).abs() < 1e-14, "{s:?}");
     assert_eq!(c.scaled[3], None);
@@ -233,7 +233,7 @@ fn certificate_of_a_vtk_file() {
     let mirrored: Vec<DVec3> = mesh.points().iter().map(|p| DVec3::new(-p.x, p.y, p.z)).collect();
     mesh.set_points(mirrored).expect("finite");
     let c = mesh.certificate();
-    assert_eq!((c.inverted, c.first_inverted), (3, Some(0)));
+    assert_eq!((c.summary.inverted, c.summary.first_inverted), (3, Some(0)));
 }
 
 /// A Gmsh 4.1 ASCII file with entities, physical names, two node blocks
@@ -321,7 +321,7 @@ fn gmsh_ascii_reads_and_writes_back_all_it_holds() {
         Some(("hexahedron", vec![0, 1, 2, 3, 4, 5, 6, 7]))
     );
     let c = mesh.certificate();
-    assert_eq!((c.measured, c.inverted), (4, 0));
+    assert_eq!((c.summary.measured, c.summary.inverted), (4, 0));
     // Unmoved, the file is written back byte for byte (its numbers are
     // already in the shortest form).
     assert_eq!(mesh.to_bytes(VolumeFormat::Gmsh).expect("writes"), GMSH.as_bytes());
@@ -471,4 +471,112 @@ fn files_on_disk() {
     assert_eq!(VolumeMesh::read(&output).expect("reads").points(), mesh.points());
     assert!(mesh.write(&dir.path().join("out.obj")).is_err());
     assert!(VolumeMesh::read(&dir.path().join("missing.vtu")).is_err());
+}
+
+/// A reflection in x: it inverts every cell.
+#[derive(Debug)]
+struct Mirror;
+
+impl spacewarp::Deformation for Mirror {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        DVec3::new(-p.x, p.y, p.z)
+    }
+    fn jacobian(&self, _p: DVec3) -> DMat3 {
+        DMat3::from_diagonal(DVec3::new(-1.0, 1.0, 1.0))
+    }
+}
+
+/// Sends every point above z = 1.5 to NaN.
+#[derive(Debug)]
+struct NanAbove;
+
+impl spacewarp::Deformation for NanAbove {
+    fn apply(&self, p: DVec3) -> DVec3 {
+        if p.z > 1.5 {
+            DVec3::NAN
+        } else {
+            p
+        }
+    }
+    fn jacobian(&self, _p: DVec3) -> DMat3 {
+        DMat3::IDENTITY
+    }
+}
+
+/// The Gmsh files of these tests: ASCII, and binary in both byte orders and
+/// both sizes of size_t.
+fn gmsh_files() -> Vec<(&'static str, Vec<u8>)> {
+    let mut files = vec![("ascii", GMSH.as_bytes().to_vec())];
+    for (name, big_endian, size_t) in [("binary", false, 8), ("big-endian", true, 8), ("size_t 4", false, 4)] {
+        files.push((name, gmsh_binary(big_endian, size_t).0));
+    }
+    files
+}
+
+/// Streamed, a file comes out as the whole-file path writes it, byte for
+/// byte, with the same certificate before and after; the input is untouched.
+#[test]
+fn a_streamed_gmsh_file_is_the_whole_file_result() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (name, bytes) in gmsh_files() {
+        for f in [&Shear as &dyn spacewarp::Deformation, &Mirror] {
+            let input = dir.path().join("in.msh");
+            std::fs::write(&input, &bytes).expect("written");
+            let output = dir.path().join("out.msh");
+            let seen = std::cell::Cell::new(0u64);
+            let report = deform_file(&input, &output, f, &mut |_| true, &|at| seen.set(at)).expect(name);
+            assert!(report.written && seen.get() == bytes.len() as u64, "{name}");
+            let mut mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::Gmsh, &input).expect("reads");
+            let before = mesh.certificate();
+            mesh.deform(f).expect("finite");
+            let after = mesh.certificate();
+            assert_eq!(std::fs::read(&output).ok(), mesh.to_bytes(VolumeFormat::Gmsh).ok(), "{name}");
+            assert_eq!(std::fs::read(&input).ok().as_deref(), Some(&bytes[..]), "{name}: the input as it was");
+            assert_eq!((report.before, report.after), (before.summary, after.summary), "{name}");
+            assert_eq!((report.points, &report.cells), (mesh.points().len(), &mesh.cell_counts()), "{name}");
+            let first = after.summary.first_inverted.and_then(|i| mesh.cell(i)).map(|(k, _)| k.name.clone());
+            assert_eq!(report.first_inverted_kind, first, "{name}");
+        }
+    }
+    // The reflection inverts the ASCII file's hexahedron, pyramid and tetrahedra.
+    let input = dir.path().join("in.msh");
+    std::fs::write(&input, GMSH).expect("written");
+    let report = deform_file(&input, &dir.path().join("m.msh"), &Mirror, &mut |_| true, &|_| {}).expect("runs");
+    assert_eq!((report.before.inverted, report.after.inverted, report.after.first_inverted), (0, 4, Some(1)));
+    assert_eq!(report.first_inverted_kind.as_deref(), Some("hexahedron"));
+}
+
+/// What is refused leaves the output as it was: a result not accepted, a
+/// point sent to NaN (named by its index in the whole file), a bad file.
+#[test]
+fn a_refused_stream_writes_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("in.msh");
+    let output = dir.path().join("out.msh");
+    std::fs::write(&output, "kept").expect("written");
+    let kept = || std::fs::read_to_string(&output).ok().as_deref() == Some("kept");
+    let leftovers = || std::fs::read_dir(dir.path()).map_or(0, Iterator::count);
+    for (name, bytes) in gmsh_files() {
+        std::fs::write(&input, &bytes).expect("written");
+        let report = deform_file(&input, &output, &Mirror, &mut |r| r.after.inverted == 0, &|_| {});
+        assert!(report.is_ok_and(|r| !r.written) && kept(), "{name}");
+        let err = deform_file(&input, &output, &NanAbove, &mut |_| true, &|_| {});
+        let mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::Gmsh, &input).expect("reads");
+        let first = mesh.points().iter().position(|p| p.z > 1.5);
+        match err {
+            Err(crate::stream::StreamError::NonFinite(e)) => assert_eq!(Some(e.index), first, "{name}"),
+            other => panic!("{name}: {other:?}"),
+        }
+        assert!(kept() && leftovers() == 2, "{name}");
+    }
+    let nan = GMSH.replace("1.0 1.0 0.0 1.0 1.0", "1.0 nan 0.0 1.0 1.0");
+    std::fs::write(&input, nan).expect("written");
+    let err = deform_file(&input, &output, &Shear, &mut |_| true, &|_| {}).map(|_| ()).map_err(|e| e.to_string());
+    assert_eq!(err, Err(format!("{}:23: y is not finite: `nan`", input.display())));
+    let (bin, ..) = gmsh_binary(false, 8);
+    std::fs::write(&input, &bin[..200]).expect("written");
+    let err = deform_file(&input, &output, &Shear, &mut |_| true, &|_| {}).map_err(|e| e.to_string());
+    assert!(err.as_ref().is_err_and(|e| e.contains("at byte")), "{err:?}");
+    assert!(kept() && leftovers() == 2);
+    assert!(deform_file(&input, &dir.path().join("out.vtu"), &Shear, &mut |_| true, &|_| {}).is_err());
 }
