@@ -43,7 +43,8 @@ fn mesh_readers_survive_their_corpora() {
 #[test]
 fn volume_readers_survive_their_corpora() {
     use spacewarp_mesh::volume::VolumeFormat;
-    for (target, format) in [("msh", VolumeFormat::Gmsh), ("vtk", VolumeFormat::VtkLegacy), ("vtu", VolumeFormat::Vtu)] {
+    for (target, format) in [("msh", VolumeFormat::Gmsh), ("vtk", VolumeFormat::VtkLegacy), ("vtu", VolumeFormat::Vtu)]
+    {
         each(target, |d| spacewarp_mesh::fuzz::volume(format, d));
     }
 }

@@ -27,6 +27,7 @@ pub(crate) mod sincos;
 pub(crate) mod solve;
 pub(crate) mod swirl;
 pub(crate) mod triangles;
+pub(crate) mod wide;
 
 use glam::{DMat3, DVec3};
 

@@ -8,6 +8,13 @@ use glam::{DMat3, DVec3};
 #[must_use]
 pub fn about_axis(n: DVec3, angle: f64) -> DMat3 {
     let (s, c) = sin_cos(angle);
+    from_sin_cos(n, s, c)
+}
+
+/// The rotation about the unit axis `n` by the angle whose sine and cosine are `s` and `c`.
+#[inline(always)]
+#[must_use]
+pub fn from_sin_cos(n: DVec3, s: f64, c: f64) -> DMat3 {
     let t = 1.0 - c;
     DMat3::from_cols(
         DVec3::new(t * n.x * n.x + c, t * n.x * n.y + s * n.z, t * n.x * n.z - s * n.y),

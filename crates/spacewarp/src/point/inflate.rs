@@ -220,6 +220,63 @@ impl Deformation for Inflate {
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { sigma: -self.sigma, ..*self }))
     }
+
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        crate::math::simd::dispatch(InflateChunk { f: self, points });
+    }
+}
+
+crate::math::simd::kernel!(
+    /// [`inflate_chunk`], compiled for the CPU.
+    InflateChunk<'a> { f: &'a Inflate, points: &'a mut [DVec3] } => inflate_chunk(f, points)
+);
+
+/// Eq. 4 (or 5) on a chunk of points, a block at a time: the gauges, then
+/// the block's cube roots ([`crate::math::wide::cbrt_block`]), then the map;
+/// the bits of [`Inflate::apply`]. The superellipsoid's gauge (powers) goes
+/// a point at a time.
+#[inline(always)]
+fn inflate_chunk(f: &Inflate, points: &mut [DVec3]) {
+    match f.tool {
+        InflateTool::Sphere { radius } => inflate_blocks(f, points, |u| u.length() / radius),
+        InflateTool::Ellipsoid { radii } => {
+            let a = DVec3::from_array(radii);
+            inflate_blocks(f, points, |u| (u / a).length());
+        }
+        InflateTool::Box { half_extents } => {
+            let h = DVec3::from_array(half_extents);
+            inflate_blocks(f, points, |u| {
+                // The gauge's largest |v_k|, chosen as `InflateTool::gauge` chooses it.
+                let a = (u / h).abs();
+                if a.x >= a.y && a.x >= a.z {
+                    a.x
+                } else if a.y >= a.z {
+                    a.y
+                } else {
+                    a.z
+                }
+            });
+        }
+        InflateTool::Superellipsoid { .. } => points.iter_mut().for_each(|p| *p = f.apply(*p)),
+    }
+}
+
+#[inline(always)]
+fn inflate_blocks(f: &Inflate, points: &mut [DVec3], gauge: impl Fn(DVec3) -> f64) {
+    use crate::math::wide::{cbrt_block, BLOCK};
+    let (mut t, mut s) = ([0.0; BLOCK], [0.0; BLOCK]);
+    for block in points.chunks_mut(BLOCK) {
+        let n = block.len();
+        for (ti, p) in t.iter_mut().zip(block.iter()) {
+            let g = gauge(*p - f.center);
+            // Where `Inflate::scale` gives no scale (γ = 0, or 1 + σγ⁻³ ≤ 0), t is not positive.
+            *ti = if g == 0.0 { -1.0 } else { 1.0 + f.sigma / (g * g * g) };
+        }
+        cbrt_block(&t[..n], &mut s[..n]);
+        for ((p, &ti), &si) in block.iter_mut().zip(&t).zip(&s) {
+            *p = if ti > 0.0 { f.center + si * (*p - f.center) } else { f.center };
+        }
+    }
 }
 
 /// Parameters of `kind = "inflate"`.
@@ -337,5 +394,26 @@ mod tests {
         assert_eq!(e.field(), "tool.exponents[0]");
         assert!(Inflate::new(DVec3::NAN, InflateTool::Sphere { radius: 1.0 }).is_err());
         assert!(Inflate::new(c, InflateTool::Box { half_extents: [1.0, 0.0, 1.0] }).is_err());
+    }
+
+    /// The block kernel gives the bits of one point at a time, for every
+    /// tool, inflating and deflating (inside the tool, at the centre), and
+    /// the same bits on every SIMD path.
+    #[test]
+    fn the_block_kernel_gives_the_bits_of_apply() {
+        let c = DVec3::new(0.1, -0.2, 0.3);
+        let mut points = cloud(4099, DVec3::ZERO, 1.5);
+        points.extend([c, c + DVec3::new(1e-300, 0.0, 0.0), c + DVec3::X * 0.2]);
+        for tool in tools() {
+            for f in [Inflate::new(c, tool).unwrap(), Inflate { sigma: -1.0, ..Inflate::new(c, tool).unwrap() }] {
+                let mut chunk = points.clone();
+                f.apply_chunk(&mut chunk);
+                for (p, q) in points.iter().zip(&chunk) {
+                    let one = f.apply(*p);
+                    assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
+                }
+                crate::math::simd::check_same_bits(&f, &points);
+            }
+        }
     }
 }

@@ -39,10 +39,11 @@
 use crate::error::{direction, finite, finite3};
 use crate::handle::{Handle, Role, Shape};
 use crate::kind::KindSpec;
-use crate::math::falloff::{cos2, cos2_derivative};
+use crate::math::falloff::cos2_derivative;
 use crate::math::outer;
 use crate::math::real::tan;
-use crate::math::rotation::about_axis;
+use crate::math::rotation::{about_axis, from_sin_cos};
+use crate::math::sincos::{sin_cos, sin_cos_block};
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::{Aabb, Deformation, ParamError};
 use glam::{DMat3, DQuat, DVec3};
@@ -113,13 +114,19 @@ impl WeightedTwist {
         Ok(Self { origin: o, target: o2, radius, axis, point, alpha, slide, translation: slide * axis })
     }
 
-    /// The screw fraction t applied to p.
-    #[inline]
-    fn screw(&self, t: f64, p: DVec3) -> DVec3 {
+    /// The screw fraction t applied to p, where sin tα and cos tα are `s` and `c`.
+    #[inline(always)]
+    fn screw(&self, t: f64, (s, c): (f64, f64), p: DVec3) -> DVec3 {
         if self.alpha == 0.0 {
             return p + t * self.translation;
         }
-        self.point + about_axis(self.axis, t * self.alpha) * (p - self.point) + t * self.translation
+        self.point + from_sin_cos(self.axis, s, c) * (p - self.point) + t * self.translation
+    }
+
+    /// x = ‖p − o‖/r, the argument of eq. 12's cos²(πx/2).
+    #[inline(always)]
+    fn reach(&self, p: DVec3) -> f64 {
+        (p - self.origin).length() / self.radius
     }
 
     /// Eq. 12's weight and its gradient.
@@ -244,15 +251,27 @@ fn invert(mut m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
     Some(inv)
 }
 
+/// cos²(πx/2) for |x| < 1, else 0, by the block sines' arithmetic
+/// ([`crate::math::sincos`]): what the block kernel computes for each point.
+#[inline(always)]
+fn cos2(x: f64) -> f64 {
+    if x.abs() >= 1.0 {
+        0.0
+    } else {
+        let c = sin_cos(std::f64::consts::FRAC_PI_2 * x).1;
+        c * c
+    }
+}
+
 impl Deformation for Twister {
     fn apply(&self, p: DVec3) -> DVec3 {
-        let mut q = p;
-        self.for_each_weight(p, |t, w, _| {
-            if w != 0.0 {
-                q += t.screw(w, p) - p;
-            }
-        });
-        q
+        let mut one = [p];
+        twister_block::<1>(self, &mut one);
+        one[0]
+    }
+
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        crate::math::simd::dispatch(TwisterChunk { f: self, points });
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
@@ -274,6 +293,60 @@ impl Deformation for Twister {
         let first = it.next()?;
         Some(it.fold(first, |a, b| a.union(&b)))
     }
+}
+
+crate::math::simd::kernel!(
+    /// [`twister_block`] on a chunk, compiled for the CPU.
+    TwisterChunk<'a> { f: &'a Twister, points: &'a mut [DVec3] } => {
+        for block in points.chunks_mut(crate::math::sincos::BLOCK) {
+            twister_block::<{ crate::math::sincos::BLOCK }>(f, block);
+        }
+    }
+);
+
+/// Eq. 12 on a block of at most `N` points: each twist's weights (the cos²
+/// fields' cosines a block at a time, mixed by the constraint matrix where
+/// there is one), then each screw's sines and cosines a block at a time, then
+/// the sum of the screws' displacements. Each point gets the same arithmetic
+/// whatever `N`, so `apply` (`N` = 1) and the chunk kernel agree bit for bit.
+#[inline(always)]
+fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3]) {
+    let n = block.len().min(N);
+    let (mut x, mut s, mut c) = ([0.0; N], [0.0; N], [0.0; N]);
+    let mut raw = [[0.0; N]; MAX_TWISTS];
+    for (t, w) in f.twists.iter().zip(raw.iter_mut()) {
+        for (xk, p) in x.iter_mut().zip(block.iter()) {
+            *xk = t.reach(*p);
+        }
+        let angles: [f64; N] = std::array::from_fn(|k| std::f64::consts::FRAC_PI_2 * x[k]);
+        sin_cos_block(&angles[..n], &mut s[..n], &mut c[..n]);
+        for ((wk, &xk), &ck) in w.iter_mut().zip(&x).zip(&c) {
+            *wk = if xk.abs() >= 1.0 { 0.0 } else { ck * ck };
+        }
+    }
+    let mut mixed = [[0.0; N]; MAX_TWISTS];
+    let weights = match &f.mix {
+        None => &raw,
+        Some(a) => {
+            for (row, m) in a.iter().zip(mixed.iter_mut()) {
+                for (k, mk) in m.iter_mut().enumerate().take(n) {
+                    *mk = row.iter().zip(&raw).fold(0.0, |w, (aij, rj)| w + aij * rj[k]);
+                }
+            }
+            &mixed
+        }
+    };
+    let mut q: [DVec3; N] = std::array::from_fn(|k| block.get(k).copied().unwrap_or(DVec3::ZERO));
+    for (t, w) in f.twists.iter().zip(weights.iter()) {
+        let angles: [f64; N] = std::array::from_fn(|k| w[k] * t.alpha);
+        sin_cos_block(&angles[..n], &mut s[..n], &mut c[..n]);
+        for (k, p) in block.iter().enumerate().take(n) {
+            if w[k] != 0.0 {
+                q[k] += t.screw(w[k], (s[k], c[k]), *p) - *p;
+            }
+        }
+    }
+    block.copy_from_slice(&q[..n]);
 }
 
 /// One twist of `kind = "twister"`.
@@ -478,5 +551,39 @@ mod tests {
         let f = Twister::constrained(vec![a, b]).unwrap();
         assert!((f.apply(DVec3::ZERO) - DVec3::new(0.0, 0.3, 0.0)).length() < 1e-12);
         assert!((f.apply(DVec3::new(0.5, 0.0, 0.0)) - DVec3::new(0.9, 0.0, 0.0)).length() < 1e-12);
+    }
+
+    /// The block kernel gives the bits of one point at a time, loose and
+    /// constrained, with a pure slide among the twists, and the same bits on
+    /// every SIMD path.
+    #[test]
+    fn the_block_kernel_gives_the_bits_of_apply() {
+        let [u, v] = frame(0.0, 0.0);
+        let a =
+            WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::new(0.0, 0.3, 0.0), frame(0.5, 0.0), 1.0).unwrap();
+        let b = WeightedTwist::from_frames(
+            DVec3::new(0.6, 0.0, 0.0),
+            [u, v],
+            DVec3::new(0.9, -0.2, 0.1),
+            frame(-0.4, 0.2),
+            0.8,
+        )
+        .unwrap();
+        let slide =
+            WeightedTwist::from_frames(DVec3::new(-0.5, 0.2, 0.0), [u, v], DVec3::new(-0.3, 0.2, 0.0), [u, v], 0.7)
+                .unwrap();
+        let mut points = cloud(4099, DVec3::ZERO, 1.5);
+        points.extend([DVec3::ZERO, DVec3::new(0.6, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0)]);
+        let twisters =
+            [Twister::new(vec![a]), Twister::new(vec![a, b, slide]), Twister::constrained(vec![a, b]).unwrap()];
+        for f in &twisters {
+            let mut chunk = points.clone();
+            f.apply_chunk(&mut chunk);
+            for (p, q) in points.iter().zip(&chunk) {
+                let one = f.apply(*p);
+                assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
+            }
+            crate::math::simd::check_same_bits(f, &points);
+        }
     }
 }
