@@ -156,10 +156,7 @@ impl WeightField for RadialWeight {
         self.falloff.value((p - self.center).length() / self.radius)
     }
     fn values(&self, points: &[DVec3], out: &mut [f64]) {
-        let (center, radius, falloff) = (self.center, self.radius, self.falloff);
-        for (o, p) in out.iter_mut().zip(points) {
-            *o = falloff.value((*p - center).length() / radius);
-        }
+        crate::math::simd::dispatch(RadialValues { w: self, points, out });
     }
     fn gradient(&self, p: DVec3) -> DVec3 {
         let u = p - self.center;
@@ -168,6 +165,78 @@ impl WeightField for RadialWeight {
             return DVec3::ZERO;
         }
         u * (self.falloff.derivative(d / self.radius) / (self.radius * d))
+    }
+}
+
+crate::math::simd::kernel!(
+    /// [`radial_values`], compiled for the CPU.
+    RadialValues<'a> { w: &'a RadialWeight, points: &'a [DVec3], out: &'a mut [f64] } => radial_values(w, points, out)
+);
+
+/// A radial weight at each point, the falloff chosen once for the block (the
+/// loop of a polynomial falloff then vectorises): `value`'s bits.
+#[inline(always)]
+fn radial_values(w: &RadialWeight, points: &[DVec3], out: &mut [f64]) {
+    #[inline(always)]
+    fn each(w: &RadialWeight, points: &[DVec3], out: &mut [f64], falloff: impl Fn(f64) -> f64) {
+        for (o, p) in out.iter_mut().zip(points) {
+            *o = falloff((*p - w.center).length() / w.radius);
+        }
+    }
+    match w.falloff {
+        Falloff::Smooth => each(w, points, out, crate::math::falloff::mu),
+        Falloff::Poly { exponent } => each(w, points, out, |x| crate::math::falloff::poly(x, exponent)),
+        f => each(w, points, out, |x| f.value(x)),
+    }
+}
+
+/// A blend's children and weights.
+type Children = [(Box<dyn Deformation>, Box<dyn WeightField>)];
+
+crate::math::simd::kernel!(
+    /// [`blend_chunk`], compiled for the CPU.
+    BlendChunk<'a> { children: &'a Children, normalize: bool, points: &'a mut [DVec3] } => blend_chunk(children, normalize, points)
+);
+
+/// Eq. 3 on a chunk, a block at a time (see [`Blend::apply_chunk`]).
+#[inline(always)]
+fn blend_chunk(children: &Children, normalize: bool, points: &mut [DVec3]) {
+    const BLOCK: usize = 256;
+    let mut moved = [DVec3::ZERO; BLOCK];
+    let mut sum = [DVec3::ZERO; BLOCK];
+    let mut total = [0.0; BLOCK];
+    let mut w = [0.0; BLOCK];
+    for block in points.chunks_mut(BLOCK) {
+        let n = block.len();
+        sum[..n].fill(DVec3::ZERO);
+        total[..n].fill(0.0);
+        for (f, field) in children {
+            field.values(block, &mut w[..n]);
+            let mut any = false;
+            for (ti, &wi) in total.iter_mut().zip(&w[..n]) {
+                *ti += wi;
+                any |= wi != 0.0;
+            }
+            if !any {
+                continue;
+            }
+            moved[..n].copy_from_slice(block);
+            f.apply_chunk(&mut moved[..n]);
+            for (((s, &wi), q), p) in sum.iter_mut().zip(&w).zip(&moved[..n]).zip(block.iter()) {
+                if wi != 0.0 {
+                    *s += wi * (*q - *p);
+                }
+            }
+        }
+        for ((p, s), &t) in block.iter_mut().zip(&sum).zip(&total) {
+            *p = if !normalize {
+                *p + *s
+            } else if t == 0.0 {
+                *p
+            } else {
+                *p + *s / t
+            };
+        }
     }
 }
 
@@ -219,43 +288,7 @@ impl Deformation for Blend {
     /// weight is 0. Each point gets `apply`'s operations in its order, so the
     /// bits are `apply`'s (tested).
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        const BLOCK: usize = 256;
-        let mut moved = [DVec3::ZERO; BLOCK];
-        let mut sum = [DVec3::ZERO; BLOCK];
-        let mut total = [0.0; BLOCK];
-        let mut w = [0.0; BLOCK];
-        for block in points.chunks_mut(BLOCK) {
-            let n = block.len();
-            sum[..n].fill(DVec3::ZERO);
-            total[..n].fill(0.0);
-            for (f, field) in &self.children {
-                field.values(block, &mut w[..n]);
-                let mut any = false;
-                for (ti, &wi) in total.iter_mut().zip(&w[..n]) {
-                    *ti += wi;
-                    any |= wi != 0.0;
-                }
-                if !any {
-                    continue;
-                }
-                moved[..n].copy_from_slice(block);
-                f.apply_chunk(&mut moved[..n]);
-                for (((s, &wi), q), p) in sum.iter_mut().zip(&w).zip(&moved[..n]).zip(block.iter()) {
-                    if wi != 0.0 {
-                        *s += wi * (*q - *p);
-                    }
-                }
-            }
-            for ((p, s), &t) in block.iter_mut().zip(&sum).zip(&total) {
-                *p = if !self.normalize {
-                    *p + *s
-                } else if t == 0.0 {
-                    *p
-                } else {
-                    *p + *s / t
-                };
-            }
-        }
+        crate::math::simd::dispatch(BlendChunk { children: &self.children, normalize: self.normalize, points });
     }
 
     fn jacobian(&self, p: DVec3) -> DMat3 {

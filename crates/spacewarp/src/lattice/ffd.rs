@@ -567,11 +567,32 @@ impl Deformation for Ffd {
         // others' inside points are gathered with their span and parameters.
         let mut inside: Vec<(u32, u32, DVec3)> = Vec::new();
         crate::math::simd::dispatch(PowerBlocks { ffd: self, table, inside: &mut inside, points });
-        if table.coefficients.len() > 192 {
-            inside.sort_unstable_by_key(|e| e.0);
+        let spans = table.coefficients.len() / 192;
+        if spans > 1 {
+            inside = by_span(&inside, spans);
         }
         crate::math::simd::dispatch(PowerSpans { table, lattice: &self.lattice, inside: &inside, points });
     }
+}
+
+/// The gathered points grouped by span, in the order they came within a span:
+/// a counting sort, one pass to count and one to place (the spans are few:
+/// at most [`MAX_TABLE_SPANS`]).
+fn by_span(inside: &[(u32, u32, DVec3)], spans: usize) -> Vec<(u32, u32, DVec3)> {
+    let mut start = vec![0usize; spans + 1];
+    for e in inside {
+        start[e.0 as usize + 1] += 1;
+    }
+    for i in 0..spans {
+        start[i + 1] += start[i];
+    }
+    let mut out = vec![(0u32, 0u32, DVec3::ZERO); inside.len()];
+    for e in inside {
+        let at = &mut start[e.0 as usize];
+        out[*at] = *e;
+        *at += 1;
+    }
+    out
 }
 
 impl Ffd {

@@ -146,7 +146,7 @@ pub fn poly_derivative(x: f64, k: f64) -> f64 {
 }
 
 /// μ of eq. 46: 1 for x ≤ 0, 1 − 10x³ + 15x⁴ − 6x⁵ for 0 < x < 1, 0 for x ≥ 1.
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn mu(x: f64) -> f64 {
     if x <= 0.0 {

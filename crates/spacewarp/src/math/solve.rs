@@ -14,29 +14,70 @@ pub fn monotone_root(f: impl Fn(f64) -> (f64, f64), lo: f64, hi: f64, tol: f64) 
 
 /// As [`monotone_root`], starting from the guess `x0` (clamped into the bracket).
 #[must_use]
-pub fn monotone_root_from(f: impl Fn(f64) -> (f64, f64), mut lo: f64, mut hi: f64, x0: f64, tol: f64) -> f64 {
-    let mut x = x0.clamp(lo, hi);
-    for _ in 0..200 {
-        let (v, d) = f(x);
-        if v == 0.0 {
-            return x;
-        }
-        if v < 0.0 {
-            lo = x;
-        } else {
-            hi = x;
-        }
-        let step = v / d;
-        if d > 0.0 && step.abs() <= tol {
-            return x - step;
-        }
-        let newton = x - step;
-        x = if d > 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
-        if hi - lo <= tol {
-            return x;
+pub fn monotone_root_from(f: impl Fn(f64) -> (f64, f64), lo: f64, hi: f64, x0: f64, tol: f64) -> f64 {
+    let mut x = [x0];
+    monotone_roots(|x, _| f(x), [lo], [hi], &mut x, [true], tol);
+    x[0]
+}
+
+/// [`monotone_root_from`] for `N` equations at once: lane k solves
+/// f(x, k) = 0 in `[lo[k], hi[k]]` from `x[k]`, where
+/// `active[k]` (the others keep their `x`). Each lane performs exactly the
+/// scalar iteration's operations, selects in place of branches, so that the
+/// compiler vectorises the lanes and each gets the bits it would alone; the
+/// iteration ends when every lane has.
+#[inline(always)]
+pub(crate) fn monotone_roots<const N: usize>(
+    f: impl Fn(f64, usize) -> (f64, f64),
+    mut lo: [f64; N],
+    mut hi: [f64; N],
+    x: &mut [f64; N],
+    active: [bool; N],
+    tol: f64,
+) {
+    let mut done = active.map(|a| !a);
+    for k in 0..N {
+        if active[k] {
+            x[k] = x[k].clamp(lo[k], hi[k]);
         }
     }
-    x
+    let mut out = *x;
+    for _ in 0..200 {
+        if done.iter().all(|&d| d) {
+            break;
+        }
+        for k in 0..N {
+            let (v, d) = f(x[k], k);
+            let step = v / d;
+            let newton = x[k] - step;
+            let below = v < 0.0;
+            let (l, h) = (if below { x[k] } else { lo[k] }, if below { hi[k] } else { x[k] });
+            let converged = d > 0.0 && step.abs() <= tol;
+            let next = if d > 0.0 && newton > l && newton < h { newton } else { 0.5 * (l + h) };
+            let closed = h - l <= tol;
+            // The scalar order: a root, then a small Newton step, then a closed bracket.
+            let (ends, result) = if v == 0.0 {
+                (true, x[k])
+            } else if converged {
+                (true, newton)
+            } else {
+                (closed, next)
+            };
+            if !done[k] {
+                lo[k] = l;
+                hi[k] = h;
+                x[k] = next;
+                out[k] = result;
+                done[k] = ends;
+            }
+        }
+    }
+    // Lanes still running after 200 steps end where they are, as the scalar iteration does.
+    for k in 0..N {
+        if active[k] && done[k] {
+            x[k] = out[k];
+        }
+    }
 }
 
 /// Newton's iteration for X(s) = p from `start`, with the step halved until

@@ -266,7 +266,17 @@ fn cos2(x: f64) -> f64 {
 impl Deformation for Twister {
     fn apply(&self, p: DVec3) -> DVec3 {
         let mut one = [p];
-        twister_block::<1>(self, &mut one);
+        let (m, k) = (self.twists.len(), if self.mix.is_some() { self.twists.len() } else { 0 });
+        // On the stack up to MAX_TWISTS (a constrained twister's bound; a loose one may have more).
+        let (mut raw, mut mixed) = ([[0.0; 1]; MAX_TWISTS], [[0.0; 1]; MAX_TWISTS]);
+        let mut many = Vec::new();
+        let raw = if m <= MAX_TWISTS {
+            &mut raw[..m]
+        } else {
+            many.resize(m, [0.0; 1]);
+            &mut many[..]
+        };
+        twister_block::<1>(self, &mut one, raw, &mut mixed[..k]);
         one[0]
     }
 
@@ -298,8 +308,11 @@ impl Deformation for Twister {
 crate::math::simd::kernel!(
     /// [`twister_block`] on a chunk, compiled for the CPU.
     TwisterChunk<'a> { f: &'a Twister, points: &'a mut [DVec3] } => {
-        for block in points.chunks_mut(crate::math::sincos::BLOCK) {
-            twister_block::<{ crate::math::sincos::BLOCK }>(f, block);
+        const N: usize = crate::math::sincos::BLOCK;
+        let m = f.twists.len();
+        let (mut raw, mut mixed) = (vec![[0.0; N]; m], vec![[0.0; N]; if f.mix.is_some() { m } else { 0 }]);
+        for block in points.chunks_mut(N) {
+            twister_block::<N>(f, block, &mut raw, &mut mixed);
         }
     }
 );
@@ -309,11 +322,12 @@ crate::math::simd::kernel!(
 /// there is one), then each screw's sines and cosines a block at a time, then
 /// the sum of the screws' displacements. Each point gets the same arithmetic
 /// whatever `N`, so `apply` (`N` = 1) and the chunk kernel agree bit for bit.
+/// `raw` holds a row per twist, `mixed` one per twist where there is a
+/// constraint matrix.
 #[inline(always)]
-fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3]) {
+fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3], raw: &mut [[f64; N]], mixed: &mut [[f64; N]]) {
     let n = block.len().min(N);
     let (mut x, mut s, mut c) = ([0.0; N], [0.0; N], [0.0; N]);
-    let mut raw = [[0.0; N]; MAX_TWISTS];
     for (t, w) in f.twists.iter().zip(raw.iter_mut()) {
         for (xk, p) in x.iter_mut().zip(block.iter()) {
             *xk = t.reach(*p);
@@ -324,16 +338,15 @@ fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3]) {
             *wk = if xk.abs() >= 1.0 { 0.0 } else { ck * ck };
         }
     }
-    let mut mixed = [[0.0; N]; MAX_TWISTS];
-    let weights = match &f.mix {
-        None => &raw,
+    let weights: &[[f64; N]] = match &f.mix {
+        None => raw,
         Some(a) => {
             for (row, m) in a.iter().zip(mixed.iter_mut()) {
                 for (k, mk) in m.iter_mut().enumerate().take(n) {
-                    *mk = row.iter().zip(&raw).fold(0.0, |w, (aij, rj)| w + aij * rj[k]);
+                    *mk = row.iter().zip(raw.iter()).fold(0.0, |w, (aij, rj)| w + aij * rj[k]);
                 }
             }
-            &mixed
+            mixed
         }
     };
     let mut q: [DVec3; N] = std::array::from_fn(|k| block.get(k).copied().unwrap_or(DVec3::ZERO));
@@ -574,8 +587,13 @@ mod tests {
                 .unwrap();
         let mut points = cloud(4099, DVec3::ZERO, 1.5);
         points.extend([DVec3::ZERO, DVec3::new(0.6, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0)]);
-        let twisters =
-            [Twister::new(vec![a]), Twister::new(vec![a, b, slide]), Twister::constrained(vec![a, b]).unwrap()];
+        let twisters = [
+            Twister::new(vec![a]),
+            Twister::new(vec![a, b, slide]),
+            Twister::constrained(vec![a, b]).unwrap(),
+            // More loose twists than a constrained twister may mix.
+            Twister::new(vec![b; MAX_TWISTS + 6]),
+        ];
         for f in &twisters {
             let mut chunk = points.clone();
             f.apply_chunk(&mut chunk);

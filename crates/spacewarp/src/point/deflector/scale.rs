@@ -63,7 +63,7 @@ impl ScaleDeflector {
     }
 
     /// h(ρ) and h′(ρ) of the radial ray map.
-    #[inline]
+    #[inline(always)]
     fn radial(&self, rho: f64) -> (f64, f64) {
         let x = rho * rho / (self.ball.radius * self.ball.radius);
         if x >= 1.0 {
@@ -131,6 +131,53 @@ impl Deformation for ScaleDeflector {
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
         Some(Box::new(Self { ray: !self.ray, ..*self }))
     }
+
+    fn apply_chunk(&self, points: &mut [DVec3]) {
+        crate::math::simd::dispatch(ScaleChunk { f: self, points });
+    }
+}
+
+/// Points per block of [`scale_chunk`].
+const BLOCK: usize = 16;
+
+crate::math::simd::kernel!(
+    /// [`scale_chunk`], compiled for the CPU.
+    ScaleChunk<'a> { f: &'a ScaleDeflector, points: &'a mut [DVec3] } => scale_chunk(f, points)
+);
+
+/// The deflector on a chunk, a block of points at a time: the shape map's
+/// root of h(ρ) = ρ′ solved for the block's points together
+/// ([`crate::math::solve::monotone_roots`], each with the scalar iteration's
+/// bits), the ray map's h in closed form; the bits of [`ScaleDeflector::apply`].
+#[inline(always)]
+fn scale_chunk(f: &ScaleDeflector, points: &mut [DVec3]) {
+    let (c, r) = (f.ball.center, f.ball.radius);
+    for block in points.chunks_mut(BLOCK) {
+        let rho: [f64; BLOCK] = std::array::from_fn(|k| block.get(k).map_or(r, |p| (*p - c).length()));
+        let inside = rho.map(|rho| rho < r && rho != 0.0);
+        let mut target = [0.0; BLOCK];
+        if f.ray {
+            for k in 0..BLOCK {
+                target[k] = f.radial(rho[k]).0;
+            }
+        } else {
+            // radial_inverse's first guess, then its iteration.
+            for k in 0..BLOCK {
+                let (h, _) = f.radial(rho[k]);
+                target[k] = rho[k] * rho[k] / h.max(f64::MIN_POSITIVE);
+            }
+            let residual = |x: f64, k: usize| {
+                let (h, dh) = f.radial(x);
+                (h - rho[k], dh)
+            };
+            crate::math::solve::monotone_roots(residual, [0.0; BLOCK], [r; BLOCK], &mut target, inside, 1e-15 * r);
+        }
+        for ((p, &t), (&rk, &ins)) in block.iter_mut().zip(&target).zip(rho.iter().zip(&inside)) {
+            if ins {
+                *p = c + (*p - c) * (t / rk);
+            }
+        }
+    }
 }
 
 /// Parameters of `kind = "scale_deflector"`.
@@ -197,5 +244,26 @@ mod tests {
         assert!(ScaleDeflector::new([0.0; 3], 1.0, 1.0001).is_err());
         assert!(ScaleDeflector::new([0.0; 3], 1.0, MIN_SCALE).is_err());
         assert!(ScaleDeflector::new([0.0; 3], 1.0, -1.5).is_ok());
+    }
+
+    /// The block kernel gives the bits of one point at a time, for the shape
+    /// map (a root per point) and the ray map, at the centre and on the ball,
+    /// and the same bits on every SIMD path.
+    #[test]
+    fn the_block_kernel_gives_the_bits_of_apply() {
+        let c = [0.1, -0.2, 0.05];
+        let mut points = crate::testing::cloud(4099, DVec3::ZERO, 1.2);
+        points.extend([DVec3::from_array(c), DVec3::from_array(c) + DVec3::X * 0.8, DVec3::from_array(c) + 1e-9]);
+        for s in [0.6, -1.2, 1.0] {
+            for f in [ScaleDeflector::new(c, 0.8, s).unwrap(), ScaleDeflector::ray_map(c, 0.8, s).unwrap()] {
+                let mut chunk = points.clone();
+                f.apply_chunk(&mut chunk);
+                for (p, q) in points.iter().zip(&chunk) {
+                    let one = f.apply(*p);
+                    assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
+                }
+                crate::math::simd::check_same_bits(&f, &points);
+            }
+        }
     }
 }
