@@ -446,6 +446,13 @@ fn bad_files_are_refused_with_their_place() {
     let poly = b"# vtk DataFile Version 2.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\n";
     assert!(err(poly, VolumeFormat::VtkLegacy).is_some_and(|e| e.contains("unstructured grids")));
     assert!(err(b"not a vtk file", VolumeFormat::VtkLegacy).is_some_and(|e| e.contains("not a readable VTK")));
+    // Point data one value short (a fuzzer's find): refused, where it was written back unreadable.
+    let short = "# vtk DataFile Version 4.2\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n0 0 0 1 0 0 0 1 0 0 0 1\n\
+                 CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\nPOINT_DATA 3\nSCALARS t float 1\nLOOKUP_TABLE default\n0 1 2\n";
+    assert_eq!(
+        err(short.as_bytes(), VolumeFormat::VtkLegacy).as_deref(),
+        Some("bad.msh: piece 0: point data `t` has 3 values, not 4 (1 per point, 4 points)")
+    );
     let mut v = vtk_every_cell(false);
     if let DataSet::UnstructuredGrid { pieces, .. } = &mut v.data {
         if let vtkio::model::Piece::Inline(p) = &mut pieces[0] {

@@ -231,10 +231,34 @@ pub(crate) fn read(bytes: &[u8], format: VolumeFormat) -> Result<(Vec<DVec3>, Ce
         }
         let base = points.len();
         push_cells(&mut cells, &p.cells.cell_verts, &p.cells.types, base, i)?;
+        check_data(&p.data.point, coords.len() / 3, "point", i)?;
+        check_data(&p.data.cell, p.cells.types.len(), "cell", i)?;
         points.extend(coords.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])));
         piece_points.push(coords.len() / 3);
     }
     Ok((points, cells, VtkSource { vtk, ascii, piece_points }))
+}
+
+/// That each data array of a piece has a value per point (or cell) and
+/// component: one that has not would be written back unreadable. Field data
+/// and lookup tables have sizes of their own.
+fn check_data(data: &[vtkio::model::Attribute], count: usize, what: &str, piece: usize) -> Result<(), Fault> {
+    for a in data {
+        let vtkio::model::Attribute::DataArray(d) = a else { continue };
+        if matches!(d.elem, vtkio::model::ElementType::LookupTable) {
+            continue;
+        }
+        let want = count * d.elem.num_comp() as usize;
+        if d.data.len() != want {
+            return Err(fault(format!(
+                "piece {piece}: {what} data `{}` has {} values, not {want} ({} per {what}, {count} {what}s)",
+                d.name,
+                d.data.len(),
+                d.elem.num_comp()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn name(format: VolumeFormat) -> &'static str {
