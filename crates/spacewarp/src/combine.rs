@@ -180,7 +180,7 @@ fn radial_values(w: &RadialWeight, points: &[DVec3], out: &mut [f64]) {
     #[inline(always)]
     fn each(w: &RadialWeight, points: &[DVec3], out: &mut [f64], falloff: impl Fn(f64) -> f64) {
         for (o, p) in out.iter_mut().zip(points) {
-            *o = falloff((*p - w.center).length() / w.radius);
+            *o = falloff((*p - w.center).length_squared().sqrt() / w.radius);
         }
     }
     match w.falloff {

@@ -8,6 +8,11 @@
 //! scalar function. The results are the scalar function's, bit for bit, on
 //! every target (tested against it).
 //!
+//! A length in these kernels is `length_squared().sqrt()`: glam's `length`
+//! calls `libm`'s square root (glam's `libm` feature), out of line, which
+//! keeps a loop from vectorising; the standard library's `sqrt` is one
+//! instruction, and both are correctly rounded, so the bits are the same.
+//!
 //! Fused multiply-adds (`mul_add`) are correctly rounded everywhere: one
 //! instruction under AVX2 and AVX-512, a correctly rounded software routine
 //! at the baselines, so they round alike on every path.

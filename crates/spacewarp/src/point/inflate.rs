@@ -238,10 +238,10 @@ crate::math::simd::kernel!(
 #[inline(always)]
 fn inflate_chunk(f: &Inflate, points: &mut [DVec3]) {
     match f.tool {
-        InflateTool::Sphere { radius } => inflate_blocks(f, points, |u| u.length() / radius),
+        InflateTool::Sphere { radius } => inflate_blocks(f, points, |u| u.length_squared().sqrt() / radius),
         InflateTool::Ellipsoid { radii } => {
             let a = DVec3::from_array(radii);
-            inflate_blocks(f, points, |u| (u / a).length());
+            inflate_blocks(f, points, |u| (u / a).length_squared().sqrt());
         }
         InflateTool::Box { half_extents } => {
             let h = DVec3::from_array(half_extents);

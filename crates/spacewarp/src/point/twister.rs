@@ -126,7 +126,7 @@ impl WeightedTwist {
     /// x = ‖p − o‖/r, the argument of eq. 12's cos²(πx/2).
     #[inline(always)]
     fn reach(&self, p: DVec3) -> f64 {
-        (p - self.origin).length() / self.radius
+        (p - self.origin).length_squared().sqrt() / self.radius
     }
 
     /// Eq. 12's weight and its gradient.

@@ -153,7 +153,7 @@ crate::math::simd::kernel!(
 fn scale_chunk(f: &ScaleDeflector, points: &mut [DVec3]) {
     let (c, r) = (f.ball.center, f.ball.radius);
     for block in points.chunks_mut(BLOCK) {
-        let rho: [f64; BLOCK] = std::array::from_fn(|k| block.get(k).map_or(r, |p| (*p - c).length()));
+        let rho: [f64; BLOCK] = std::array::from_fn(|k| block.get(k).map_or(r, |p| (*p - c).length_squared().sqrt()));
         let inside = rho.map(|rho| rho < r && rho != 0.0);
         let mut target = [0.0; BLOCK];
         if f.ray {
