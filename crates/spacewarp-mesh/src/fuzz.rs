@@ -148,8 +148,12 @@ pub fn volume(format: crate::volume::VolumeFormat, data: &[u8]) {
         return;
     };
     let _ = mesh.certificate();
-    let bytes = mesh.to_bytes(format).unwrap_or_else(|e| panic!("what reads is written: {e}"));
-    let back = VolumeMesh::from_bytes(&bytes, format, name).unwrap_or_else(|e| panic!("what is written reads: {e}"));
+    let bytes = mesh.to_bytes(format);
+    assert!(bytes.is_ok(), "what reads is written: {bytes:?}");
+    let Ok(bytes) = bytes else { return };
+    let back = VolumeMesh::from_bytes(&bytes, format, name);
+    assert!(back.is_ok(), "what is written reads: {:?}", back.as_ref().err());
+    let Ok(back) = back else { return };
     assert_eq!(back.points(), mesh.points());
     assert_eq!(back.cell_count(), mesh.cell_count());
     for i in 0..mesh.cell_count() {
