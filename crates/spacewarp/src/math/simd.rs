@@ -111,6 +111,19 @@ pub(crate) fn check_same_bits(f: &dyn crate::Deformation, points: &[glam::DVec3]
     assert_ne!(bits(&wide), bits(points), "{f:?} moved nothing: the check proves nothing");
 }
 
+/// Checks that `f`'s chunk kernel gives each point the bits of `apply`, and
+/// the same bits on every SIMD path ([`check_same_bits`]).
+#[cfg(test)]
+pub(crate) fn check_chunk_is_apply(f: &dyn crate::Deformation, points: &[glam::DVec3]) {
+    let mut chunk = points.to_vec();
+    f.apply_chunk(&mut chunk);
+    for (p, q) in points.iter().zip(&chunk) {
+        let one = f.apply(*p);
+        assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
+    }
+    check_same_bits(f, points);
+}
+
 /// Defines a [`Kernel`]: a struct of borrowed arguments and its body.
 macro_rules! kernel {
     ($(#[$m:meta])* $name:ident<$lt:lifetime> { $($field:ident : $ty:ty),* $(,)? } => $body:expr) => {

@@ -406,13 +406,7 @@ mod tests {
         points.extend([c, c + DVec3::new(1e-300, 0.0, 0.0), c + DVec3::X * 0.2]);
         for tool in tools() {
             for f in [Inflate::new(c, tool).unwrap(), Inflate { sigma: -1.0, ..Inflate::new(c, tool).unwrap() }] {
-                let mut chunk = points.clone();
-                f.apply_chunk(&mut chunk);
-                for (p, q) in points.iter().zip(&chunk) {
-                    let one = f.apply(*p);
-                    assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
-                }
-                crate::math::simd::check_same_bits(&f, &points);
+                crate::math::simd::check_chunk_is_apply(&f, &points);
             }
         }
     }

@@ -512,8 +512,9 @@ mod tests {
         assert!((tw.angle() - alpha).abs() < 1e-9);
     }
 
-    #[test]
-    fn two_point_constraint_is_exact_even_with_overlapping_balls() {
+    /// Two twists whose balls overlap: o = 0 to (0, 0.3, 0) and (0.6, 0, 0) to
+    /// (0.9, −0.2, 0.1), the second of radius `radius_b`.
+    fn two_twists(radius_b: f64) -> (WeightedTwist, WeightedTwist) {
         let [u, v] = frame(0.0, 0.0);
         let a =
             WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::new(0.0, 0.3, 0.0), frame(0.5, 0.0), 1.0).unwrap();
@@ -522,9 +523,15 @@ mod tests {
             [u, v],
             DVec3::new(0.9, -0.2, 0.1),
             frame(-0.4, 0.2),
-            1.0,
+            radius_b,
         )
         .unwrap();
+        (a, b)
+    }
+
+    #[test]
+    fn two_point_constraint_is_exact_even_with_overlapping_balls() {
+        let (a, b) = two_twists(1.0);
         let loose = Twister::new(vec![a, b]);
         assert!((loose.apply(DVec3::ZERO) - DVec3::new(0.0, 0.3, 0.0)).length() > 1e-3);
         let tight = Twister::constrained(vec![a, b]).unwrap();
@@ -572,16 +579,7 @@ mod tests {
     #[test]
     fn the_block_kernel_gives_the_bits_of_apply() {
         let [u, v] = frame(0.0, 0.0);
-        let a =
-            WeightedTwist::from_frames(DVec3::ZERO, [u, v], DVec3::new(0.0, 0.3, 0.0), frame(0.5, 0.0), 1.0).unwrap();
-        let b = WeightedTwist::from_frames(
-            DVec3::new(0.6, 0.0, 0.0),
-            [u, v],
-            DVec3::new(0.9, -0.2, 0.1),
-            frame(-0.4, 0.2),
-            0.8,
-        )
-        .unwrap();
+        let (a, b) = two_twists(0.8);
         let slide =
             WeightedTwist::from_frames(DVec3::new(-0.5, 0.2, 0.0), [u, v], DVec3::new(-0.3, 0.2, 0.0), [u, v], 0.7)
                 .unwrap();
@@ -595,13 +593,7 @@ mod tests {
             Twister::new(vec![b; MAX_TWISTS + 6]),
         ];
         for f in &twisters {
-            let mut chunk = points.clone();
-            f.apply_chunk(&mut chunk);
-            for (p, q) in points.iter().zip(&chunk) {
-                let one = f.apply(*p);
-                assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
-            }
-            crate::math::simd::check_same_bits(f, &points);
+            crate::math::simd::check_chunk_is_apply(f, &points);
         }
     }
 }

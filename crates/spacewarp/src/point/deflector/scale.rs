@@ -256,13 +256,7 @@ mod tests {
         points.extend([DVec3::from_array(c), DVec3::from_array(c) + DVec3::X * 0.8, DVec3::from_array(c) + 1e-9]);
         for s in [0.6, -1.2, 1.0] {
             for f in [ScaleDeflector::new(c, 0.8, s).unwrap(), ScaleDeflector::ray_map(c, 0.8, s).unwrap()] {
-                let mut chunk = points.clone();
-                f.apply_chunk(&mut chunk);
-                for (p, q) in points.iter().zip(&chunk) {
-                    let one = f.apply(*p);
-                    assert_eq!(one.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{f:?} at {p}");
-                }
-                crate::math::simd::check_same_bits(&f, &points);
+                crate::math::simd::check_chunk_is_apply(&f, &points);
             }
         }
     }
