@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzes every target for SECONDS each (default 600): the mesh readers, the
 # LAS reader, the chunked point-file streamer, the volume-mesh readers (Gmsh,
-# VTK legacy and XML), the recipe parser and builder, and PyGeM .prm files. Installs cargo-fuzz from
-# crates.io if it is missing, and runs on the nightly toolchain when rustup
+# VTK legacy and XML), the recipe parser and builder, and PyGeM .prm files.
+# Installs cargo-fuzz from crates.io if it is missing, and runs on the nightly toolchain when rustup
 # has one, else on stable with RUSTC_BOOTSTRAP=1 (the sanitizer flags need it).
 # New findings land in fuzz/artifacts/<target>/; fix them, then copy the input
 # into fuzz/corpus/<target>/ so that the stable smoke test
