@@ -294,11 +294,7 @@ impl VolumeMesh {
         let scaled: Vec<Option<f64>> = (0..c.len())
             .map(|i| c.kinds[c.kind[i] as usize].measure(&c.nodes[c.offsets[i]..c.offsets[i + 1]], &self.points))
             .collect();
-        let mut summary = Summary::default();
-        for (i, s) in scaled.iter().enumerate() {
-            summary.add(i, *s);
-        }
-        Certificate { scaled, summary }
+        Certificate::from_scaled(scaled)
     }
 
     /// Moves the points by `f`, every result checked; on error nothing changes.

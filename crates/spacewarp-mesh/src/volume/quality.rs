@@ -200,6 +200,12 @@ impl Certificate {
                 scaled_jacobian(shape, &corners)
             })
             .collect();
+        Self::from_scaled(scaled)
+    }
+
+    /// The certificate of cells whose scaled Jacobians are `scaled` (`None`: not measured).
+    #[must_use]
+    pub fn from_scaled(scaled: Vec<Option<f64>>) -> Self {
         let mut summary = Summary::default();
         for (i, s) in scaled.iter().enumerate() {
             summary.add(i, *s);
