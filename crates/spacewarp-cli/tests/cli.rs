@@ -640,6 +640,83 @@ fn gmsh_box(n: usize) -> String {
     s
 }
 
+/// The box of [`gmsh_box`] as a VTK legacy ASCII file, with point data that
+/// must come through untouched.
+fn vtk_box(n: usize) -> String {
+    let m = n + 1;
+    let mut s =
+        format!("# vtk DataFile Version 4.2\nbox\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n", m * m * m);
+    let c = |i: usize| -1.0 + 2.0 * i as f64 / n as f64;
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                s += &format!("{:?} {:?} {:?}\n", c(i), c(j), c(k));
+            }
+        }
+    }
+    s += &format!("CELLS {} {}\n", n * n * n, 9 * n * n * n);
+    let id = |i: usize, j: usize, k: usize| i + m * (j + m * k);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let q = [id(i, j, k), id(i + 1, j, k), id(i + 1, j + 1, k), id(i, j + 1, k)];
+                let r = q.map(|t| t + m * m);
+                s += &format!("8 {} {} {} {} {} {} {} {}\n", q[0], q[1], q[2], q[3], r[0], r[1], r[2], r[3]);
+            }
+        }
+    }
+    s += &format!("CELL_TYPES {}\n", n * n * n);
+    s += &"12\n".repeat(n * n * n);
+    s += &format!("POINT_DATA {}\nSCALARS p double 1\nLOOKUP_TABLE default\n", m * m * m);
+    s += &"42.5\n".repeat(m * m * m);
+    s
+}
+
+/// A VTK legacy file streams as a Gmsh one does: refused where it folds,
+/// naming the first cell, written where it does not, its data as it came.
+#[test]
+fn a_vtk_legacy_volume_mesh_streams_and_is_certified() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let text = vtk_box(8);
+    let input = write(dir.path(), "box.vtk", &text);
+    let folded = dir.path().join("folded.vtk");
+    sw().args(["apply"])
+        .arg(recipes_dir().join("dmffd_folding.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(&folded)
+        .assert()
+        .code(2)
+        .stdout(predicate::str::contains("before: least scaled Jacobian 1.000000, 0 inverted"))
+        .stderr(predicate::str::contains(
+            "112 inverted or flat cells (0 before); the first is cell 73 (counted from 0, a hexahedron)",
+        ));
+    assert!(!folded.exists());
+    let repaired = dir.path().join("repaired.vtk");
+    sw().args(["apply"])
+        .arg(recipes_dir().join("dmffd_repaired.toml"))
+        .arg(&input)
+        .arg("-o")
+        .arg(&repaired)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("after:  least scaled Jacobian 0.097333, 0 inverted"));
+    let out = std::fs::read_to_string(&repaired).unwrap_or_default();
+    let from_cells = |t: &str| t.find("CELLS").map(|i| t[i..].to_string());
+    assert_eq!(from_cells(&out), from_cells(&text), "cells, types and data byte for byte");
+    assert_eq!(info_json(&repaired)["inverted_cells"], 0);
+    assert_eq!(std::fs::read_to_string(&input).ok(), Some(text), "the input is left alone");
+    let bad = write(dir.path(), "bad.vtk", &vtk_box(2).replace("CELL_TYPES 8\n12", "CELL_TYPES 8\n99"));
+    sw().args(["apply"])
+        .arg(recipes_dir().join("twist.toml"))
+        .arg(&bad)
+        .arg("-o")
+        .arg(dir.path().join("out.vtk"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("bad.vtk:43: cell 0 (counted from 0) has type 99, not a VTK cell type"));
+}
+
 #[test]
 fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
     let dir = tempfile::tempdir().expect("temp dir");

@@ -18,7 +18,8 @@ pub struct ApplyArgs {
     /// volume mesh (.vtk .vtu .msh: its cells are certified, see --allow-inverted); never
     /// modified. Point files (XYZ/CSV, PLY without faces, LAS/LAZ) written to .ply, .xyz or
     /// .las/.laz are deformed a chunk at a time, in bounded memory whatever their size; a
-    /// Gmsh file written to .msh streams too, holding only its points.
+    /// Gmsh file written to .msh and a VTK legacy file written to .vtk stream too, holding
+    /// only their points (and a legacy file's cell nodes, until its cell types come).
     /// Default: the recipe's [start] (a modeling session names its start shape there).
     input: Option<PathBuf>,
     /// Where to write the result; its extension picks the format. Written atomically.

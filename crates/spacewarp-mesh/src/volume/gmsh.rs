@@ -12,56 +12,13 @@
 //! coordinates' bytes; an ASCII one is written anew, each number in its
 //! shortest exact form.
 
+use super::forward::{Binary, Collect, Fault, Input, Put, Stop, Visit, PROGRESS_EVERY};
 use super::{CellKind, Cells, Shape};
 use crate::io::Location;
 use glam::DVec3;
 use rustc_hash::FxHashMap;
 use std::fmt::Write as _;
 use std::io::{BufRead, Write};
-use std::ops::ControlFlow;
-
-pub(crate) type Fault = (Location, String);
-
-/// Why a pass stopped.
-#[derive(Debug)]
-pub(crate) enum Stop {
-    /// The input is malformed or unreadable.
-    Fault(Fault),
-    /// The output could not be written.
-    Output(std::io::Error),
-    /// The visitor stopped it (and keeps why).
-    Visitor,
-}
-
-impl Stop {
-    /// The fault, for passes that neither write nor stop.
-    fn into_fault(self) -> Fault {
-        match self {
-            Self::Fault(f) => f,
-            Self::Output(e) => (Location::File, format!("cannot write: {e}")),
-            Self::Visitor => (Location::File, "the pass was stopped".into()),
-        }
-    }
-}
-
-/// What a pass hands on, in file order.
-pub(crate) trait Visit {
-    /// Nodes `first..first + points.len()`, one block of the file; the visitor
-    /// may overwrite `points` with the coordinates to write in their place.
-    fn nodes(&mut self, first: usize, points: &mut [DVec3]) -> ControlFlow<()>;
-    /// The elements that follow are of Gmsh type `ty`.
-    fn block(&mut self, ty: i64);
-    /// An element: its nodes' indices (counted from 0 in file order).
-    fn element(&mut self, nodes: &[usize]);
-}
-
-/// The encoding of a binary file.
-#[derive(Clone, Copy, Debug)]
-struct Binary {
-    big_endian: bool,
-    /// The size of Gmsh's size_t in bytes (4 or 8).
-    size_t: usize,
-}
 
 /// Gmsh's element types: meshio's name, the shape and the number of nodes.
 pub(crate) fn element_type(t: i64) -> Option<(&'static str, Shape, usize)> {
@@ -112,222 +69,7 @@ pub(crate) fn kind_of(t: i64) -> CellKind {
     }
 }
 
-/// Bytes read between two calls of the progress callback.
-const PROGRESS_EVERY: usize = 4 << 20;
-
-/// The input, read forward: its place kept for messages, and what is read
-/// copied to the output while `copy` is on.
-struct Input<'o, R> {
-    r: R,
-    /// Bytes read so far.
-    at: usize,
-    /// The input's size in bytes (a bound on the counts it holds).
-    len: usize,
-    /// The current line (read whole, for ASCII parts), its number from 1, and
-    /// the place reached in it.
-    line: Vec<u8>,
-    line_no: usize,
-    cur: usize,
-    out: Option<&'o mut dyn Write>,
-    copy: bool,
-    /// The section being read, for messages.
-    section: &'static str,
-    binary: Option<Binary>,
-    progress: &'o mut dyn FnMut(usize),
-    next_progress: usize,
-}
-
 impl<R: BufRead> Input<'_, R> {
-    /// A fault at the place reached: a line in an ASCII file, a byte in a binary one.
-    fn fault(&self, m: impl Into<String>) -> Stop {
-        Stop::Fault((self.place(), m.into()))
-    }
-
-    fn place(&self) -> Location {
-        if self.binary.is_some() {
-            Location::Byte(self.at)
-        } else {
-            Location::Line(self.line_no)
-        }
-    }
-
-    fn emit(out: &mut Option<&mut dyn Write>, bytes: &[u8]) -> Result<(), Stop> {
-        match out {
-            Some(o) => o.write_all(bytes).map_err(Stop::Output),
-            None => Ok(()),
-        }
-    }
-
-    fn advance(&mut self, n: usize) {
-        self.at += n;
-        if self.at >= self.next_progress {
-            (self.progress)(self.at);
-            self.next_progress = self.at + PROGRESS_EVERY;
-        }
-    }
-
-    /// Reads the next line whole (copied while `copy` is on); false at the end.
-    fn pull(&mut self) -> Result<bool, Stop> {
-        self.line.clear();
-        self.cur = 0;
-        let n = self
-            .r
-            .read_until(b'\n', &mut self.line)
-            .map_err(|e| Stop::Fault((Location::Byte(self.at), format!("cannot read: {e}"))))?;
-        self.advance(n);
-        self.line_no += 1;
-        if self.copy {
-            Self::emit(&mut self.out, &self.line)?;
-        }
-        Ok(n > 0)
-    }
-
-    /// The next whitespace-separated token of an ASCII section, as a range of `line`.
-    fn token(&mut self, what: &str) -> Result<std::ops::Range<usize>, Stop> {
-        loop {
-            while self.cur < self.line.len() && self.line[self.cur].is_ascii_whitespace() {
-                self.cur += 1;
-            }
-            if self.cur < self.line.len() {
-                break;
-            }
-            if !self.pull()? {
-                let s = self.section;
-                return Err(self.fault(format!("the file ends inside ${s} where {what} was expected (no $End{s})")));
-            }
-        }
-        let start = self.cur;
-        while self.cur < self.line.len() && !self.line[self.cur].is_ascii_whitespace() {
-            self.cur += 1;
-        }
-        if self.line[start] == b'$' {
-            return Err(self.fault(format!("the section ends where {what} was expected")));
-        }
-        Ok(start..self.cur)
-    }
-
-    fn text(&self, t: std::ops::Range<usize>) -> &str {
-        std::str::from_utf8(&self.line[t]).unwrap_or("(not ASCII text)")
-    }
-
-    fn int(&mut self, what: &str) -> Result<i64, Stop> {
-        let t = self.token(what)?;
-        let s = self.text(t);
-        s.parse().map_err(|_| self.fault(format!("expected an integer for {what}, found `{s}`")))
-    }
-
-    fn real(&mut self, what: &str) -> Result<f64, Stop> {
-        let t = self.token(what)?;
-        let s = self.text(t);
-        match s.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            Ok(_) => Err(self.fault(format!("{what} is not finite: `{s}`"))),
-            Err(_) => Err(self.fault(format!("expected a number for {what}, found `{s}`"))),
-        }
-    }
-
-    /// Whether more tokens follow on the current line.
-    fn more_on_line(&mut self) -> bool {
-        while self.cur < self.line.len() && self.line[self.cur].is_ascii_whitespace() {
-            self.cur += 1;
-        }
-        self.cur < self.line.len()
-    }
-
-    /// `N` bytes of a binary section.
-    fn take<const N: usize>(&mut self, what: &str) -> Result<[u8; N], Stop> {
-        let mut b = [0u8; N];
-        self.r.read_exact(&mut b).map_err(|e| {
-            let m = if e.kind() == std::io::ErrorKind::UnexpectedEof {
-                format!("the file ends where {what} was expected")
-            } else {
-                format!("cannot read: {e}")
-            };
-            Stop::Fault((Location::Byte(self.at), m))
-        })?;
-        self.advance(N);
-        if self.copy {
-            Self::emit(&mut self.out, &b)?;
-        }
-        Ok(b)
-    }
-
-    fn enc(&self) -> Binary {
-        self.binary.unwrap_or(Binary { big_endian: false, size_t: 8 })
-    }
-
-    fn bin_int(&mut self, what: &str) -> Result<i64, Stop> {
-        let b = self.take::<4>(what)?;
-        Ok(i64::from(if self.enc().big_endian { i32::from_be_bytes(b) } else { i32::from_le_bytes(b) }))
-    }
-
-    fn bin_size(&mut self, what: &str) -> Result<u64, Stop> {
-        let big = self.enc().big_endian;
-        Ok(if self.enc().size_t == 4 {
-            let b = self.take::<4>(what)?;
-            u64::from(if big { u32::from_be_bytes(b) } else { u32::from_le_bytes(b) })
-        } else {
-            let b = self.take::<8>(what)?;
-            if big {
-                u64::from_be_bytes(b)
-            } else {
-                u64::from_le_bytes(b)
-            }
-        })
-    }
-
-    fn bin_real(&mut self, what: &str) -> Result<f64, Stop> {
-        let at = self.at;
-        let b = self.take::<8>(what)?;
-        let v = if self.enc().big_endian { f64::from_be_bytes(b) } else { f64::from_le_bytes(b) };
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(Stop::Fault((Location::Byte(at), format!("{what} is not finite"))))
-        }
-    }
-
-    fn put_real(&mut self, v: f64) -> Result<(), Stop> {
-        let b = if self.enc().big_endian { v.to_be_bytes() } else { v.to_le_bytes() };
-        Self::emit(&mut self.out, &b)
-    }
-
-    /// A count read from the file, bounded by what the rest of it could hold
-    /// at `each` bytes an entry.
-    fn count(&self, n: i64, what: &str, each: usize) -> Result<usize, Stop> {
-        let left = self.len.saturating_sub(self.at) / each.max(1);
-        usize::try_from(n)
-            .ok()
-            .filter(|&n| n <= left)
-            .ok_or_else(|| self.fault(format!("{what} {n} is negative or more than the file can hold")))
-    }
-
-    /// An integer of the section in the file's encoding.
-    fn int_any(&mut self, what: &str) -> Result<i64, Stop> {
-        if self.binary.is_some() {
-            self.bin_int(what)
-        } else {
-            self.int(what)
-        }
-    }
-
-    /// A size (a count or a tag) in the file's encoding: not negative.
-    fn size_any(&mut self, what: &str) -> Result<u64, Stop> {
-        if self.binary.is_some() {
-            return self.bin_size(what);
-        }
-        let v = self.int(what)?;
-        u64::try_from(v).map_err(|_| self.fault(format!("{what} is negative")))
-    }
-
-    fn real_any(&mut self, what: &str) -> Result<f64, Stop> {
-        if self.binary.is_some() {
-            self.bin_real(what)
-        } else {
-            self.real(what)
-        }
-    }
-
     /// Past the data of a section: nothing but blank lines up to `$End…`,
     /// whose line is written; blank lines are copied while `copy` is on.
     fn end_of_section(&mut self) -> Result<(), Stop> {
@@ -494,7 +236,7 @@ fn elements<R: BufRead>(input: &mut Input<'_, R>, state: &Nodes, visit: &mut dyn
                 format!("element type {ty} is not one spacewarp can read in a binary file"),
             )));
         }
-        visit.block(ty);
+        visit.block(&kind_of(ty));
         for _ in 0..n {
             input.size_any("an element tag")?;
             ids.clear();
@@ -544,6 +286,7 @@ pub(crate) fn pass<'o, R: BufRead>(
         out,
         copy: true,
         section: "MeshFormat",
+        mark: Some(b'$'),
         binary: None,
         progress,
         next_progress: PROGRESS_EVERY,
@@ -634,28 +377,6 @@ pub(crate) fn pass<'o, R: BufRead>(
     Ok(state.count)
 }
 
-/// A visitor that keeps what it is handed.
-struct Collect {
-    points: Vec<DVec3>,
-    cells: Cells,
-    kind: u32,
-}
-
-impl Visit for Collect {
-    fn nodes(&mut self, _first: usize, points: &mut [DVec3]) -> ControlFlow<()> {
-        self.points.extend_from_slice(points);
-        ControlFlow::Continue(())
-    }
-
-    fn block(&mut self, ty: i64) {
-        self.kind = self.cells.kind_index(kind_of(ty));
-    }
-
-    fn element(&mut self, nodes: &[usize]) {
-        self.cells.push(self.kind, nodes.iter().copied());
-    }
-}
-
 /// The file, for writing it back.
 #[derive(Clone, Debug)]
 pub(crate) struct GmshSource {
@@ -666,28 +387,9 @@ pub(crate) struct GmshSource {
 
 /// Reads a Gmsh 4.1 file.
 pub(crate) fn read(bytes: &[u8]) -> Result<(Vec<DVec3>, Cells, GmshSource), Fault> {
-    let mut c = Collect { points: Vec::new(), cells: Cells::new(), kind: 0 };
+    let mut c = Collect::new();
     let nodes = pass(bytes, bytes.len(), None, &mut c, &mut |_| {}).map_err(Stop::into_fault)?;
     Ok((c.points, c.cells, GmshSource { bytes: bytes.to_vec(), nodes }))
-}
-
-/// A visitor that puts given coordinates in place of the file's.
-struct Put<'a>(&'a [DVec3]);
-
-impl Visit for Put<'_> {
-    fn nodes(&mut self, first: usize, points: &mut [DVec3]) -> ControlFlow<()> {
-        match self.0.get(first..first + points.len()) {
-            Some(p) => {
-                points.copy_from_slice(p);
-                ControlFlow::Continue(())
-            }
-            None => ControlFlow::Break(()),
-        }
-    }
-
-    fn block(&mut self, _ty: i64) {}
-
-    fn element(&mut self, _nodes: &[usize]) {}
 }
 
 impl GmshSource {

@@ -8,9 +8,12 @@
 //! gives after the move.
 //!
 //! Formats, by extension:
-//! * `.vtk`: VTK legacy unstructured grids, ASCII or binary, read and written
-//!   with the `vtkio` crate (an ASCII file is written as ASCII, a binary one as
-//!   binary);
+//! * `.vtk`: VTK legacy unstructured grids, ASCII or binary, versions up to
+//!   5.1. Read by a forward reader of our own ([`legacy`]), which also writes
+//!   a file back over itself: only its points change, every other byte
+//!   (cells, types, point and cell data, whatever follows) is the file's.
+//!   `vtkio` reads the whole file as well, to check its data sections, and
+//!   converts it to `.vtu`; it writes the meshes made in memory;
 //! * `.vtu`: VTK XML unstructured grids (inline, base64 or appended data,
 //!   zlib-compressed or not), with `vtkio`;
 //! * `.msh`: Gmsh 4.1, ASCII or binary. Read and written here: `mshio`, the
@@ -27,11 +30,14 @@
 //! Writes are atomic and a file is written in its own format (`.vtk` and
 //! `.vtu` convert into each other).
 //!
-//! [`deform_file`] deforms a Gmsh file as it streams, certifying each cell as
-//! it is read; [`VolumeMesh`] holds a whole file, for every format.
+//! [`deform_file`] deforms a Gmsh or VTK legacy file as it streams,
+//! certifying each cell as it is read; [`VolumeMesh`] holds a whole file, for
+//! every format.
 
 mod airfoil;
+mod forward;
 mod gmsh;
+mod legacy;
 pub mod quality;
 mod stream;
 mod vtk;
@@ -133,11 +139,11 @@ impl Cells {
     }
 
     /// The index of `kind` in the table, added if new.
-    fn kind_index(&mut self, kind: CellKind) -> u32 {
-        match self.kinds.iter().position(|k| *k == kind) {
+    fn kind_index(&mut self, kind: &CellKind) -> u32 {
+        match self.kinds.iter().position(|k| k == kind) {
             Some(i) => i as u32,
             None => {
-                self.kinds.push(kind);
+                self.kinds.push(kind.clone());
                 (self.kinds.len() - 1) as u32
             }
         }
@@ -238,7 +244,7 @@ impl VolumeMesh {
                 return Err(format!("cell {i} names point {n}, past the {} points", points.len()));
             }
             types.push(t);
-            let k = table.kind_index(vtk::kind(t));
+            let k = table.kind_index(&vtk::kind(t));
             table.push(k, nodes.iter().copied());
             connectivity.extend(nodes.iter().map(|&n| n as u64));
             offsets.push(connectivity.len() as u64);

@@ -1,20 +1,31 @@
 //! Volume meshes deformed as they stream: the file read once, forward, and
 //! the result written as it goes, certified cell by cell.
 //!
-//! What streams ([`streams`]): Gmsh 4.1 files, ASCII and binary. Their nodes
-//! come before their elements, so each element is measured as it is read,
-//! before and after the deformation, and passed on; every other section is
-//! copied as it is read. What stays in memory is the points, as they were
-//! and as they are moved (48 bytes a point, for the certificate, which reads
-//! any cell's corners), and the node tags' index: not the elements, the
-//! data sections or either file. The output is the one the whole-file path
-//! ([`super::VolumeMesh`]) writes, byte for byte (tested).
+//! What streams ([`streams`]):
+//! * Gmsh 4.1 files, ASCII and binary. Their nodes come before their
+//!   elements, so each element is measured as it is read, before and after
+//!   the deformation, and passed on; every other section is copied as it is
+//!   read. What stays in memory is the points, as they were and as they are
+//!   moved (48 bytes a point, for the certificate, which reads any cell's
+//!   corners), and the node tags' index: not the elements, the data sections
+//!   or either file.
+//! * VTK legacy files, ASCII and binary, versions up to 5.1. Their points
+//!   come first and are moved as they are read; their cells' types come after
+//!   all the cells' nodes, so the nodes are held until then, compactly (4
+//!   bytes a node and 8 a cell, about 40 MB for 10⁶ hexahedra), and each cell
+//!   is measured when its type arrives. The point and cell data that follow
+//!   are copied without being read.
 //!
-//! VTK files are read whole: a legacy file lists its cells' types after all
-//! their nodes, and an XML one may keep its arrays compressed or appended
-//! after the cells, so a cell cannot be measured when it is read.
+//! In both, the output is the one the whole-file path ([`super::VolumeMesh`])
+//! writes, byte for byte (tested).
+//!
+//! XML files (`.vtu`) are read whole: their arrays may be compressed, or
+//! appended after the XML in any order with their offsets in the header, so
+//! a writer that changed a compressed points array would have to rewrite the
+//! offsets before it, and `vtkio` parses whole files only.
 
-use super::gmsh::{self, Stop, Visit};
+use super::forward::{Stop, Visit};
+use super::{gmsh, legacy};
 use super::{CellKind, Summary, VolumeFormat};
 use crate::io::{self, Location, ReadError, WriteError};
 use crate::stream::StreamError;
@@ -42,10 +53,11 @@ pub struct Streamed {
     pub written: bool,
 }
 
-/// Whether [`deform_file`] streams files of `path`'s format (Gmsh's).
+/// Whether [`deform_file`] streams files of `path`'s format (Gmsh's and VTK
+/// legacy's).
 #[must_use]
 pub fn streams(path: &Path) -> bool {
-    VolumeFormat::from_path(path) == Some(VolumeFormat::Gmsh)
+    matches!(VolumeFormat::from_path(path), Some(VolumeFormat::Gmsh | VolumeFormat::VtkLegacy))
 }
 
 /// The visitor of a streaming deformation.
@@ -54,7 +66,9 @@ struct Deform<'a> {
     before: Vec<DVec3>,
     after: Vec<DVec3>,
     error: Option<spacewarp::NonFinite>,
-    kind: CellKind,
+    /// The cell kinds met so far, and the current one's index.
+    kinds: Vec<CellKind>,
+    kind: usize,
     report: Streamed,
     cell: usize,
 }
@@ -76,13 +90,19 @@ impl Visit for Deform<'_> {
         }
     }
 
-    fn block(&mut self, ty: i64) {
-        self.kind = gmsh::kind_of(ty);
-        self.report.cells.entry(self.kind.name.clone()).or_insert(0);
+    fn block(&mut self, kind: &CellKind) {
+        self.kind = match self.kinds.iter().position(|k| k == kind) {
+            Some(i) => i,
+            None => {
+                self.kinds.push(kind.clone());
+                self.kinds.len() - 1
+            }
+        };
+        self.report.cells.entry(kind.name.clone()).or_insert(0);
     }
 
     fn element(&mut self, nodes: &[usize]) {
-        let (i, kind) = (self.cell, &self.kind);
+        let (i, kind) = (self.cell, &self.kinds[self.kind]);
         self.report.before.add(i, kind.measure(nodes, &self.before));
         let inverted = self.report.after.inverted;
         self.report.after.add(i, kind.measure(nodes, &self.after));
@@ -116,7 +136,7 @@ pub fn deform_file(
     let write_error = |m: String| WriteError { path: output.display().to_string(), message: m };
     if !streams(input) || VolumeFormat::from_path(output) != VolumeFormat::from_path(input) {
         return Err(write_error(format!(
-            "streams only Gmsh (.msh) to Gmsh; read {} whole with VolumeMesh",
+            "streams Gmsh (.msh) to Gmsh and VTK legacy (.vtk) to VTK legacy; read {} whole with VolumeMesh",
             input.display()
         ))
         .into());
@@ -133,7 +153,8 @@ pub fn deform_file(
         before: Vec::new(),
         after: Vec::new(),
         error: None,
-        kind: gmsh::kind_of(0),
+        kinds: vec![gmsh::kind_of(0)],
+        kind: 0,
         report: Streamed {
             points: 0,
             cells: BTreeMap::new(),
@@ -145,7 +166,12 @@ pub fn deform_file(
         cell: 0,
     };
     let reader = BufReader::with_capacity(1 << 20, file);
-    let result = gmsh::pass(reader, len, Some(&mut out), &mut visit, &mut |at| progress(at as u64));
+    let mut told = |at: usize| progress(at as u64);
+    let result = if VolumeFormat::from_path(input) == Some(VolumeFormat::Gmsh) {
+        gmsh::pass(reader, len, Some(&mut out), &mut visit, &mut told)
+    } else {
+        legacy::pass(reader, len, Some(&mut out), &mut visit, &mut told)
+    };
     let points = match result {
         Ok(n) => n,
         Err(Stop::Fault((location, message))) => return Err(read_error(location, message).into()),

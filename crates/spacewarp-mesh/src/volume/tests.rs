@@ -445,7 +445,8 @@ fn bad_files_are_refused_with_their_place() {
     assert!(err(b"", VolumeFormat::Gmsh).is_some_and(|e| e.contains("empty")));
     let poly = b"# vtk DataFile Version 2.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\n";
     assert!(err(poly, VolumeFormat::VtkLegacy).is_some_and(|e| e.contains("unstructured grids")));
-    assert!(err(b"not a vtk file", VolumeFormat::VtkLegacy).is_some_and(|e| e.contains("not a readable VTK")));
+    assert!(err(b"not a vtk file", VolumeFormat::VtkLegacy)
+        .is_some_and(|e| e.starts_with("bad.msh:1: a VTK legacy file begins")));
     // Point data one value short (a fuzzer's find): refused, where it was written back unreadable.
     let short = "# vtk DataFile Version 4.2\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n0 0 0 1 0 0 0 1 0 0 0 1\n\
                  CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\nPOINT_DATA 3\nSCALARS t float 1\nLOOKUP_TABLE default\n0 1 2\n";
@@ -586,4 +587,164 @@ fn a_refused_stream_writes_nothing() {
     assert!(err.as_ref().is_err_and(|e| e.contains("at byte")), "{err:?}");
     assert!(kept() && leftovers() == 2);
     assert!(deform_file(&input, &dir.path().join("out.vtu"), &Shear, &mut |_| true, &|_| {}).is_err());
+}
+
+/// The VTK legacy files of these tests: every cell type, in versions 4.2
+/// (counted cell lists) and 5.1 (offsets and connectivity), ASCII and
+/// binary, with double and single precision points.
+fn legacy_files() -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for f32_points in [false, true] {
+        for (major, minor) in [(4, 2), (5, 1)] {
+            for ascii in [true, false] {
+                let mut v = vtk_every_cell(f32_points);
+                v.version = vtkio::model::Version::new_legacy(major, minor);
+                let name = format!("{major}.{minor} {} f32 {f32_points}", if ascii { "ascii" } else { "binary" });
+                files.push((name, vtk_bytes(v, VolumeFormat::VtkLegacy, ascii)));
+            }
+        }
+    }
+    files
+}
+
+/// The forward reader of legacy files reads the points and cells `vtkio`
+/// reads, in both cell forms and both encodings.
+#[test]
+fn the_forward_legacy_reader_reads_what_vtkio_reads() {
+    for (name, bytes) in legacy_files() {
+        let mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::VtkLegacy, &path("every.vtk")).expect("reads");
+        let p = piece(&bytes, VolumeFormat::VtkLegacy);
+        let coords = p.points.cast_into::<f64>().expect("numbers");
+        let want: Vec<DVec3> = coords.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect();
+        assert_eq!(mesh.points(), &want[..], "{name}");
+        let (connectivity, offsets) = p.cells.cell_verts.into_xml();
+        assert_eq!(mesh.cell_count(), p.cells.types.len(), "{name}");
+        let mut start = 0usize;
+        for (i, (&end, &t)) in offsets.iter().zip(&p.cells.types).enumerate() {
+            let (kind, nodes) = mesh.cell(i).expect("a cell");
+            let want: Vec<usize> = connectivity[start..end as usize].iter().map(|&v| v as usize).collect();
+            assert_eq!((kind, nodes), (&vtk::kind(t), &want[..]), "{name}: cell {i}");
+            start = end as usize;
+        }
+    }
+}
+
+/// Streamed, a legacy file comes out as the whole-file path writes it, byte
+/// for byte, with the same certificate; a binary file changes only in its
+/// coordinates' bytes, an ASCII one only in its points' lines, and the
+/// identity gives a binary file back unchanged.
+#[test]
+fn a_streamed_vtk_legacy_file_is_the_whole_file_result() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("in.vtk");
+    let output = dir.path().join("out.vtk");
+    for (name, bytes) in legacy_files() {
+        std::fs::write(&input, &bytes).expect("written");
+        for f in [&Shear as &dyn spacewarp::Deformation, &Mirror] {
+            let seen = std::cell::Cell::new(0u64);
+            let report = deform_file(&input, &output, f, &mut |_| true, &|at| seen.set(at)).expect(&name);
+            assert!(report.written && seen.get() == bytes.len() as u64, "{name}");
+            let mut mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::VtkLegacy, &input).expect("reads");
+            let before = mesh.certificate();
+            mesh.deform(f).expect("finite");
+            let after = mesh.certificate();
+            let streamed = std::fs::read(&output).expect("written");
+            assert_eq!(Some(&streamed), mesh.to_bytes(VolumeFormat::VtkLegacy).ok().as_ref(), "{name}");
+            assert_eq!(std::fs::read(&input).ok().as_deref(), Some(&bytes[..]), "{name}: the input as it was");
+            assert_eq!((report.before, report.after), (before.summary, after.summary), "{name}");
+            assert_eq!((report.points, &report.cells), (mesh.points().len(), &mesh.cell_counts()), "{name}");
+            // Everything from the cells on is the input's.
+            let tail = |b: &[u8]| b.windows(6).position(|w| w == b"\nCELLS").map(|i| b[i..].to_vec());
+            assert_eq!(tail(&streamed), tail(&bytes), "{name}");
+            if name.contains("binary") {
+                assert_eq!(streamed.len(), bytes.len(), "{name}");
+            }
+            // The written file reads back to the moved points (rounded to single precision in an f32 file).
+            let again = VolumeMesh::from_bytes(&streamed, VolumeFormat::VtkLegacy, &output).expect("reads back");
+            for (a, b) in again.points().iter().zip(mesh.points()) {
+                let b = if name.contains("f32 true") { b.as_vec3().as_dvec3() } else { *b };
+                assert_eq!(*a, b, "{name}");
+            }
+        }
+        let identity = spacewarp::Identity;
+        deform_file(&input, &output, &identity, &mut |_| true, &|_| {}).expect(&name);
+        if name.contains("binary") {
+            assert_eq!(
+                std::fs::read(&output).ok().as_deref(),
+                Some(&bytes[..]),
+                "{name}: the identity keeps every byte"
+            );
+        }
+    }
+}
+
+/// Refused or faulty, a legacy stream leaves the output as it was; a bad
+/// file is named with its line.
+#[test]
+fn a_refused_legacy_stream_writes_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("in.vtk");
+    let output = dir.path().join("out.vtk");
+    std::fs::write(&output, "kept").expect("written");
+    let kept = || std::fs::read_to_string(&output).ok().as_deref() == Some("kept");
+    let leftovers = || std::fs::read_dir(dir.path()).map_or(0, Iterator::count);
+    for (name, bytes) in legacy_files() {
+        std::fs::write(&input, &bytes).expect("written");
+        let report = deform_file(&input, &output, &Mirror, &mut |r| r.after.inverted == 0, &|_| {});
+        assert!(report.is_ok_and(|r| !r.written && r.after.inverted > 0) && kept(), "{name}");
+        let mesh = VolumeMesh::from_bytes(&bytes, VolumeFormat::VtkLegacy, &input).expect("reads");
+        let first = mesh.points().iter().position(|p| p.z > 1.5);
+        match deform_file(&input, &output, &NanAbove, &mut |_| true, &|_| {}) {
+            Err(crate::stream::StreamError::NonFinite(e)) => assert_eq!(Some(e.index), first, "{name}"),
+            other => panic!("{name}: {other:?}"),
+        }
+        let cut = &bytes[..bytes.len() / 2];
+        std::fs::write(&input, cut).expect("written");
+        assert!(deform_file(&input, &output, &Shear, &mut |_| true, &|_| {}).is_err(), "{name}");
+        assert!(kept() && leftovers() == 2, "{name}");
+    }
+}
+
+/// Bad legacy files, each refused with the place and what is wrong, by the
+/// whole-file read and the stream alike.
+#[test]
+fn bad_legacy_files_are_refused_with_their_place() {
+    let head =
+        "# vtk DataFile Version 4.2\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n0 0 0 1 0 0 0 1 0 0 0 1\n";
+    let ok = format!("{head}CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\n");
+    assert!(VolumeMesh::from_bytes(ok.as_bytes(), VolumeFormat::VtkLegacy, &path("t.vtk")).is_ok());
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("bad.vtk");
+    for (text, want) in [
+        (ok.replace("0 1 0 0", "0 nan 0 0"), "bad.vtk:6: a point coordinate is not finite"),
+        (ok.replace("4 0 1 2 3", "4 0 1 2 4"), "bad.vtk:8: cell 0 (counted from 0) names point 4, past the 4 points"),
+        (ok.replace("CELLS 1 5", "CELLS 1 6"), "bad.vtk:8: the cell list holds 5 numbers, not the 6 its header says"),
+        (
+            ok.replace("CELL_TYPES 1\n10", "CELL_TYPES 1\n99"),
+            "bad.vtk:10: cell 0 (counted from 0) has type 99, not a VTK cell type",
+        ),
+        (ok.replace("CELL_TYPES 1", "CELL_TYPES 2"), "bad.vtk:9: 2 cell types for 1 cells"),
+        (
+            ok.replace("POINTS 4 double", "POINTS 4 int"),
+            "bad.vtk:5: points of type `int`: spacewarp reads float or double points",
+        ),
+        (ok.replace("ASCII", "TEXT"), "bad.vtk:3: the third line says `TEXT`: expected ASCII or BINARY"),
+        (ok.replace("CELLS 1 5\n4 0 1 2 3\n", ""), "bad.vtk:7: expected CELLS after the points, found `CELL_TYPES`"),
+        (head.to_string(), "bad.vtk:6: the file ends where CELLS was expected"),
+        (
+            format!(
+                "{head}CELLS 2 4\nOFFSETS vtktypeint64\n0 5\nCONNECTIVITY vtktypeint64\n0 1 2 3\nCELL_TYPES 1\n10\n"
+            ),
+            "bad.vtk:9: cell 0's offset 5 is out of order or past the 4 nodes",
+        ),
+    ] {
+        std::fs::write(&input, &text).expect("written");
+        let whole = VolumeMesh::read(&input).map(|_| ()).map_err(|e| e.to_string());
+        let streamed = deform_file(&input, &dir.path().join("out.vtk"), &Shear, &mut |_| true, &|_| {})
+            .map(|_| ())
+            .map_err(|e| e.to_string());
+        let want = Err(format!("{}{}", input.display().to_string().trim_end_matches("bad.vtk"), want));
+        assert_eq!(whole, want, "{text}");
+        assert_eq!(streamed, want, "{text}");
+    }
 }

@@ -1,6 +1,7 @@
 //! VTK unstructured grids, legacy (`.vtk`) and XML (`.vtu`), through `vtkio`.
 
-use super::{CellKind, Cells, Shape, VolumeFormat};
+use super::forward::{Collect, Put, Stop};
+use super::{legacy, CellKind, Cells, Shape, VolumeFormat};
 use crate::io::Location;
 use glam::DVec3;
 use vtkio::model::{CellType, DataSet, IOBuffer, Piece, VertexNumbers, Vtk};
@@ -13,6 +14,9 @@ pub(crate) struct VtkSource {
     ascii: bool,
     /// Each piece's number of points, in order.
     piece_points: Vec<usize>,
+    /// A legacy file's bytes, written back with only its points changed
+    /// ([`legacy`]); `None` for a mesh made in memory or read from XML.
+    legacy: Option<Vec<u8>>,
 }
 
 type Fault = (Location, String);
@@ -158,7 +162,7 @@ fn push_cells(
     let bad = |m: String| fault(format!("piece {piece}: {m}"));
     let mut kinds = Vec::with_capacity(types.len());
     for &t in types {
-        kinds.push(cells.kind_index(kind(t)));
+        kinds.push(cells.kind_index(&kind(t)));
     }
     match numbers {
         VertexNumbers::Legacy { num_cells, vertices } => {
@@ -199,8 +203,18 @@ fn push_cells(
     Ok(())
 }
 
-/// Reads a VTK file.
+/// Reads a VTK file. A legacy file's points and cells are read by the
+/// forward reader that also writes it back and streams it (so the three
+/// agree, and its faults name a line or byte), and the whole file through
+/// `vtkio` too, which checks its data sections and converts it to XML.
 pub(crate) fn read(bytes: &[u8], format: VolumeFormat) -> Result<(Vec<DVec3>, Cells, VtkSource), Fault> {
+    let forward = if format == VolumeFormat::VtkLegacy {
+        let mut c = Collect::new();
+        legacy::pass(bytes, bytes.len(), None, &mut c, &mut |_| {}).map_err(Stop::into_fault)?;
+        Some(c)
+    } else {
+        None
+    };
     let parsed = std::panic::catch_unwind(|| match format {
         VolumeFormat::Vtu => Vtk::parse_xml(bytes),
         _ => Vtk::parse_legacy_be(bytes),
@@ -236,7 +250,20 @@ pub(crate) fn read(bytes: &[u8], format: VolumeFormat) -> Result<(Vec<DVec3>, Ce
         points.extend(coords.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])));
         piece_points.push(coords.len() / 3);
     }
-    Ok((points, cells, VtkSource { vtk, ascii, piece_points }))
+    if let Some(c) = forward {
+        if c.points.len() != points.len() || c.cells.len() != cells.len() {
+            return Err(fault(format!(
+                "the file reads as {} points and {} cells one way and {} and {} the other: \
+                 its sections are not laid out as the legacy format has them",
+                c.points.len(),
+                c.cells.len(),
+                points.len(),
+                cells.len()
+            )));
+        }
+        return Ok((c.points, c.cells, VtkSource { vtk, ascii, piece_points, legacy: Some(bytes.to_vec()) }));
+    }
+    Ok((points, cells, VtkSource { vtk, ascii, piece_points, legacy: None }))
 }
 
 /// That each data array of a piece has a value per point (or cell) and
@@ -288,11 +315,21 @@ impl VtkSource {
                 data: Attributes::new(),
             }),
         };
-        Self { vtk, ascii: false, piece_points: vec![points] }
+        Self { vtk, ascii: false, piece_points: vec![points], legacy: None }
     }
 
     /// The file with `points` in place of its own, in `format`.
     pub(crate) fn write(&self, points: &[DVec3], format: VolumeFormat) -> Result<Vec<u8>, String> {
+        if let (Some(bytes), VolumeFormat::VtkLegacy) = (&self.legacy, format) {
+            let total: usize = self.piece_points.iter().sum();
+            if points.len() != total {
+                return Err(format!("{} points for the file's {total}", points.len()));
+            }
+            let mut out = Vec::with_capacity(bytes.len());
+            legacy::pass(&bytes[..], bytes.len(), Some(&mut out), &mut Put(points), &mut |_| {})
+                .map_err(|s| s.into_fault().1)?;
+            return Ok(out);
+        }
         let mut vtk = self.vtk.clone();
         let DataSet::UnstructuredGrid { pieces, .. } = &mut vtk.data else {
             return Err("the data set is no longer an unstructured grid".into());
