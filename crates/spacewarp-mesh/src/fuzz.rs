@@ -159,4 +159,20 @@ pub fn volume(format: crate::volume::VolumeFormat, data: &[u8]) {
     for i in 0..mesh.cell_count() {
         assert_eq!(back.cell(i), mesh.cell(i), "cell {i}");
     }
+    // What reads whole streams, to the bytes the whole-file path writes (a
+    // stream checks less: it copies the data sections without reading them).
+    let Ok(dir) = tempfile::tempdir() else { return };
+    let ext = match format {
+        crate::volume::VolumeFormat::Gmsh => "msh",
+        crate::volume::VolumeFormat::VtkLegacy => "vtk",
+        crate::volume::VolumeFormat::Vtu => "vtu",
+    };
+    let (input, output) = (dir.path().join(format!("in.{ext}")), dir.path().join(format!("out.{ext}")));
+    if !crate::volume::streams(&input) || std::fs::write(&input, data).is_err() {
+        return;
+    }
+    let identity = spacewarp::Identity;
+    let streamed = crate::volume::deform_file(&input, &output, &identity, &mut |_| true, &|_| {});
+    assert!(streamed.is_ok(), "what reads whole streams: {:?}", streamed.err().map(|e| e.to_string()));
+    assert_eq!(std::fs::read(&output).ok(), Some(bytes), "the stream writes what the whole-file path writes");
 }
