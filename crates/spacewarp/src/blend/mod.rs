@@ -20,7 +20,7 @@ pub use dffd::{Continuity, ContinuityName, Dffd, DffdSpec, Gradients, GradientsN
 pub use dmffd::{fit, fit_with, DmffdBasisName, DmffdSpaceTime, DmffdSpaceTimeSpec, Unknowns, MAX_SYSTEM};
 pub use idw::{Idw, IdwSpec, IdwWeights, IdwWeightsName, MAX_IDW_POINTS};
 pub use iffd::{Iffd, IffdBlending, IffdBlendingName, IffdField, IffdFieldSpec, IffdSpec, Skeleton, SkeletonSpec};
-pub use rbf::{KernelName, Rbf, RbfKernel, RbfSpec, MAX_RBF_POINTS};
+pub use rbf::{KernelName, Rbf, RbfKernel, RbfSolver, RbfSpec, MAX_RBF_POINTS, MAX_SPARSE_RBF_POINTS, SPARSE_FROM};
 pub use repair::{repair, repair_with, DmffdSpec, RepairError, RepairName, Repaired, MAX_DEPTH};
 pub use scodef::{phi, Scodef, ScodefSpec, MAX_CONSTRAINTS};
 pub use sweeper::{choose_steps, step_bound, steps_for, Sweeper, SweeperSpec, SweeperStep, MAX_STEPS};

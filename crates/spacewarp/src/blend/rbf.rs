@@ -23,6 +23,26 @@
 //!
 //! The six kernels are PyGeM's, with the same names, radius r and exponent k
 //! (`extra_parameter`). The Jacobian is analytic: J = Σ_i W_i ∇φ_iᵀ + Qᵀ.
+//!
+//! Two solvers, by kernel and size ([`RbfSolver`]):
+//! * **dense**: every kernel up to [`SPARSE_FROM`] control points, and every
+//!   kernel but the compact one beyond, up to [`MAX_RBF_POINTS`]: A is
+//!   assembled in parallel and factored by a blocked, parallel LU with
+//!   partial pivoting (`math::lu`, the same bits on every target). It takes
+//!   8 (n + 4)² bytes, 7.2 GB at the limit.
+//! * **sparse**: Beckert and Wendland's compactly supported C² kernel
+//!   (`beckert_wendland_c2_basis`) from [`SPARSE_FROM`] control points, up to
+//!   [`MAX_SPARSE_RBF_POINTS`]. Φ then has an entry only for pairs nearer
+//!   than r (found in an R-tree), and is positive definite (Wendland's
+//!   functions are, in R³). The saddle-point system is reduced to Φ's:
+//!   Z = Φ⁻¹ [Y | 1 X] by conjugate gradients (seven right-hand sides in one
+//!   sweep of Φ), then the affine part a = (Pᵀ Φ⁻¹ P)⁻¹ Pᵀ Φ⁻¹ Y with
+//!   P = [1 X], and W = Φ⁻¹ Y − Φ⁻¹ P a. The iteration stops at a relative
+//!   residual of [`CG_TOLERANCE`]; evaluating a point sums only the control
+//!   points within r of it. Not a sparse factorisation: an iteration keeps
+//!   memory at Φ's nonzeros (a Cholesky factor of a 3-D neighbourhood
+//!   graph fills in), and its sums run in a fixed order, so the bits are the
+//!   same on every target and at any number of threads.
 
 use crate::error::points;
 use crate::handle::{Handle, Role, Shape};
@@ -31,11 +51,38 @@ use crate::math::outer;
 use crate::math::real::{exp, ln, powf, powi};
 use crate::{Deformation, ParamError};
 use glam::{DMat3, DVec3};
+use rstar::{primitives::GeomWithData, RTree};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-/// The most control points an RBF takes: the solve is cubic in their number.
-pub const MAX_RBF_POINTS: usize = 4000;
+/// The most control points of a dense RBF: its system takes 8 (n + 4)²
+/// bytes (7.2 GB here) and its solve is cubic in n.
+pub const MAX_RBF_POINTS: usize = 30_000;
+
+/// The most control points of a sparse (compactly supported) RBF.
+pub const MAX_SPARSE_RBF_POINTS: usize = 4_000_000;
+
+/// From how many control points the compact kernel's system is solved sparse.
+pub const SPARSE_FROM: usize = 1000;
+
+/// The most nonzeros of a sparse system (12 bytes each: 2.4 GB).
+pub const MAX_SPARSE_ENTRIES: usize = 200_000_000;
+
+/// The relative residual at which the sparse solve's iteration stops.
+pub const CG_TOLERANCE: f64 = 1e-13;
+
+/// How an RBF's system was solved (see the module).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RbfSolver {
+    /// Blocked LU of the whole (n + 4)² system.
+    Dense,
+    /// Conjugate gradients on the sparse Φ of a compact kernel, in this many
+    /// iterations.
+    Sparse {
+        /// The iterations the slowest right-hand side took.
+        iterations: usize,
+    },
+}
 
 /// A radial kernel φ(d), by PyGeM's names.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,9 +193,45 @@ pub struct Rbf {
     linear: DMat3,
     kernel: RbfKernel,
     radius: f64,
+    solver: RbfSolver,
+    /// The control points by place, for the sparse solver's evaluation.
+    tree: Tree,
     /// A⁻¹'s first n columns, (n + 4) × n column-major, made on the first
     /// sensitivity query.
     inverse: Lazy,
+}
+
+/// The control points' R-tree (indices into `centers`), built for a sparse
+/// RBF only; equal whatever it holds (a function of the centres).
+#[derive(Clone, Debug, Default)]
+struct Tree(Option<std::sync::Arc<CenterTree>>);
+
+/// An R-tree of the control points, each with its index.
+type CenterTree = RTree<GeomWithData<[f64; 3], u32>>;
+
+impl PartialEq for Tree {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Tree {
+    fn new(centers: &[DVec3]) -> Self {
+        let items = centers.iter().enumerate().map(|(i, c)| GeomWithData::new(c.to_array(), i as u32)).collect();
+        Self(Some(std::sync::Arc::new(RTree::bulk_load(items))))
+    }
+
+    /// The control points nearer than `r` to `p`, by ascending index, into `out`.
+    fn within(&self, p: DVec3, r: f64, out: &mut Vec<u32>) {
+        out.clear();
+        if let Some(t) = &self.0 {
+            // A hair wider than r: the kernel itself is 0 from r on, and no
+            // point inside is lost to the tree's rounding of the distance.
+            let wide = r * (1.0 + 1e-9);
+            out.extend(t.locate_within_distance(p.to_array(), wide * wide).map(|g| g.data));
+        }
+        out.sort_unstable();
+    }
 }
 
 /// A value computed once when first asked for; equal whatever it holds (it is
@@ -171,65 +254,116 @@ impl Rbf {
     /// singular system (coincident points, or points all in one plane with a
     /// kernel that cannot fit them).
     pub fn new(original: &[DVec3], deformed: &[DVec3], kernel: RbfKernel, radius: f64) -> Result<Self, ParamError> {
-        check_pairs(original, deformed, MAX_RBF_POINTS, "the solve is cubic in their number")?;
-        let n = original.len();
-        crate::error::positive("radius", radius)?;
-        let m = n + 4;
-        let mut a = nalgebra::DMatrix::<f64>::zeros(m, m);
-        let mut b = nalgebra::DMatrix::<f64>::zeros(m, 3);
-        for (i, xi) in original.iter().enumerate() {
-            for (j, xj) in original.iter().enumerate() {
-                a[(i, j)] = kernel.eval(xi.distance(*xj), radius).0;
-            }
-            a[(i, n)] = 1.0;
-            a[(n, i)] = 1.0;
-            for c in 0..3 {
-                a[(i, n + 1 + c)] = xi[c];
-                a[(n + 1 + c, i)] = xi[c];
-                b[(i, c)] = deformed[i][c];
-            }
+        let sparse = kernel == RbfKernel::BeckertWendland && original.len() >= SPARSE_FROM;
+        Self::solved(original, deformed, kernel, radius, sparse)
+    }
+
+    /// [`Rbf::new`] by the solver chosen (sparse for the compact kernel only).
+    fn solved(
+        original: &[DVec3],
+        deformed: &[DVec3],
+        kernel: RbfKernel,
+        radius: f64,
+        sparse: bool,
+    ) -> Result<Self, ParamError> {
+        if sparse {
+            check_pairs(
+                original,
+                deformed,
+                MAX_SPARSE_RBF_POINTS,
+                "the sparse solve holds each control point's neighbours within the radius",
+            )?;
+        } else {
+            let why = if kernel == RbfKernel::BeckertWendland {
+                "a dense system takes 8 (n + 4)² bytes, 7.2 GB at 30 000"
+            } else {
+                "a dense system takes 8 (n + 4)² bytes, 7.2 GB at 30 000; for more, the compactly supported \
+                 kernel beckert_wendland_c2_basis solves a sparse one"
+            };
+            check_pairs(original, deformed, MAX_RBF_POINTS, why)?;
         }
-        let lu = a.lu();
+        crate::error::positive("radius", radius)?;
+        let n = original.len();
         let singular = || {
             ParamError::invalid(
                 "original",
                 "the interpolation system is singular: control points coincide, or too few of them span space for the affine part",
             )
         };
-        let w = lu.solve(&b).ok_or_else(singular)?;
+        let (w, solver, tree) = if sparse {
+            let tree = Tree::new(original);
+            let (w, iterations) = sparse_solve(original, deformed, radius, &tree, MAX_SPARSE_ENTRIES)?;
+            (w, RbfSolver::Sparse { iterations }, tree)
+        } else {
+            let lu = crate::math::lu::Lu::new(system(original, kernel, radius), n + 4).map_err(|_| singular())?;
+            let mut b = vec![0.0; (n + 4) * 3];
+            for (i, y) in deformed.iter().enumerate() {
+                b[3 * i..3 * i + 3].copy_from_slice(&y.to_array());
+            }
+            lu.solve(&mut b, 3);
+            let w: Vec<DVec3> = b.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect();
+            (w, RbfSolver::Dense, Tree::default())
+        };
         if w.iter().any(|v| !v.is_finite()) {
             return Err(singular());
         }
-        let row = |i: usize| DVec3::new(w[(i, 0)], w[(i, 1)], w[(i, 2)]);
         // Row n + 1 + d holds ∂f/∂x_d: column d of the linear part.
-        let linear = DMat3::from_cols(row(n + 1), row(n + 2), row(n + 3));
+        let linear = DMat3::from_cols(w[n + 1], w[n + 2], w[n + 3]);
         Ok(Self {
             centers: original.to_vec(),
-            weights: (0..n).map(row).collect(),
-            constant: row(n),
+            weights: w[..n].to_vec(),
+            constant: w[n],
             linear,
             kernel,
             radius,
+            solver,
+            tree,
             inverse: Lazy::default(),
         })
     }
 
-    /// The interpolation matrix A (see the module) for these centres.
-    fn system(&self) -> nalgebra::DMatrix<f64> {
-        let n = self.centers.len();
-        let mut a = nalgebra::DMatrix::<f64>::zeros(n + 4, n + 4);
-        for (i, xi) in self.centers.iter().enumerate() {
-            for (j, xj) in self.centers.iter().enumerate() {
-                a[(i, j)] = self.kernel.eval(xi.distance(*xj), self.radius).0;
+    /// How the system was solved.
+    #[must_use]
+    pub fn solver(&self) -> RbfSolver {
+        self.solver
+    }
+
+    /// f of a chunk with the sparse solver's weights: each point's sum over
+    /// the control points within r, in the order of their indices, with the
+    /// batch kernel's operations (so each point gets the bits the batch
+    /// kernel's sum over every control point gives, whose other terms are 0).
+    fn sparse_chunk(&self, points: &mut [DVec3]) {
+        use rayon::prelude::*;
+        let (c, l, r) = (self.constant, self.linear, self.radius);
+        let one = |near: &mut Vec<u32>, q: &mut DVec3| {
+            let p = *q;
+            let mut acc = [0.0; 3];
+            for (a, v) in acc.iter_mut().enumerate() {
+                *v = c[a] + ((l.x_axis[a] * p.x + l.y_axis[a] * p.y) + l.z_axis[a] * p.z);
             }
-            a[(i, n)] = 1.0;
-            a[(n, i)] = 1.0;
-            for c in 0..3 {
-                a[(i, n + 1 + c)] = xi[c];
-                a[(n + 1 + c, i)] = xi[c];
+            self.tree.within(p, r, near);
+            for &i in near.iter() {
+                let (x, w) = (self.centers[i as usize], self.weights[i as usize]);
+                let (dx, dy, dz) = (p.x - x.x, p.y - x.y, p.z - x.z);
+                let f = wendland((dx * dx + dy * dy) + dz * dz, r);
+                acc[0] += w.x * f;
+                acc[1] += w.y * f;
+                acc[2] += w.z * f;
+            }
+            *q = DVec3::from_array(acc);
+        };
+        if points.len() >= 4096 {
+            points.par_chunks_mut(1024).for_each_init(Vec::new, |near, chunk| {
+                for q in chunk {
+                    one(near, q);
+                }
+            });
+        } else {
+            let mut near = Vec::new();
+            for q in points {
+                one(&mut near, q);
             }
         }
-        a
     }
 
     /// A⁻¹[:, ..n], solved once (the system was solvable when built, so the
@@ -237,11 +371,22 @@ impl Rbf {
     fn inverse_columns(&self) -> &[f64] {
         self.inverse.0.get_or_init(|| {
             let n = self.centers.len();
-            let mut rhs = nalgebra::DMatrix::<f64>::zeros(n + 4, n);
+            let Ok(lu) = crate::math::lu::Lu::new(system(&self.centers, self.kernel, self.radius), n + 4) else {
+                return Vec::new();
+            };
+            let mut rhs = vec![0.0; (n + 4) * n];
             for i in 0..n {
-                rhs[(i, i)] = 1.0;
+                rhs[i * n + i] = 1.0;
             }
-            self.system().lu().solve(&rhs).map(|m| m.as_slice().to_vec()).unwrap_or_default()
+            lu.solve(&mut rhs, n);
+            // Row-major (n + 4) × n to column-major.
+            let mut out = vec![0.0; (n + 4) * n];
+            for (i, row) in rhs.chunks_exact(n).enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    out[j * (n + 4) + i] = *v;
+                }
+            }
+            out
         })
     }
 
@@ -256,6 +401,256 @@ impl Rbf {
     pub fn affine(&self) -> (DVec3, DMat3) {
         (self.constant, self.linear)
     }
+}
+
+/// The interpolation matrix A (see the module) of `centers`, row-major,
+/// (n + 4)², assembled in parallel over rows.
+fn system(centers: &[DVec3], kernel: RbfKernel, radius: f64) -> Vec<f64> {
+    use rayon::prelude::*;
+    let n = centers.len();
+    let m = n + 4;
+    let mut a = vec![0.0; m * m];
+    a.par_chunks_mut(m).enumerate().for_each(|(i, row)| {
+        if i < n {
+            let xi = centers[i];
+            for (v, xj) in row.iter_mut().zip(centers) {
+                *v = kernel.eval(xi.distance(*xj), radius).0;
+            }
+            row[n] = 1.0;
+            row[n + 1..].copy_from_slice(&xi.to_array());
+        } else {
+            for (v, x) in row.iter_mut().zip(centers) {
+                *v = if i == n { 1.0 } else { x[i - n - 1] };
+            }
+        }
+    });
+    a
+}
+
+/// φ of Beckert and Wendland's kernel from the squared distance, as the
+/// batch kernel computes it (so that both evaluations agree bit for bit).
+#[inline(always)]
+fn wendland(d2: f64, r: f64) -> f64 {
+    let a = d2.sqrt() / r;
+    let m = (1.0 - a).max(0.0);
+    m * m * m * m * (4.0 * a + 1.0)
+}
+
+/// Φ of the compact kernel as a sparse symmetric matrix: per row, the
+/// columns nearer than r by ascending index, and their values.
+struct SparsePhi {
+    starts: Vec<usize>,
+    columns: Vec<u32>,
+    values: Vec<f64>,
+}
+
+impl SparsePhi {
+    fn new(centers: &[DVec3], r: f64, tree: &Tree, max_entries: usize) -> Result<Self, ParamError> {
+        use rayon::prelude::*;
+        let rows: Vec<(Vec<u32>, Vec<f64>)> = centers
+            .par_iter()
+            .map_init(Vec::new, |near, x| {
+                tree.within(*x, r, near);
+                let values = near.iter().map(|&j| wendland(x.distance_squared(centers[j as usize]), r)).collect();
+                (near.clone(), values)
+            })
+            .collect();
+        for (i, (near, _)) in rows.iter().enumerate() {
+            if let Some(&j) = near.iter().find(|&&j| j as usize != i && centers[j as usize] == centers[i]) {
+                return Err(ParamError::invalid(
+                    &format!("original[{}]", i.max(j as usize)),
+                    format!(
+                        "control points {} and {} coincide: the system is singular",
+                        i.min(j as usize),
+                        i.max(j as usize)
+                    ),
+                ));
+            }
+        }
+        let total: usize = rows.iter().map(|r| r.0.len()).sum();
+        if total > max_entries {
+            return Err(ParamError::out_of_range(
+                "radius",
+                r,
+                format!(
+                    "a radius that gives at most {max_entries} pairs of control points nearer than it \
+                     (this one gives {total}, {:.0} a point): the sparse system holds each",
+                    total as f64 / centers.len() as f64
+                ),
+            ));
+        }
+        let mut starts = Vec::with_capacity(centers.len() + 1);
+        let (mut columns, mut values) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        starts.push(0);
+        for (c, v) in rows {
+            columns.extend(c);
+            values.extend(v);
+            starts.push(columns.len());
+        }
+        Ok(Self { starts, columns, values })
+    }
+
+    /// out = Φ x for `K` interleaved vectors (x and out n × K row-major), in
+    /// parallel over rows, each row's sum in the order of its columns.
+    fn mul<const K: usize>(&self, x: &[[f64; K]], out: &mut [[f64; K]]) {
+        use rayon::prelude::*;
+        out.par_chunks_mut(1024).enumerate().for_each(|(b, rows)| {
+            for (k, o) in rows.iter_mut().enumerate() {
+                let i = b * 1024 + k;
+                let mut acc = [0.0; K];
+                for e in self.starts[i]..self.starts[i + 1] {
+                    let (v, xj) = (self.values[e], &x[self.columns[e] as usize]);
+                    for c in 0..K {
+                        acc[c] = v.mul_add(xj[c], acc[c]);
+                    }
+                }
+                *o = acc;
+            }
+        });
+    }
+}
+
+/// Σ a_i b_i for each of `K` interleaved pairs, in a fixed order (blocks of
+/// 4 096 rows summed in parallel, then the blocks in order): the same bits at
+/// any number of threads.
+fn dots<const K: usize>(a: &[[f64; K]], b: &[[f64; K]]) -> [f64; K] {
+    use rayon::prelude::*;
+    let parts: Vec<[f64; K]> = a
+        .par_chunks(4096)
+        .zip(b.par_chunks(4096))
+        .map(|(x, y)| {
+            let mut s = [0.0; K];
+            for (u, v) in x.iter().zip(y) {
+                for c in 0..K {
+                    s[c] = u[c].mul_add(v[c], s[c]);
+                }
+            }
+            s
+        })
+        .collect();
+    let mut s = [0.0; K];
+    for p in parts {
+        for c in 0..K {
+            s[c] += p[c];
+        }
+    }
+    s
+}
+
+/// Solves Φ Z = B by conjugate gradients, the `K` right-hand sides in one
+/// sweep of Φ; each stops at [`CG_TOLERANCE`] of its ‖b‖. Returns Z and the
+/// iterations of the slowest.
+fn conjugate_gradients<const K: usize>(
+    phi: &SparsePhi,
+    b: &[[f64; K]],
+    r: f64,
+) -> Result<(Vec<[f64; K]>, usize), ParamError> {
+    let n = b.len();
+    let limit = 20 * n.max(50);
+    let mut x = vec![[0.0; K]; n];
+    let mut res = b.to_vec();
+    let mut p = b.to_vec();
+    let mut q = vec![[0.0; K]; n];
+    let norm_b = dots(b, b);
+    let mut rr = norm_b;
+    let mut done = [false; K];
+    for c in 0..K {
+        done[c] = norm_b[c] == 0.0;
+    }
+    let goal = norm_b.map(|v| v * CG_TOLERANCE * CG_TOLERANCE);
+    for it in 0..limit {
+        if done.iter().all(|&d| d) {
+            return Ok((x, it));
+        }
+        phi.mul(p.as_slice(), &mut q);
+        let pq = dots(&p, &q);
+        let mut alpha = [0.0; K];
+        for c in 0..K {
+            if !done[c] {
+                if pq[c] <= 0.0 || !pq[c].is_finite() {
+                    return Err(ParamError::invalid(
+                        "original",
+                        "the compact kernel's system is singular: control points coincide",
+                    ));
+                }
+                alpha[c] = rr[c] / pq[c];
+            }
+        }
+        for ((xi, ri), (pi, qi)) in x.iter_mut().zip(res.iter_mut()).zip(p.iter().zip(&q)) {
+            for c in 0..K {
+                xi[c] = alpha[c].mul_add(pi[c], xi[c]);
+                ri[c] = (-alpha[c]).mul_add(qi[c], ri[c]);
+            }
+        }
+        let next = dots(&res, &res);
+        let mut beta = [0.0; K];
+        for c in 0..K {
+            if !done[c] {
+                beta[c] = next[c] / rr[c];
+                done[c] = next[c] <= goal[c];
+            }
+        }
+        rr = next;
+        for (pi, ri) in p.iter_mut().zip(&res) {
+            for c in 0..K {
+                pi[c] = beta[c].mul_add(pi[c], ri[c]);
+            }
+        }
+    }
+    let worst = (0..K).map(|c| (rr[c] / norm_b[c].max(f64::MIN_POSITIVE)).sqrt()).fold(0.0, f64::max);
+    Err(ParamError::out_of_range(
+        "radius",
+        r,
+        format!(
+            "a radius small enough for the control points' spacing: the sparse system did not converge in \
+             {limit} iterations (relative residual {worst:.1e})"
+        ),
+    ))
+}
+
+/// The sparse solve of the module: W, c and the linear part's rows (as the
+/// dense solve's (n + 4) rows), and the iterations taken.
+fn sparse_solve(
+    original: &[DVec3],
+    deformed: &[DVec3],
+    r: f64,
+    tree: &Tree,
+    max_entries: usize,
+) -> Result<(Vec<DVec3>, usize), ParamError> {
+    let n = original.len();
+    let phi = SparsePhi::new(original, r, tree, max_entries)?;
+    // B = [Y | 1 X], seven right-hand sides.
+    let b: Vec<[f64; 7]> = original.iter().zip(deformed).map(|(x, y)| [y.x, y.y, y.z, 1.0, x.x, x.y, x.z]).collect();
+    let (z, iterations) = conjugate_gradients(&phi, &b, r)?;
+    // S = Pᵀ Φ⁻¹ P (4 × 4) and T = Pᵀ Φ⁻¹ Y (4 × 3), in row order.
+    let (mut s, mut t) = ([0.0; 16], [0.0; 12]);
+    for (bi, zi) in b.iter().zip(&z) {
+        let pi = [bi[3], bi[4], bi[5], bi[6]];
+        for a in 0..4 {
+            for c in 0..4 {
+                s[4 * a + c] = pi[a].mul_add(zi[3 + c], s[4 * a + c]);
+            }
+            for c in 0..3 {
+                t[3 * a + c] = pi[a].mul_add(zi[c], t[3 * a + c]);
+            }
+        }
+    }
+    let singular =
+        || ParamError::invalid("original", "the control points all lie in one plane: the affine part cannot be fitted");
+    let lu = crate::math::lu::Lu::new(s.to_vec(), 4).map_err(|_| singular())?;
+    lu.solve(&mut t, 3);
+    let mut w = Vec::with_capacity(n + 4);
+    for zi in &z {
+        let mut v = [zi[0], zi[1], zi[2]];
+        for c in 0..3 {
+            for a in 0..4 {
+                v[c] = (-zi[3 + a]).mul_add(t[3 * a + c], v[c]);
+            }
+        }
+        w.push(DVec3::from_array(v));
+    }
+    w.extend(t.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])));
+    Ok((w, iterations))
 }
 
 /// Points per block of the batch kernel under AVX-512: one vector, so that a
@@ -295,8 +690,12 @@ impl crate::Linear for Rbf {
 }
 
 impl Deformation for Rbf {
+    /// Linear in its deformed control points; the sensitivity matrix is
+    /// offered for the dense solver only (a sparse RBF's A⁻¹ is dense: n²
+    /// numbers for 10⁵ control points would not fit; `Recipe::tangent`
+    /// serves it).
     fn as_linear(&self) -> Option<&dyn crate::Linear> {
-        Some(self)
+        (self.solver == RbfSolver::Dense).then_some(self as &dyn crate::Linear)
     }
 
     /// By the batch kernel, so that one point and a batch agree bit for bit.
@@ -310,6 +709,10 @@ impl Deformation for Rbf {
     /// distances, the kernel on the block, the weighted sum; compiled for the
     /// CPU's widest vectors (the same bits at every width).
     fn apply_chunk(&self, points: &mut [DVec3]) {
+        if self.tree.0.is_some() {
+            self.sparse_chunk(points);
+            return;
+        }
         if crate::math::simd::avx512() {
             crate::math::simd::dispatch(RbfChunk8 { rbf: self, points });
         } else {
@@ -319,6 +722,18 @@ impl Deformation for Rbf {
 
     fn jacobian(&self, p: DVec3) -> DMat3 {
         let mut j = self.linear;
+        if self.tree.0.is_some() {
+            let mut near = Vec::new();
+            self.tree.within(p, self.radius, &mut near);
+            for &i in &near {
+                let u = p - self.centers[i as usize];
+                let d = u.length();
+                if d > 0.0 {
+                    j += outer(self.weights[i as usize], u * (self.kernel.eval(d, self.radius).1 / d));
+                }
+            }
+            return j;
+        }
         for (x, w) in self.centers.iter().zip(&self.weights) {
             let u = p - *x;
             let d = u.length();
@@ -696,5 +1111,83 @@ mod tests {
         // Four points in a plane cannot fix the affine part's normal direction.
         let flat = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::ONE.with_z(0.0)];
         assert!(Rbf::new(&flat, &flat, g, 1.0).is_err());
+    }
+
+    /// `n` points spread through the unit cube (a low-discrepancy sequence,
+    /// no two alike) and a smooth motion of them.
+    fn spread(n: usize) -> (Vec<DVec3>, Vec<DVec3>) {
+        let g = 1.220_744_084_605_759_5_f64; // the plastic number's cube: R₃'s step
+        let a = [1.0 / g, 1.0 / (g * g), 1.0 / (g * g * g)];
+        let x: Vec<DVec3> = (1..=n).map(|i| DVec3::from_array(a.map(|s| (0.5 + s * i as f64).fract()))).collect();
+        let y = x.iter().map(|p| *p + DVec3::new(0.05 * (3.0 * p.y).sin(), 0.02 * p.x * p.z, -0.03 * p.x)).collect();
+        (x, y)
+    }
+
+    /// The compact kernel's sparse solve: the solver it says, the control
+    /// points interpolated, the dense solve's weights and values to round-off
+    /// of the conditioning, and an affine motion kept exactly.
+    #[test]
+    fn the_sparse_solve_agrees_with_the_dense_one() {
+        let (x, y) = spread(1500);
+        let r = 0.2;
+        let sparse = Rbf::new(&x, &y, RbfKernel::BeckertWendland, r).expect("solves");
+        assert!(matches!(sparse.solver(), RbfSolver::Sparse { iterations } if iterations > 0), "{:?}", sparse.solver());
+        assert!(sparse.as_linear().is_none());
+        let dense = Rbf::solved(&x, &y, RbfKernel::BeckertWendland, r, false).expect("solves");
+        assert_eq!(dense.solver(), RbfSolver::Dense);
+        let residual = x.iter().zip(&y).map(|(p, q)| (sparse.apply(*p) - *q).length()).fold(0.0, f64::max);
+        assert!(residual < 1e-9, "{residual}");
+        let scale = dense.weights().iter().map(|w| w.length()).fold(0.0, f64::max);
+        let dw = sparse.weights().iter().zip(dense.weights()).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+        assert!(dw < 1e-7 * scale, "{dw} of {scale}");
+        for p in spread(300).0 {
+            let q = p * 1.2 - DVec3::splat(0.1);
+            assert!((sparse.apply(q) - dense.apply(q)).length() < 1e-9, "{q}");
+        }
+        let m = DMat3::from_cols(DVec3::new(1.1, 0.1, 0.0), DVec3::new(-0.2, 0.9, 0.05), DVec3::new(0.0, 0.3, 1.2));
+        let t = DVec3::new(0.3, -0.1, 0.2);
+        let affine: Vec<DVec3> = x.iter().map(|p| m * *p + t).collect();
+        let f = Rbf::new(&x, &affine, RbfKernel::BeckertWendland, r).expect("solves");
+        let (c, l) = f.affine();
+        assert!((c - t).length() < 1e-10 && (l - m).to_cols_array().iter().all(|v| v.abs() < 1e-10), "{c} {l}");
+        assert!(f.weights().iter().all(|w| w.length() < 1e-9));
+    }
+
+    /// The sparse evaluation is the batch kernel's sum over every control
+    /// point, bit for bit (the terms it leaves out are exactly 0), in
+    /// parallel and one point at a time alike; the Jacobian is the dense
+    /// formula's.
+    #[test]
+    fn the_sparse_evaluation_is_the_full_sum_bit_for_bit() {
+        let (x, y) = spread(1200);
+        let f = Rbf::new(&x, &y, RbfKernel::BeckertWendland, 0.15).expect("solves");
+        let points: Vec<DVec3> = spread(6000).0.iter().map(|p| *p * 1.3 - DVec3::splat(0.15)).collect();
+        let mut sparse = points.clone();
+        f.apply_chunk(&mut sparse);
+        let mut full = points.clone();
+        rbf_chunk::<BLOCK>(&f, &mut full);
+        let bits = |v: &[DVec3]| v.iter().map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+        assert_eq!(bits(&sparse), bits(&full));
+        for (p, q) in points.iter().zip(&sparse).step_by(97) {
+            assert_eq!(f.apply(*p).to_array().map(f64::to_bits), q.to_array().map(f64::to_bits));
+        }
+        for p in points.iter().step_by(500) {
+            assert_eq!(check_jacobian(&f, *p, 1e-6), Ok(()), "{p}");
+        }
+    }
+
+    /// What the sparse solve refuses, each naming its field.
+    #[test]
+    fn the_sparse_solve_refuses_with_its_field() {
+        let (mut x, y) = spread(1100);
+        x[700] = x[20];
+        let e = Rbf::new(&x, &y, RbfKernel::BeckertWendland, 0.2).expect_err("coincident");
+        assert!(e.to_string().contains("original[700]") && e.to_string().contains("20 and 700 coincide"), "{e}");
+        let (x, y) = spread(1100);
+        let tree = Tree::new(&x);
+        let e = sparse_solve(&x, &y, 0.2, &tree, 10_000).expect_err("too many pairs");
+        assert!(e.to_string().contains("radius") && e.to_string().contains("at most 10000 pairs"), "{e}");
+        let flat: Vec<DVec3> = x.iter().map(|p| DVec3::new(p.x, p.y, 0.0)).collect();
+        assert!(Rbf::new(&flat, &y, RbfKernel::BeckertWendland, 0.1).is_err());
     }
 }

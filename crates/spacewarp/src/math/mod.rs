@@ -16,6 +16,7 @@ pub(crate) mod delaunay;
 pub(crate) mod explog;
 pub mod falloff;
 pub(crate) mod fem;
+pub(crate) mod lu;
 pub(crate) mod natural;
 pub(crate) mod polytope;
 pub mod profile;
