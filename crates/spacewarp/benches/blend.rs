@@ -3,7 +3,10 @@
 //! points with a Gaussian kernel). Two cases: radii of 1 (every constraint
 //! reaches most points, as a global RBF does) and 0.3 (local edits). Then 10
 //! wires on 10⁵ points of the unit sphere; DFFD with 100 control points on
-//! 10⁵ points, C0 and C1, the Voronoi cells' construction apart.
+//! 10⁵ points, C0 and C1, the Voronoi cells' construction apart. Last, RBF
+//! construction at scale: the dense solve (thin plate) of 2 000 and 4 000
+//! control points, and the sparse one of the compact kernel (10⁵ control
+//! points, radius 0.05: about 50 neighbours each).
 #![allow(clippy::disallowed_methods)] // inputs and references by the platform's libm
 #![allow(missing_docs)]
 
@@ -117,5 +120,29 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// `n` control points spread through the unit cube and a smooth motion.
+fn controls(n: usize) -> (Vec<DVec3>, Vec<DVec3>) {
+    let x = spacewarp::testing::cloud(n, DVec3::splat(0.5), 0.5);
+    let y = x.iter().map(|p| *p + DVec3::new(0.05 * (3.0 * p.y).sin(), 0.02 * p.x * p.z, -0.03 * p.x)).collect();
+    (x, y)
+}
+
+fn rbf_solve(c: &mut Criterion) {
+    use spacewarp::blend::{Rbf, RbfKernel};
+    let mut group = c.benchmark_group("rbf-solve");
+    group.sample_size(10).warm_up_time(std::time::Duration::from_secs(1));
+    for n in [2000, 4000] {
+        let (x, y) = controls(n);
+        group.bench_function(format!("dense-thin-plate-{n}"), |b| {
+            b.iter(|| Rbf::new(&x, &y, RbfKernel::ThinPlate { k: 2.0 }, 0.5).map(|r| r.affine()));
+        });
+    }
+    let (x, y) = controls(100_000);
+    group.bench_function("sparse-wendland-100000", |b| {
+        b.iter(|| Rbf::new(&x, &y, RbfKernel::BeckertWendland, 0.05).map(|r| r.affine()));
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, rbf_solve);
 criterion_main!(benches);

@@ -501,7 +501,7 @@ impl SparsePhi {
                 for e in self.starts[i]..self.starts[i + 1] {
                     let (v, xj) = (self.values[e], &x[self.columns[e] as usize]);
                     for c in 0..K {
-                        acc[c] = v.mul_add(xj[c], acc[c]);
+                        acc[c] += v * xj[c];
                     }
                 }
                 *o = acc;
@@ -522,7 +522,7 @@ fn dots<const K: usize>(a: &[[f64; K]], b: &[[f64; K]]) -> [f64; K] {
             let mut s = [0.0; K];
             for (u, v) in x.iter().zip(y) {
                 for c in 0..K {
-                    s[c] = u[c].mul_add(v[c], s[c]);
+                    s[c] += u[c] * v[c];
                 }
             }
             s
@@ -578,8 +578,8 @@ fn conjugate_gradients<const K: usize>(
         }
         for ((xi, ri), (pi, qi)) in x.iter_mut().zip(res.iter_mut()).zip(p.iter().zip(&q)) {
             for c in 0..K {
-                xi[c] = alpha[c].mul_add(pi[c], xi[c]);
-                ri[c] = (-alpha[c]).mul_add(qi[c], ri[c]);
+                xi[c] += alpha[c] * pi[c];
+                ri[c] -= alpha[c] * qi[c];
             }
         }
         let next = dots(&res, &res);
@@ -593,7 +593,7 @@ fn conjugate_gradients<const K: usize>(
         rr = next;
         for (pi, ri) in p.iter_mut().zip(&res) {
             for c in 0..K {
-                pi[c] = beta[c].mul_add(pi[c], ri[c]);
+                pi[c] = ri[c] + beta[c] * pi[c];
             }
         }
     }
@@ -628,10 +628,10 @@ fn sparse_solve(
         let pi = [bi[3], bi[4], bi[5], bi[6]];
         for a in 0..4 {
             for c in 0..4 {
-                s[4 * a + c] = pi[a].mul_add(zi[3 + c], s[4 * a + c]);
+                s[4 * a + c] += pi[a] * zi[3 + c];
             }
             for c in 0..3 {
-                t[3 * a + c] = pi[a].mul_add(zi[c], t[3 * a + c]);
+                t[3 * a + c] += pi[a] * zi[c];
             }
         }
     }
@@ -644,7 +644,7 @@ fn sparse_solve(
         let mut v = [zi[0], zi[1], zi[2]];
         for c in 0..3 {
             for a in 0..4 {
-                v[c] = (-zi[3 + a]).mul_add(t[3 * a + c], v[c]);
+                v[c] -= zi[3 + a] * t[3 * a + c];
             }
         }
         w.push(DVec3::from_array(v));

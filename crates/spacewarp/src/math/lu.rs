@@ -80,6 +80,11 @@ impl Lu {
 
     /// Solves A x = b in place for `b`, row-major n × `m` (m right-hand sides).
     pub(crate) fn solve(&self, b: &mut [f64], m: usize) {
+        crate::math::simd::dispatch(Solve { lu: self, b, m });
+    }
+
+    #[inline(always)]
+    fn solve_here(&self, b: &mut [f64], m: usize) {
         let n = self.n;
         debug_assert_eq!(b.len(), n * m);
         let mut x = vec![0.0; n * m];
@@ -113,6 +118,11 @@ impl Lu {
     }
 }
 
+crate::math::simd::kernel!(
+    /// [`Lu::solve`], compiled for the CPU.
+    Solve<'a> { lu: &'a Lu, b: &'a mut [f64], m: usize } => lu.solve_here(b, m)
+);
+
 /// Where entry (p, c) of the panel's rows of U (c counted from the panel's
 /// end) is in their packed copy: blocks of [`TILE_COLS`] columns, each block
 /// row-major (so a tile's row of U is contiguous).
@@ -143,21 +153,35 @@ fn factor_panel(a: &mut [f64], n: usize, k0: usize, kb: usize, perm: &mut [usize
         let (top, rest) = a.split_at_mut((j + 1) * n);
         let pivot_row = &top[j * n..(j + 1) * n];
         let pivot = pivot_row[j];
-        let end = k0 + kb;
-        let update = |row: &mut [f64]| {
-            let l = row[j] / pivot;
-            row[j] = l;
-            for (v, &u) in row[j + 1..end].iter_mut().zip(&pivot_row[j + 1..end]) {
-                *v = (-l).mul_add(u, *v);
-            }
-        };
+        let u = &pivot_row[j + 1..k0 + kb];
         if rest.len() >= 256 * n {
-            rest.par_chunks_mut(256 * n).for_each(|rows| rows.chunks_exact_mut(n).for_each(update));
+            rest.par_chunks_mut(256 * n).for_each(|rows| {
+                crate::math::simd::dispatch(PanelRows { rows, n, j, pivot, u });
+            });
         } else {
-            rest.chunks_exact_mut(n).for_each(update);
+            crate::math::simd::dispatch(PanelRows { rows: rest, n, j, pivot, u });
         }
     }
     Ok(())
+}
+
+crate::math::simd::kernel!(
+    /// [`panel_rows`], compiled for the CPU.
+    PanelRows<'a> { rows: &'a mut [f64], n: usize, j: usize, pivot: f64, u: &'a [f64] } =>
+        panel_rows(rows, n, j, pivot, u)
+);
+
+/// Column j's multipliers of some whole rows, and their update of the
+/// panel's columns right of j (the pivot row's entries there are `u`).
+#[inline(always)]
+fn panel_rows(rows: &mut [f64], n: usize, j: usize, pivot: f64, u: &[f64]) {
+    for row in rows.chunks_exact_mut(n) {
+        let l = row[j] / pivot;
+        row[j] = l;
+        for (v, &y) in row[j + 1..j + 1 + u.len()].iter_mut().zip(u) {
+            *v = (-l).mul_add(y, *v);
+        }
+    }
 }
 
 /// The panel's rows of U right of it: L11⁻¹ A12, packed ([`packed`]), in
@@ -167,21 +191,39 @@ fn solve_panel_rows(a: &[f64], n: usize, k0: usize, kb: usize) -> Vec<f64> {
     let blocks = w.div_ceil(TILE_COLS);
     let mut u = vec![0.0; blocks * TILE_COLS * kb];
     u.par_chunks_mut(TILE_COLS * kb).enumerate().for_each(|(b, block)| {
-        let c0 = b * TILE_COLS;
-        let cw = TILE_COLS.min(w - c0);
-        for p in 0..kb {
-            let src = &a[(k0 + p) * n + k0 + kb + c0..][..cw];
-            let (done, row) = block.split_at_mut(p * TILE_COLS);
-            let row = &mut row[..cw];
-            row.copy_from_slice(src);
-            for (q, &l) in a[(k0 + p) * n + k0..(k0 + p) * n + k0 + p].iter().enumerate() {
-                for (v, &y) in row.iter_mut().zip(&done[q * TILE_COLS..q * TILE_COLS + cw]) {
-                    *v = (-l).mul_add(y, *v);
-                }
-            }
-        }
+        crate::math::simd::dispatch(PanelBlock {
+            a,
+            block,
+            n,
+            k0,
+            kb,
+            c0: b * TILE_COLS,
+            cw: TILE_COLS.min(w - b * TILE_COLS),
+        });
     });
     u
+}
+
+crate::math::simd::kernel!(
+    /// [`panel_block`], compiled for the CPU.
+    PanelBlock<'a> { a: &'a [f64], block: &'a mut [f64], n: usize, k0: usize, kb: usize, c0: usize, cw: usize } =>
+        panel_block(a, block, n, k0, kb, c0, cw)
+);
+
+/// One block of [`TILE_COLS`] columns of the panel's rows of U, packed.
+#[inline(always)]
+fn panel_block(a: &[f64], block: &mut [f64], n: usize, k0: usize, kb: usize, c0: usize, cw: usize) {
+    for p in 0..kb {
+        let src = &a[(k0 + p) * n + k0 + kb + c0..][..cw];
+        let (done, row) = block.split_at_mut(p * TILE_COLS);
+        let row = &mut row[..cw];
+        row.copy_from_slice(src);
+        for (q, &l) in a[(k0 + p) * n + k0..(k0 + p) * n + k0 + p].iter().enumerate() {
+            for (v, &y) in row.iter_mut().zip(&done[q * TILE_COLS..q * TILE_COLS + cw]) {
+                *v = (-l).mul_add(y, *v);
+            }
+        }
+    }
 }
 
 /// A₂₂ ← A₂₂ − L₂₁ U₁₂ below and right of the panel, in parallel over
@@ -230,21 +272,24 @@ fn trailing_rows(rows: &mut [f64], n: usize, k0: usize, kb: usize, u: &[f64]) {
 #[inline(always)]
 fn tile(rows: &mut [&mut [f64]; TILE_ROWS], k0: usize, kb: usize, c0: usize, block: &[f64]) {
     let at = k0 + kb + c0;
-    let mut acc = [[0.0; TILE_COLS]; TILE_ROWS];
-    for (a, row) in acc.iter_mut().zip(rows.iter()) {
+    let load = |row: &[f64]| -> [f64; TILE_COLS] {
+        let mut a = [0.0; TILE_COLS];
         a.copy_from_slice(&row[at..at + TILE_COLS]);
-    }
-    for p in 0..kb {
-        let urow: &[f64; TILE_COLS] = block[p * TILE_COLS..(p + 1) * TILE_COLS].try_into().unwrap_or(&[0.0; TILE_COLS]);
-        for (a, row) in acc.iter_mut().zip(rows.iter()) {
-            let l = -row[k0 + p];
-            for (v, &y) in a.iter_mut().zip(urow) {
-                *v = l.mul_add(y, *v);
-            }
+        a
+    };
+    let (mut a0, mut a1, mut a2, mut a3) = (load(rows[0]), load(rows[1]), load(rows[2]), load(rows[3]));
+    let (l0, l1, l2, l3) = (&rows[0][k0..k0 + kb], &rows[1][k0..k0 + kb], &rows[2][k0..k0 + kb], &rows[3][k0..k0 + kb]);
+    for (p, u) in block.chunks_exact(TILE_COLS).take(kb).enumerate() {
+        let (m0, m1, m2, m3) = (-l0[p], -l1[p], -l2[p], -l3[p]);
+        for c in 0..TILE_COLS {
+            a0[c] = m0.mul_add(u[c], a0[c]);
+            a1[c] = m1.mul_add(u[c], a1[c]);
+            a2[c] = m2.mul_add(u[c], a2[c]);
+            a3[c] = m3.mul_add(u[c], a3[c]);
         }
     }
-    for (a, row) in acc.iter().zip(rows.iter_mut()) {
-        row[at..at + TILE_COLS].copy_from_slice(a);
+    for (row, a) in rows.iter_mut().zip([a0, a1, a2, a3]) {
+        row[at..at + TILE_COLS].copy_from_slice(&a);
     }
 }
 
