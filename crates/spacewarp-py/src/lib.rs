@@ -353,8 +353,14 @@ struct Recipe {
 
 impl Recipe {
     fn make(data: RecipeData, inverse: bool) -> PyResult<Self> {
-        // Validates every entry, surface kinds included.
-        data.stages().map_err(value_error)?;
+        // Validates every entry, surface kinds included, in the recipe's
+        // order. A forward recipe of space deformations is built once:
+        // building is the validation, and an entry's build may be a large
+        // solve (an RBF of 10⁴ control points).
+        let forward = !inverse && !data.needs_surface();
+        if !forward {
+            data.stages().map_err(value_error)?;
+        }
         let space = if data.needs_surface() {
             None
         } else if inverse {
