@@ -344,3 +344,34 @@ def test_errors_are_of_pygems_types(tmp_path) -> None:
     with pytest.raises(TypeError, match="differ in number") as caught:
         RBF().read_parameters(str(path))
     assert isinstance(caught.value, ValueError)
+
+
+def test_rbf_at_scale_sparse_for_the_compact_kernel_and_limits_named() -> None:
+    """The compact kernel's sparse solve (from 1 000 control points)
+    interpolates its control points and agrees with PyGeM's dense formula
+    evaluated in numpy; past the dense limit the error names it and its
+    reason, and points to the compact kernel."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 1, (1500, 3))
+    y = x + 0.02 * np.sin(3 * x[:, [1, 2, 0]])
+    rbf = RBF(x, y, func="beckert_wendland_c2_basis", radius=0.2)
+    assert np.abs(rbf(x) - y).max() < 1e-9
+    # PyGeM's own formula: the dense (n + 4) system by numpy, then its sum.
+    n = len(x)
+    phi = RBFFactory("beckert_wendland_c2_basis")
+    d = np.sqrt(((x[:, None, :] - x[None, :, :]) ** 2).sum(-1))
+    h = np.zeros((n + 4, n + 4))
+    h[:n, :n] = phi(d, 0.2)
+    h[:n, n] = h[n, :n] = 1.0
+    h[:n, n + 1 :] = x
+    h[n + 1 :, :n] = x.T
+    rhs = np.zeros((n + 4, 3))
+    rhs[:n] = y
+    w = np.linalg.solve(h, rhs)
+    pts = rng.uniform(-0.1, 1.1, (400, 3))
+    dp = np.sqrt(((pts[:, None, :] - x[None, :, :]) ** 2).sum(-1))
+    want = phi(dp, 0.2) @ w[:n] + w[n] + pts @ w[n + 1 :]
+    assert np.abs(rbf(pts) - want).max() < 1e-8
+    many = np.zeros((30_001, 3))
+    with pytest.raises(ValueError, match=r"at most 30000 control points.*8 \(n \+ 4\)² bytes.*beckert_wendland_c2_basis"):
+        RBF(many, many, func="thin_plate_spline")
