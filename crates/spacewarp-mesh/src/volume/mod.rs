@@ -9,7 +9,7 @@
 //!
 //! Formats, by extension:
 //! * `.vtk`: VTK legacy unstructured grids, ASCII or binary, versions up to
-//!   5.1. Read by a forward reader of our own ([`legacy`]), which also writes
+//!   5.1. Read by a forward reader of our own (`volume/legacy.rs`), which also writes
 //!   a file back over itself: only its points change, every other byte
 //!   (cells, types, point and cell data, whatever follows) is the file's.
 //!   `vtkio` reads the whole file as well, to check its data sections, and
