@@ -605,6 +605,17 @@ fn a_point_sent_to_infinity_is_refused_naming_it_and_nothing_is_written() {
     }
 }
 
+/// `spacewarp apply RECIPE INPUT -o OUTPUT`, to be asserted.
+fn apply_volume(
+    recipe: impl AsRef<std::ffi::OsStr>,
+    input: impl AsRef<std::ffi::OsStr>,
+    output: impl AsRef<std::ffi::OsStr>,
+) -> Command {
+    let mut c = sw();
+    c.arg("apply").arg(recipe).arg(input).arg("-o").arg(output);
+    c
+}
+
 /// A Gmsh 4.1 ASCII box [-1, 1]³ of n³ hexahedra, with a physical name and
 /// node data that must come through untouched.
 fn gmsh_box(n: usize) -> String {
@@ -680,11 +691,7 @@ fn a_vtk_legacy_volume_mesh_streams_and_is_certified() {
     let text = vtk_box(8);
     let input = write(dir.path(), "box.vtk", &text);
     let folded = dir.path().join("folded.vtk");
-    sw().args(["apply"])
-        .arg(recipes_dir().join("dmffd_folding.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(&folded)
+    apply_volume(recipes_dir().join("dmffd_folding.toml"), &input, &folded)
         .assert()
         .code(2)
         .stdout(predicate::str::contains("before: least scaled Jacobian 1.000000, 0 inverted"))
@@ -693,11 +700,7 @@ fn a_vtk_legacy_volume_mesh_streams_and_is_certified() {
         ));
     assert!(!folded.exists());
     let repaired = dir.path().join("repaired.vtk");
-    sw().args(["apply"])
-        .arg(recipes_dir().join("dmffd_repaired.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(&repaired)
+    apply_volume(recipes_dir().join("dmffd_repaired.toml"), &input, &repaired)
         .assert()
         .success()
         .stdout(predicate::str::contains("after:  least scaled Jacobian 0.097333, 0 inverted"));
@@ -707,11 +710,7 @@ fn a_vtk_legacy_volume_mesh_streams_and_is_certified() {
     assert_eq!(info_json(&repaired)["inverted_cells"], 0);
     assert_eq!(std::fs::read_to_string(&input).ok(), Some(text), "the input is left alone");
     let bad = write(dir.path(), "bad.vtk", &vtk_box(2).replace("CELL_TYPES 8\n12", "CELL_TYPES 8\n99"));
-    sw().args(["apply"])
-        .arg(recipes_dir().join("twist.toml"))
-        .arg(&bad)
-        .arg("-o")
-        .arg(dir.path().join("out.vtk"))
+    apply_volume(recipes_dir().join("twist.toml"), &bad, dir.path().join("out.vtk"))
         .assert()
         .code(2)
         .stderr(predicate::str::contains("bad.vtk:43: cell 0 (counted from 0) has type 99, not a VTK cell type"));
@@ -729,11 +728,7 @@ fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
     // The direct-manipulation FFD that folds space inverts cells: refused,
     // naming the first, and nothing is written.
     let folded = dir.path().join("folded.msh");
-    sw().args(["apply"])
-        .arg(recipes_dir().join("dmffd_folding.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(&folded)
+    apply_volume(recipes_dir().join("dmffd_folding.toml"), &input, &folded)
         .assert()
         .code(2)
         .stdout(predicate::str::contains("before: least scaled Jacobian 1.000000, 0 inverted"))
@@ -742,28 +737,14 @@ fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
                 .and(predicate::str::contains("a hexahedron").and(predicate::str::contains("--allow-inverted"))),
         );
     assert!(!folded.exists());
-    sw().args(["apply"])
-        .arg(recipes_dir().join("dmffd_folding.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(&folded)
-        .arg("--allow-inverted")
-        .assert()
-        .success();
+    apply_volume(recipes_dir().join("dmffd_folding.toml"), &input, &folded).arg("--allow-inverted").assert().success();
     let f = info_json(&folded);
     assert!(f["inverted_cells"].as_u64().unwrap_or(0) > 0, "{f}");
     // Gain–Dodgson's repair meets the same constraints without a fold.
     let repaired = dir.path().join("repaired.msh");
-    sw().args(["apply"])
-        .arg(recipes_dir().join("dmffd_repaired.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(&repaired)
-        .assert()
-        .success()
-        .stdout(
-            predicate::str::contains("after:  least scaled Jacobian").and(predicate::str::contains(", 0 inverted")),
-        );
+    apply_volume(recipes_dir().join("dmffd_repaired.toml"), &input, &repaired).assert().success().stdout(
+        predicate::str::contains("after:  least scaled Jacobian").and(predicate::str::contains(", 0 inverted")),
+    );
     let r = info_json(&repaired);
     assert_eq!(r["inverted_cells"], 0, "{r}");
     let text = std::fs::read_to_string(&repaired).unwrap_or_default();
@@ -773,21 +754,11 @@ fn volume_meshes_are_certified_and_a_folding_morph_is_refused() {
     );
     assert_eq!(std::fs::read_to_string(&input).ok(), Some(gmsh_box(8)), "the input is left alone");
     // A volume mesh goes to a volume format, and the airfoil grid is valid.
-    sw().args(["apply"])
-        .arg(recipes_dir().join("twist.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(dir.path().join("x.vtu"))
+    apply_volume(recipes_dir().join("twist.toml"), &input, dir.path().join("x.vtu"))
         .assert()
         .code(2)
         .stderr(predicate::str::contains("written to its own format"));
-    sw().args(["apply"])
-        .arg(recipes_dir().join("twist.toml"))
-        .arg(&input)
-        .arg("-o")
-        .arg(dir.path().join("x.ply"))
-        .assert()
-        .code(2);
+    apply_volume(recipes_dir().join("twist.toml"), &input, dir.path().join("x.ply")).assert().code(2);
     let grid = dir.path().join("airfoil.vtu");
     sw().args(["primitive", "airfoil-grid", "-o"]).arg(&grid).assert().success();
     let a = info_json(&grid);

@@ -80,6 +80,35 @@ pub(crate) struct Input<'o, R> {
     pub(crate) next_progress: usize,
 }
 
+impl<'o, R: BufRead> Input<'o, R> {
+    /// The start of `r`, of `len` bytes, copied to `out` if any; `section`
+    /// names where it is for messages, `mark` is the format's section mark.
+    pub(crate) fn new(
+        r: R,
+        len: usize,
+        out: Option<&'o mut dyn Write>,
+        progress: &'o mut dyn FnMut(usize),
+        section: &'static str,
+        mark: Option<u8>,
+    ) -> Self {
+        Self {
+            r,
+            at: 0,
+            len,
+            line: Vec::new(),
+            line_no: 0,
+            cur: 0,
+            out,
+            copy: true,
+            section,
+            mark,
+            binary: None,
+            progress,
+            next_progress: PROGRESS_EVERY,
+        }
+    }
+}
+
 impl<R: BufRead> Input<'_, R> {
     /// A fault at the place reached: a line in an ASCII file, a byte in a binary one.
     pub(crate) fn fault(&self, m: impl Into<String>) -> Stop {

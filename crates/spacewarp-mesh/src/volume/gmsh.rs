@@ -12,7 +12,7 @@
 //! coordinates' bytes; an ASCII one is written anew, each number in its
 //! shortest exact form.
 
-use super::forward::{Binary, Collect, Fault, Input, Put, Stop, Visit, PROGRESS_EVERY};
+use super::forward::{Binary, Collect, Fault, Input, Put, Stop, Visit};
 use super::{CellKind, Cells, Shape};
 use crate::io::Location;
 use glam::DVec3;
@@ -276,21 +276,7 @@ pub(crate) fn pass<'o, R: BufRead>(
     visit: &mut dyn Visit,
     progress: &'o mut dyn FnMut(usize),
 ) -> Result<usize, Stop> {
-    let mut input = Input {
-        r,
-        at: 0,
-        len,
-        line: Vec::new(),
-        line_no: 0,
-        cur: 0,
-        out,
-        copy: true,
-        section: "MeshFormat",
-        mark: Some(b'$'),
-        binary: None,
-        progress,
-        next_progress: PROGRESS_EVERY,
-    };
+    let mut input = Input::new(r, len, out, progress, "MeshFormat", Some(b'$'));
     let file = |m: &str| Stop::Fault((Location::File, m.to_string()));
     if !input.pull()? || !input.line.starts_with(b"$MeshFormat") {
         return Err(Stop::Fault((Location::Line(1), "a Gmsh file begins with $MeshFormat".into())));

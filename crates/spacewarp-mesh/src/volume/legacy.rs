@@ -19,7 +19,7 @@
 //! every other byte is the file's. This module is hand-written because
 //! `vtkio` parses and writes whole files only.
 
-use super::forward::{Binary, Input, Stop, Visit, PROGRESS_EVERY};
+use super::forward::{Binary, Input, Stop, Visit};
 use super::{vtk, CellKind};
 use crate::io::Location;
 use glam::DVec3;
@@ -326,21 +326,7 @@ pub(crate) fn pass<'o, R: BufRead>(
     visit: &mut dyn Visit,
     progress: &'o mut dyn FnMut(usize),
 ) -> Result<usize, Stop> {
-    let mut input = Input {
-        r,
-        at: 0,
-        len,
-        line: Vec::new(),
-        line_no: 0,
-        cur: 0,
-        out,
-        copy: true,
-        section: "the header",
-        mark: None,
-        binary: None,
-        progress,
-        next_progress: PROGRESS_EVERY,
-    };
+    let mut input = Input::new(r, len, out, progress, "the header", None);
     // The three header lines: version, title, encoding.
     loop {
         if !input.pull()? {
