@@ -24,7 +24,7 @@
 use rayon::prelude::*;
 
 /// Columns of a panel.
-const PANEL: usize = 64;
+const PANEL: usize = 128;
 /// Columns of a tile of the trailing update (the accumulators of
 /// [`TILE_ROWS`] rows held in registers: 16 vectors under AVX-512).
 const TILE_COLS: usize = 32;
@@ -352,7 +352,7 @@ mod tests {
     /// to the bit, across sizes that leave partial panels and tiles.
     #[test]
     fn the_blocked_factors_are_the_unblocked_ones_bit_for_bit() {
-        for n in [1, 2, 5, 33, 64, 65, 130, 200] {
+        for n in [1, 2, 5, 33, 64, 65, 130, 200, 257] {
             let a = matrix(n, n as u64);
             let lu = Lu::new(a.clone(), n).expect("regular");
             let (want, perm) = reference(a, n);
