@@ -3,6 +3,7 @@
 use super::{check_output, input, progress, read_recipe, Outcome, WriteArgs};
 use crate::Failure;
 use clap::Args;
+use spacewarp::combine::Compose;
 use spacewarp_mesh::io;
 use spacewarp_mesh::run::{self, RunError};
 use spacewarp_mesh::stream;
@@ -58,14 +59,20 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     }
     let recipe = read_recipe(&a.recipe)?;
     let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
-    // Validate the whole recipe before reading the input.
-    if a.inverse {
-        recipe.build_inverse().map_err(|e| in_recipe(&e))?;
-    } else {
+    // Validate the whole recipe before reading the input. A recipe of space
+    // deformations is built here once and handed on to the paths that take
+    // it whole (building is the validation, and an entry's build may be a
+    // large solve: an RBF of 10⁴ control points).
+    let built = if a.inverse {
+        Some(recipe.build_inverse().map_err(|e| in_recipe(&e))?)
+    } else if recipe.needs_surface() {
         recipe.stages().map_err(|e| in_recipe(&e))?;
-    }
+        None
+    } else {
+        Some(recipe.build().map_err(|e| in_recipe(&e))?)
+    };
     if let Some(input) = a.input.as_deref().filter(|i| volume::is_volume(i)) {
-        return deform_volume(a, &recipe, input);
+        return deform_volume(a, &recipe, built, input);
     }
     if volume::is_volume(&a.output) {
         return Err(Failure::Input(format!(
@@ -75,7 +82,7 @@ pub fn run(a: &ApplyArgs) -> Outcome {
         )));
     }
     if let Some(input) = a.input.as_deref().filter(|i| streamed(a, &recipe, i)) {
-        return stream(a, &recipe, input);
+        return stream(a, &recipe, built, input);
     }
     let (mesh, input_name) = match (&a.input, &recipe.start) {
         (Some(path), _) => (io::read(path).map_err(input)?, path.display().to_string()),
@@ -135,9 +142,8 @@ fn streamed(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> 
 }
 
 /// Deforms a point file a chunk at a time, with a progress bar in bytes.
-fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Outcome {
-    let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
-    let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
+fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, built: Option<Compose>, input: &Path) -> Outcome {
+    let f = whole(a, recipe, built)?;
     let bar = byte_progress(input);
     let options = stream::Options { write: a.write.into(), ..stream::Options::default() };
     let result = stream::deform_file(input, &a.output, &f, options, &|done| bar.set_position(done));
@@ -148,6 +154,16 @@ fn stream(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Ou
             Err(Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display())))
         }
         Err(e) => Err(super::input(e)),
+    }
+}
+
+/// The recipe's composition (its inverse with `--inverse`): the one built
+/// when the recipe was validated, else built now.
+fn whole(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, built: Option<Compose>) -> Result<Compose, Failure> {
+    match built {
+        Some(f) => Ok(f),
+        None => if a.inverse { recipe.build_inverse() } else { recipe.build() }
+            .map_err(|e| Failure::Input(format!("{}: {e}", a.recipe.display()))),
     }
 }
 
@@ -174,8 +190,7 @@ fn summary(c: &Summary) -> String {
 
 /// Deforms a volume mesh's points, certifies its cells before and after, and
 /// writes it unless the deformation inverted a cell (or `--allow-inverted`).
-fn deform_volume(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path) -> Outcome {
-    let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
+fn deform_volume(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, built: Option<Compose>, input: &Path) -> Outcome {
     if a.adaptive || a.edge_max.is_some() || recipe.adaptive.is_some() {
         return Err(Failure::Input(format!(
             "{}: the adaptive surface refines triangle meshes; a volume mesh keeps its cells (leave out --adaptive, --edge-max and [adaptive])",
@@ -188,7 +203,7 @@ fn deform_volume(a: &ApplyArgs, recipe: &spacewarp::recipe::Recipe, input: &Path
             a.recipe.display()
         )));
     }
-    let f = if a.inverse { recipe.build_inverse() } else { recipe.build() }.map_err(|e| in_recipe(&e))?;
+    let f = whole(a, recipe, built)?;
     let non_finite = |e: &dyn std::fmt::Display| {
         Failure::Input(format!("{}: {e}; input {}; nothing was written", a.recipe.display(), input.display()))
     };
