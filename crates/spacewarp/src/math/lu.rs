@@ -30,6 +30,8 @@ const PANEL: usize = 128;
 const TILE_COLS: usize = 32;
 /// Rows of a tile of the trailing update.
 const TILE_ROWS: usize = 4;
+/// Right-hand sides a parallel task of [`Lu::solve`] takes.
+const SOLVE_GROUP: usize = 16;
 /// Rows of the trailing matrix a parallel task updates.
 const TASK_ROWS: usize = 32;
 
@@ -79,8 +81,32 @@ impl Lu {
     }
 
     /// Solves A x = b in place for `b`, row-major n × `m` (m right-hand sides).
+    /// Many right-hand sides (an inverse's columns) are solved in groups of
+    /// [`SOLVE_GROUP`], in parallel: each column's operations are the same
+    /// either way, so are its bits.
     pub(crate) fn solve(&self, b: &mut [f64], m: usize) {
-        crate::math::simd::dispatch(Solve { lu: self, b, m });
+        if m <= SOLVE_GROUP {
+            crate::math::simd::dispatch(Solve { lu: self, b, m });
+            return;
+        }
+        let n = self.n;
+        let groups: Vec<(usize, Vec<f64>)> = (0..m)
+            .step_by(SOLVE_GROUP)
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|c0| {
+                let g = SOLVE_GROUP.min(m - c0);
+                let mut part: Vec<f64> = (0..n).flat_map(|i| b[i * m + c0..i * m + c0 + g].iter().copied()).collect();
+                crate::math::simd::dispatch(Solve { lu: self, b: &mut part, m: g });
+                (c0, part)
+            })
+            .collect();
+        for (c0, part) in groups {
+            let g = SOLVE_GROUP.min(m - c0);
+            for (i, row) in part.chunks_exact(g).enumerate() {
+                b[i * m + c0..i * m + c0 + g].copy_from_slice(row);
+            }
+        }
     }
 
     #[inline(always)]
@@ -385,6 +411,17 @@ mod tests {
         lu.solve(&mut b, 3);
         let err = b.iter().zip(&x).map(|(u, v)| (u - v).abs()).fold(0.0, f64::max);
         assert!(err < 1e-10, "{err}");
+        // 40 right-hand sides, solved in parallel groups: each column's bits
+        // are those of its own solve.
+        let m = 40;
+        let many: Vec<f64> = (0..n * m).map(|i| (i as f64 * 0.11).cos()).collect();
+        let mut all = many.clone();
+        lu.solve(&mut all, m);
+        for c in [0, 15, 16, 39] {
+            let mut one: Vec<f64> = (0..n).map(|i| many[i * m + c]).collect();
+            lu.solve(&mut one, 1);
+            assert!((0..n).all(|i| one[i].to_bits() == all[i * m + c].to_bits()), "column {c}");
+        }
     }
 
     #[test]
