@@ -282,6 +282,21 @@ pub fn apply(
     mesh: &Mesh,
     recipe: &Recipe,
     adaptive: Option<AdaptiveParams>,
+    tick: impl FnMut(),
+) -> Result<Mesh, RunError> {
+    apply_stages(mesh, recipe, None, adaptive, tick)
+}
+
+/// [`apply`] with the recipe's stages already built ([`Recipe::stages`]),
+/// for a caller that built them to validate the recipe; `None` builds them.
+///
+/// # Errors
+/// As [`apply`].
+pub fn apply_stages(
+    mesh: &Mesh,
+    recipe: &Recipe,
+    stages: Option<Vec<Stage>>,
+    adaptive: Option<AdaptiveParams>,
     mut tick: impl FnMut(),
 ) -> Result<Mesh, RunError> {
     if mesh.faces().is_empty() {
@@ -291,10 +306,14 @@ pub fn apply(
     }
     let plain = adaptive.is_none();
     let mut runner = Runner::new(mesh.clone(), adaptive);
-    let mut run = || {
+    let run = || {
+        let stages = match stages {
+            Some(s) => s,
+            None => recipe.stages()?,
+        };
         // Stages hold the entries in order, one part each.
         let mut index = 0;
-        for stage in recipe.stages()? {
+        for stage in stages {
             match stage {
                 Stage::Space(f) => {
                     for part in f.parts() {

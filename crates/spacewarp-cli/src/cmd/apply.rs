@@ -4,6 +4,7 @@ use super::{check_output, input, progress, read_recipe, Outcome, WriteArgs};
 use crate::Failure;
 use clap::Args;
 use spacewarp::combine::Compose;
+use spacewarp::recipe::Stage;
 use spacewarp_mesh::io;
 use spacewarp_mesh::run::{self, RunError};
 use spacewarp_mesh::stream;
@@ -59,18 +60,23 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     }
     let recipe = read_recipe(&a.recipe)?;
     let in_recipe = |e: &dyn std::fmt::Display| Failure::Input(format!("{}: {e}", a.recipe.display()));
-    // Validate the whole recipe before reading the input. A recipe of space
-    // deformations is built here once and handed on to the paths that take
-    // it whole (building is the validation, and an entry's build may be a
-    // large solve: an RBF of 10⁴ control points).
-    let built = if a.inverse {
-        Some(recipe.build_inverse().map_err(|e| in_recipe(&e))?)
-    } else if recipe.needs_surface() {
-        recipe.stages().map_err(|e| in_recipe(&e))?;
-        None
+    // Validate the whole recipe before reading the input. It is built here
+    // once and handed on (building is the validation, and an entry's build
+    // may be a large solve: an RBF of 10⁴ control points).
+    let (mut built, mut stages) = (None, None);
+    if a.inverse {
+        built = Some(recipe.build_inverse().map_err(|e| in_recipe(&e))?);
     } else {
-        Some(recipe.build().map_err(|e| in_recipe(&e))?)
-    };
+        let mut s = recipe.stages().map_err(|e| in_recipe(&e))?;
+        // A recipe of space deformations is one stage: their composition.
+        if let [Stage::Space(_)] = s.as_slice() {
+            if let Some(Stage::Space(f)) = s.pop() {
+                built = Some(f);
+            }
+        } else {
+            stages = Some(s);
+        }
+    }
     if let Some(input) = a.input.as_deref().filter(|i| volume::is_volume(i)) {
         return deform_volume(a, &recipe, built, input);
     }
@@ -105,7 +111,8 @@ pub fn run(a: &ApplyArgs) -> Outcome {
     let result = if a.inverse {
         run::apply_inverse(&mesh, &recipe, params, || bar.inc(1))
     } else {
-        run::apply(&mesh, &recipe, params, || bar.inc(1))
+        let stages = stages.or_else(|| built.map(|f| vec![Stage::Space(f)]));
+        run::apply_stages(&mesh, &recipe, stages, params, || bar.inc(1))
     };
     bar.finish_and_clear();
     let mesh = result.map_err(|e| match e {
