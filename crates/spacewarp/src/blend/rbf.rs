@@ -427,8 +427,8 @@ fn system(centers: &[DVec3], kernel: RbfKernel, radius: f64) -> Vec<f64> {
     a
 }
 
-/// φ of Beckert and Wendland's kernel from the squared distance, as the
-/// batch kernel computes it (so that both evaluations agree bit for bit).
+/// φ of Beckert and Wendland's kernel from the squared distance: the batch
+/// kernel's and the sparse evaluation's, so that they agree bit for bit.
 #[inline(always)]
 fn wendland(d2: f64, r: f64) -> f64 {
     let a = d2.sqrt() / r;
@@ -547,10 +547,14 @@ fn dots<const K: usize>(a: &[[f64; K]], b: &[[f64; K]]) -> [f64; K] {
 /// them (then by index): neighbours near in memory, and the groups of
 /// [`BlockJacobi`] contiguous.
 fn cell_order(centers: &[DVec3], r: f64) -> Vec<u32> {
-    let key = |p: &DVec3| (p / r).floor().to_array().map(|v| v as i64);
     let mut order: Vec<u32> = (0..centers.len() as u32).collect();
-    order.sort_by_key(|&i| (key(&centers[i as usize]), i));
+    order.sort_by_key(|&i| (cell_key(centers[i as usize], r), i));
     order
+}
+
+/// The cell of side r that holds `p`.
+fn cell_key(p: DVec3, r: f64) -> [i64; 3] {
+    (p / r).floor().to_array().map(|v| v as i64)
 }
 
 struct BlockJacobi {
@@ -564,11 +568,10 @@ struct BlockJacobi {
 impl BlockJacobi {
     fn new(centers: &[DVec3], r: f64) -> Self {
         use rayon::prelude::*;
-        let key = |p: &DVec3| (p / r).floor().to_array().map(|v| v as i64);
         let order = cell_order(centers, r);
         let mut starts = vec![0];
         for k in 1..order.len() {
-            if key(&centers[order[k] as usize]) != key(&centers[order[k - 1] as usize]) {
+            if cell_key(centers[order[k] as usize], r) != cell_key(centers[order[k - 1] as usize], r) {
                 starts.push(k);
             }
         }
@@ -911,11 +914,7 @@ fn rbf_chunk<const B: usize>(rbf: &Rbf, points: &mut [DVec3]) {
                 RbfKernel::Gaussian => add_center!(m, p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
                 RbfKernel::MultiQuadratic => add_center!(m, p, x, w, acc, |d2| (d2 + r2).sqrt()),
                 RbfKernel::InverseMultiQuadratic => add_center!(m, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
-                RbfKernel::BeckertWendland => add_center!(m, p, x, w, acc, |d2| {
-                    let a = d2.sqrt() / r;
-                    let m = (1.0 - a).max(0.0);
-                    m * m * m * m * (4.0 * a + 1.0)
-                }),
+                RbfKernel::BeckertWendland => add_center!(m, p, x, w, acc, |d2| wendland(d2, r)),
                 RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
                     add_center!(m, p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
                 }
