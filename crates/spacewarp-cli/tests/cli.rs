@@ -616,36 +616,52 @@ fn apply_volume(
     c
 }
 
+/// The box [-1, 1]³ of n³ hexahedra: its (n + 1)³ points' lines (`x y z`,
+/// x fastest) and each hexahedron's 8 corners, counted from 0.
+fn box_grid(n: usize) -> (String, Vec<[usize; 8]>) {
+    let m = n + 1;
+    let c = |i: usize| -1.0 + 2.0 * i as f64 / n as f64;
+    let mut points = String::new();
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                points += &format!("{:?} {:?} {:?}\n", c(i), c(j), c(k));
+            }
+        }
+    }
+    let id = |i: usize, j: usize, k: usize| i + m * (j + m * k);
+    let mut hexes = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let q = [id(i, j, k), id(i + 1, j, k), id(i + 1, j + 1, k), id(i, j + 1, k)];
+                hexes.push([q[0], q[1], q[2], q[3], q[0] + m * m, q[1] + m * m, q[2] + m * m, q[3] + m * m]);
+            }
+        }
+    }
+    (points, hexes)
+}
+
+/// The corners of a hexahedron, `base` added, separated by spaces.
+fn corners(h: &[usize; 8], base: usize) -> String {
+    h.iter().map(|v| (v + base).to_string()).collect::<Vec<_>>().join(" ")
+}
+
 /// A Gmsh 4.1 ASCII box [-1, 1]³ of n³ hexahedra, with a physical name and
 /// node data that must come through untouched.
 fn gmsh_box(n: usize) -> String {
     let m = n + 1;
+    let (points, hexes) = box_grid(n);
     let mut s =
         String::from("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$PhysicalNames\n1\n3 1 \"fluid\"\n$EndPhysicalNames\n");
     s += &format!("$Nodes\n1 {0} 1 {0}\n3 1 0 {0}\n", m * m * m);
     for t in 1..=m * m * m {
         s += &format!("{t}\n");
     }
-    let c = |i: usize| -1.0 + 2.0 * i as f64 / n as f64;
-    for k in 0..m {
-        for j in 0..m {
-            for i in 0..m {
-                s += &format!("{:?} {:?} {:?}\n", c(i), c(j), c(k));
-            }
-        }
-    }
+    s += &points;
     s += &format!("$EndNodes\n$Elements\n1 {0} 1 {0}\n3 1 5 {0}\n", n * n * n);
-    let tag = |i: usize, j: usize, k: usize| 1 + i + m * (j + m * k);
-    let mut e = 1;
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let q = [tag(i, j, k), tag(i + 1, j, k), tag(i + 1, j + 1, k), tag(i, j + 1, k)];
-                let r = q.map(|t| t + m * m);
-                s += &format!("{e} {} {} {} {} {} {} {} {}\n", q[0], q[1], q[2], q[3], r[0], r[1], r[2], r[3]);
-                e += 1;
-            }
-        }
+    for (e, h) in hexes.iter().enumerate() {
+        s += &format!("{} {}\n", e + 1, corners(h, 1));
     }
     s += "$EndElements\n$NodeData\n1\n\"p\"\n1\n0.0\n3\n0\n1\n1\n1 42.0\n$EndNodeData\n";
     s
@@ -655,29 +671,16 @@ fn gmsh_box(n: usize) -> String {
 /// must come through untouched.
 fn vtk_box(n: usize) -> String {
     let m = n + 1;
+    let (points, hexes) = box_grid(n);
     let mut s =
         format!("# vtk DataFile Version 4.2\nbox\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n", m * m * m);
-    let c = |i: usize| -1.0 + 2.0 * i as f64 / n as f64;
-    for k in 0..m {
-        for j in 0..m {
-            for i in 0..m {
-                s += &format!("{:?} {:?} {:?}\n", c(i), c(j), c(k));
-            }
-        }
+    s += &points;
+    s += &format!("CELLS {} {}\n", hexes.len(), 9 * hexes.len());
+    for h in &hexes {
+        s += &format!("8 {}\n", corners(h, 0));
     }
-    s += &format!("CELLS {} {}\n", n * n * n, 9 * n * n * n);
-    let id = |i: usize, j: usize, k: usize| i + m * (j + m * k);
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let q = [id(i, j, k), id(i + 1, j, k), id(i + 1, j + 1, k), id(i, j + 1, k)];
-                let r = q.map(|t| t + m * m);
-                s += &format!("8 {} {} {} {} {} {} {} {}\n", q[0], q[1], q[2], q[3], r[0], r[1], r[2], r[3]);
-            }
-        }
-    }
-    s += &format!("CELL_TYPES {}\n", n * n * n);
-    s += &"12\n".repeat(n * n * n);
+    s += &format!("CELL_TYPES {}\n", hexes.len());
+    s += &"12\n".repeat(hexes.len());
     s += &format!("POINT_DATA {}\nSCALARS p double 1\nLOOKUP_TABLE default\n", m * m * m);
     s += &"42.5\n".repeat(m * m * m);
     s
