@@ -89,7 +89,7 @@ enum Command {
         /// Number of threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Print one JSON object per recipe, with the copy baseline (`copy_seconds`, `ratio_to_copy`) and the kernels' instruction set (`simd`).
+        /// Print one JSON object per recipe, with the copy baseline (`copy_seconds`; `ratio_to_copy`, the median of each run's time over the copy timed just before it) and the kernels' instruction set (`simd`).
         #[arg(long)]
         json: bool,
     },

@@ -365,7 +365,8 @@ fn gallery_kinds_schema_bench() {
     assert!(j["recipe"].as_str().unwrap().ends_with("ffd_pygem.toml"));
     let (copy, secs, ratio) =
         (j["copy_seconds"].as_f64().unwrap(), j["seconds"].as_f64().unwrap(), j["ratio_to_copy"].as_f64().unwrap());
-    assert!(copy > 0.0 && (ratio - secs / copy).abs() <= 1e-9 * ratio);
+    // The ratio is the median of each run's kernel time over the copy timed just before it.
+    assert!(copy > 0.0 && secs > 0.0 && ratio > 0.0 && ratio.is_finite(), "{j}");
     assert!(["avx512", "avx2", "baseline"].contains(&j["simd"].as_str().unwrap()), "{j}");
     sw().arg("bench").arg("--recipe").arg(recipes.join("sfd.toml")).assert().code(2);
     sw().arg("bench").arg("--recipe").arg(dir.path().join("missing.toml")).assert().code(2);

@@ -173,21 +173,14 @@ crate::math::simd::kernel!(
     RadialValues<'a> { w: &'a RadialWeight, points: &'a [DVec3], out: &'a mut [f64] } => radial_values(w, points, out)
 );
 
-/// A radial weight at each point, the falloff chosen once for the block (the
-/// loop of a polynomial falloff then vectorises): `value`'s bits.
+/// A radial weight at each point, the falloff a block at a time
+/// ([`Falloff::values`], whose loops vectorise): `value`'s bits.
 #[inline(always)]
 fn radial_values(w: &RadialWeight, points: &[DVec3], out: &mut [f64]) {
-    #[inline(always)]
-    fn each(w: &RadialWeight, points: &[DVec3], out: &mut [f64], falloff: impl Fn(f64) -> f64) {
-        for (o, p) in out.iter_mut().zip(points) {
-            *o = falloff((*p - w.center).length_squared().sqrt() / w.radius);
-        }
+    for (o, p) in out.iter_mut().zip(points) {
+        *o = (*p - w.center).length_squared().sqrt() / w.radius;
     }
-    match w.falloff {
-        Falloff::Smooth => each(w, points, out, crate::math::falloff::mu),
-        Falloff::Poly { exponent } => each(w, points, out, |x| crate::math::falloff::poly(x, exponent)),
-        f => each(w, points, out, |x| f.value(x)),
-    }
+    w.falloff.values(out);
 }
 
 /// A blend's children and weights.

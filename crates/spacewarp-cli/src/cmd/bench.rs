@@ -26,13 +26,28 @@ pub struct BenchArgs<'a> {
 
 /// The median of a few runs of `run` (at least 3, more within about a second).
 fn median_seconds(mut run: impl FnMut() -> f64) -> f64 {
+    median_pairs(|| (run(), 0.0)).0
+}
+
+/// The medians of a few runs of `run`, which times two things back to back
+/// (at least 3 runs, more within about a second), and the median of their
+/// ratios second / first: a ratio of two times taken moments apart moves
+/// less with the machine's load than a ratio of medians taken apart.
+fn median_pairs(mut run: impl FnMut() -> (f64, f64)) -> (f64, f64, f64) {
     let mut times = Vec::new();
     let start = Instant::now();
     while times.len() < 3 || (times.len() < 15 && start.elapsed().as_secs_f64() < 1.0) {
         times.push(run());
     }
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (
+        median(times.iter().map(|t| t.0).collect()),
+        median(times.iter().map(|t| t.1).collect()),
+        median(times.iter().map(|t| t.1 / t.0).collect()),
+    )
 }
 
 /// Times the recipe file, the example of a kind, or every example recipe.
@@ -125,14 +140,18 @@ pub fn run(a: &BenchArgs) -> Outcome {
         let f = recipe.build().map_err(|err| Failure::Input(format!("{id}: {err}")))?;
         // The kind reported: the one asked for, else the recipe's first.
         let name = kind.or_else(|| recipe.deform.first().map(|s| s.kind().to_string())).unwrap_or_default();
-        let median = median_seconds(|| {
-            work.copy_from_slice(&src);
+        // Each run restores the points by a timed plain copy, then deforms them: the copy and the
+        // kernel are timed moments apart, so the ratio of each pair sees the same load.
+        let (copy, median, ratio) = median_pairs(|| {
+            let t = Instant::now();
+            work.copy_from_slice(std::hint::black_box(&src));
+            std::hint::black_box(&work);
+            let copied = t.elapsed().as_secs_f64();
             let t = Instant::now();
             pool.install(|| f.apply_slice(&mut work));
-            t.elapsed().as_secs_f64()
+            (copied, t.elapsed().as_secs_f64())
         });
         let rate = points as f64 / median;
-        let ratio = median / copy;
         if a.json {
             out!(
                 "{}",

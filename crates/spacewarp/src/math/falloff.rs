@@ -68,6 +68,43 @@ impl Falloff {
         }
     }
 
+    /// The value at each entry of `x`, in place: [`Falloff::value`]'s bits,
+    /// with the falloff chosen once for the block and a polynomial falloff's
+    /// whole power taken by the same square-and-multiply steps as `powi`,
+    /// each step across every lane, so that the loops vectorise.
+    #[inline(always)]
+    pub(crate) fn values(&self, x: &mut [f64]) {
+        match *self {
+            Self::Smooth => x.iter_mut().for_each(|v| *v = mu(*v)),
+            Self::Poly { exponent } if exponent.fract() == 0.0 && (0.0..=16.0).contains(&exponent) => {
+                const LANES: usize = 64;
+                for block in x.chunks_mut(LANES) {
+                    let mut base = [0.0; LANES];
+                    for (b, v) in base.iter_mut().zip(block.iter()) {
+                        *b = 1.0 - v * v;
+                    }
+                    let s = base;
+                    let mut r = [1.0; LANES];
+                    // powi's steps, `exponent` being the same for every lane.
+                    let mut e = exponent as u32;
+                    while e > 0 {
+                        if e & 1 == 1 {
+                            r.iter_mut().zip(&base).for_each(|(r, b)| *r *= b);
+                        }
+                        e >>= 1;
+                        if e > 0 {
+                            base.iter_mut().for_each(|b| *b *= *b);
+                        }
+                    }
+                    for ((v, &sk), &rk) in block.iter_mut().zip(&s).zip(&r) {
+                        *v = if sk <= 0.0 { 0.0 } else { rk };
+                    }
+                }
+            }
+            f => x.iter_mut().for_each(|v| *v = f.value(*v)),
+        }
+    }
+
     /// The derivative with respect to x.
     #[inline]
     #[must_use]
@@ -193,6 +230,31 @@ mod tests {
             }
         }
         assert!((Falloff::InversePower { exponent: 3.0 }.value(1.0) - 0.5).abs() < 1e-15);
+    }
+
+    /// The block values are `value`'s bits, for every falloff, whole and
+    /// fractional exponents among them, inside, on and beyond the support,
+    /// at block lengths that are and are not a multiple of the lanes.
+    #[test]
+    fn block_values_are_the_bits_of_value() {
+        let falloffs = ALL.into_iter().chain([
+            Falloff::Poly { exponent: 1.0 },
+            Falloff::Poly { exponent: 7.0 },
+            Falloff::Poly { exponent: 16.0 },
+            Falloff::Poly { exponent: 2.5 },
+            Falloff::Poly { exponent: 17.0 },
+        ]);
+        let xs: Vec<f64> =
+            (0..301).map(|i| f64::from(i) * 0.004_1 - 0.1).chain([1.0, -1.0, 0.0, f64::NAN, 1e300]).collect();
+        for f in falloffs {
+            for len in [1, 63, 64, 65, xs.len()] {
+                let mut v = xs[..len].to_vec();
+                f.values(&mut v);
+                for (x, v) in xs.iter().zip(&v) {
+                    assert_eq!(v.to_bits(), f.value(*x).to_bits(), "{f:?} at {x}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -55,11 +55,10 @@ pub(crate) fn dispatch<K: Kernel>(kernel: K) -> K::Output {
 }
 
 /// [`dispatch`] without AVX-512: AVX2 + FMA where the CPU has them, else the
-/// baseline. For the kernels whose AVX-512 code is slower here: the swirl's
-/// block of sines and cosines (the rotate deflector and the swirl, 10–20 %
-/// slower under AVX-512 on the AMD EPYC here, `spacewarp bench --recipe`).
+/// baseline (the swirl took this path while its AVX-512 code was slower; it
+/// gathers the points that turn now, and is faster under AVX-512).
 #[inline(always)]
-pub(crate) fn dispatch_avx2<K: Kernel>(kernel: K) -> K::Output {
+fn dispatch_avx2<K: Kernel>(kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     if !forced_baseline() {
         if let Some(simd) = pulp::x86::V3::try_new() {

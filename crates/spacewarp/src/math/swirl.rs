@@ -167,7 +167,7 @@ impl Deformation for Swirl {
     /// (`sin_cos_block`, which vectorises), then the rotations; compiled for
     /// the CPU.
     fn apply_chunk(&self, points: &mut [DVec3]) {
-        crate::math::simd::dispatch_avx2(SwirlChunk { swirl: self, points });
+        crate::math::simd::dispatch(SwirlChunk { swirl: self, points });
     }
 
     fn inverse(&self) -> Option<Box<dyn Deformation>> {
@@ -180,6 +180,30 @@ mod tests {
     use super::*;
     use crate::testing::*;
     use proptest::prelude::*;
+
+    /// The chunk kernel gives each point `apply`'s bits, wide and at the
+    /// baseline, with every kind of falloff (a whole and a fractional
+    /// polynomial power, one with no compact support), in chunks shorter and
+    /// longer than a block.
+    #[test]
+    fn the_chunk_kernel_gives_the_bits_of_apply() {
+        let falloffs = [
+            Falloff::Smooth,
+            Falloff::Cos2,
+            Falloff::Poly { exponent: 3.0 },
+            Falloff::Poly { exponent: 2.5 },
+            Falloff::InversePower { exponent: 2.0 },
+        ];
+        let centre = DVec3::new(0.2, -0.1, 0.0);
+        for falloff in falloffs {
+            let s = Swirl::with_falloff(centre, DVec3::new(0.3, 1.0, -0.4), 2.7, 0.8, falloff).unwrap();
+            for n in [1, 63, 64, 65, 3001] {
+                let mut points = cloud(n, DVec3::ZERO, 1.2);
+                points.extend([centre, centre + DVec3::new(0.3, 0.1, 0.0)]);
+                crate::math::simd::check_chunk_is_apply(&s, &points);
+            }
+        }
+    }
 
     #[test]
     fn sin_cos_matches_the_library() {
@@ -212,13 +236,42 @@ crate::math::simd::kernel!(
         let (mut a, mut s, mut c) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
         for block in points.chunks_mut(BLOCK) {
             let n = block.len();
-            for (ai, p) in a.iter_mut().zip(block.iter()) {
-                *ai = swirl.angle_only(*p - swirl.center);
+            // angle_only's operations, the falloff a block at a time.
+            let (r2, compact) = (swirl.radius * swirl.radius, swirl.falloff.is_compact());
+            let mut d2 = [0.0; BLOCK];
+            for ((ai, d), p) in a.iter_mut().zip(d2.iter_mut()).zip(block.iter()) {
+                *d = (*p - swirl.center).length_squared();
+                *ai = d.sqrt() / swirl.radius;
             }
-            sin_cos_block(&a[..n], &mut s[..n], &mut c[..n]);
-            for (((p, &ai), &si), &ci) in block.iter_mut().zip(&a).zip(&s).zip(&c) {
-                if ai != 0.0 {
-                    *p = swirl.center + swirl.rotate(*p - swirl.center, si, ci);
+            swirl.falloff.values(&mut a[..n]);
+            for (ai, &d) in a.iter_mut().zip(&d2) {
+                *ai = if d >= r2 && compact { 0.0 } else { swirl.theta * *ai };
+            }
+            // The points that turn (a ≠ 0; the others keep their bits), gathered without a
+            // branch, their coordinates apart: their sines, cosines and rotations in lanes,
+            // each with `rotate`'s operations (glam's cross and dot products, in their order).
+            let (mut at, mut m) = ([0usize; BLOCK], 0);
+            let (mut am, mut u) = ([0.0; BLOCK], [[0.0; BLOCK]; 3]);
+            for (k, (&ak, p)) in a.iter().zip(block.iter()).enumerate() {
+                let d = *p - swirl.center;
+                (at[m], am[m], u[0][m], u[1][m], u[2][m]) = (k, ak, d.x, d.y, d.z);
+                m += usize::from(ak != 0.0);
+            }
+            sin_cos_block(&am[..m], &mut s[..m], &mut c[..m]);
+            let (v, o) = (swirl.axis, swirl.center);
+            let mut q = [[0.0; BLOCK]; 3];
+            for k in 0..BLOCK {
+                let (ux, uy, uz, sk, ck) = (u[0][k], u[1][k], u[2][k], s[k], c[k]);
+                // u c + (v × u) s + v (v·u)(1 − c), then + the centre.
+                let cross = [v.y * uz - uy * v.z, v.z * ux - uz * v.x, v.x * uy - ux * v.y];
+                let along = ((v.x * ux + v.y * uy) + v.z * uz) * (1.0 - ck);
+                q[0][k] = o.x + ((ux * ck + cross[0] * sk) + v.x * along);
+                q[1][k] = o.y + ((uy * ck + cross[1] * sk) + v.y * along);
+                q[2][k] = o.z + ((uz * ck + cross[2] * sk) + v.z * along);
+            }
+            for (j, &k) in at.iter().enumerate().take(m) {
+                if let Some(p) = block.get_mut(k) {
+                    *p = DVec3::new(q[0][j], q[1][j], q[2][j]);
                 }
             }
         }

@@ -42,7 +42,7 @@ use crate::kind::KindSpec;
 use crate::math::falloff::cos2_derivative;
 use crate::math::outer;
 use crate::math::real::tan;
-use crate::math::rotation::{about_axis, from_sin_cos};
+use crate::math::rotation::about_axis;
 use crate::math::sincos::{sin_cos, sin_cos_block};
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::{Aabb, Deformation, ParamError};
@@ -112,15 +112,6 @@ impl WeightedTwist {
         // Eq. 11's a, with the sign of its cross product corrected (see the module doc).
         let point = 0.5 * (o + o2 - slide * axis) + axis.cross(o2 - o) / (2.0 * tan(0.5 * alpha));
         Ok(Self { origin: o, target: o2, radius, axis, point, alpha, slide, translation: slide * axis })
-    }
-
-    /// The screw fraction t applied to p, where sin tα and cos tα are `s` and `c`.
-    #[inline(always)]
-    fn screw(&self, t: f64, (s, c): (f64, f64), p: DVec3) -> DVec3 {
-        if self.alpha == 0.0 {
-            return p + t * self.translation;
-        }
-        self.point + from_sin_cos(self.axis, s, c) * (p - self.point) + t * self.translation
     }
 
     /// x = ‖p − o‖/r, the argument of eq. 12's cos²(πx/2).
@@ -349,17 +340,46 @@ fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3], raw: &mut [[f
             mixed
         }
     };
-    let mut q: [DVec3; N] = std::array::from_fn(|k| block.get(k).copied().unwrap_or(DVec3::ZERO));
+    // The screws on the block's coordinates in lanes (x, y, z apart): the
+    // fraction w of the screw takes p to a + R(wα)(p − a) + w·slide·d (a pure
+    // translation when α = 0), R's entries those of
+    // `rotation::from_sin_cos` and its product glam's (column x·u_x + column
+    // y·u_y, then + column z·u_z), the same operations for every `N`.
+    let mut p = [[0.0; N]; 3];
+    for (k, b) in block.iter().enumerate() {
+        (p[0][k], p[1][k], p[2][k]) = (b.x, b.y, b.z);
+    }
+    let mut q = p;
     for (t, w) in f.twists.iter().zip(weights.iter()) {
         let angles: [f64; N] = std::array::from_fn(|k| w[k] * t.alpha);
         sin_cos_block(&angles[..n], &mut s[..n], &mut c[..n]);
-        for (k, p) in block.iter().enumerate().take(n) {
-            if w[k] != 0.0 {
-                q[k] += t.screw(w[k], (s[k], c[k]), *p) - *p;
+        let (d, a, slide) = (t.axis, t.point, t.translation);
+        for k in 0..N {
+            let (wk, px, py, pz) = (w[k], p[0][k], p[1][k], p[2][k]);
+            let image = if t.alpha == 0.0 {
+                [px + wk * slide.x, py + wk * slide.y, pz + wk * slide.z]
+            } else {
+                let (sk, ck) = (s[k], c[k]);
+                let tk = 1.0 - ck;
+                let col_x = [tk * d.x * d.x + ck, tk * d.x * d.y + sk * d.z, tk * d.x * d.z - sk * d.y];
+                let col_y = [tk * d.x * d.y - sk * d.z, tk * d.y * d.y + ck, tk * d.y * d.z + sk * d.x];
+                let col_z = [tk * d.x * d.z + sk * d.y, tk * d.y * d.z - sk * d.x, tk * d.z * d.z + ck];
+                let (ux, uy, uz) = (px - a.x, py - a.y, pz - a.z);
+                let r = |i: usize| col_x[i] * ux + col_y[i] * uy + col_z[i] * uz;
+                [(a.x + r(0)) + wk * slide.x, (a.y + r(1)) + wk * slide.y, (a.z + r(2)) + wk * slide.z]
+            };
+            // Where w = 0 the point is left as it is (a gathered form was slower: most points
+            // of a twist's ball move).
+            let moves = wk != 0.0;
+            for axis in 0..3 {
+                let shifted = q[axis][k] + (image[axis] - p[axis][k]);
+                q[axis][k] = if moves { shifted } else { q[axis][k] };
             }
         }
     }
-    block.copy_from_slice(&q[..n]);
+    for (k, b) in block.iter_mut().enumerate() {
+        *b = DVec3::new(q[0][k], q[1][k], q[2][k]);
+    }
 }
 
 /// One twist of `kind = "twister"`.

@@ -129,10 +129,19 @@ mod tests {
     use crate::testing::*;
     use proptest::prelude::*;
 
+    /// The chunk kernel (which gathers the points that turn) gives each point
+    /// `apply`'s bits, wide and at the baseline, for the shape and ray maps:
+    /// the centre, points on the sphere of radius r and outside it included.
     #[test]
-    fn the_wide_kernel_gives_the_baselines_bits() {
-        let d = RotateDeflector::new([0.1, 0.0, -0.2], 0.9, [1.0, 2.0, 2.0], 2.1).unwrap();
-        crate::math::simd::check_same_bits(&d, &cloud(4099, DVec3::ZERO, 1.2));
+    fn the_chunk_kernel_gives_the_bits_of_apply() {
+        let mut points = cloud(4099, DVec3::ZERO, 1.2);
+        let c = DVec3::new(0.1, 0.0, -0.2);
+        points.extend([c, c + DVec3::new(0.9, 0.0, 0.0), c + DVec3::new(0.0, 0.0, -0.9), c + DVec3::splat(1e-300)]);
+        let shape = RotateDeflector::new(c.to_array(), 0.9, [1.0, 2.0, 2.0], 2.1).unwrap();
+        let ray = RotateDeflector::ray_map(c.to_array(), 0.9, [1.0, 2.0, 2.0], 2.1).unwrap();
+        for d in [&shape, &ray] {
+            crate::math::simd::check_chunk_is_apply(d, &points);
+        }
     }
 
     proptest! {

@@ -145,37 +145,69 @@ crate::math::simd::kernel!(
     ScaleChunk<'a> { f: &'a ScaleDeflector, points: &'a mut [DVec3] } => scale_chunk(f, points)
 );
 
-/// The deflector on a chunk, a block of points at a time: the shape map's
-/// root of h(ρ) = ρ′ solved for the block's points together
-/// ([`crate::math::solve::monotone_roots`], each with the scalar iteration's
-/// bits), the ray map's h in closed form; the bits of [`ScaleDeflector::apply`].
+/// The deflector on a chunk: the distances to the centre a block at a time;
+/// the ray map's h in closed form; for the shape map, the points inside the
+/// ball gathered [`BLOCK`] at a time and the root of h(ρ) = ρ′ solved for them
+/// together ([`crate::math::solve::monotone_roots`], each lane with the
+/// scalar iteration's bits), so that no lane iterates for a point outside.
+/// The bits of [`ScaleDeflector::apply`].
 #[inline(always)]
 fn scale_chunk(f: &ScaleDeflector, points: &mut [DVec3]) {
+    const SCAN: usize = 64;
     let (c, r) = (f.ball.center, f.ball.radius);
-    for block in points.chunks_mut(BLOCK) {
-        let rho: [f64; BLOCK] = std::array::from_fn(|k| block.get(k).map_or(r, |p| (*p - c).length_squared().sqrt()));
-        let inside = rho.map(|rho| rho < r && rho != 0.0);
-        let mut target = [0.0; BLOCK];
-        if f.ray {
-            for k in 0..BLOCK {
-                target[k] = f.radial(rho[k]).0;
-            }
-        } else {
-            // radial_inverse's first guess, then its iteration.
-            for k in 0..BLOCK {
-                let (h, _) = f.radial(rho[k]);
-                target[k] = rho[k] * rho[k] / h.max(f64::MIN_POSITIVE);
-            }
-            let residual = |x: f64, k: usize| {
-                let (h, dh) = f.radial(x);
-                (h - rho[k], dh)
-            };
-            crate::math::solve::monotone_roots(residual, [0.0; BLOCK], [r; BLOCK], &mut target, inside, 1e-15 * r);
+    // The inside points waiting for a solve: their indices in `points` and their ρ′.
+    let (mut waiting, mut rho_of, mut m) = ([0usize; BLOCK], [r; BLOCK], 0);
+    let len = points.len();
+    for start in (0..len).step_by(SCAN) {
+        let block = &mut points[start..(start + SCAN).min(len)];
+        let mut rho = [r; SCAN];
+        for (rk, p) in rho.iter_mut().zip(block.iter()) {
+            *rk = (*p - c).length_squared().sqrt();
         }
-        for ((p, &t), (&rk, &ins)) in block.iter_mut().zip(&target).zip(rho.iter().zip(&inside)) {
-            if ins {
-                *p = c + (*p - c) * (t / rk);
+        if f.ray {
+            for (p, &rk) in block.iter_mut().zip(&rho) {
+                if rk < r && rk != 0.0 {
+                    *p = c + (*p - c) * (f.radial(rk).0 / rk);
+                }
             }
+            continue;
+        }
+        // Without a branch on whether a point is inside (any share of them may be, in any order): each
+        // point is written at the end of the list, which grows only by the inside ones.
+        for (k, &rk) in rho.iter().enumerate().take(block.len()) {
+            (waiting[m], rho_of[m]) = (start + k, rk);
+            m += usize::from(rk < r && rk != 0.0);
+            if m == BLOCK {
+                solve_block(f, points, &waiting, &rho_of, m);
+                m = 0;
+            }
+        }
+    }
+    if m > 0 {
+        solve_block(f, points, &waiting, &rho_of, m);
+    }
+}
+
+/// The shape map at the first `m` of the gathered points `points[at[k]]`,
+/// whose distances to the centre are `rho` (inside the ball, not 0):
+/// `radial_inverse`'s first guess and iteration, lane by lane.
+#[inline(always)]
+fn solve_block(f: &ScaleDeflector, points: &mut [DVec3], at: &[usize; BLOCK], rho: &[f64; BLOCK], m: usize) {
+    let (c, r) = (f.ball.center, f.ball.radius);
+    let active: [bool; BLOCK] = std::array::from_fn(|k| k < m);
+    let mut target = [0.0; BLOCK];
+    for (t, &rk) in target.iter_mut().zip(rho) {
+        let (h, _) = f.radial(rk);
+        *t = rk * rk / h.max(f64::MIN_POSITIVE);
+    }
+    let residual = |x: f64, k: usize| {
+        let (h, dh) = f.radial(x);
+        (h - rho[k], dh)
+    };
+    crate::math::solve::monotone_roots(residual, [0.0; BLOCK], [r; BLOCK], &mut target, active, 1e-15 * r);
+    for k in 0..m {
+        if let Some(p) = points.get_mut(at[k]) {
+            *p = c + (*p - c) * (target[k] / rho[k]);
         }
     }
 }
