@@ -613,55 +613,60 @@ impl Ffd {
     }
 
     /// [`Ffd::locate`] for N points at once, as plain arrays that the compiler
-    /// vectorises, with the same operations per point (so the same bits): the
-    /// span and the span parameters (σ, τ, ρ) of each, or `None` unless all N
-    /// lie inside the lattice and in one span.
+    /// vectorises, with the same operations per point (so the same bits):
+    /// whether each point is inside the lattice, its span (as a float: an
+    /// index into the table, exact) and its span parameters (σ, τ, ρ).
     #[inline(always)]
-    #[allow(clippy::type_complexity)]
-    fn locate_block<const N: usize>(
-        &self,
-        table: &PowerTable,
-        block: &[DVec3; N],
-    ) -> Option<(usize, [f64; N], [f64; N], [f64; N])> {
+    fn locate_lanes<const N: usize>(&self, table: &PowerTable, block: &[DVec3; N]) -> Lanes<N> {
         let (lo, hi, o, m) = (self.support.min(), self.support.max(), self.lattice.origin, &self.lattice.to_local);
-        let mut ok = true;
+        let mut inside = [false; N];
         let mut u = [[0.0; N]; 3];
         for (k, p) in block.iter().enumerate() {
-            ok &= (p.x >= lo.x) & (p.y >= lo.y) & (p.z >= lo.z) & (p.x <= hi.x) & (p.y <= hi.y) & (p.z <= hi.z);
+            let boxed = (p.x >= lo.x) & (p.y >= lo.y) & (p.z >= lo.z) & (p.x <= hi.x) & (p.y <= hi.y) & (p.z <= hi.z);
             let (dx, dy, dz) = (p.x - o.x, p.y - o.y, p.z - o.z);
             // diag(1/L)·Rᵀ·(p − o), in glam's order of operations.
             u[0][k] = (m.x_axis.x * dx + m.y_axis.x * dy) + m.z_axis.x * dz;
             u[1][k] = (m.x_axis.y * dx + m.y_axis.y * dy) + m.z_axis.y * dz;
             u[2][k] = (m.x_axis.z * dx + m.y_axis.z * dy) + m.z_axis.z * dz;
-            ok &= u.iter().all(|axis| (0.0..=1.0).contains(&axis[k]));
+            inside[k] = boxed & u.iter().all(|axis| (0.0..=1.0).contains(&axis[k]));
         }
-        if !ok {
-            return None;
-        }
-        if table.spans == [1, 1, 1] {
-            // One span (Bernstein): σ = u·1 − 0 is u, bit for bit.
-            let [s, t, r] = u;
-            return Some((0, s, t, r));
-        }
-        let mut first = [0.0; 3];
-        for axis in 0..3 {
-            // AxisBasis::span_local: the span is the floor of u·n, at most
-            // n − 1, and σ = u·n − span; every point in the span of the first.
-            let n = self.bases[axis].spans() as f64;
-            let span = |v: f64| (v.clamp(0.0, 1.0) * n).floor().min(n - 1.0);
-            first[axis] = span(u[axis][0]);
-            let mut same = true;
-            for v in &mut u[axis] {
-                same &= span(*v) == first[axis];
-                *v = *v * n - first[axis];
-            }
-            if !same {
-                return None;
+        let mut span = [0.0; N];
+        if table.spans != [1, 1, 1] {
+            for axis in 0..3 {
+                // AxisBasis::span_local: the span is the floor of u·n, at most
+                // n − 1, and σ = u·n − span. Its clamp of u to [0, 1] changes
+                // nothing where a point is inside, and the other lanes are not used.
+                let n = self.bases[axis].spans() as f64;
+                let next = if axis == 2 { 1.0 } else { table.spans[axis + 1] as f64 };
+                for (v, sk) in u[axis].iter_mut().zip(span.iter_mut()) {
+                    let s = (*v * n).floor().min(n - 1.0);
+                    *v = *v * n - s;
+                    // ((sx·n_y + sy)·n_z + sz), one axis at a time.
+                    *sk = (*sk + s) * next;
+                }
             }
         }
-        let [sx, sy, sz] = first.map(|s| s as usize);
+        // One span (Bernstein): σ = u·1 − 0 is u, bit for bit.
         let [s, t, r] = u;
-        Some(((sx * table.spans[1] + sy) * table.spans[2] + sz, s, t, r))
+        Lanes { inside, span, s, t, r }
+    }
+}
+
+/// What [`Ffd::locate_lanes`] finds for a block of points.
+struct Lanes<const N: usize> {
+    inside: [bool; N],
+    span: [f64; N],
+    s: [f64; N],
+    t: [f64; N],
+    r: [f64; N],
+}
+
+impl<const N: usize> Lanes<N> {
+    /// The one span that holds every point of the block, if there is one.
+    #[inline(always)]
+    fn one_span(&self) -> Option<usize> {
+        let first = self.span[0];
+        (self.inside.iter().all(|&i| i) && self.span.iter().all(|&s| s == first)).then_some(first as usize)
     }
 }
 
@@ -679,10 +684,16 @@ crate::math::simd::kernel!(
         inside: &'a mut Vec<(u32, u32, DVec3)>,
         points: &'a mut [DVec3],
     } => {
+        // The gathered points of mixed blocks, written without a branch on whether each is
+        // inside (a point's slot is taken only if it is), then moved to `inside` in bulk.
+        const HELD: usize = 256;
+        let mut held = [(0u32, 0u32, DVec3::ZERO); HELD + BLOCK];
+        let mut m = 0;
         for (b, block) in points.chunks_mut(BLOCK).enumerate() {
             if let Ok(block) = <&mut [DVec3; BLOCK]>::try_from(&mut *block) {
-                if let Some((span, s, t, r)) = ffd.locate_block(table, block) {
-                    let d = table.eval(span, &s, &t, &r);
+                let lanes = ffd.locate_lanes(table, block);
+                if let Some(span) = lanes.one_span() {
+                    let d = table.eval(span, &lanes.s, &lanes.t, &lanes.r);
                     let w = &ffd.lattice.to_world;
                     for (k, p) in block.iter_mut().enumerate() {
                         // p + to_world·d, in glam's order of operations.
@@ -692,13 +703,29 @@ crate::math::simd::kernel!(
                     }
                     continue;
                 }
+                for k in 0..BLOCK {
+                    let q = DVec3::new(lanes.s[k], lanes.t[k], lanes.r[k]);
+                    // A lane outside has a span of no meaning; its slot is overwritten.
+                    held[m] = (lanes.span[k] as u32, (BLOCK * b + k) as u32, q);
+                    m += usize::from(lanes.inside[k]);
+                }
+                if m >= HELD {
+                    inside.extend_from_slice(&held[..m]);
+                    m = 0;
+                }
+                continue;
             }
+            // The chunk's last block, shorter than BLOCK, after the held points (`inside`
+            // keeps the points' order).
+            inside.extend_from_slice(&held[..m]);
+            m = 0;
             for (k, p) in block.iter().enumerate() {
                 if let Some((span, q)) = ffd.locate(table, *p) {
                     inside.push((span as u32, (BLOCK * b + k) as u32, q));
                 }
             }
         }
+        inside.extend_from_slice(&held[..m]);
     }
 );
 
@@ -954,6 +981,10 @@ mod tests {
         // Local coordinates on the faces, the span borders of a 3-span axis
         // and just beside them, in blocks of 8 of one kind.
         let marks = [0.0, 1.0, 1.0 / 3.0, 2.0 / 3.0, 1e-17, 1.0 - 1e-16, 0.5];
+        // Points in and out of the lattice in every block (more than the kernel holds before
+        // moving them to its list), in a length that is not a multiple of the block's.
+        let mixed = cloud(6001, l.to_world(DVec3::splat(0.5)), 1.0);
+        assert!(mixed.iter().any(|p| !in_unit_cube(l.to_local(*p))));
         let mut border = Vec::new();
         for (a, &x) in marks.iter().enumerate() {
             for (b, &y) in marks.iter().enumerate() {
@@ -970,13 +1001,13 @@ mod tests {
         ] {
             let n = counts.iter().product();
             let f = Ffd::from_local(l, basis.axes(counts).unwrap(), random_mu(n, 11, 0.2)).unwrap();
-            for points in [&inner, &border] {
+            for (points, share) in [(&inner, 2), (&border, 2), (&mixed, 8)] {
                 let mut batch = points.clone();
                 f.apply_chunk(&mut batch);
                 for (p, b) in points.iter().zip(&batch) {
                     assert_eq!(f.apply(*p).to_array().map(f64::to_bits), b.to_array().map(f64::to_bits), "at {p:?}");
                 }
-                assert!(batch.iter().zip(points.iter()).filter(|(b, p)| b != p).count() > points.len() / 2);
+                assert!(batch.iter().zip(points.iter()).filter(|(b, p)| b != p).count() > points.len() / share);
                 crate::math::simd::check_same_bits(&f, points);
             }
         }
