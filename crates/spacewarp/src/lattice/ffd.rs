@@ -632,13 +632,13 @@ impl Ffd {
         }
         let mut span = [0.0; N];
         if table.spans != [1, 1, 1] {
-            for axis in 0..3 {
+            for (axis, ua) in u.iter_mut().enumerate() {
                 // AxisBasis::span_local: the span is the floor of u·n, at most
                 // n − 1, and σ = u·n − span. Its clamp of u to [0, 1] changes
                 // nothing where a point is inside, and the other lanes are not used.
                 let n = self.bases[axis].spans() as f64;
-                let next = if axis == 2 { 1.0 } else { table.spans[axis + 1] as f64 };
-                for (v, sk) in u[axis].iter_mut().zip(span.iter_mut()) {
+                let next = table.spans.get(axis + 1).map_or(1.0, |&s| s as f64);
+                for (v, sk) in ua.iter_mut().zip(span.iter_mut()) {
                     let s = (*v * n).floor().min(n - 1.0);
                     *v = *v * n - s;
                     // ((sx·n_y + sy)·n_z + sz), one axis at a time.
