@@ -167,6 +167,7 @@ mod tests {
         pts.extend([DVec3::ZERO, DVec3::new(0.3, 0.2, 0.0)]);
         let f = DiscontinuousDeflector::new([0.0; 3], 0.9, [0.0, 0.1, 0.3]).unwrap();
         check_batch(&f, &pts, 1e-14).unwrap();
+        crate::math::simd::check_chunk_is_apply(&f, &pts);
     }
 
     #[test]

@@ -137,8 +137,10 @@ impl Deformation for ScaleDeflector {
     }
 }
 
-/// Points per block of [`scale_chunk`].
-const BLOCK: usize = 16;
+/// Points solved together by [`scale_chunk`]: four AVX-512 vectors, whose
+/// Newton steps (a division each) overlap where one vector's would wait on
+/// its own (16 were 10–30 % slower here, 64 no faster).
+const BLOCK: usize = 32;
 
 crate::math::simd::kernel!(
     /// [`scale_chunk`], compiled for the CPU.

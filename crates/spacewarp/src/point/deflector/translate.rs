@@ -148,7 +148,14 @@ impl TranslateDeflector {
     /// [`Self::shape_chunk`] where `side(u)` ∈ {−1, 0, 1} picks the sign of t for
     /// the point c + u (0: left alone); the discontinuous deflector's halves.
     pub(crate) fn shape_chunk_sided(&self, points: &mut [DVec3], side: impl Fn(DVec3) -> f64) {
-        const LANES: usize = 8;
+        crate::math::simd::dispatch(ShapeChunk { f: self, points, side: &side });
+    }
+
+    /// [`Self::shape_chunk_sided`]'s body: the points inside the ball (and
+    /// with a side) gathered without a branch, [`LANES`] at a time, then
+    /// solved together.
+    #[inline(always)]
+    fn shape_scan(&self, points: &mut [DVec3], side: &impl Fn(DVec3) -> f64) {
         let mut lanes = [0usize; LANES];
         let mut signs = [0.0; LANES];
         let mut n = 0;
@@ -162,17 +169,16 @@ impl TranslateDeflector {
                 points[lanes[k]] = out[k];
             }
         };
+        let r2 = self.ball.radius * self.ball.radius;
         for i in 0..points.len() {
             let u = points[i] - self.ball.center;
             let sign = side(u);
-            if sign != 0.0 && u.length_squared() < self.ball.radius * self.ball.radius {
-                lanes[n] = i;
-                signs[n] = sign;
-                n += 1;
-                if n == LANES {
-                    flush(&lanes, &signs, n, points);
-                    n = 0;
-                }
+            // Every point takes the next slot; only one inside keeps it.
+            (lanes[n], signs[n]) = (i, sign);
+            n += usize::from(sign != 0.0 && u.length_squared() < r2);
+            if n == LANES {
+                flush(&lanes, &signs, n, points);
+                n = 0;
             }
         }
         if n > 0 {
@@ -182,7 +188,7 @@ impl TranslateDeflector {
 
     /// The images of `points`, all inside the ball: a fixed number of Newton
     /// steps per lane, then the scalar solve for a lane that has not converged.
-    #[inline]
+    #[inline(always)]
     fn shape_lanes<const L: usize>(&self, points: &[DVec3; L], signs: &[f64; L]) -> [DVec3; L] {
         const STEPS: usize = 6;
         let inv_r2 = 1.0 / (self.ball.radius * self.ball.radius);
@@ -228,6 +234,26 @@ impl TranslateDeflector {
     fn shape_jacobian_at(&self, p: DVec3) -> DMat3 {
         let a = self.weight(p).1;
         DMat3::IDENTITY + crate::math::outer(self.t, a) * (1.0 / (1.0 - a.dot(self.t)))
+    }
+}
+
+/// Points solved together by the shape map's chunk kernel: four AVX-512
+/// vectors, whose Newton steps (a division each) overlap where one vector's
+/// would wait on its own (8 were about 25 % slower here).
+const LANES: usize = 32;
+
+/// [`TranslateDeflector::shape_scan`], compiled for the CPU.
+struct ShapeChunk<'a, S> {
+    f: &'a TranslateDeflector,
+    points: &'a mut [DVec3],
+    side: &'a S,
+}
+
+impl<S: Fn(DVec3) -> f64> crate::math::simd::Kernel for ShapeChunk<'_, S> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        self.f.shape_scan(self.points, self.side);
     }
 }
 
@@ -357,6 +383,8 @@ mod tests {
             let t = DVec3::from_array(t).normalize() * max_translation(0.8) * frac;
             let f = TranslateDeflector::new([0.1, 0.0, 0.0], 0.8, t.to_array()).unwrap();
             check_batch(&f, &pts, 1e-14).unwrap();
+            // The gathered lanes give each point its own bits, wide and at the baseline.
+            crate::math::simd::check_chunk_is_apply(&f, &pts);
         }
     }
 
