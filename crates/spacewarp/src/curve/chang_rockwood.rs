@@ -393,15 +393,89 @@ impl Deformation for ChangRockwood {
 }
 
 crate::math::simd::kernel!(
-    /// The tabulated rigid recursion on a chunk, compiled for the CPU: a
-    /// point's 9 series (padded to 16) evaluated side by side, in two
-    /// vectors of 8 under AVX-512.
+    /// The tabulated rigid recursion on a chunk, compiled for the CPU.
     RigidChunk<'a> { f: &'a ChangRockwood, points: &'a mut [DVec3] } => {
-        for p in points.iter_mut() {
-            *p = f.map(*p);
+        if let Some(table) = &f.table {
+            rigid_by_interval(f, table, points);
         }
     }
 );
+
+/// The tabulated rigid recursion on a chunk, a table interval at a time:
+/// each point's interval and parameter as [`Table::eval`] finds them (in
+/// lanes), the points grouped by interval (a counting sort), then each
+/// group's 9 series by Horner's rule across [`GROUP`] points, whose
+/// coefficients are then the same for every lane. Each point gets
+/// [`ChangRockwood::map`]'s operations, so its bits (tested).
+#[inline(always)]
+fn rigid_by_interval(f: &ChangRockwood, table: &Table, points: &mut [DVec3]) {
+    let n = table.intervals;
+    let len = points.len();
+    let (mut interval, mut xs, mut ts) = (vec![0u32; len], vec![0.0; len], vec![0.0; len]);
+    for (((p, i), x), t) in points.iter().zip(&mut interval).zip(&mut xs).zip(&mut ts) {
+        *t = (p.z - f.z0) / f.length;
+        let u = t.clamp(0.0, 1.0) * n as f64;
+        let k = (u as usize).min(n - 1);
+        (*i, *x) = (k as u32, 2.0 * (u - k as f64) - 1.0);
+    }
+    let mut start = vec![0usize; n + 1];
+    for &i in &interval {
+        start[i as usize + 1] += 1;
+    }
+    for k in 0..n {
+        start[k + 1] += start[k];
+    }
+    let mut order = vec![0u32; len];
+    let mut next = start.clone();
+    for (at, &i) in interval.iter().enumerate() {
+        order[next[i as usize]] = at as u32;
+        next[i as usize] += 1;
+    }
+    let (first, last) = (&f.maps[0].linear.z_axis, &f.maps[f.maps.len() - 1].linear.z_axis);
+    let per_t = match f.recursion {
+        Recursion::Points => f.maps.len() as f64,
+        Recursion::RigidMaps => f.length,
+    };
+    for k in 0..n {
+        let a = &table.coefficients[k];
+        for group in order[start[k]..start[k + 1]].chunks(GROUP) {
+            let (mut x, mut px, mut py, mut t) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+            for (lane, &at) in group.iter().enumerate() {
+                let at = at as usize;
+                (x[lane], px[lane], py[lane], t[lane]) = (xs[at], points[at].x, points[at].y, ts[at]);
+            }
+            // horner's steps for the 9 functions across the lanes.
+            let mut c = [[0.0; GROUP]; 9];
+            for (cj, &top) in c.iter_mut().zip(&a[DEGREE]) {
+                *cj = [top; GROUP];
+            }
+            for am in a[..DEGREE].iter().rev() {
+                for (cj, &coefficient) in c.iter_mut().zip(am) {
+                    for (s, &xl) in cj.iter_mut().zip(&x) {
+                        *s = *s * xl + coefficient;
+                    }
+                }
+            }
+            let mut q = [[0.0; GROUP]; 3];
+            for lane in 0..GROUP {
+                let tc = t[lane].clamp(0.0, 1.0);
+                // c_u x + c_v y + c_0, then along the end tangent beyond the range (map's).
+                let beyond = per_t * (t[lane] - tc);
+                let end = if t[lane] < 0.0 { first } else { last };
+                for (axis, qa) in q.iter_mut().enumerate() {
+                    let inside = c[axis][lane] * px[lane] + c[3 + axis][lane] * py[lane] + c[6 + axis][lane];
+                    qa[lane] = if t[lane] == tc { inside } else { inside + end[axis] * beyond };
+                }
+            }
+            for (lane, &at) in group.iter().enumerate() {
+                points[at as usize] = DVec3::new(q[0][lane], q[1][lane], q[2][lane]);
+            }
+        }
+    }
+}
+
+/// Points evaluated together by [`rigid_by_interval`].
+const GROUP: usize = 16;
 
 /// One knot frame of a Chang–Rockwood deformation: where the knot goes, and
 /// its handles, given or as a turned and scaled rest frame.
@@ -663,8 +737,10 @@ mod tests {
             .collect();
         let f = ChangRockwood::new(-1.0, 1.0, &frames, Recursion::RigidMaps).unwrap();
         assert!(f.is_tabulated());
-        // Inside the range and beyond both ends.
-        let points = cloud(2000, DVec3::ZERO, 1.5);
+        // Inside the range and beyond both ends, and on the table's interval ends
+        // (a chunk groups its points by interval).
+        let mut points = cloud(2000, DVec3::ZERO, 1.5);
+        points.extend((0..=64).map(|k| DVec3::new(0.3, -0.2, -1.0 + f64::from(k) / 32.0)));
         crate::math::simd::check_same_bits(&f, &points);
         let mut chunk = points.clone();
         f.apply_chunk(&mut chunk);
