@@ -42,7 +42,7 @@ use crate::kind::KindSpec;
 use crate::math::falloff::cos2_derivative;
 use crate::math::outer;
 use crate::math::real::tan;
-use crate::math::rotation::about_axis;
+use crate::math::rotation::{about_axis, from_sin_cos};
 use crate::math::sincos::{sin_cos, sin_cos_block};
 use crate::placement::{placed, placed_handles, Axis, PlacementParams};
 use crate::{Aabb, Deformation, ParamError};
@@ -342,9 +342,7 @@ fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3], raw: &mut [[f
     };
     // The screws on the block's coordinates in lanes (x, y, z apart): the
     // fraction w of the screw takes p to a + R(wα)(p − a) + w·slide·d (a pure
-    // translation when α = 0), R's entries those of
-    // `rotation::from_sin_cos` and its product glam's (column x·u_x + column
-    // y·u_y, then + column z·u_z), the same operations for every `N`.
+    // translation when α = 0), the same operations for every `N`.
     let mut p = [[0.0; N]; 3];
     for (k, b) in block.iter().enumerate() {
         (p[0][k], p[1][k], p[2][k]) = (b.x, b.y, b.z);
@@ -359,14 +357,8 @@ fn twister_block<const N: usize>(f: &Twister, block: &mut [DVec3], raw: &mut [[f
             let image = if t.alpha == 0.0 {
                 [px + wk * slide.x, py + wk * slide.y, pz + wk * slide.z]
             } else {
-                let (sk, ck) = (s[k], c[k]);
-                let tk = 1.0 - ck;
-                let col_x = [tk * d.x * d.x + ck, tk * d.x * d.y + sk * d.z, tk * d.x * d.z - sk * d.y];
-                let col_y = [tk * d.x * d.y - sk * d.z, tk * d.y * d.y + ck, tk * d.y * d.z + sk * d.x];
-                let col_z = [tk * d.x * d.z + sk * d.y, tk * d.y * d.z - sk * d.x, tk * d.z * d.z + ck];
-                let (ux, uy, uz) = (px - a.x, py - a.y, pz - a.z);
-                let r = |i: usize| col_x[i] * ux + col_y[i] * uy + col_z[i] * uz;
-                [(a.x + r(0)) + wk * slide.x, (a.y + r(1)) + wk * slide.y, (a.z + r(2)) + wk * slide.z]
+                let r = from_sin_cos(d, s[k], c[k]) * DVec3::new(px - a.x, py - a.y, pz - a.z);
+                [(a.x + r.x) + wk * slide.x, (a.y + r.y) + wk * slide.y, (a.z + r.z) + wk * slide.z]
             };
             // Where w = 0 the point is left as it is (a gathered form was slower: most points
             // of a twist's ball move).
