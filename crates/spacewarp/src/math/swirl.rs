@@ -248,8 +248,7 @@ crate::math::simd::kernel!(
                 *ai = if d >= r2 && compact { 0.0 } else { swirl.theta * *ai };
             }
             // The points that turn (a ≠ 0; the others keep their bits), gathered without a
-            // branch, their coordinates apart: their sines, cosines and rotations in lanes,
-            // each with `rotate`'s operations (glam's cross and dot products, in their order).
+            // branch, their coordinates apart: their sines, cosines and rotations in lanes.
             let (mut at, mut m) = ([0usize; BLOCK], 0);
             let (mut am, mut u) = ([0.0; BLOCK], [[0.0; BLOCK]; 3]);
             for (k, (&ak, p)) in a.iter().zip(block.iter()).enumerate() {
@@ -258,16 +257,10 @@ crate::math::simd::kernel!(
                 m += usize::from(ak != 0.0);
             }
             sin_cos_block(&am[..m], &mut s[..m], &mut c[..m]);
-            let (v, o) = (swirl.axis, swirl.center);
             let mut q = [[0.0; BLOCK]; 3];
             for k in 0..BLOCK {
-                let (ux, uy, uz, sk, ck) = (u[0][k], u[1][k], u[2][k], s[k], c[k]);
-                // u c + (v × u) s + v (v·u)(1 − c), then + the centre.
-                let cross = [v.y * uz - uy * v.z, v.z * ux - uz * v.x, v.x * uy - ux * v.y];
-                let along = ((v.x * ux + v.y * uy) + v.z * uz) * (1.0 - ck);
-                q[0][k] = o.x + ((ux * ck + cross[0] * sk) + v.x * along);
-                q[1][k] = o.y + ((uy * ck + cross[1] * sk) + v.y * along);
-                q[2][k] = o.z + ((uz * ck + cross[2] * sk) + v.z * along);
+                let r = swirl.center + swirl.rotate(DVec3::new(u[0][k], u[1][k], u[2][k]), s[k], c[k]);
+                (q[0][k], q[1][k], q[2][k]) = (r.x, r.y, r.z);
             }
             for (j, &k) in at.iter().enumerate().take(m) {
                 if let Some(p) = block.get_mut(k) {
