@@ -215,26 +215,20 @@ fn blend_chunk(children: &Children, normalize: bool, points: &mut [DVec3]) {
             }
             moved[..n].copy_from_slice(block);
             f.apply_chunk(&mut moved[..n]);
-            // Without a branch (a weight's support ends anywhere in a block): a zero weight keeps
-            // the sum as it is, whatever the child gave.
             for (((s, &wi), q), p) in sum.iter_mut().zip(&w).zip(&moved[..n]).zip(block.iter()) {
-                let (dx, dy, dz) = (q.x - p.x, q.y - p.y, q.z - p.z);
-                let keep = wi == 0.0;
-                s.x = if keep { s.x } else { s.x + wi * dx };
-                s.y = if keep { s.y } else { s.y + wi * dy };
-                s.z = if keep { s.z } else { s.z + wi * dz };
+                if wi != 0.0 {
+                    *s += wi * (*q - *p);
+                }
             }
         }
-        if normalize {
-            for ((p, s), &t) in block.iter_mut().zip(&sum).zip(&total) {
-                let keep = t == 0.0;
-                let (x, y, z) = (p.x + s.x / t, p.y + s.y / t, p.z + s.z / t);
-                *p = DVec3::new(if keep { p.x } else { x }, if keep { p.y } else { y }, if keep { p.z } else { z });
-            }
-        } else {
-            for (p, s) in block.iter_mut().zip(&sum) {
-                *p += *s;
-            }
+        for ((p, s), &t) in block.iter_mut().zip(&sum).zip(&total) {
+            *p = if !normalize {
+                *p + *s
+            } else if t == 0.0 {
+                *p
+            } else {
+                *p + *s / t
+            };
         }
     }
 }
