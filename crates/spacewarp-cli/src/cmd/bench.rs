@@ -122,14 +122,15 @@ pub fn run(a: &BenchArgs) -> Outcome {
     };
     let points = src.len();
     let mut work = src.clone();
-    // The memory's limit: a plain copy of the same array, in the same run.
-    let copy = median_seconds(|| {
-        let t = Instant::now();
-        work.copy_from_slice(std::hint::black_box(&src));
-        std::hint::black_box(&work);
-        t.elapsed().as_secs_f64()
-    });
     if !a.json {
+        // The memory's limit for the header: a plain copy of the same array (each recipe's
+        // ratio takes its own copies, timed beside its runs).
+        let copy = median_seconds(|| {
+            let t = Instant::now();
+            work.copy_from_slice(std::hint::black_box(&src));
+            std::hint::black_box(&work);
+            t.elapsed().as_secs_f64()
+        });
         out!(
             "{points} points, {threads} threads, {} kernels; a plain copy of them takes {copy:.6} s",
             spacewarp::math::simd::width()
