@@ -122,13 +122,18 @@ def test_tutorial_6_ffd_then_rbf_on_a_mesh_around_an_obstacle() -> None:
     deformed_points = deformed_points[uindexes]
     rbf = RBF(original_control_points=undeformed_points, deformed_control_points=deformed_points, radius=5)
     new_mesh_points = rbf(points)
-    # The walls stay, the obstacle takes the FFD's shape, the rest follows:
-    # to 10⁻⁵ of the obstacle's move, since a Gaussian as wide as the channel
-    # makes the interpolation badly conditioned (in PyGeM as here).
+    # The walls stay, the obstacle takes the FFD's shape, the rest follows, to
+    # the round-off of the interpolation: a Gaussian as wide as the channel
+    # makes its system badly conditioned (about 10¹⁹, in PyGeM as here), its
+    # weights reach 10⁹, and a backward-stable solve and sum leave residuals
+    # up to about (n + 4)·ε·max|W| (a change of one ulp in the inputs moves
+    # them by 10⁻⁶ to 10⁻⁵).
     n = len(obstacle)
     move = np.abs(new_obstacle - obstacle).max()
-    assert np.abs(new_mesh_points[:n] - new_obstacle).max() < 1e-5 * move
-    assert np.abs(new_mesh_points[n : n + len(walls)] - walls).max() < 1e-5 * move
+    noise = (len(undeformed_points) + 4) * np.finfo(np.float64).eps * np.abs(rbf.weights).max()
+    assert noise < 1e-3 * move
+    assert np.abs(new_mesh_points[:n] - new_obstacle).max() < noise
+    assert np.abs(new_mesh_points[n : n + len(walls)] - walls).max() < noise
     assert np.all(np.isfinite(new_mesh_points))
 
 

@@ -774,6 +774,11 @@ fn sparse_solve(
 /// changes no bit: each point's sums run in the same order.
 const BLOCK_AVX512: usize = 8;
 
+/// The Gaussian's blocks under AVX-512: two vectors. Its fused loop over one
+/// vector is unrolled into scalar code by the compiler, and two give its
+/// long dependency chain (the exponential's) a second chain to overlap.
+const BLOCK_AVX512_GAUSSIAN: usize = 16;
+
 /// Points per block of the batch kernel without AVX-512.
 const BLOCK: usize = 64;
 
@@ -826,7 +831,11 @@ impl Deformation for Rbf {
             return;
         }
         if crate::math::simd::avx512() {
-            crate::math::simd::dispatch(RbfChunk8 { rbf: self, points });
+            if self.kernel == RbfKernel::Gaussian {
+                crate::math::simd::dispatch(RbfGaussian16 { rbf: self, points });
+            } else {
+                crate::math::simd::dispatch(RbfChunk8 { rbf: self, points });
+            }
         } else {
             crate::math::simd::dispatch(RbfChunk { rbf: self, points });
         }
@@ -867,34 +876,75 @@ crate::math::simd::kernel!(
     RbfChunk8<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk::<BLOCK_AVX512>(rbf, points)
 );
 
-/// Adds w φ(‖p_k − x‖) to the accumulators of the points of a block, φ
-/// given as an expression of the squared distance `d2`: one loop of the
-/// distance, the kernel and the sum, which the compiler vectorises.
-macro_rules! add_center {
-    ($m:expr, $p:expr, $x:expr, $w:expr, $acc:expr, |$d2:ident| $phi:expr) => {
-        for k in 0..$m {
-            let (dx, dy, dz) = ($p[0][k] - $x.x, $p[1][k] - $x.y, $p[2][k] - $x.z);
-            let $d2 = (dx * dx + dy * dy) + dz * dz;
-            let f = $phi;
-            $acc[0][k] += $w.x * f;
-            $acc[1][k] += $w.y * f;
-            $acc[2][k] += $w.z * f;
-        }
-    };
-}
+crate::math::simd::kernel!(
+    /// [`rbf_chunk`] in blocks of [`BLOCK_AVX512_GAUSSIAN`], compiled for the CPU.
+    RbfGaussian16<'a> { rbf: &'a Rbf, points: &'a mut [DVec3] } => rbf_chunk::<BLOCK_AVX512_GAUSSIAN>(rbf, points)
+);
 
 /// f of a chunk of points, a block at a time in structure-of-arrays form (one
-/// array per coordinate), each control point's term in one vector loop.
+/// array per coordinate), each control point's term in one vector loop. The
+/// kernel is chosen once per chunk, so that the loop over the control points
+/// has no branch and a block's sums stay in registers across it.
 #[inline(always)]
 fn rbf_chunk<const B: usize>(rbf: &Rbf, points: &mut [DVec3]) {
-    use crate::math::explog::{exp_lane, exp_lane_nonpositive, ln_lane};
-    let (c, l) = (rbf.constant, rbf.linear);
+    use crate::math::explog::{exp_lane, exp_lane_nonpositive_fused, ln_lane};
     let r = rbf.radius;
     let (r2, inv_r2) = (r * r, 1.0 / (r * r));
+    match rbf.kernel {
+        RbfKernel::Gaussian => rbf_blocks::<B, true>(rbf, points, |d2| exp_lane_nonpositive_fused(-d2 * inv_r2)),
+        RbfKernel::MultiQuadratic => rbf_blocks::<B, false>(rbf, points, |d2| (d2 + r2).sqrt()),
+        RbfKernel::InverseMultiQuadratic => rbf_blocks::<B, false>(rbf, points, |d2| 1.0 / (d2 + r2).sqrt()),
+        RbfKernel::BeckertWendland => rbf_blocks::<B, false>(rbf, points, |d2| wendland(d2, r)),
+        RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
+            rbf_blocks::<B, false>(rbf, points, |d2| powi(d2.sqrt() / r, k as i32));
+        }
+        RbfKernel::ThinPlate { .. } | RbfKernel::Polyharmonic { .. } => {
+            // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
+            let half_k = match rbf.kernel {
+                RbfKernel::ThinPlate { k } => 0.5 * k,
+                RbfKernel::Polyharmonic { k } => 0.5 * f64::from(k),
+                _ => 1.0,
+            };
+            if half_k == 1.0 {
+                rbf_blocks::<B, false>(rbf, points, |d2| {
+                    let a2 = d2 * inv_r2;
+                    let ln_a2 = ln_lane(a2);
+                    if a2 > 0.0 {
+                        a2 * 0.5 * ln_a2
+                    } else {
+                        0.0
+                    }
+                });
+            } else {
+                rbf_blocks::<B, false>(rbf, points, |d2| {
+                    let a2 = d2 * inv_r2;
+                    let ln_a2 = ln_lane(a2);
+                    let power = exp_lane(half_k * ln_a2);
+                    if a2 > 0.0 {
+                        power * 0.5 * ln_a2
+                    } else {
+                        0.0
+                    }
+                });
+            }
+        }
+    }
+}
+
+/// [`rbf_chunk`] for one kernel φ, given as a function of the squared
+/// distance: per block, the affine part, then w φ(‖p_k − x‖) added for each
+/// control point in turn (one loop of the distance, the kernel and the sum,
+/// which the compiler vectorises). `FUSED`: the squared distance and the
+/// sums by fused multiply-adds (the Gaussian's path, whose exponential is
+/// fused too: about half the operations where the CPU has FMA, the same bits
+/// everywhere).
+#[inline(always)]
+fn rbf_blocks<const B: usize, const FUSED: bool>(rbf: &Rbf, points: &mut [DVec3], phi: impl Fn(f64) -> f64) {
+    let (c, l) = (rbf.constant, rbf.linear);
     for block in points.chunks_mut(B) {
         // The lanes computed: a whole vector block (constant, so that its values stay in registers), or
         // just the block's points in a large block (a lone point is not computed 64 times).
-        let m = if B <= BLOCK_AVX512 { B } else { block.len().min(B) };
+        let m = if B <= BLOCK_AVX512_GAUSSIAN { B } else { block.len().min(B) };
         let mut p = [[0.0; B]; 3];
         for (k, q) in block.iter().enumerate() {
             p[0][k] = q.x;
@@ -910,43 +960,18 @@ fn rbf_chunk<const B: usize>(rbf: &Rbf, points: &mut [DVec3]) {
             }
         }
         for (x, w) in rbf.centers.iter().zip(&rbf.weights) {
-            match rbf.kernel {
-                RbfKernel::Gaussian => add_center!(m, p, x, w, acc, |d2| exp_lane_nonpositive(-d2 * inv_r2)),
-                RbfKernel::MultiQuadratic => add_center!(m, p, x, w, acc, |d2| (d2 + r2).sqrt()),
-                RbfKernel::InverseMultiQuadratic => add_center!(m, p, x, w, acc, |d2| 1.0 / (d2 + r2).sqrt()),
-                RbfKernel::BeckertWendland => add_center!(m, p, x, w, acc, |d2| wendland(d2, r)),
-                RbfKernel::Polyharmonic { k } if k % 2 == 1 => {
-                    add_center!(m, p, x, w, acc, |d2| powi(d2.sqrt() / r, k as i32));
-                }
-                RbfKernel::ThinPlate { .. } | RbfKernel::Polyharmonic { .. } => {
-                    // a^k ln a = (a²)^(k/2) · ½ ln a², 0 at a = 0.
-                    let half_k = match rbf.kernel {
-                        RbfKernel::ThinPlate { k } => 0.5 * k,
-                        RbfKernel::Polyharmonic { k } => 0.5 * f64::from(k),
-                        _ => 1.0,
-                    };
-                    if half_k == 1.0 {
-                        add_center!(m, p, x, w, acc, |d2| {
-                            let a2 = d2 * inv_r2;
-                            let ln_a2 = ln_lane(a2);
-                            if a2 > 0.0 {
-                                a2 * 0.5 * ln_a2
-                            } else {
-                                0.0
-                            }
-                        });
-                    } else {
-                        add_center!(m, p, x, w, acc, |d2| {
-                            let a2 = d2 * inv_r2;
-                            let ln_a2 = ln_lane(a2);
-                            let power = exp_lane(half_k * ln_a2);
-                            if a2 > 0.0 {
-                                power * 0.5 * ln_a2
-                            } else {
-                                0.0
-                            }
-                        });
-                    }
+            for k in 0..m {
+                let (dx, dy, dz) = (p[0][k] - x.x, p[1][k] - x.y, p[2][k] - x.z);
+                if FUSED {
+                    let f = phi(dz.mul_add(dz, dy.mul_add(dy, dx * dx)));
+                    acc[0][k] = w.x.mul_add(f, acc[0][k]);
+                    acc[1][k] = w.y.mul_add(f, acc[1][k]);
+                    acc[2][k] = w.z.mul_add(f, acc[2][k]);
+                } else {
+                    let f = phi((dx * dx + dy * dy) + dz * dz);
+                    acc[0][k] += w.x * f;
+                    acc[1][k] += w.y * f;
+                    acc[2][k] += w.z * f;
                 }
             }
         }
@@ -1150,7 +1175,7 @@ mod tests {
         }
     }
 
-    /// Both block sizes (AVX-512's and the others') give the same bits, on
+    /// Every block size (AVX-512's two and the others') gives the same bits, on
     /// chunks of every remainder and on a lone point.
     #[test]
     fn both_block_sizes_give_the_same_bits() {
@@ -1159,11 +1184,13 @@ mod tests {
         for k in kernels() {
             let f = Rbf::new(&x, &y, k, 0.9).unwrap();
             for n in [1, 7, 8, 9, 63, 64, 65, 1000] {
-                let (mut a, mut b) = (points[..n].to_vec(), points[..n].to_vec());
+                let (mut a, mut b, mut c) = (points[..n].to_vec(), points[..n].to_vec(), points[..n].to_vec());
                 rbf_chunk::<BLOCK_AVX512>(&f, &mut a);
                 rbf_chunk::<BLOCK>(&f, &mut b);
-                for (p, q) in a.iter().zip(&b) {
+                rbf_chunk::<BLOCK_AVX512_GAUSSIAN>(&f, &mut c);
+                for ((p, q), r) in a.iter().zip(&b).zip(&c) {
                     assert_eq!(p.to_array().map(f64::to_bits), q.to_array().map(f64::to_bits), "{k:?}, {n} points");
+                    assert_eq!(p.to_array().map(f64::to_bits), r.to_array().map(f64::to_bits), "{k:?}, {n} points");
                 }
                 assert_ne!(a[0], points[0], "{k:?}: the points moved");
             }

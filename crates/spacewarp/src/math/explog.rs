@@ -93,12 +93,45 @@ fn exp_parts(xc: f64) -> (f64, u64, f64) {
     (p, shifted.to_bits().wrapping_sub(SHIFTER.to_bits()), kf)
 }
 
-/// e^x for x ≤ 0 (not NaN): [`exp_lane`]'s arithmetic and bits there, without
-/// its overflow and NaN cases (the Gaussian kernel's −d²/r²).
+/// e^x for x ≤ 0 (not NaN), the Gaussian kernel's −d²/r²: [`exp_lane`]'s
+/// reduction and polynomial with every product and sum fused (`mul_add`):
+/// about half its operations and half its dependency chain where the CPU has
+/// FMA, and the same bits on every target (`mul_add` is correctly rounded
+/// everywhere: the hardware instruction, or a software one on the baseline
+/// and wasm32, which is much slower there). Within 2 ulp of the standard
+/// library's where the result is normal, as [`exp_lane`] (see the tests); 0
+/// below ln of the smallest normal number.
+///
+/// A table of 2^(j/32) (a polynomial of degree 6 instead of 13) measured
+/// slower here: its gather costs more than the multiplications it saves.
 #[inline(always)]
-pub(crate) fn exp_lane_nonpositive(v: f64) -> f64 {
-    let (p, k, _) = exp_parts(v.max(EXP_LOW));
+#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+pub(crate) fn exp_lane_nonpositive_fused(v: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const INV_LN2: f64 = std::f64::consts::LOG2_E;
+    // 1.5 × 2^52: adding it leaves k in the low mantissa bits.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let xc = v.max(EXP_LOW);
+    let shifted = xc.mul_add(INV_LN2, SHIFTER);
+    let kf = shifted - SHIFTER;
+    let r = (-kf).mul_add(LN2_LO, (-kf).mul_add(LN2_HI, xc));
+    // Horner by Estrin pairs, as exp_lane's.
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let a0 = r + 1.0;
+    let a1 = r.mul_add(1.0 / 6.0, 0.5);
+    let a2 = r.mul_add(1.0 / 120.0, 1.0 / 24.0);
+    let a3 = r.mul_add(1.0 / 5_040.0, 1.0 / 720.0);
+    let a4 = r.mul_add(1.0 / 362_880.0, 1.0 / 40_320.0);
+    let a5 = r.mul_add(1.0 / 39_916_800.0, 1.0 / 3_628_800.0);
+    let a6 = r.mul_add(1.0 / 6_227_020_800.0, 1.0 / 479_001_600.0);
+    let b0 = r2.mul_add(a1, a0);
+    let b1 = r2.mul_add(a3, a2);
+    let b2 = r2.mul_add(a5, a4);
+    let p = r4.mul_add(r4.mul_add(r4.mul_add(a6, b2), b1), b0);
     // k ≤ 0 here: k + 1023 in the exponent field.
+    let k = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
     let scale = f64::from_bits(k.wrapping_add(1023) << 52);
     if v < EXP_LOW {
         0.0
@@ -192,19 +225,26 @@ mod tests {
     }
 
     #[test]
-    fn exp_of_non_positive_numbers_gives_exp_lanes_bits() {
-        let xs = (0..900_000).map(|i| -f64::from(i) * 0.000_9 - 1e-7 * f64::from(i % 7)).chain([
+    fn the_fused_exp_is_within_two_ulp_of_the_standard_library() {
+        let xs = (0..800_000).map(|i| -f64::from(i) * 0.000_9 - 1e-7 * f64::from(i % 7)).chain([
             0.0,
             -0.0,
             -1e-300,
+            -1e-17,
+            -0.346_573_590_279_972_6,
             -708.39,
             -708.396_418_532_264_1,
-            -708.4,
-            -1e6,
-            f64::NEG_INFINITY,
         ]);
         for x in xs {
-            assert_eq!(exp_lane_nonpositive(x).to_bits(), exp_lane(x).to_bits(), "exp({x})");
+            let (y, e) = (exp_lane_nonpositive_fused(x), x.exp());
+            if e >= f64::MIN_POSITIVE {
+                assert!(ulps(y, e) <= 2.0, "exp({x}) = {y}, std {e}");
+            } else {
+                assert!((y - e).abs() <= 2.3e-308, "exp({x}) = {y}, std {e}");
+            }
+        }
+        for x in [-708.4, -1e6, f64::NEG_INFINITY] {
+            assert_eq!(exp_lane_nonpositive_fused(x), 0.0, "exp({x})");
         }
     }
 
