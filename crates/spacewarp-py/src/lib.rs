@@ -500,8 +500,19 @@ impl Recipe {
     /// and numbers.
     #[staticmethod]
     fn from_dict(d: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let text: String = d.py().import("spacewarp")?.getattr("_dict_to_json")?.call1((d,))?.extract()?;
-        Self::from_json(&text)
+        let py = d.py();
+        let abc = py.import("collections.abc")?;
+        if !d.is_instance(&abc.getattr("Mapping")?)? {
+            return Err(PyTypeError::new_err(format!("a recipe is a dict, got {}", d.get_type().name()?)));
+        }
+        let numpy_generic = py.import("numpy")?.getattr("generic")?;
+        let plain = Plain { mapping: abc.getattr("Mapping")?, numpy_generic };
+        let value = if d.contains("kind")? {
+            serde_json::json!({ "deform": [plain.value(d, "deform[0]")?] })
+        } else {
+            plain.value(d, "")?
+        };
+        Self::make(deserialize_recipe(value)?, false)
     }
 
     /// The recipe as a dict (`from_dict` gives it back).
@@ -1013,7 +1024,15 @@ fn handle_json(h: &spacewarp::handle::Handle) -> serde_json::Value {
 
 /// A recipe from JSON, errors naming the field (`deform[0].axis: …`).
 fn parse_json(text: &str) -> PyResult<RecipeData> {
-    let de = &mut serde_json::Deserializer::from_str(text);
+    deserialize_recipe(&mut serde_json::Deserializer::from_str(text))
+}
+
+/// A recipe read by serde from `de` (JSON text or a JSON value); an error
+/// names the field.
+fn deserialize_recipe<'de, D: serde::Deserializer<'de>>(de: D) -> PyResult<RecipeData>
+where
+    D::Error: std::fmt::Display,
+{
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner().to_string();
@@ -1021,6 +1040,108 @@ fn parse_json(text: &str) -> PyResult<RecipeData> {
         let message = inner.split(" at line ").next().unwrap_or(&inner).to_string();
         value_error(if path == "." { message } else { format!("{path}: {message}") })
     })
+}
+
+/// Python recipe values as JSON values, without going through text (a
+/// float's decimal text costs about a microsecond in Python, a large lattice
+/// or RBF many milliseconds): dicts and other mappings, lists, tuples,
+/// strings, booleans, integers, floats, None, numpy arrays and scalars. A
+/// number that is not finite raises ValueError naming its field.
+struct Plain<'py> {
+    mapping: Bound<'py, PyAny>,
+    numpy_generic: Bound<'py, PyAny>,
+}
+
+impl<'py> Plain<'py> {
+    fn value(&self, v: &Bound<'py, PyAny>, path: &str) -> PyResult<serde_json::Value> {
+        use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString};
+        use serde_json::Value;
+        let here = || if path.is_empty() { "value" } else { path };
+        if v.is_none() {
+            return Ok(Value::Null);
+        }
+        if let Ok(b) = v.cast::<PyBool>() {
+            return Ok(Value::Bool(b.is_true()));
+        }
+        if let Ok(f) = v.cast::<PyFloat>() {
+            return finite(f.value(), here());
+        }
+        if v.cast::<PyInt>().is_ok() {
+            if let Ok(i) = v.extract::<i64>() {
+                return Ok(Value::from(i));
+            }
+            if let Ok(u) = v.extract::<u64>() {
+                return Ok(Value::from(u));
+            }
+            return finite(v.extract::<f64>()?, here());
+        }
+        if let Ok(t) = v.cast::<PyString>() {
+            return Ok(Value::String(t.to_str()?.to_owned()));
+        }
+        if let Ok(a) = v.cast::<numpy::PyArrayDyn<f64>>() {
+            let ro = a.readonly();
+            return array_value(&ro.as_array(), path);
+        }
+        if v.cast::<PyUntypedArray>().is_ok() {
+            return self.value(&v.call_method0("tolist")?, path);
+        }
+        if v.is_instance(&self.numpy_generic)? {
+            return self.value(&v.call_method0("item")?, path);
+        }
+        if let Ok(d) = v.cast::<PyDict>() {
+            return self.object(d.iter(), path);
+        }
+        if v.cast::<PyList>().is_ok() || v.cast::<PyTuple>().is_ok() {
+            let items: PyResult<Vec<Value>> =
+                v.try_iter()?.enumerate().map(|(i, x)| self.value(&x?, &format!("{path}[{i}]"))).collect();
+            return Ok(Value::Array(items?));
+        }
+        if v.is_instance(&self.mapping)? {
+            let pairs: PyResult<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>> =
+                v.call_method0("items")?.try_iter()?.map(|kv| kv?.extract()).collect();
+            return self.object(pairs?.into_iter(), path);
+        }
+        Err(PyTypeError::new_err(format!("{}: {} is not a recipe value", here(), v.get_type().name()?)))
+    }
+
+    fn object(
+        &self,
+        pairs: impl Iterator<Item = (Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+        path: &str,
+    ) -> PyResult<serde_json::Value> {
+        let mut out = serde_json::Map::new();
+        for (k, v) in pairs {
+            let key = k.str()?.to_str()?.to_owned();
+            let field = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            out.insert(key, self.value(&v, &field)?);
+        }
+        Ok(serde_json::Value::Object(out))
+    }
+}
+
+/// A float as a JSON number, or ValueError naming `path` (as Python prints it).
+fn finite(x: f64, path: &str) -> PyResult<serde_json::Value> {
+    serde_json::Number::from_f64(x).map(serde_json::Value::Number).ok_or_else(|| {
+        let shown = if x.is_nan() {
+            "nan".to_string()
+        } else if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+        value_error(format!("{path}: must be finite, got {shown}"))
+    })
+}
+
+/// A float64 array of any shape as nested JSON lists (a 0-d array as its number).
+fn array_value(a: &numpy::ndarray::ArrayViewD<'_, f64>, path: &str) -> PyResult<serde_json::Value> {
+    if a.ndim() == 0 {
+        let x = a.iter().next().copied().unwrap_or(f64::NAN);
+        return finite(x, if path.is_empty() { "value" } else { path });
+    }
+    let items: PyResult<Vec<serde_json::Value>> =
+        a.axis_iter(Axis(0)).enumerate().map(|(i, sub)| array_value(&sub, &format!("{path}[{i}]"))).collect();
+    Ok(serde_json::Value::Array(items?))
 }
 
 /// Rebuilds a pickled recipe.

@@ -129,6 +129,52 @@ def test_bad_arrays_raise_value_errors_naming_the_problem() -> None:
         t.apply_with_normals(cloud(5), cloud(4))
 
 
+def test_a_dict_is_read_as_its_json_text_would_be() -> None:
+    """Recipe.from_dict reads Python values directly: every kind of value
+    gives what its JSON text gives, float64 arrays to the bit."""
+    import json
+    from types import MappingProxyType
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 1, (7, 3))
+    y = x + rng.uniform(-0.05, 0.05, (7, 3))
+    direct = spacewarp.Recipe.from_dict(
+        {"deform": [{"kind": "rbf", "original": x, "deformed": y.astype(np.float32), "kernel": "gaussian_spline", "radius": np.float32(0.5)}]}
+    )
+    text = json.dumps({"deform": [{"kind": "rbf", "original": x.tolist(), "deformed": y.astype(np.float32).tolist(), "kernel": "gaussian_spline", "radius": 0.5}]})
+    assert direct.to_toml() == spacewarp.Recipe.from_json(text).to_toml()
+    p = rng.uniform(0, 1, (50, 3))
+    assert np.array_equal(direct.apply(p), spacewarp.Recipe.from_json(text).apply(p))
+    # JSON text is read with every float correctly rounded: a pickle (JSON
+    # inside) and to_dict give the same recipe back, to the bit.
+    import pickle
+
+    again = pickle.loads(pickle.dumps(direct))
+    assert np.array_equal(again.apply(p), direct.apply(p))
+    assert np.array_equal(spacewarp.Recipe.from_dict(direct.to_dict()).apply(p), direct.apply(p))
+    # Tuples, integer arrays, numpy integers and booleans, other mappings.
+    t = spacewarp.Recipe.from_dict(
+        MappingProxyType({"kind": "twist", "axis": "z", "range": (np.int64(0), 1), "angle_deg": np.array(90, dtype=np.int32)})
+    )
+    assert t.to_toml() == spacewarp.deformation("twist", axis="z", range=[0, 1], angle_deg=90.0).to_toml()
+    f = spacewarp.Recipe.from_dict({"kind": "ffd", "control_points": np.array([2, 2, 2]), "displacements": [[1, 1, 1, 0.1, 0, 0]], "rotation_deg": [0, 0, 0]})
+    assert f.apply(np.array([[0.5, 0.5, 0.5]]))[0, 0] > 0.5
+    # A value that is not a recipe's, and a recipe that is not a dict.
+    with pytest.raises(TypeError, match=r"deform\[0\]\.angle_deg: object is not a recipe value"):
+        spacewarp.Recipe.from_dict({"kind": "twist", "axis": "z", "range": [0, 1], "angle_deg": object()})
+    with pytest.raises(TypeError, match="a recipe is a dict, got list"):
+        spacewarp.Recipe.from_dict([{"kind": "twist"}])
+    # Not finite, in a nested list, a numpy scalar and a float32 array, named.
+    with pytest.raises(ValueError, match=r"deform\[0\]\.range\[1\]: must be finite, got inf"):
+        spacewarp.deformation("twist", axis="z", range=[0, float("inf")], angle_deg=9)
+    with pytest.raises(ValueError, match=r"deform\[0\]\.angle_deg: must be finite, got nan"):
+        spacewarp.deformation("twist", axis="z", range=[0, 1], angle_deg=np.float32("nan"))
+    bad = y.astype(np.float32)
+    bad[2, 1] = -np.inf
+    with pytest.raises(ValueError, match=r"deform\[0\]\.deformed\[2\]\[1\]: must be finite, got -inf"):
+        spacewarp.deformation("rbf", original=x, deformed=bad, kernel="gaussian_spline", radius=0.5)
+
+
 def test_bad_parameters_name_their_field() -> None:
     with pytest.raises(ValueError, match=r"deform\[0\]\.angle_deg"):
         spacewarp.deformation("twist", axis="z", range=[0, 1], angle_deg=float("nan"))

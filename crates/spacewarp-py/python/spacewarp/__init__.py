@@ -78,15 +78,6 @@ def _plain(value: Any, path: str = "") -> Any:
     return value
 
 
-def _dict_to_json(d: Mapping[str, Any]) -> str:
-    """A recipe dict as JSON text (used by ``Recipe.from_dict``)."""
-    if not isinstance(d, Mapping):
-        raise TypeError(f"a recipe is a dict, got {type(d).__name__}")
-    if "kind" in d:
-        return _json.dumps({"deform": [_plain(d, "deform[0]")]})
-    return _json.dumps(_plain(d))
-
-
 def deformation(kind: str, **params: Any) -> Recipe:
     """One deformation of ``kind`` with its recipe parameters, e.g.
     ``deformation("twist", axis="z", range=[0, 1], angle_deg=90)``."""
