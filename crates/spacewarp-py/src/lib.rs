@@ -508,9 +508,9 @@ impl Recipe {
         let numpy_generic = py.import("numpy")?.getattr("generic")?;
         let plain = Plain { mapping: abc.getattr("Mapping")?, numpy_generic };
         let value = if d.contains("kind")? {
-            serde_json::json!({ "deform": [plain.value(d, "deform[0]")?] })
+            serde_json::json!({ "deform": [plain.value(d, &Field::Root("deform[0]"))?] })
         } else {
-            plain.value(d, "")?
+            plain.value(d, &Field::Root(""))?
         };
         Self::make(deserialize_recipe(value)?, false)
     }
@@ -1052,11 +1052,31 @@ struct Plain<'py> {
     numpy_generic: Bound<'py, PyAny>,
 }
 
+/// Where a value is in the recipe, written out only for an error:
+/// `deform[0].deformed[4][2]`.
+#[derive(Clone, Copy)]
+enum Field<'a> {
+    Root(&'a str),
+    Key(&'a Field<'a>, &'a str),
+    Index(&'a Field<'a>, usize),
+}
+
+impl std::fmt::Display for Field<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Field::Root("") => write!(f, "value"),
+            Field::Root(name) => write!(f, "{name}"),
+            Field::Key(Field::Root(""), key) => write!(f, "{key}"),
+            Field::Key(parent, key) => write!(f, "{parent}.{key}"),
+            Field::Index(parent, i) => write!(f, "{parent}[{i}]"),
+        }
+    }
+}
+
 impl<'py> Plain<'py> {
-    fn value(&self, v: &Bound<'py, PyAny>, path: &str) -> PyResult<serde_json::Value> {
+    fn value(&self, v: &Bound<'py, PyAny>, at: &Field<'_>) -> PyResult<serde_json::Value> {
         use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString};
         use serde_json::Value;
-        let here = || if path.is_empty() { "value" } else { path };
         if v.is_none() {
             return Ok(Value::Null);
         }
@@ -1064,7 +1084,7 @@ impl<'py> Plain<'py> {
             return Ok(Value::Bool(b.is_true()));
         }
         if let Ok(f) = v.cast::<PyFloat>() {
-            return finite(f.value(), here());
+            return finite(f.value(), at);
         }
         if v.cast::<PyInt>().is_ok() {
             if let Ok(i) = v.extract::<i64>() {
@@ -1073,74 +1093,74 @@ impl<'py> Plain<'py> {
             if let Ok(u) = v.extract::<u64>() {
                 return Ok(Value::from(u));
             }
-            return finite(v.extract::<f64>()?, here());
+            return finite(v.extract::<f64>()?, at);
         }
         if let Ok(t) = v.cast::<PyString>() {
             return Ok(Value::String(t.to_str()?.to_owned()));
         }
         if let Ok(a) = v.cast::<numpy::PyArrayDyn<f64>>() {
             let ro = a.readonly();
-            return array_value(&ro.as_array(), path);
+            return array_value(&ro.as_array(), at);
         }
         if v.cast::<PyUntypedArray>().is_ok() {
-            return self.value(&v.call_method0("tolist")?, path);
+            return self.value(&v.call_method0("tolist")?, at);
         }
         if v.is_instance(&self.numpy_generic)? {
-            return self.value(&v.call_method0("item")?, path);
+            return self.value(&v.call_method0("item")?, at);
         }
         if let Ok(d) = v.cast::<PyDict>() {
-            return self.object(d.iter(), path);
+            return self.object(d.iter(), at);
         }
         if v.cast::<PyList>().is_ok() || v.cast::<PyTuple>().is_ok() {
             let items: PyResult<Vec<Value>> =
-                v.try_iter()?.enumerate().map(|(i, x)| self.value(&x?, &format!("{path}[{i}]"))).collect();
+                v.try_iter()?.enumerate().map(|(i, x)| self.value(&x?, &Field::Index(at, i))).collect();
             return Ok(Value::Array(items?));
         }
         if v.is_instance(&self.mapping)? {
             let pairs: PyResult<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>)>> =
                 v.call_method0("items")?.try_iter()?.map(|kv| kv?.extract()).collect();
-            return self.object(pairs?.into_iter(), path);
+            return self.object(pairs?.into_iter(), at);
         }
-        Err(PyTypeError::new_err(format!("{}: {} is not a recipe value", here(), v.get_type().name()?)))
+        Err(PyTypeError::new_err(format!("{at}: {} is not a recipe value", v.get_type().name()?)))
     }
 
     fn object(
         &self,
         pairs: impl Iterator<Item = (Bound<'py, PyAny>, Bound<'py, PyAny>)>,
-        path: &str,
+        at: &Field<'_>,
     ) -> PyResult<serde_json::Value> {
         let mut out = serde_json::Map::new();
         for (k, v) in pairs {
             let key = k.str()?.to_str()?.to_owned();
-            let field = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
-            out.insert(key, self.value(&v, &field)?);
+            let value = self.value(&v, &Field::Key(at, &key))?;
+            out.insert(key, value);
         }
         Ok(serde_json::Value::Object(out))
     }
 }
 
-/// A float as a JSON number, or ValueError naming `path` (as Python prints it).
-fn finite(x: f64, path: &str) -> PyResult<serde_json::Value> {
+/// A float as a JSON number, or ValueError naming its field (the number as
+/// Python prints it).
+fn finite(x: f64, at: &Field<'_>) -> PyResult<serde_json::Value> {
     serde_json::Number::from_f64(x).map(serde_json::Value::Number).ok_or_else(|| {
         let shown = if x.is_nan() {
-            "nan".to_string()
+            "nan"
         } else if x > 0.0 {
-            "inf".into()
+            "inf"
         } else {
-            "-inf".into()
+            "-inf"
         };
-        value_error(format!("{path}: must be finite, got {shown}"))
+        value_error(format!("{at}: must be finite, got {shown}"))
     })
 }
 
 /// A float64 array of any shape as nested JSON lists (a 0-d array as its number).
-fn array_value(a: &numpy::ndarray::ArrayViewD<'_, f64>, path: &str) -> PyResult<serde_json::Value> {
+fn array_value(a: &numpy::ndarray::ArrayViewD<'_, f64>, at: &Field<'_>) -> PyResult<serde_json::Value> {
     if a.ndim() == 0 {
-        let x = a.iter().next().copied().unwrap_or(f64::NAN);
-        return finite(x, if path.is_empty() { "value" } else { path });
+        return finite(a.iter().next().copied().unwrap_or(f64::NAN), at);
     }
     let items: PyResult<Vec<serde_json::Value>> =
-        a.axis_iter(Axis(0)).enumerate().map(|(i, sub)| array_value(&sub, &format!("{path}[{i}]"))).collect();
+        a.axis_iter(Axis(0)).enumerate().map(|(i, sub)| array_value(&sub, &Field::Index(at, i))).collect();
     Ok(serde_json::Value::Array(items?))
 }
 

@@ -57,27 +57,6 @@ __version__ = "0.1.0"
 Deformation = Recipe
 
 
-def _plain(value: Any, path: str = "") -> Any:
-    """numpy values as plain Python ones, for JSON; a number that is not
-    finite raises ValueError naming its field."""
-    if isinstance(value, _np.ndarray):
-        # Integers, or floats all finite: the nested lists as they are.
-        kind = value.dtype.kind
-        plain = kind in "iu" or (kind == "f" and bool(_np.isfinite(value).all()))
-        value = value.tolist()
-        if plain:
-            return value
-    elif isinstance(value, _np.generic):
-        value = value.item()
-    if isinstance(value, float) and not _math.isfinite(value):
-        raise ValueError(f"{path or 'value'}: must be finite, got {value}")
-    if isinstance(value, (list, tuple)):
-        return [_plain(v, f"{path}[{i}]") for i, v in enumerate(value)]
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
-    return value
-
-
 def deformation(kind: str, **params: Any) -> Recipe:
     """One deformation of ``kind`` with its recipe parameters, e.g.
     ``deformation("twist", axis="z", range=[0, 1], angle_deg=90)``."""
@@ -98,7 +77,7 @@ def blend(parts: Sequence[Recipe], weights: Sequence[Any], normalize: bool = Fal
         if len(d) != 1:
             raise ValueError(f"parts[{i}] has {len(d)} entries: blend single deformations")
         children.append(d[0])
-    ws = [float(w) if isinstance(w, (int, float, _np.number)) else _plain(w) for w in weights]
+    ws = [float(w) if isinstance(w, (int, float, _np.number)) else w for w in weights]
     return Recipe.from_dict({"kind": "blend", "children": children, "weights": ws, "normalize": normalize})
 
 
