@@ -61,17 +61,21 @@ const EXP_LOW: f64 = -708.396_418_532_264_1;
 #[allow(clippy::excessive_precision)]
 const EXP_HIGH: f64 = 709.782_712_893_383_9;
 
+/// exp's reduction x = k ln 2 + r: ln 2 in two parts (Cody–Waite), 1/ln 2,
+/// and 1.5 × 2^52, whose addition leaves k in the low mantissa bits.
+#[allow(clippy::excessive_precision)]
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+#[allow(clippy::excessive_precision)]
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+const INV_LN2: f64 = std::f64::consts::LOG2_E;
+const SHIFTER: f64 = 6_755_399_441_055_744.0;
+
 /// exp's reduction and polynomial for x in [EXP_LOW, EXP_HIGH]: e^r, the
 /// integer k (as the bits of its shifted form) and k as a float, with
 /// e^x = e^r 2^k.
 #[inline(always)]
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 fn exp_parts(xc: f64) -> (f64, u64, f64) {
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-    const INV_LN2: f64 = std::f64::consts::LOG2_E;
-    // 1.5 × 2^52: adding it leaves k in the low mantissa bits.
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
     let shifted = xc * INV_LN2 + SHIFTER;
     let kf = shifted - SHIFTER;
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
@@ -107,11 +111,6 @@ fn exp_parts(xc: f64) -> (f64, u64, f64) {
 #[inline(always)]
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 pub(crate) fn exp_lane_nonpositive_fused(v: f64) -> f64 {
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-    const INV_LN2: f64 = std::f64::consts::LOG2_E;
-    // 1.5 × 2^52: adding it leaves k in the low mantissa bits.
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
     let xc = v.max(EXP_LOW);
     let shifted = xc.mul_add(INV_LN2, SHIFTER);
     let kf = shifted - SHIFTER;
